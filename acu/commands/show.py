@@ -1,0 +1,92 @@
+"""``acu show PULSE``: peak, delta-V, occupant free flight and RTTF (and, with
+``--algorithms``, every discrimination path against its threshold)."""
+
+from __future__ import annotations
+
+import json
+
+from sensing.analysis import get_pulse, summarise
+
+
+def register(sub) -> None:
+    p = sub.add_parser("show", help="kinematics and RTTF of a library pulse or a crash-test file")
+    p.add_argument(
+        "pulse", help="library name (see `acu pulses`) or a file (.csv, EV5, .mme, .tdms)"
+    )
+    p.add_argument("--cfc", type=float, default=60.0, help="channel frequency class (default 60)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plot", metavar="FILE.png", help="write acceleration, delta-V and RTTF")
+    p.add_argument("--algorithms", action="store_true", help="each path's metric and the decision")
+    p.add_argument("--calibration", metavar="FILE.toml", help="calibration for --algorithms")
+    p.add_argument("--belted", action="store_true", help="belted thresholds for --algorithms")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    pulse = get_pulse(args.pulse)
+    summary = summarise(pulse, args.cfc)
+    if args.algorithms:
+        from acu.algorithms_view import algorithms_report
+
+        summary["algorithms"] = algorithms_report(pulse, args.calibration, args.belted, args.plot)
+    elif args.plot:
+        from acu.plots import plot_pulse
+
+        plot_pulse(pulse, summary, args.plot, cfc=args.cfc)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+        return 0
+    print(format_summary(summary))
+    if args.algorithms:
+        print(format_algorithms(summary["algorithms"]))
+    if args.plot:
+        print(f"plot written to {args.plot}")
+    return 0
+
+
+def _f(v, fmt: str = ".1f", none: str = "-") -> str:
+    return none if v is None else format(v, fmt)
+
+
+def format_summary(s: dict) -> str:
+    dv = s["delta_v_kmh_at_ms"]
+    lines = [
+        f"{s['name']}  ({s['source']}, {s['fs_hz']:g} Hz, CFC{_f(s['cfc'], 'g')})",
+        f"  impact speed      {_f(s['speed_kmh'])} km/h   expected: {s['expected'] or 'unknown'}",
+        f"  peak              {s['peak_g']:.1f} g at {s['t_peak_ms']:.1f} ms",
+        f"  delta-V max       {s['delta_v_max_kmh']:.1f} km/h at {s['t_delta_v_max_ms']:.1f} ms",
+        "  delta-V at 10/15/20/30 ms  "
+        + " / ".join(f"{dv[k]:.1f}" for k in ("10", "15", "20", "30"))
+        + " km/h",
+        f"  occupant travel   {s['occupant_displacement_max_mm']:.0f} mm max",
+        f"  RTTF (5 in - 30 ms)  {_f(s['rttf_ms'])} ms",
+    ]
+    if s.get("dynamic_crush_mm") is not None:
+        lines.append(
+            f"  dynamic crush     {s['dynamic_crush_mm']:.0f} mm at {s['t_dynamic_crush_ms']:.1f} ms"
+        )
+    if s["polarity_inverted"]:
+        lines.append(
+            "  polarity          X negated on import (file records deceleration as negative)"
+        )
+    return "\n".join(lines)
+
+
+def format_algorithms(a: dict) -> str:
+    lines = [
+        f"  decision ({a['belt']}): {'DEPLOY' if a['deployed'] else 'no deploy'}"
+        f"   first stage {_f(a['ttf_ms'])} ms, RTTF {_f(a['rttf_ms'])} ms"
+    ]
+    for name, p in a["paths"].items():
+        lines.append(
+            f"    path {name:14s} {'crossed at ' + _f(p['t_ms']) + ' ms' if p['fired'] else 'not crossed'}"
+        )
+    sf = a["safing"]
+    lines.append(
+        f"    safing              {'armed at ' + _f(sf['t_ms']) + ' ms' if sf['armed'] else 'not armed'}"
+    )
+    if a.get("abuse_blocked_ms"):
+        lines.append(f"    abuse guard blocked {a['abuse_blocked_ms']:.1f} ms in all")
+    for st, t in a["stages"].items():
+        lines.append(f"    stage {st:13s} {_f(t)} ms")
+    return "\n".join(lines)

@@ -1,0 +1,48 @@
+"""matplotlib figures (Agg backend: no screen needed)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from sensing.conditioning import condition  # noqa: E402
+from sensing.kinematics import delta_v  # noqa: E402
+from sensing.pulse import Pulse  # noqa: E402
+
+
+def plot_pulse(
+    pulse: Pulse, summary: dict, path: str, cfc: float | None = 60, ttf_ms: float | None = None
+) -> None:
+    p = condition(pulse, cfc)
+    t_ms = p.time_s * 1000.0
+    a = p.x_g
+    dv = delta_v(p.from_time_zero(), p.fs_hz) * 3.6
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.plot(
+        t_ms,
+        a,
+        color="tab:blue",
+        lw=1.0,
+        label=f"deceleration (CFC{cfc:g}) [g]" if cfc else "deceleration [g]",
+    )
+    ax.set_xlabel("time from first contact [ms]")
+    ax.set_ylabel("g")
+    ax2 = ax.twinx()
+    ax2.plot(t_ms[p.t0_index :], dv, color="tab:orange", lw=1.2, label="delta-V [km/h]")
+    ax2.set_ylabel("km/h")
+    if summary.get("rttf_ms") is not None:
+        ax.axvline(
+            summary["rttf_ms"], color="tab:red", ls="--", label=f"RTTF {summary['rttf_ms']:.1f} ms"
+        )
+    if ttf_ms is not None:
+        ax.axvline(ttf_ms, color="tab:green", ls="-", label=f"TTF {ttf_ms:.1f} ms")
+    ax.set_xlim(t_ms[0], min(t_ms[-1], 200.0))
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc="upper right", fontsize=8)
+    ax.set_title(summary["name"])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

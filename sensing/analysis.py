@@ -1,0 +1,73 @@
+"""One place that turns a pulse into the figures users ask for first."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .conditioning import condition
+from .errors import PulseFormatError, UnknownPulseError
+from .io import load_pulse
+from .kinematics import delta_v, dynamic_crush, occupant_displacement, required_time_to_fire
+from .library import LIBRARY, library_pulse
+from .pulse import Pulse
+
+
+def get_pulse(spec: str | Path, **options) -> Pulse:
+    """A library name (``frontal-30mph``) or a path to a crash-test file."""
+    s = str(spec)
+    if s in LIBRARY:
+        return library_pulse(s, **options)
+    p = Path(s)
+    if p.exists():
+        return load_pulse(p, **options)
+    if p.suffix or "/" in s:
+        raise PulseFormatError(p, "no such file")
+    raise UnknownPulseError(f"{s!r} is neither a library pulse nor a file; see `acu pulses`")
+
+
+def is_library(pulse: Pulse) -> bool:
+    return pulse.meta.source.startswith("library:")
+
+
+def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
+    """Peak, delta-V, occupant free flight and RTTF of the longitudinal channel.
+
+    The pulse is conditioned first (pre-trigger bias removed, CFC ``cfc``; the library's pulses
+    have no bias and are filtered the same way so that every figure is computed alike).
+    Times are ms from the crash's time zero.
+    """
+    p = condition(pulse, cfc)
+    a = p.from_time_zero()
+    fs = p.fs_hz
+    dv = delta_v(a, fs)
+    d = occupant_displacement(a, fs)
+    rttf = required_time_to_fire(a, fs)
+    k_peak = int(np.argmax(a))
+    k_dv = int(np.argmax(dv))
+    out = {
+        "name": pulse.meta.name,
+        "kind": pulse.meta.kind,
+        "source": pulse.meta.source,
+        "fs_hz": fs,
+        "speed_kmh": pulse.meta.impact_speed_kmh,
+        "expected": pulse.meta.expected,
+        "cfc": cfc,
+        "polarity_inverted": pulse.meta.polarity_inverted,
+        "peak_g": float(a[k_peak]),
+        "t_peak_ms": 1000.0 * k_peak / fs,
+        "delta_v_max_kmh": float(dv[k_dv] * 3.6),
+        "t_delta_v_max_ms": 1000.0 * k_dv / fs,
+        "delta_v_kmh_at_ms": {
+            str(ms): float(dv[min(int(round(ms * fs / 1000)), dv.size - 1)] * 3.6)
+            for ms in (10, 15, 20, 30)
+        },
+        "occupant_displacement_max_mm": float(d.max() * 1000.0),
+        "rttf_ms": None if rttf is None else 1000.0 * rttf,
+    }
+    if pulse.meta.impact_speed_kmh:
+        crush = dynamic_crush(a, fs, pulse.meta.impact_speed_kmh / 3.6)
+        out["dynamic_crush_mm"] = None if crush is None else 1000.0 * crush[0]
+        out["t_dynamic_crush_ms"] = None if crush is None else 1000.0 * crush[1]
+    return out

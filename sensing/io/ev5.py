@@ -1,0 +1,268 @@
+"""NHTSA "EV5 ASCII X-Y" channel files (``vNNNNN.CCC``) with the test header ``vNNNNN.EV5``.
+
+A channel file holds two tab-separated columns: time in s (zero at first contact) and the value
+in the curve's units. The header is ``|``-separated, in sections (``----- TEST -----`` ...).
+Fields used, by 0-based position:
+
+* TEST: 1 title, 7 test type, 14 test speed (km/h);
+* INSTRUMENTATION: 0 vehicle number, 1 curve number, 2 sensor type (AC = accelerometer),
+  4 attachment code, 5 axis (XG/YG/ZG global, XL/YL/ZL local), 7 units, 13 the speed of that
+  vehicle, 14/15 first and last sample index, 16 sample interval in microseconds, 19 comment.
+
+NHTSA records a vehicle slowing down as negative X: X channels are negated on import
+(``meta.polarity_inverted``); Y and Z keep their recorded sign.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import PulseFormatError
+from ..pulse import Pulse, PulseMeta
+from .common import parse_float, unit_scale_to_g
+
+_SECTION = re.compile(r"^-{3,}\s*(\w+)\s*-{3,}\s*$")
+
+
+@dataclass(frozen=True)
+class Ev5Curve:
+    vehicle: int
+    curve: int
+    sensor_type: str
+    attachment: str
+    axis: str
+    units: str
+    first_index: int
+    last_index: int
+    interval_us: float
+    comment: str
+    speed_kmh: float | None
+
+
+@dataclass(frozen=True)
+class Ev5Header:
+    path: Path
+    test_number: str
+    title: str
+    test_type: str
+    speed_kmh: float | None
+    curves: dict[int, Ev5Curve]
+    vehicles: dict[int, list[str]]
+
+
+def read_ev5_header(path: str | Path) -> Ev5Header:
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="latin-1").splitlines()
+    except OSError as e:
+        raise PulseFormatError(path, f"cannot read EV5 header: {e.strerror}") from None
+    section = None
+    test: list[str] | None = None
+    curves: dict[int, Ev5Curve] = {}
+    vehicles: dict[int, list[str]] = {}
+    test_number = ""
+    for lineno, line in enumerate(lines, start=1):
+        m = re.search(r"Test Number:\s*(\d+)", line)
+        if m:
+            test_number = m.group(1).lstrip("0") or "0"
+        sm = _SECTION.match(line.strip())
+        if sm:
+            section = sm.group(1).upper()
+            continue
+        if not line.strip() or line.startswith("#"):
+            continue
+        f = line.split("|")
+        if section == "TEST":
+            if len(f) < 15:
+                raise PulseFormatError(path, f"TEST line has {len(f)} fields, 15 expected", lineno)
+            test = f
+        elif section == "VEHICLE" and f[0].strip().isdigit():
+            vehicles[int(f[0])] = f
+        elif section == "INSTRUMENTATION":
+            if len(f) < 17:
+                raise PulseFormatError(
+                    path, f"INSTRUMENTATION line has {len(f)} fields, at least 17 expected", lineno
+                )
+            try:
+                c = Ev5Curve(
+                    vehicle=int(f[0]),
+                    curve=int(f[1]),
+                    sensor_type=f[2].strip(),
+                    attachment=f[4].strip(),
+                    axis=f[5].strip(),
+                    units=f[7].strip(),
+                    first_index=int(f[14]),
+                    last_index=int(f[15]),
+                    interval_us=float(f[16]),
+                    comment=f[19].strip() if len(f) > 19 else "",
+                    speed_kmh=_opt_float(f[13]),
+                )
+            except ValueError as e:
+                raise PulseFormatError(path, f"bad INSTRUMENTATION field: {e}", lineno) from None
+            if c.interval_us <= 0 or c.last_index <= c.first_index:
+                raise PulseFormatError(
+                    path, "sample interval or index range is not positive", lineno
+                )
+            curves[c.curve] = c
+    if test is None:
+        raise PulseFormatError(path, "no TEST section")
+    if not curves:
+        raise PulseFormatError(path, "no INSTRUMENTATION section")
+    return Ev5Header(
+        path=path,
+        test_number=test_number or path.stem.lstrip("v").lstrip("0"),
+        title=test[1].strip(),
+        test_type=test[7].strip(),
+        speed_kmh=_opt_float(test[14]),
+        curves=curves,
+        vehicles=vehicles,
+    )
+
+
+def _opt_float(s: str) -> float | None:
+    try:
+        return float(s)
+    except ValueError:
+        return None
+
+
+def header_path_for(channel_path: Path) -> Path:
+    """``v10146.093`` -> ``v10146.EV5`` in the same folder (either case of the suffix)."""
+    for suffix in (".EV5", ".ev5"):
+        p = channel_path.with_suffix(suffix)
+        if p.exists():
+            return p
+    raise PulseFormatError(
+        channel_path, f"no EV5 header {channel_path.with_suffix('.EV5').name} beside it"
+    )
+
+
+def _read_channel(path: Path, curve: Ev5Curve) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        text = path.read_text(encoding="latin-1")
+    except OSError as e:
+        raise PulseFormatError(path, f"cannot read: {e.strerror}") from None
+    t_v = _fast_parse(text)
+    if t_v is not None:
+        t, v = t_v
+        n = t.size
+    else:
+        t, v, n = _slow_parse(text, path)
+    return _check_channel(path, curve, text, t, v, n)
+
+
+def _fast_parse(text: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """C-speed parse of a well-formed file; None sends it to the line-by-line parser, which
+    names the file and line of whatever is wrong."""
+    try:
+        flat = np.array(text.split(), dtype=float)
+    except ValueError:
+        return None
+    lines = text.count("\n") + (0 if text.endswith("\n") else 1)
+    if flat.size % 2 or flat.size != 2 * lines or not np.all(np.isfinite(flat)):
+        return None
+    pairs = flat.reshape(-1, 2)
+    return pairs[:, 0].copy(), pairs[:, 1].copy()
+
+
+def _slow_parse(text: str, path: Path) -> tuple[np.ndarray, np.ndarray, int]:
+    rows = text.splitlines()
+    t = np.empty(len(rows))
+    v = np.empty(len(rows))
+    n = 0
+    for lineno, row in enumerate(rows, start=1):
+        if not row.strip():
+            continue
+        cells = row.split()
+        if len(cells) != 2:
+            raise PulseFormatError(path, f"{len(cells)} column(s) where 2 expected", lineno)
+        t[n] = parse_float(cells[0], path, lineno, "time")
+        v[n] = parse_float(cells[1], path, lineno, "value")
+        n += 1
+    return t, v, n
+
+
+def _check_channel(path: Path, curve: Ev5Curve, text: str, t: np.ndarray, v: np.ndarray, n: int):
+    expected = curve.last_index - curve.first_index + 1
+    if n != expected:
+        raise PulseFormatError(
+            path,
+            f"{n} samples where the header promises {expected} "
+            f"(indices {curve.first_index}..{curve.last_index}): truncated or padded file",
+            n,
+        )
+    if not text.endswith("\n"):
+        raise PulseFormatError(path, "file does not end with a newline (truncated?)", n)
+    t, v = t[:n], v[:n]
+    dt = curve.interval_us * 1e-6
+    want = (curve.first_index + np.arange(n)) * dt
+    bad = np.flatnonzero(np.abs(t - want) > 0.5 * dt)
+    if bad.size:
+        k = int(bad[0])
+        raise PulseFormatError(
+            path, f"time {t[k]!r} s does not match the header's grid ({want[k]:.6g} s)", k + 1
+        )
+    return t, v
+
+
+def load_ev5(path: str | Path, lateral: str | Path | None = None) -> Pulse:
+    """Load an EV5 channel (optionally with a lateral channel of the same test as channel 'y')."""
+    path = Path(path)
+    if not path.exists():
+        raise PulseFormatError(path, "no such file")
+    header = read_ev5_header(header_path_for(path))
+    curve = _curve_for(path, header)
+    if curve.sensor_type != "AC":
+        raise PulseFormatError(
+            path, f"curve {curve.curve} is a {curve.sensor_type}, not an accelerometer"
+        )
+    t, v = _read_channel(path, curve)
+    scale = unit_scale_to_g(curve.units, header.path)
+    axis = curve.axis[:1].upper()
+    inverted = axis == "X"
+    x = v * scale * (-1.0 if inverted else 1.0)
+    channels = [x]
+    names = ["x" if axis == "X" else axis.lower()]
+    if lateral is not None:
+        lpath = Path(lateral)
+        lcurve = _curve_for(lpath, header)
+        lt, lv = _read_channel(lpath, lcurve)
+        if lt.size != t.size or not np.allclose(lt, t):
+            raise PulseFormatError(lpath, "lateral channel is on another time base")
+        channels.append(lv * unit_scale_to_g(lcurve.units, header.path))
+        names.append("y")
+    fs = 1e6 / curve.interval_us
+    t0 = -curve.first_index
+    if not 0 <= t0 < t.size:
+        raise PulseFormatError(path, "time zero is outside the data")
+    speed = curve.speed_kmh if curve.speed_kmh else header.speed_kmh
+    meta = PulseMeta(
+        name=f"nhtsa-{header.test_number}-{curve.curve:03d}",
+        source=str(path),
+        kind="crash-test",
+        test_number=header.test_number,
+        vehicle=f"vehicle {curve.vehicle}: {header.title}",
+        sensor_location=f"{curve.attachment} {curve.comment}".strip(),
+        axis=curve.axis,
+        impact_speed_kmh=speed,
+        polarity_inverted=inverted,
+        units_in=curve.units,
+        notes=("X negated on import: NHTSA records deceleration as negative X",)
+        if inverted
+        else (),
+    )
+    return Pulse(np.vstack(channels), fs, meta, t0_index=t0, channel_names=tuple(names))
+
+
+def _curve_for(path: Path, header: Ev5Header) -> Ev5Curve:
+    try:
+        number = int(path.suffix.lstrip("."))
+    except ValueError:
+        raise PulseFormatError(path, "channel file suffix is not a curve number") from None
+    if number not in header.curves:
+        raise PulseFormatError(path, f"curve {number} is not in the header {header.path.name}")
+    return header.curves[number]

@@ -1,0 +1,128 @@
+"""Accelerometer and ADC model: from test-rate data in g to module-rate counts.
+
+The chain, in order (domain primer, "Resampling"):
+
+1. anti-alias low-pass of the sensing element and its interface, modelled as a causal
+   ``antialias_order``-pole Butterworth at ``antialias_hz`` (400 Hz, as crash satellites use),
+   run at the input rate; causal because the real sensor cannot look ahead;
+2. sampling at the module rate ``fs_hz`` on a grid that puts a sample exactly on time zero
+   (linear interpolation between input samples, which are >= 5x faster than the 400 Hz band);
+3. gain error, offset and white noise (for robustness studies; zero by default);
+4. rounding to the nearest LSB (half away from zero) and clipping to the signed ``bits``-bit range;
+   samples that hit the rails are flagged.
+
+Counts are signed: ``counts * lsb_g`` is the acceleration in g, deceleration positive.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from .errors import PulseDataError
+from .pulse import Pulse
+
+
+@dataclass(frozen=True)
+class AccelerometerModel:
+    range_g: float = 120.0
+    bits: int = 12
+    fs_hz: float = 2000.0
+    antialias_hz: float = 400.0
+    antialias_order: int = 2
+    gain: float = 1.0
+    offset_g: float = 0.0
+    noise_g_rms: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 2 <= self.bits <= 16:
+            raise ValueError("bits must be 2..16 (samples travel as 16-bit integers)")
+        if self.range_g <= 0 or self.fs_hz <= 0 or self.antialias_hz <= 0:
+            raise ValueError("range_g, fs_hz and antialias_hz must be positive")
+
+    @property
+    def lsb_g(self) -> float:
+        """One count in g: full scale 2 * range over 2**bits codes."""
+        return 2.0 * self.range_g / (1 << self.bits)
+
+    @property
+    def counts_min(self) -> int:
+        return -(1 << (self.bits - 1))
+
+    @property
+    def counts_max(self) -> int:
+        return (1 << (self.bits - 1)) - 1
+
+
+@dataclass(frozen=True)
+class SampledPulse:
+    """A pulse as the module sees it: integer counts at the module rate."""
+
+    counts: np.ndarray  # (channels, n) int32
+    clipped: np.ndarray  # (channels, n) bool
+    fs_hz: float
+    t0_index: int
+    lsb_g: float
+    channel_names: tuple[str, ...]
+    name: str
+
+    @property
+    def accel_g(self) -> np.ndarray:
+        """The quantised samples in g: exactly what the firmware's integers represent."""
+        return self.counts * self.lsb_g
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.counts.shape[1])
+
+
+def antialias(x_g: np.ndarray, fs_in_hz: float, model: AccelerometerModel) -> np.ndarray:
+    """Causal Butterworth low-pass of the sensor element, at the input rate."""
+    if model.antialias_hz >= fs_in_hz / 2:
+        return np.asarray(x_g, dtype=float)
+    sos = signal.butter(model.antialias_order, model.antialias_hz, fs=fs_in_hz, output="sos")
+    x = np.atleast_2d(np.asarray(x_g, dtype=float))
+    zi0 = signal.sosfilt_zi(sos)
+    # steady state at the first sample, so a constant offset does not produce a start-up step
+    out = np.vstack([signal.sosfilt(sos, ch, zi=zi0 * ch[0])[0] for ch in x])
+    return out if np.ndim(x_g) > 1 else out[0]
+
+
+def sample(
+    pulse: Pulse,
+    model: AccelerometerModel | None = None,
+    rng: np.random.Generator | None = None,
+) -> SampledPulse:
+    """Run ``pulse`` through the accelerometer model; return module-rate counts."""
+    model = model or AccelerometerModel()
+    if pulse.fs_hz < model.fs_hz:
+        raise PulseDataError(
+            f"{pulse.meta.name}: input rate {pulse.fs_hz} Hz is below the module rate {model.fs_hz}"
+        )
+    filtered = np.atleast_2d(antialias(pulse.accel_g, pulse.fs_hz, model))
+    t_in = pulse.time_s
+    t_first, t_last = t_in[0], t_in[-1]
+    k_first = math.ceil(t_first * model.fs_hz - 1e-9)
+    k_last = math.floor(t_last * model.fs_hz + 1e-9)
+    t_out = np.arange(k_first, k_last + 1) / model.fs_hz
+    resampled = np.vstack([np.interp(t_out, t_in, ch) for ch in filtered])
+    v = resampled * model.gain + model.offset_g
+    if model.noise_g_rms > 0:
+        rng = rng or np.random.default_rng(0)
+        v = v + rng.normal(0.0, model.noise_g_rms, size=v.shape)
+    raw = v / model.lsb_g
+    q = np.sign(raw) * np.floor(np.abs(raw) + 0.5)
+    clipped = (q <= model.counts_min) | (q >= model.counts_max)
+    counts = np.clip(q, model.counts_min, model.counts_max).astype(np.int32)
+    return SampledPulse(
+        counts=counts,
+        clipped=clipped,
+        fs_hz=model.fs_hz,
+        t0_index=int(-k_first),
+        lsb_g=model.lsb_g,
+        channel_names=pulse.channel_names,
+        name=pulse.meta.name,
+    )

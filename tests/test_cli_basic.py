@@ -1,0 +1,45 @@
+"""The command line: pulses, show, summary."""
+
+import json
+
+import pytest
+
+from acu.cli import main
+
+
+def run_json(capsys, *argv):
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_pulses_json(capsys):
+    data = run_json(capsys, "pulses", "--json")
+    assert len(data) >= 30
+    for row in data:
+        assert {"name", "kind", "speed_kmh", "expected", "source"} <= set(row)
+
+
+def test_show_library_pulse_json_and_plot(capsys, tmp_path):
+    png = tmp_path / "p.png"
+    s = run_json(capsys, "show", "frontal-30mph", "--json", "--plot", str(png))
+    assert s["name"] == "frontal-30mph" and s["fs_hz"] == 10_000.0
+    assert png.stat().st_size > 10_000
+
+
+def test_show_nhtsa_file(capsys, nhtsa_dir):
+    s = run_json(capsys, "show", str(nhtsa_dir / "v10146.093"), "--json")
+    assert s["speed_kmh"] == pytest.approx(57.09)
+    assert s["peak_g"] == pytest.approx(45, abs=1.5)
+    assert s["delta_v_max_kmh"] == pytest.approx(66, abs=1)
+    assert s["rttf_ms"] == pytest.approx(17.3, abs=0.3)
+
+
+def test_show_unknown_pulse_exit_2(capsys):
+    assert main(["show", "no-such-pulse"]) == 2
+    assert "neither a library pulse nor a file" in capsys.readouterr().err
+
+
+def test_summary_writes_report(capsys, tmp_path):
+    assert main(["summary", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "library_summary.md").exists()
+    assert "report written to" in capsys.readouterr().out

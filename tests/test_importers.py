@@ -1,0 +1,312 @@
+"""Importers: good files and every kind of bad file, for CSV, EV5, ISO-MME and TDMS."""
+
+import numpy as np
+import pytest
+
+from sensing import load_pulse
+from sensing.conditioning import condition
+from sensing.errors import PulseFormatError
+from sensing.io import load_csv, load_ev5, load_mme, load_tdms
+from sensing.kinematics import delta_v
+
+
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
+# ---- CSV ------------------------------------------------------------------------------
+
+
+def csv_text(n=50, fs=10_000.0, header=True, y=False):
+    lines = ["time_s,accel_g" + (",accel_y_g" if y else "")] if header else []
+    for k in range(n):
+        t = (k - 10) / fs
+        lines.append(f"{t:.6f},{k * 0.1:.4f}" + (f",{-k * 0.01:.4f}" if y else ""))
+    return "\n".join(lines) + "\n"
+
+
+def test_csv_good_with_and_without_header(tmp_path):
+    p = load_pulse(write(tmp_path / "a.csv", csv_text()))
+    assert p.fs_hz == pytest.approx(10_000.0)
+    assert p.t0_index == 10
+    assert p.x_g[12] == pytest.approx(1.2)
+    assert not p.meta.polarity_inverted
+    q = load_csv(write(tmp_path / "b.csv", csv_text(header=False, y=True)))
+    assert q.channel_names == ("x", "y")
+
+
+def test_csv_units_and_polarity(tmp_path):
+    path = write(tmp_path / "a.csv", csv_text())
+    p = load_csv(path, units="m/s^2", polarity="acceleration-positive")
+    assert p.x_g[12] == pytest.approx(-1.2 / 9.80665)
+    assert p.meta.polarity_inverted
+    with pytest.raises(PulseFormatError, match="not an acceleration unit"):
+        load_csv(path, units="furlongs")
+
+
+@pytest.mark.parametrize(
+    ("body", "match", "line"),
+    [
+        ("0.0,1\n0.0001,abc\n", "not a number", 2),
+        ("0.0,1\n0.0001,nan\n", "not finite", 2),
+        ("0.0,1\n0.0001,inf\n", "not finite", 2),
+        ("0.0,1\n0.0002,1\n0.0001,1\n", "does not increase", 3),
+        ("0.0,1\n0.0001,1\n0.0005,1\n0.0006,1\n", "non-uniform", 3),
+        ("0.0,1\n0.0001,1\n0.0002\n", "truncated", 3),
+        ("0.0\n0.0001\n", "expected 2 or 3 columns", 1),
+        ("0.0,1\n0.0001,1\n0.0002,1", "does not end with a newline", 3),
+        ("time_s,accel_g\n", "no data rows", None),
+        ("0.001,1\n0.0011,1\n", "time zero is outside", None),
+    ],
+)
+def test_csv_bad_files_name_file_and_line(tmp_path, body, match, line):
+    path = write(tmp_path / "bad.csv", body)
+    with pytest.raises(PulseFormatError, match=match) as e:
+        load_csv(path)
+    assert e.value.line == line
+    assert "bad.csv" in str(e.value)
+
+
+def test_unknown_format_and_missing_file(tmp_path):
+    with pytest.raises(PulseFormatError, match="unknown pulse format"):
+        load_pulse(write(tmp_path / "x.xyz", "1"))
+    with pytest.raises(PulseFormatError, match="no such file"):
+        load_pulse(tmp_path / "missing.csv")
+
+
+def test_binary_garbage_is_a_format_error(tmp_path):
+    path = tmp_path / "g.csv"
+    path.write_bytes(b"\xff\xfe\x00\x01" * 20)
+    with pytest.raises(PulseFormatError):
+        load_csv(path)
+
+
+# ---- EV5: the real NHTSA files ------------------------------------------------------------
+
+
+def test_nhtsa_10146_ch093(nhtsa_dir):
+    p = load_pulse(nhtsa_dir / "v10146.093")
+    assert p.meta.impact_speed_kmh == pytest.approx(57.09)
+    assert p.meta.test_number == "10146"
+    assert p.meta.polarity_inverted
+    assert "CAMRY" in p.meta.vehicle
+    assert "CROSSMEMBER" in p.meta.sensor_location
+    assert p.fs_hz == pytest.approx(10_000.0)
+    assert p.time_s[0] == pytest.approx(-0.050)
+    c = condition(p, 60)
+    a = c.from_time_zero()
+    assert a.max() == pytest.approx(45, abs=1.5)  # primer: about 45 g at 63 ms
+    assert np.argmax(a) / p.fs_hz == pytest.approx(0.063, abs=0.002)
+    assert delta_v(a, p.fs_hz).max() * 3.6 == pytest.approx(66, abs=1.0)
+
+
+def test_nhtsa_7292_with_lateral_channel(nhtsa_dir):
+    p = load_ev5(nhtsa_dir / "v07292.145", lateral=nhtsa_dir / "v07292.146")
+    assert p.channel_names == ("x", "y")
+    assert p.fs_hz == pytest.approx(12_500.0)
+    assert p.meta.impact_speed_kmh == pytest.approx(113.4)
+    a = condition(p, 60).from_time_zero()
+    assert a.max() == pytest.approx(40, abs=1.5)
+
+
+def _ev5_fixture(tmp_path, n=20, interval_us=100, rows=None, header_rows=None):
+    header = (
+        "\n".join(
+            [
+                "# Source: NHTSA Vehicle Database - Test Number: 00042",
+                "----- TEST -----",
+                "V5|TEST CAR INTO BARRIER|PURPOSE|01/JAN/2020|LAB|C|R|NCA|VTB|CON|DRY|22|OTH|OTH|40.0|0|0|0|1|X",
+                "----- INSTRUMENTATION -----",
+                header_rows
+                or f"1|1|AC|NA|TUNL|XG|SEC|G'S|2800|MFG|01/JAN/2020|800|1|40.0|-5|{n - 6}|{interval_us}|AM|P|TUNNEL X",
+            ]
+        )
+        + "\n"
+    )
+    write(tmp_path / "v00042.EV5", header)
+    if rows is None:
+        rows = "".join(f"{(k - 5) * interval_us * 1e-6:.6f}\t{-k * 0.5:.4f}\n" for k in range(n))
+    return write(tmp_path / "v00042.001", rows)
+
+
+def test_ev5_synthetic_good(tmp_path):
+    p = load_pulse(_ev5_fixture(tmp_path))
+    assert p.t0_index == 5 and p.x_g[7] == pytest.approx(3.5)  # negated: -3.5 in the file
+
+
+@pytest.mark.parametrize(
+    ("rows", "match"),
+    [
+        ("0.0\t1\n", "samples where the header promises"),
+        ("".join(f"{(k - 5) * 1e-4:.6f}\t{k}\n" for k in range(19)), "truncated or padded"),
+        (
+            "".join(f"{(k - 5) * 1e-4:.6f}\t{'x' if k == 3 else k}\n" for k in range(20)),
+            "not a number",
+        ),
+        (
+            "".join(f"{(k - 5) * 1e-4:.6f}\t{'nan' if k == 3 else k}\n" for k in range(20)),
+            "not finite",
+        ),
+        ("".join(f"{(k - 5) * 2e-4:.6f}\t{k}\n" for k in range(20)), "does not match the header"),
+        ("".join(f"{(k - 5) * 1e-4:.6f}\t{k}\t9\n" for k in range(20)), "where 2 expected"),
+    ],
+)
+def test_ev5_bad_channel_files(tmp_path, rows, match):
+    with pytest.raises(PulseFormatError, match=match):
+        load_pulse(_ev5_fixture(tmp_path, rows=rows))
+
+
+def test_ev5_missing_header_and_unknown_curve(tmp_path):
+    path = write(tmp_path / "v00099.001", "0.0\t1\n")
+    with pytest.raises(PulseFormatError, match="no EV5 header"):
+        load_pulse(path)
+    ch = _ev5_fixture(tmp_path)
+    other = ch.with_suffix(".007")
+    other.write_text(ch.read_text())
+    with pytest.raises(PulseFormatError, match="curve 7 is not in the header"):
+        load_pulse(other)
+
+
+def test_ev5_bad_instrumentation_line(tmp_path):
+    with pytest.raises(PulseFormatError, match="INSTRUMENTATION"):
+        load_pulse(_ev5_fixture(tmp_path, header_rows="1|1|AC|NA"))
+
+
+# ---- ISO-MME ------------------------------------------------------------------------------
+
+
+def _mme_field(name, value):
+    return f"{name:<28s}:{value}"
+
+
+def make_mme(tmp_path, n=30, dt=1e-4, t_first=-0.001, unit="m/s**2", values=None, n_header=None):
+    root = tmp_path / "T0001"
+    (root / "Channel").mkdir(parents=True)
+    write(
+        root / "T0001.mme",
+        "\n".join(
+            [
+                _mme_field("Data format edition number", "1.6"),
+                _mme_field("Laboratory name", "Test lab"),
+                _mme_field("Test number", "T0001"),
+                _mme_field("Type of the test", "FULL FRONTAL"),
+                _mme_field("Name of test object 1", "Generic sedan"),
+                _mme_field("Velocity test object 1", "15.6"),
+            ]
+        )
+        + "\n",
+    )
+    write(
+        root / "Channel" / "T0001.chn",
+        "\n".join(
+            [
+                _mme_field("Instrumentation standard", "ISO 6487"),
+                _mme_field("Number of channels", "1"),
+                _mme_field("Name of channel 001", "10TUNL000000ACXP / vehicle tunnel X"),
+            ]
+        )
+        + "\n",
+    )
+    values = values if values is not None else [f"{-9.80665 * k:.5f}" for k in range(n)]
+    write(
+        root / "Channel" / "T0001.001",
+        "\n".join(
+            [
+                _mme_field("Instrumentation standard", "ISO 6487"),
+                _mme_field("Channel code", "10TUNL000000ACXP"),
+                _mme_field("Name of the channel", "Vehicle tunnel acceleration X"),
+                _mme_field("Direction", "X"),
+                _mme_field("Unit", unit),
+                _mme_field("Time of first sample", f"{t_first}"),
+                _mme_field("Sampling interval", f"{dt}"),
+                _mme_field("Number of samples", f"{n_header or n}"),
+                *values,
+            ]
+        )
+        + "\n",
+    )
+    return root
+
+
+def test_mme_good_by_test_file_and_by_channel_file(tmp_path):
+    root = make_mme(tmp_path)
+    p = load_pulse(root / "T0001.mme")
+    assert p.fs_hz == pytest.approx(10_000.0)
+    assert p.t0_index == 10
+    assert p.x_g[4] == pytest.approx(4.0)  # m/s^2 -> g, X negated
+    assert p.meta.impact_speed_kmh == pytest.approx(15.6 * 3.6)
+    assert p.meta.vehicle == "Generic sedan"
+    q = load_pulse(root / "Channel" / "T0001.001")
+    assert np.array_equal(p.accel_g, q.accel_g)
+    r = load_mme(root / "T0001.mme", channel="10TUNL000000ACXP")
+    assert np.array_equal(p.accel_g, r.accel_g)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(n_header=40), "where the header says 40"),
+        (dict(values=["1.0"] * 10 + ["oops"] + ["1.0"] * 19), "not a number"),
+        (dict(values=["1.0"] * 10 + ["nan"] + ["1.0"] * 19), "not finite"),
+        (dict(unit="volts"), "not an acceleration unit"),
+        (dict(dt=0), "not positive"),
+        (dict(t_first=0.5), "time zero is outside"),
+    ],
+)
+def test_mme_bad(tmp_path, kwargs, match):
+    root = make_mme(tmp_path, **kwargs)
+    with pytest.raises(PulseFormatError, match=match):
+        load_pulse(root / "T0001.mme")
+
+
+def test_mme_not_an_mme_file(tmp_path):
+    with pytest.raises(PulseFormatError, match="not an ISO-MME"):
+        load_pulse(write(tmp_path / "x.mme", "hello : world\n"))
+
+
+# ---- TDMS ---------------------------------------------------------------------------------
+
+
+def make_tdms(path, data, props):
+    from nptdms import ChannelObject, TdmsWriter
+
+    with TdmsWriter(path) as w:
+        w.write_segment(
+            [ChannelObject("Vehicle", "TunnelX", np.asarray(data, dtype=float), properties=props)]
+        )
+    return path
+
+
+def test_tdms_good(tmp_path):
+    path = make_tdms(
+        tmp_path / "t.tdms",
+        -np.arange(100) * 0.1,
+        {"wf_increment": 1e-4, "wf_start_offset": -0.002, "unit_string": "g"},
+    )
+    p = load_pulse(path, channel="Vehicle/TunnelX")
+    assert p.fs_hz == pytest.approx(10_000.0) and p.t0_index == 20
+    assert p.x_g[30] == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize(
+    ("props", "data", "match"),
+    [
+        ({"wf_start_offset": 0.0}, np.ones(10), "no wf_increment"),
+        ({"wf_increment": 1e-4}, [1.0, np.nan, 1.0], "non-finite"),
+        ({"wf_increment": 1e-4, "unit_string": "V"}, np.ones(10), "not an acceleration unit"),
+        ({"wf_increment": -1.0}, np.ones(10), "not positive"),
+    ],
+)
+def test_tdms_bad(tmp_path, props, data, match):
+    path = make_tdms(tmp_path / "t.tdms", data, props)
+    with pytest.raises(PulseFormatError, match=match):
+        load_pulse(path)
+
+
+def test_tdms_garbage_and_unknown_channel(tmp_path):
+    with pytest.raises(PulseFormatError, match="not a readable TDMS"):
+        load_pulse(write(tmp_path / "g.tdms", "not tdms at all"))
+    path = make_tdms(tmp_path / "t.tdms", np.ones(10), {"wf_increment": 1e-4})
+    with pytest.raises(PulseFormatError, match="no channel 'nope'"):
+        load_tdms(path, channel="nope")
