@@ -46,3 +46,29 @@ def plot_pulse(
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_dbc(sensors, path: str, points=None) -> None:
+    """Damage boundary curves (delta-V against square-pulse level) of BallInTubeSensors;
+    ``points``: optional (delta_v_mps, level_g, label, fired) to place cases on the plane."""
+    import numpy as np
+
+    from sensing.bit import damage_boundary_curve, dbc_closed_form
+
+    levels = np.geomspace(5.5, 150, 40)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for label, s in sensors:
+        ax.plot(damage_boundary_curve(s, levels), levels, lw=1.5, label=f"{label} (simulated)")
+        ax.plot(dbc_closed_form(s, levels), levels, ls=":", lw=1.0, label=f"{label} closed form")
+    for dv, g, lab, fired in points or []:
+        ax.plot(dv, g, "o" if fired else "x", color="tab:red" if fired else "tab:gray", ms=4)
+        ax.annotate(lab, (dv, g), fontsize=6)
+    ax.set_xlabel("delta-V of the square pulse [m/s]")
+    ax.set_ylabel("level [g]")
+    ax.set_yscale("log")
+    ax.set_xlim(0, 25)
+    ax.legend(fontsize=8)
+    ax.set_title("Ball-in-tube damage boundary curves (closes to the right of a curve)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -92,21 +92,56 @@ class FrontModel:
         )
 
 
+# The front: a stiff first centimetres (bumper beam) rising to a crash-box force plateau of about
+# 2 g, which is what absorbs a low-speed impact, then the rails, the engine against the firewall.
+# Fitted so that the 35.5 mph frontal matches NHTSA test 10146 (crossmember X, CFC60): delta-V
+# 1.9 / 3.6 / 5.5 / 10.4 km/h at 10 / 15 / 20 / 30 ms (test: 1.3 / 4.6 / 7.2 / 13.0), RTTF 18.8 ms
+# (17.3), peak 44 g at 65 ms (45 g at 63 ms), 65 km/h (66), crush 740 mm (752). A smooth force law
+# does not reproduce the test's early crash-box spike (23 g at 15 ms).
 FRONT_RIGID = FrontModel(
-    (CrushZone(0.12, 2.6e5), CrushZone(0.45, 0.85e6), CrushZone(9.0, 1.05e6)),
+    (
+        CrushZone(0.02, 1.4e6),
+        CrushZone(0.10, 0.85e5),
+        CrushZone(0.18, 0.85e6),
+        CrushZone(0.45, 0.42e6),
+        CrushZone(9.0, 1.34e6),
+    ),
+    damping_n_s_per_m=1500.0,
 )
-FRONT_ANGULAR = FrontModel(
-    (CrushZone(0.15, 2.2e5), CrushZone(0.50, 0.95e6), CrushZone(9.0, 1.3e6)), ring_rel=0.3
+FRONT_ANGULAR = FrontModel(  # one side loads first: softer and longer
+    (
+        CrushZone(0.02, 1.2e6),
+        CrushZone(0.12, 0.8e5),
+        CrushZone(0.22, 0.65e6),
+        CrushZone(0.50, 0.35e6),
+        CrushZone(9.0, 1.1e6),
+    ),
+    damping_n_s_per_m=1500.0,
+    ring_rel=0.3,
 )
 FRONT_ODB = FrontModel(  # one rail into honeycomb: soft, long
-    (CrushZone(0.20, 2.0e5), CrushZone(0.65, 0.55e6), CrushZone(9.0, 1.4e6)), ring_rel=0.3
+    (
+        CrushZone(0.02, 1.0e6),
+        CrushZone(0.14, 0.7e5),
+        CrushZone(0.30, 0.4e6),
+        CrushZone(0.70, 0.35e6),
+        CrushZone(9.0, 1.2e6),
+    ),
+    damping_n_s_per_m=1500.0,
+    ring_rel=0.3,
 )
 FRONT_POLE = FrontModel(  # soft then stiff: fascia and bumper wrap the pole, then the engine
-    (CrushZone(0.30, 2.4e5), CrushZone(0.42, 0.6e6), CrushZone(9.0, 2.6e6)),
+    (CrushZone(0.02, 1.0e6), CrushZone(0.30, 0.6e5), CrushZone(0.42, 0.5e6), CrushZone(9.0, 2.2e6)),
+    damping_n_s_per_m=1500.0,
     burst_g_per_mps=0.9,
 )
-FRONT_UNDERRIDE = FrontModel(  # hood under the trailer bed, then the A-pillars and cowl
-    (CrushZone(0.35, 3.2e5), CrushZone(9.0, 2.2e6)), ring_rel=0.25, burst_g_per_mps=1.0
+FRONT_UNDERRIDE = (
+    FrontModel(  # bumper overrides the trailer's guard, then hood and engine engage it
+        (CrushZone(0.02, 1.0e6), CrushZone(0.25, 0.8e5), CrushZone(9.0, 1.6e6)),
+        damping_n_s_per_m=1500.0,
+        ring_rel=0.25,
+        burst_g_per_mps=1.0,
+    )
 )
 
 

@@ -1,0 +1,94 @@
+"""What ``acu show --algorithms`` reports: each path against its threshold, and the decision."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sensing.analysis import summarise
+from sensing.calibration import load_calibration
+from sensing.discriminator import PATHS, Decision, discriminate_pulse
+from sensing.pulse import Pulse
+
+
+def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
+    ttf = d.ttf_ms
+    return {
+        "belt": "belted" if d.belted else "unbelted",
+        "deployed": d.deployed,
+        "ttf_ms": ttf,
+        "ttf_wakeup_ms": d.ms_from_wake(d.fire_index),
+        "rttf_ms": rttf_ms,
+        "margin_ms": None if (ttf is None or rttf_ms is None) else rttf_ms - ttf,
+        "stages": {k: d.ms_from_t0(v) for k, v in d.stages.items()},
+        "paths": {
+            p: {"fired": d.paths[p] is not None, "t_ms": d.ms_from_t0(d.paths[p])} for p in PATHS
+        },
+        "safing": {"armed": d.safing_index is not None, "t_ms": d.ms_from_t0(d.safing_index)},
+        "wakeup_ms": d.ms_from_t0(d.wake_index),
+        "faults": list(d.faults),
+    }
+
+
+def algorithms_report(
+    pulse: Pulse, calibration: str | None, belted: bool, plot: str | None
+) -> dict:
+    cal = load_calibration(calibration)
+    d = discriminate_pulse(pulse, cal, belted)
+    out = decision_dict(d, summarise(pulse)["rttf_ms"])
+    blocked = (d.traces["guard_excess_g"] > d.traces["guard_limit_g"]) & (d.traces["awake"] > 0)
+    out["abuse_blocked_ms"] = float(np.count_nonzero(blocked) * 1000.0 / d.fs_hz)
+    out["calibration"] = {"name": cal.name, "sha256": cal.sha256()}
+    if plot:
+        plot_algorithms(d, out, cal, pulse.meta.name, plot)
+    return out
+
+
+def plot_algorithms(d: Decision, out: dict, cal, name: str, path: str) -> None:
+    from acu.plots import plt
+
+    t = (np.arange(d.traces["corr_g"].size) - d.t0_index) * 1000.0 / d.fs_hz
+    th = cal.thresholds(d.belted)
+    tr = d.traces
+    panels = [
+        (
+            "acceleration [g]",
+            [("sample", tr["corr_g"]), ("MWA", tr["mwa_g"]), ("MWA threshold", tr["mwa_thr_g"])],
+        ),
+        (
+            "RED: dv^2/2 - k d [J/kg]",
+            [("metric", tr["red_j_per_kg"]), ("e0", np.full_like(t, th.red_e0_j_per_kg))],
+        ),
+        (
+            "FEW PRD [kW/(kg s)]",
+            [
+                ("metric", tr["prd_kw_per_kg_s"]),
+                ("threshold", np.full_like(t, th.few_prd_kw_per_kg_s)),
+            ],
+        ),
+        (
+            "eBIT / delta-V [km/h]",
+            [
+                ("eBIT", tr["bit_kmh"]),
+                ("eBIT threshold", np.full_like(t, th.bit_dv_kmh)),
+                ("delta-V", tr["dv_kmh"]),
+            ],
+        ),
+        ("guard excess [g]", [("excess", tr["guard_excess_g"]), ("limit", tr["guard_limit_g"])]),
+    ]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 11), sharex=True)
+    for ax, (label, series) in zip(axes, panels, strict=True):
+        for lab, y in series:
+            ax.plot(t, y, lw=1.0, label=lab)
+        ax.set_ylabel(label, fontsize=8)
+        ax.legend(fontsize=7, loc="upper left")
+        if out["rttf_ms"] is not None:
+            ax.axvline(out["rttf_ms"], color="tab:red", ls="--", lw=0.8)
+        if out["ttf_ms"] is not None:
+            ax.axvline(out["ttf_ms"], color="tab:green", lw=0.8)
+    axes[-1].set_xlabel("time from first contact [ms] (red dashed: RTTF, green: first stage)")
+    hi = max(150.0, (out["ttf_ms"] or 0) + 50)
+    axes[-1].set_xlim(t[0], min(t[-1], hi))
+    axes[0].set_title(f"{name}: {'DEPLOY' if out['deployed'] else 'no deploy'} ({out['belt']})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,268 @@
+"""The procedure that produced the default calibration: a reproducible coordinate search.
+
+Cases: every library pulse with a must-fire or must-not-fire class (may-fire carries no
+requirement), sampled through the module's sensor model, unbelted. Score of a calibration: the
+smallest normalised margin over all cases,
+
+* must-fire: ``(RTTF - TTF) / 10 ms`` (a miss counts as -10, i.e. -100 ms);
+* must-not-fire: ``(1 - closeness) / 0.3``, where closeness is the largest ratio of a path's metric
+  to its threshold at any sample where safing was armed and the guard open (a fire counts as -1);
+
+and the search maximises it (ties broken by the mean margin): for each threshold in turn it
+tries multiplicative steps and keeps any that improves the score, until a full round changes
+nothing. Belted thresholds are the unbelted ones raised by ``BELTED_FACTOR`` (a belted occupant
+is held back by the belt; the library has no separate belted ground truth).
+
+Run ``python -m sensing.calibrate [OUT.toml]``; it prints the margins and writes the file.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .analysis import summarise
+from .calibration import _RANGES, _THRESHOLD_RANGES, Calibration, Thresholds
+from .discriminator import Decision, discriminate_sampled, module_model
+from .library import LIBRARY
+from .sensor import SampledPulse, sample
+
+BELTED_FACTOR = 1.25
+STEPS = (0.5, 0.8, 0.9, 0.97, 1.03, 1.1, 1.25, 2.0)
+SEARCHED = (
+    *(f"mwa_table_g[{i}]" for i in range(7)),
+    "red_slope_g",
+    "red_e0_j_per_kg",
+    "few_prd_kw_per_kg_s",
+    "few_min_dv_kmh",
+    "bit_bias_g",
+    "bit_dv_kmh",
+    "guard_base_g",
+    "guard_slope_g_per_kmh",
+)
+# thresholds that make a fire easier when raised (the others make it harder)
+_EASIER_WHEN_RAISED: set[str] = set()
+
+
+def get_param(th: Thresholds, name: str) -> float:
+    if "[" in name:
+        base, idx = name[:-1].split("[")
+        return getattr(th, base)[int(idx)]
+    return getattr(th, name)
+
+
+def set_param(th: Thresholds, name: str, value: float) -> Thresholds:
+    if "[" in name:
+        base, idx = name[:-1].split("[")
+        table = list(getattr(th, base))
+        table[int(idx)] = value
+        return replace(th, **{base: tuple(table)})
+    return replace(th, **{name: value})
+
+
+@dataclass
+class Case:
+    name: str
+    expected: str
+    sampled: SampledPulse
+    rttf_ms: float | None
+
+
+# Real crash tests added to the calibration set when the data folder is present: NHTSA 10146
+# (NCAP 57 km/h rigid barrier, air bags deployed in the test) is a must-fire by any standard.
+NHTSA_MUST_FIRE = ("v10146.093", "v10146.094")
+NHTSA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "nhtsa"
+
+
+def nhtsa_cases(cal: Calibration, folder: Path = NHTSA_DIR) -> list[Case]:
+    from .io import load_pulse
+
+    out = []
+    for name in NHTSA_MUST_FIRE:
+        path = folder / name
+        if path.exists():
+            p = load_pulse(path)
+            out.append(
+                Case(
+                    p.meta.name, "must-fire", sample(p, module_model(cal)), summarise(p)["rttf_ms"]
+                )
+            )
+    return out
+
+
+def library_cases(cal: Calibration, with_nhtsa: bool = True) -> list[Case]:
+    cases = []
+    model = module_model(cal)
+    for e in LIBRARY.values():
+        if e.expected == "may-fire":
+            continue
+        p = e.pulse()
+        cases.append(Case(e.name, e.expected, sample(p, model), summarise(p)["rttf_ms"]))
+    return cases + (nhtsa_cases(cal) if with_nhtsa else [])
+
+
+def closeness(d: Decision, th: Thresholds, cal: Calibration) -> float:
+    """Largest metric/threshold ratio of any enabled path where it could have fired."""
+    t = d.traces
+    ok = (t["armed"] > 0) & (t["awake"] > 0)
+    ok &= ~(t["guard_excess_g"] > t["guard_limit_g"]) if cal.guard.enabled else True
+    if not ok.any():
+        return 0.0
+    dvk = t["dv_kmh"][ok]
+    ratios = []
+    if cal.mwa.enabled:
+        ratios.append(np.max(t["mwa_g"][ok] / t["mwa_thr_g"][ok]))
+    if cal.red.enabled:
+        ratios.append(
+            np.max(
+                (0.5 * (dvk / 3.6) ** 2)
+                / (th.red_e0_j_per_kg + th.red_slope_g * 9.80665 * t["d_mm"][ok] / 1000)
+            )
+        )
+    if cal.bit.enabled:
+        ratios.append(np.max(t["bit_kmh"][ok]) / th.bit_dv_kmh)
+    if cal.few.enabled:
+        gate = np.clip(dvk / max(th.few_min_dv_kmh, 1e-6), 0, 1)
+        ratios.append(np.max(t["prd_kw_per_kg_s"][ok] * gate) / th.few_prd_kw_per_kg_s)
+    return float(max(ratios)) if ratios else 0.0
+
+
+def margins(
+    cal: Calibration, cases: list[Case], belted: bool = False
+) -> list[tuple[str, float, Decision]]:
+    th = cal.thresholds(belted)
+    out = []
+    for c in cases:
+        d = discriminate_sampled(c.sampled, cal, belted)
+        if c.expected == "must-fire":
+            if d.deployed:
+                m = (c.rttf_ms - d.ttf_ms) / 10.0
+            else:  # graded: how close the paths came (ratio 1 = at threshold)
+                m = -10.0 + min(closeness(d, th, cal), 1.0)
+        else:
+            m = (1.0 - closeness(d, th, cal)) / 0.3
+            if d.deployed:
+                m = min(m, -1.0 / 0.3) - 1.0
+        out.append((c.name, m, d))
+    return out
+
+
+def score(cal: Calibration, cases: list[Case]) -> tuple[int, float, float, float]:
+    """(-failures, -total shortfall, smallest margin, mean margin): compared as a tuple."""
+    ms = np.array([m for _, m, _ in margins(cal, cases)])
+    return (
+        -int(np.sum(ms < 0)),
+        float(np.sum(np.minimum(ms, 0.0))),
+        float(ms.min()),
+        float(ms.mean()),
+    )
+
+
+def with_belted(cal: Calibration) -> Calibration:
+    b = cal.unbelted
+    for f in SEARCHED:
+        v = get_param(b, f)
+        lo, hi = _THRESHOLD_RANGES[f.split("[")[0]]
+        raised = v / BELTED_FACTOR if f in _EASIER_WHEN_RAISED else v * BELTED_FACTOR
+        b = set_param(b, f, round(min(max(raised, lo), hi), 4))
+    return replace(cal, belted=b)
+
+
+# shared (belt-independent) parameters the search also moves: (section, field)
+SHARED = (
+    ("safing", "bias_g"),
+    ("safing", "dv_kmh"),
+    ("wakeup", "threshold_g"),
+    ("mwa", "window_ms"),
+    ("few", "window_ms"),
+)
+# windows move in whole module samples (0.5 ms at 2 kHz)
+_SAMPLE_QUANTISED = {"mwa.window_ms", "few.window_ms"}
+
+
+def _params(cal: Calibration) -> list[str]:
+    return [*SEARCHED, *(f"{a}.{b}" for a, b in SHARED)]
+
+
+def _get(cal: Calibration, name: str) -> float:
+    if "." in name:
+        sec, f = name.split(".")
+        return getattr(getattr(cal, sec), f)
+    return get_param(cal.unbelted, name)
+
+
+def _set(cal: Calibration, name: str, value: float) -> Calibration:
+    value = float(round(value, 4))
+    if "." in name:
+        sec, f = name.split(".")
+        lo, hi = _RANGES[name]
+        if name in _SAMPLE_QUANTISED:
+            step_ms = 1000.0 / cal.module.fs_hz
+            value = max(round(value / step_ms), 2) * step_ms
+        return replace(cal, **{sec: replace(getattr(cal, sec), **{f: min(max(value, lo), hi)})})
+    lo, hi = _THRESHOLD_RANGES[name.split("[")[0]]
+    return replace(cal, unbelted=set_param(cal.unbelted, name, min(max(value, lo), hi)))
+
+
+def _descend(best: Calibration, best_score, cases, max_rounds: int):
+    for _ in range(max_rounds):
+        changed = False
+        for name in _params(best):
+            for step in STEPS:
+                trial = _set(best, name, _get(best, name) * step)
+                s = score(trial, cases)
+                if s > best_score:
+                    best, best_score, changed = trial, s, True
+        if not changed:
+            break
+    return best, best_score
+
+
+def search(
+    start: Calibration,
+    cases: list[Case],
+    max_rounds: int = 6,
+    restarts: int = 6,
+    seed: int = 2026,
+    log=print,
+) -> Calibration:
+    """Coordinate descent from ``start``, then ``restarts`` seeded random perturbations of the
+    best point (each parameter scaled by a factor in [0.75, 1.33]) each followed by descent;
+    the best result wins. Deterministic for a given seed."""
+    rng = np.random.default_rng(seed)
+    best, best_score = _descend(start, score(start, cases), cases, max_rounds)
+    log(
+        f"descent: failures {-best_score[0]}, min margin {best_score[2]:.3f}, mean {best_score[3]:.3f}"
+    )
+    for r in range(restarts):
+        trial = best
+        for name in _params(best):
+            trial = _set(trial, name, _get(trial, name) * float(np.exp(rng.uniform(-0.29, 0.29))))
+        cand, cand_score = _descend(trial, score(trial, cases), cases, max_rounds)
+        if cand_score > best_score:
+            best, best_score = cand, cand_score
+        log(
+            f"restart {r + 1}: failures {-best_score[0]}, min margin {best_score[2]:.3f}, mean {best_score[3]:.3f}"
+        )
+    return with_belted(best)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    out = argv[0] if argv else "default_calibration.toml"
+    start = Calibration(name="default")
+    cases = library_cases(start)
+    cal = search(start, cases)
+    cal = replace(cal, name="default")
+    for name, m, d in margins(cal, cases):
+        print(f"  {name:20s} margin {m:7.3f}  ttf {d.ttf_ms}")
+    cal.save(out)
+    print(f"written {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,317 @@
+"""The complete fire decision as a floating-point reference (numpy, one event at a time).
+
+It runs on what the module samples (``SampledPulse.accel_g``: the ADC counts times the LSB) and
+follows the firmware's semantics exactly, so that the two differ only by arithmetic:
+
+* **offset tracking while asleep**: ``corr[k] = raw[k] - off[k-1]``; while asleep
+  ``off[k] = off[k-1] + alpha (raw[k] - off[k-1])``, alpha = 2**-offset.gain_shift; frozen awake.
+* **wake-up** at the first sample with ``corr >= wakeup.threshold_g``: the firmware's time zero.
+  **Reset** (when not deployed) once awake for ``max_awake_ms``, or when the MWA has stayed
+  below ``quiet_g`` (in magnitude) for ``quiet_ms``; the offset tracker then resumes.
+* integrators from wake-up, rectangle rule: ``dv[k] = g0 dt sum corr``, ``d[k] = dt sum dv``.
+* paths (each a condition per sample; a path "fires" at its first true sample):
+  - MWA: trailing N-sample mean >= a velocity-dependent threshold: the table ``mwa_table_g``
+    at ``mwa.dv_breakpoints_kmh``, linear in between and constant beyond the ends;
+  - RED (sensing form): ``dv^2/2 - red_slope g0 d >= e0`` (the trajectory in the (d, dv^2/2)
+    plane crosses a line), dv > 0;
+  - FEW: power rate density at the sliding window's centre (``sensing.few``) >= threshold, dv >=
+    min, optionally with the soft-then-stiff sign pattern (a_1 > 0, a_2 < 0);
+  - eBIT: ``s = max(0, s + (corr - bias) g0 dt)`` >= dv threshold (the heavily damped BIT);
+* abuse guard: excess curve length over its window > ``guard_base + guard_slope dv_kmh`` blocks;
+* safing (independent of wake-up and of the crash paths): its own biased integrator on the same
+  channel, armed for ``dwell_ms`` after it last reached ``safing.dv_kmh``;
+* first stage: first sample where (any enabled path) AND safing AND NOT guard AND data valid;
+  latched. Second stage: dv >= stage2_dv within stage2_window after the first. Pretensioner
+  (belted only): dv >= pretensioner_dv with safing and no guard, or with the first stage.
+
+Sample windows and the MWA/FEW/guard buffers run continuously (asleep too), as in the firmware.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal
+
+from .calibration import Calibration, Thresholds
+from .curve_length import curve_length_segments_g
+from .few import sliding_few, sliding_prd
+from .kinematics import G0
+from .pulse import Pulse
+from .sensor import AccelerometerModel, SampledPulse, sample
+
+PATHS = ("mwa", "red", "few", "bit")
+STAGES = ("pretensioner", "first", "second")
+
+
+@dataclass
+class Decision:
+    fs_hz: float
+    t0_index: int
+    belted: bool
+    fire_index: int | None
+    wake_index: int | None
+    stages: dict[str, int | None]
+    paths: dict[str, int | None]
+    safing_index: int | None
+    events: list[tuple[int, int]]
+    traces: dict[str, np.ndarray] = field(repr=False)
+    faults: list[str] = field(default_factory=list)
+
+    @property
+    def deployed(self) -> bool:
+        return self.fire_index is not None
+
+    def ms_from_t0(self, index: int | None) -> float | None:
+        return None if index is None else 1000.0 * (index - self.t0_index) / self.fs_hz
+
+    def ms_from_wake(self, index: int | None) -> float | None:
+        if index is None or self.wake_index is None:
+            return None
+        return 1000.0 * (index - self.wake_index) / self.fs_hz
+
+    @property
+    def ttf_ms(self) -> float | None:
+        return self.ms_from_t0(self.fire_index)
+
+
+def module_model(cal: Calibration, **overrides) -> AccelerometerModel:
+    m = cal.module
+    return AccelerometerModel(range_g=m.range_g, bits=m.bits, fs_hz=m.fs_hz, **overrides)
+
+
+def lindley(increments: np.ndarray) -> np.ndarray:
+    """``s[k] = max(0, s[k-1] + inc[k])`` with s[-1] = 0, without a Python loop."""
+    c = np.cumsum(increments)
+    return c - np.minimum(0.0, np.minimum.accumulate(c))
+
+
+def trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    hi = np.arange(1, x.size + 1)
+    return (c[hi] - c[np.maximum(hi - n, 0)]) / n
+
+
+def trailing_sum(x: np.ndarray, n: int) -> np.ndarray:
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    hi = np.arange(1, x.size + 1)
+    return c[hi] - c[np.maximum(hi - n, 0)]
+
+
+def _first(mask: np.ndarray, start: int = 0, stop: int | None = None) -> int | None:
+    idx = np.flatnonzero(mask[start:stop])
+    return None if idx.size == 0 else int(idx[0]) + start
+
+
+class _Awake:
+    """Metrics of one awake stretch starting at wake index ``w`` (arrays over [w, n))."""
+
+    def __init__(
+        self,
+        corr: np.ndarray,
+        w: int,
+        cal: Calibration,
+        th: Thresholds,
+        fs: float,
+        seg_g: np.ndarray,
+        coeffs: np.ndarray | None,
+    ):
+        dt = 1.0 / fs
+        a = corr[w:]
+        self.dv = np.cumsum(a) * G0 * dt
+        self.d = np.cumsum(self.dv) * dt
+        dv_kmh = self.dv * 3.6
+        self.dv_kmh = dv_kmh
+        n_mwa = cal.samples(cal.mwa.window_ms)
+        self.mwa = trailing_mean(corr, n_mwa)[w:]
+        self.mwa_thr = np.interp(dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
+        self.red = 0.5 * self.dv**2 - th.red_slope_g * G0 * self.d
+        self.bit = lindley((a - th.bit_bias_g) * G0 * dt) * 3.6
+        self.guard_excess = trailing_sum(seg_g, cal.samples(cal.guard.window_ms))[w:]
+        self.guard_limit = th.guard_base_g + th.guard_slope_g_per_kmh * dv_kmh
+        cond = {
+            "mwa": self.mwa >= self.mwa_thr,
+            "red": (self.red >= th.red_e0_j_per_kg) & (self.dv > 0),
+            "bit": self.bit >= th.bit_dv_kmh,
+        }
+        if coeffs is not None:
+            n_few = cal.samples(cal.few.window_ms)
+            self.prd = sliding_prd(coeffs[w:], self.dv, n_few, fs) / 1000.0
+            c_few = (self.prd >= th.few_prd_kw_per_kg_s) & (dv_kmh >= th.few_min_dv_kmh)
+            if cal.few.require_soft_then_stiff and coeffs.shape[1] >= 2:
+                c_few &= (coeffs[w:, 0] > 0) & (coeffs[w:, 1] < 0)
+            cond["few"] = c_few
+        else:
+            self.prd = np.zeros_like(a)
+            cond["few"] = np.zeros(a.size, dtype=bool)
+        enabled = {
+            "mwa": cal.mwa.enabled,
+            "red": cal.red.enabled,
+            "few": cal.few.enabled,
+            "bit": cal.bit.enabled,
+        }
+        self.cond = {p: (c if enabled[p] else np.zeros_like(c)) for p, c in cond.items()}
+        self.blocked = (
+            (self.guard_excess > self.guard_limit) if cal.guard.enabled else np.zeros(a.size, bool)
+        )
+
+
+def discriminate(
+    accel_g: np.ndarray,
+    fs_hz: float,
+    cal: Calibration,
+    belted: bool = False,
+    t0_index: int = 0,
+    valid: np.ndarray | None = None,
+) -> Decision:
+    """Run the reference decision on module-rate samples ``accel_g`` (g; (n,) or (channels, n),
+    channel 0 longitudinal). ``valid`` (bool per sample) marks data the front end trusts."""
+    raw = np.atleast_2d(np.asarray(accel_g, dtype=float))[0]
+    n = raw.size
+    fs = fs_hz
+    th = cal.thresholds(belted)
+    alpha = 2.0**-cal.offset.gain_shift
+    valid = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    corr = np.empty(n)
+    awake = np.zeros(n, dtype=bool)
+    max_awake = cal.samples(cal.wakeup.max_awake_ms)
+    quiet_n = cal.samples(cal.wakeup.quiet_ms)
+    n_mwa = cal.samples(cal.mwa.window_ms)
+    events: list[tuple[int, int]] = []
+    fire = wake_fire = None
+    first_wake = None
+    paths: dict[str, int | None] = {p: None for p in PATHS}
+    traces = {
+        name: np.full(n, np.nan)
+        for name in (
+            "dv_kmh",
+            "d_mm",
+            "mwa_g",
+            "mwa_thr_g",
+            "red_j_per_kg",
+            "prd_kw_per_kg_s",
+            "bit_kmh",
+            "guard_excess_g",
+            "guard_limit_g",
+        )
+    }
+    off = 0.0
+    k = 0
+    segments: list[tuple[int, int, _Awake]] = []
+    while k < n:
+        # asleep from k: y[j] = alpha raw[j] + (1 - alpha) y[j-1], y[-1] = off
+        y, _ = signal.lfilter([alpha], [1.0, -(1.0 - alpha)], raw[k:], zi=[(1.0 - alpha) * off])
+        prev = np.concatenate([[off], y[:-1]])
+        c = raw[k:] - prev
+        j = _first(c >= cal.wakeup.threshold_g)
+        if j is None:
+            corr[k:] = c
+            break
+        w = k + j
+        corr[k : w + 1] = c[: j + 1]
+        off = prev[j]
+        corr[w:] = raw[w:] - off  # provisional: the offset stays frozen while awake
+        if first_wake is None:
+            first_wake = w
+        coeffs = (
+            sliding_few(corr, fs, cal.samples(cal.few.window_ms), cal.few.n_terms)
+            if cal.few.enabled
+            else None
+        )
+        seg_g = curve_length_segments_g(corr, fs, cal.guard.kappa_g_per_ms)
+        m = _Awake(corr, w, cal, th, fs, seg_g, coeffs)
+        any_path = np.zeros(n - w, dtype=bool)
+        for cnd in m.cond.values():
+            any_path |= cnd
+        # reset (only matters if nothing fires first)
+        quiet = np.abs(trailing_mean(corr, n_mwa)[w:]) < cal.wakeup.quiet_g
+        run = trailing_sum(quiet.astype(float), quiet_n) >= quiet_n
+        r_quiet = _first(run)
+        r = min(max_awake - 1, r_quiet if r_quiet is not None else n) + w
+        r = min(r, n - 1)
+        segments.append((w, r, m))
+        armed = _safing(corr, fs, cal)
+        ok = any_path & armed[w:] & ~m.blocked & valid[w:]
+        f = _first(ok, 0, r - w + 1)
+        if f is not None:
+            fire = w + f
+            wake_fire = w
+            awake[w:] = True
+            events.append((w, n - 1))
+            break
+        awake[w : r + 1] = True
+        events.append((w, r))
+        k = r + 1
+    armed = _safing(corr, fs, cal)
+    # traces and per-path first crossings over the awake stretches
+    for w, r, m in segments:
+        end = n if (fire is not None and w == wake_fire) else r + 1
+        sl = slice(w, end)
+        ln = end - w
+        traces["dv_kmh"][sl] = m.dv_kmh[:ln]
+        traces["d_mm"][sl] = m.d[:ln] * 1000.0
+        traces["mwa_g"][sl] = m.mwa[:ln]
+        traces["mwa_thr_g"][sl] = m.mwa_thr[:ln]
+        traces["red_j_per_kg"][sl] = m.red[:ln]
+        traces["prd_kw_per_kg_s"][sl] = m.prd[:ln]
+        traces["bit_kmh"][sl] = m.bit[:ln]
+        traces["guard_excess_g"][sl] = m.guard_excess[:ln]
+        traces["guard_limit_g"][sl] = m.guard_limit[:ln]
+        for p in PATHS:
+            hit = _first(m.cond[p], 0, ln)
+            if hit is not None and paths[p] is None:
+                paths[p] = w + hit
+    stages: dict[str, int | None] = {s: None for s in STAGES}
+    if fire is not None:
+        stages["first"] = fire
+        m = next(mm for ww, _, mm in segments if ww == wake_fire)
+        w = wake_fire
+        win = cal.samples(cal.stages.stage2_window_ms)
+        s2 = _first(m.dv_kmh >= cal.stages.stage2_dv_kmh, fire - w, fire - w + win + 1)
+        stages["second"] = None if s2 is None else w + s2
+    if belted:
+        for w, r, m in segments:
+            end = n if (fire is not None and w == wake_fire) else r + 1
+            ok = (m.dv_kmh >= cal.stages.pretensioner_dv_kmh) & armed[w:] & ~m.blocked & valid[w:]
+            pt = _first(ok, 0, end - w)
+            cand = [
+                x
+                for x in (None if pt is None else w + pt, fire if w == wake_fire else None)
+                if x is not None
+            ]
+            if cand:
+                stages["pretensioner"] = min(cand)
+                break
+    traces["corr_g"] = corr
+    traces["armed"] = armed.astype(float)
+    traces["awake"] = awake.astype(float)
+    return Decision(
+        fs_hz=fs,
+        t0_index=t0_index,
+        belted=belted,
+        fire_index=fire,
+        wake_index=wake_fire if wake_fire is not None else first_wake,
+        stages=stages,
+        paths=paths,
+        safing_index=_first(armed),
+        events=events,
+        traces=traces,
+    )
+
+
+def _safing(corr: np.ndarray, fs: float, cal: Calibration) -> np.ndarray:
+    s = lindley((corr - cal.safing.bias_g) * G0 / fs) * 3.6
+    hit = (s >= cal.safing.dv_kmh).astype(float)
+    return trailing_sum(hit, cal.samples(cal.safing.dwell_ms)) > 0
+
+
+def discriminate_sampled(sp: SampledPulse, cal: Calibration, belted: bool = False) -> Decision:
+    return discriminate(sp.accel_g, sp.fs_hz, cal, belted, sp.t0_index, valid=~sp.clipped[0])
+
+
+def discriminate_pulse(
+    pulse: Pulse, cal: Calibration, belted: bool = False, model: AccelerometerModel | None = None
+) -> Decision:
+    """The sensor model at the calibration's module rate, then the decision."""
+    return discriminate_sampled(sample(pulse, model or module_model(cal)), cal, belted)
