@@ -3,7 +3,7 @@
 It runs on what the module samples (``SampledPulse.accel_g``: the ADC counts times the LSB) and
 follows the firmware's semantics exactly, so that the two differ only by arithmetic:
 
-* **offset tracking while asleep**: ``corr[k] = raw[k] - off[k-1]``; while asleep
+* **offset tracking while asleep**: ``off[-1] = raw[0]`` (power-up), ``corr[k] = raw[k] - off[k-1]``; while asleep
   ``off[k] = off[k-1] + alpha (raw[k] - off[k-1])``, alpha = 2**-offset.gain_shift; frozen awake.
 * **wake-up** at the first sample with ``corr >= wakeup.threshold_g``: the firmware's time zero.
   **Reset** (when not deployed) once awake for ``max_awake_ms``, or when the MWA has stayed
@@ -196,7 +196,7 @@ def discriminate(
             "guard_limit_g",
         )
     }
-    off = 0.0
+    off = float(raw[0])  # power-up: the offset starts at the first sample (firmware alike)
     k = 0
     segments: list[tuple[int, int, _Awake]] = []
     while k < n:

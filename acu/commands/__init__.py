@@ -1,5 +1,5 @@
 """One module per ``acu`` subcommand, each with ``register(subparsers)`` and ``run(args)``."""
 
-from . import dbc, pulses, show, summary
+from . import dbc, pulses, run, show, summary
 
-COMMANDS = [pulses, show, summary, dbc]
+COMMANDS = [pulses, show, run, summary, dbc]

@@ -1,0 +1,555 @@
+"""The fast engine: the reference engine's step compiled with numba, bit-identical by design.
+
+Every operation of ``firmware_model.engine`` / ``paths`` / ``frontend`` is repeated here on int64
+scalars and arrays in the same order, with the same saturation (``_sat32``), C division
+(``_c_div``), floor shifts (numba's ``>>`` on signed ints is arithmetic, like Python's) and an
+exact integer square root (``_isqrt``: bit by bit, no floating point). The test suite checks
+the whole trace against the reference engine, sample for sample, on the library and on
+hypothesis-generated pulses and calibrations.
+
+Written by hand in one function because numba cannot compile the reference's classes; the
+duplication is the price of ~100x speed, and the equality test is what keeps the two together.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .intcal import SIN_HALF, IntCalibration
+from .result import PATHS, FirmwareResult
+
+I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
+N_TRACE = 28
+MAX_EVENTS = 64
+
+# parameter vector layout
+(
+    P_WAKE,
+    P_MAXAWAKE,
+    P_QUIETN,
+    P_QUIETAU,
+    P_MWA_ON,
+    P_MWA_N,
+    P_RED_ON,
+    P_RED_K,
+    P_RED_E0,
+    P_FEW_ON,
+    P_FEW_N,
+    P_FEW_K,
+    P_FEW_DIV,
+    P_FEW_THR,
+    P_FEW_MINDV,
+    P_FEW_STS,
+    P_BIT_ON,
+    P_BIT_BIAS,
+    P_BIT_DV,
+    P_GUARD_ON,
+    P_GUARD_N,
+    P_GUARD_D,
+    P_GUARD_BASE,
+    P_GUARD_SLOPE,
+    P_SAFE_BIAS,
+    P_SAFE_DV,
+    P_SAFE_DWELL,
+    P_S2_DV,
+    P_S2_WIN,
+    P_PT_DV,
+    P_BELTED,
+    P_CMIN,
+    P_CMAX,
+    P_OFFSHIFT,
+    P_SATN,
+    P_STUCKN,
+    P_MISSN,
+    P_COUNT,
+) = range(38)
+
+# result vector layout
+(
+    R_FIRED,
+    R_SECOND,
+    R_PRET,
+    R_P0,
+    R_P1,
+    R_P2,
+    R_P3,
+    R_SAFE,
+    R_FIRSTWAKE,
+    R_WAKE,
+    R_FX,
+    R_FXK,
+    R_FY,
+    R_FYK,
+    R_NEV,
+    R_COUNT,
+) = range(16)
+
+
+def pack(ic: IntCalibration):
+    p = np.zeros(P_COUNT, dtype=np.int64)
+    vals = {
+        P_WAKE: ic.wake_au,
+        P_MAXAWAKE: ic.max_awake_n,
+        P_QUIETN: ic.quiet_n,
+        P_QUIETAU: ic.quiet_au,
+        P_MWA_ON: ic.mwa_on,
+        P_MWA_N: ic.mwa_n,
+        P_RED_ON: ic.red_on,
+        P_RED_K: ic.red_k_q16,
+        P_RED_E0: ic.red_e0,
+        P_FEW_ON: ic.few_on,
+        P_FEW_N: ic.few_n,
+        P_FEW_K: ic.few_k,
+        P_FEW_DIV: ic.few_div,
+        P_FEW_THR: ic.few_prd_thr,
+        P_FEW_MINDV: ic.few_min_dv_acc,
+        P_FEW_STS: ic.few_soft_then_stiff,
+        P_BIT_ON: ic.bit_on,
+        P_BIT_BIAS: ic.bit_bias_au,
+        P_BIT_DV: ic.bit_dv_acc,
+        P_GUARD_ON: ic.guard_on,
+        P_GUARD_N: ic.guard_n,
+        P_GUARD_D: ic.guard_d_au,
+        P_GUARD_BASE: ic.guard_base_au,
+        P_GUARD_SLOPE: ic.guard_slope_q16,
+        P_SAFE_BIAS: ic.safe_bias_au,
+        P_SAFE_DV: ic.safe_dv_acc,
+        P_SAFE_DWELL: ic.safe_dwell_n,
+        P_S2_DV: ic.s2_dv_acc,
+        P_S2_WIN: ic.s2_win_n,
+        P_PT_DV: ic.pt_dv_acc,
+        P_BELTED: ic.belted,
+        P_CMIN: ic.counts_min,
+        P_CMAX: ic.counts_max,
+        P_OFFSHIFT: ic.off_shift,
+        P_SATN: ic.sat_n,
+        P_STUCKN: ic.stuck_n,
+        P_MISSN: ic.missing_n,
+    }
+    for i, v in vals.items():
+        p[i] = int(v)
+    tables = (
+        np.array(ic.mwa_bp_acc, dtype=np.int64),
+        np.array(ic.mwa_thr_au, dtype=np.int64),
+        np.array(ic.mwa_slope_q16, dtype=np.int64),
+        np.array(ic.few_table, dtype=np.int64),
+        np.array([SIN_HALF(n) for n in range(1, ic.few_k + 1)], dtype=np.int64),
+        np.array(ic.few_wj_q12, dtype=np.int64),
+        np.array(ic.few_wv_q12, dtype=np.int64),
+    )
+    return p, tables
+
+
+@njit(cache=True, inline="always")
+def _sat32(x):
+    if x < I32_MIN:
+        return I32_MIN
+    if x > I32_MAX:
+        return I32_MAX
+    return x
+
+
+@njit(cache=True, inline="always")
+def _c_div(a, b):
+    q = abs(a) // abs(b)
+    if (a < 0) != (b < 0):
+        return -q
+    return q
+
+
+@njit(cache=True, inline="always")
+def _round_shift(x, n):
+    if n <= 0:
+        return x
+    return (x + (np.int64(1) << (n - 1))) >> n
+
+
+@njit(cache=True)
+def _isqrt(x):
+    res = np.int64(0)
+    bit = np.int64(1) << 62
+    while bit > x:
+        bit >>= 2
+    while bit != 0:
+        if x >= res + bit:
+            x -= res + bit
+            res = (res >> 1) + bit
+        else:
+            res >>= 1
+        bit >>= 2
+    return res
+
+
+@njit(cache=True)
+def run_stream(
+    cx, cy, present, p, bp, thr, slope, table, sinh, wj, wv, trace, do_trace, res, events
+):
+    n = cx.shape[0]
+    cmin, cmax = p[P_CMIN], p[P_CMAX]
+    shift = p[P_OFFSHIFT]
+    quiet_au = p[P_QUIETAU]
+    mwa_n, few_n, few_k, guard_n = p[P_MWA_N], p[P_FEW_N], p[P_FEW_K], p[P_GUARD_N]
+    nbp = bp.shape[0]
+    # front ends: x and y
+    off = np.zeros(2, np.int64)
+    last = np.zeros(2, np.int64)
+    rail = np.zeros(2, np.int64)
+    stuck = np.zeros(2, np.int64)
+    miss = np.zeros(2, np.int64)
+    fault = np.zeros(2, np.int64)
+    fault_k = np.full(2, -1, np.int64)
+    powered = np.zeros(2, np.bool_)
+    mwa_ring = np.zeros(mwa_n, np.int64)
+    mwa_idx = 0
+    mwa_sum = np.int64(0)
+    few_buf = np.zeros(few_n, np.int64)
+    few_idx = 0  # index of the oldest sample
+    coeff = np.zeros(few_k, np.int64)
+    g_ring = np.zeros(guard_n, np.int64)
+    g_idx = 0
+    g_sum = np.int64(0)
+    g_prev = np.int64(0)
+    g_has_prev = False
+    g_d = p[P_GUARD_D]
+    g_d2 = g_d * g_d
+    safe_s = np.int64(0)
+    hold = np.int64(0)
+    awake = False
+    wake_k = -1
+    dv = np.int64(0)
+    d = np.int64(0)
+    dv_y = np.int64(0)
+    quiet_run = 0
+    fired_k = -1
+    second_k = -1
+    pret_k = -1
+    path_k = np.full(4, -1, np.int64)
+    safing_k = -1
+    first_wake_k = -1
+    nev = 0
+    mwa_val = np.int64(0)
+    mwa_thr = np.int64(0)
+    red_val = np.int64(0)
+    prd_val = np.int64(0)
+    bit_val = np.int64(0)
+    g_limit = np.int64(0)
+    a_ch = np.zeros(2, np.int64)
+    for k in range(n):
+        pres = present[k]
+        valid = False
+        for ch in range(2):
+            raw = np.int64(cx[k]) if ch == 0 else np.int64(cy[k])
+            clipped = False
+            if not pres:
+                miss[ch] += 1
+                if miss[ch] >= p[P_MISSN] and fault[ch] == 0:
+                    fault[ch] = 3
+                    fault_k[ch] = k
+                raw = last[ch]
+            else:
+                if not powered[ch]:
+                    off[ch] = raw << 16
+                    powered[ch] = True
+                miss[ch] = 0
+                clipped = raw <= cmin or raw >= cmax
+                if clipped:
+                    rail[ch] += 1
+                else:
+                    rail[ch] = 0
+                if rail[ch] >= p[P_SATN] and fault[ch] == 0:
+                    fault[ch] = 1
+                    fault_k[ch] = k
+            a = (raw << 8) - _round_shift(off[ch], 8)
+            if pres and awake and raw == last[ch] and abs(a) >= quiet_au:
+                stuck[ch] += 1
+                if stuck[ch] >= p[P_STUCKN] and fault[ch] == 0:
+                    fault[ch] = 2
+                    fault_k[ch] = k
+            else:
+                stuck[ch] = 0
+            last[ch] = raw
+            a_ch[ch] = a
+            if ch == 0:
+                valid = pres and (not clipped) and fault[0] == 0
+        a = a_ch[0]
+        a_y = a_ch[1]
+        if not awake:
+            if a >= p[P_WAKE]:
+                awake = True
+                wake_k = k
+                if first_wake_k < 0:
+                    first_wake_k = k
+                dv = 0
+                d = 0
+                dv_y = 0
+                quiet_run = 0
+                red_val = 0
+                bit_val = 0
+                if nev < events.shape[0]:
+                    events[nev, 0] = k
+                    events[nev, 1] = k
+                nev += 1
+            else:
+                for ch in range(2):
+                    off[ch] += _round_shift((last[ch] << 16) - off[ch], shift)
+        if awake:
+            dv = _sat32(dv + a)
+            d = _sat32(d + dv)
+            dv_y = _sat32(dv_y + a_y)
+        # continuous windows
+        mwa_sum += a - mwa_ring[mwa_idx]
+        mwa_ring[mwa_idx] = a
+        mwa_idx = mwa_idx + 1 if mwa_idx + 1 < mwa_n else 0
+        few_buf[few_idx] = a  # overwrite the oldest, which makes the next one the oldest
+        few_idx = few_idx + 1 if few_idx + 1 < few_n else 0
+        if g_has_prev:
+            da = a - g_prev
+        else:
+            da = np.int64(0)
+        g_prev = a
+        g_has_prev = True
+        seg = _isqrt(g_d2 + da * da) - g_d
+        g_sum += seg - g_ring[g_idx]
+        g_ring[g_idx] = seg
+        g_idx = g_idx + 1 if g_idx + 1 < guard_n else 0
+        s = _sat32(safe_s + a - p[P_SAFE_BIAS])
+        safe_s = s if s > 0 else 0
+        if safe_s >= p[P_SAFE_DV]:
+            hold = p[P_SAFE_DWELL]
+        armed = hold > 0
+        if hold > 0:
+            hold -= 1
+        if armed and safing_k < 0:
+            safing_k = k
+        fired_now = False
+        c0 = c1 = c2 = c3 = False
+        blocked = False
+        awake_here = awake
+        if awake_here:
+            # MWA
+            mwa_val = _c_div(mwa_sum, mwa_n)
+            if dv <= bp[0]:
+                mwa_thr = thr[0]
+            else:
+                mwa_thr = thr[nbp - 1]
+                for i in range(nbp - 1):
+                    if dv < bp[i + 1]:
+                        mwa_thr = thr[i] + (((dv - bp[i]) * slope[i]) >> 16)
+                        break
+            c0 = p[P_MWA_ON] != 0 and mwa_val >= mwa_thr
+            # RED
+            dv_s = dv >> 10
+            e = _sat32((dv_s * dv_s) >> 1)
+            kd = _sat32((p[P_RED_K] * d) >> 16)
+            red_val = _sat32(e - kd)
+            c1 = p[P_RED_ON] != 0 and dv > 0 and red_val >= p[P_RED_E0]
+            # FEW
+            a_mid = np.int64(0)
+            jerk = np.int64(0)
+            dvh = np.int64(0)
+            for t in range(few_k):
+                acc = np.int64(0)
+                for j in range(few_n):
+                    jj = few_idx + j
+                    if jj >= few_n:
+                        jj -= few_n
+                    acc += few_buf[jj] * table[t, j]
+                ct = _c_div(acc, p[P_FEW_DIV])
+                coeff[t] = ct
+                a_mid += ct * sinh[t]
+                jerk += ct * wj[t]
+                dvh += ct * wv[t]
+            dv_mid = dv - (dvh >> 12)
+            prd_val = a_mid * a_mid + (((dv_mid >> 6) * jerk) >> 6)
+            c2 = p[P_FEW_ON] != 0 and prd_val >= p[P_FEW_THR] and dv >= p[P_FEW_MINDV]
+            if c2 and p[P_FEW_STS] != 0 and few_k >= 2:
+                c2 = coeff[0] > 0 and coeff[1] < 0
+            # eBIT
+            sb = _sat32(bit_val + a - p[P_BIT_BIAS])
+            bit_val = sb if sb > 0 else 0
+            c3 = p[P_BIT_ON] != 0 and bit_val >= p[P_BIT_DV]
+            if c0 and path_k[0] < 0:
+                path_k[0] = k
+            if c1 and path_k[1] < 0:
+                path_k[1] = k
+            if c2 and path_k[2] < 0:
+                path_k[2] = k
+            if c3 and path_k[3] < 0:
+                path_k[3] = k
+            g_limit = _sat32(p[P_GUARD_BASE] + ((dv * p[P_GUARD_SLOPE]) >> 16))
+            blocked = p[P_GUARD_ON] != 0 and g_sum > g_limit
+            ok = armed and (not blocked) and valid
+            if fired_k < 0 and ok and (c0 or c1 or c2 or c3):
+                fired_k = k
+                fired_now = True
+            if fired_k >= 0 and second_k < 0 and k - fired_k <= p[P_S2_WIN] and dv >= p[P_S2_DV]:
+                second_k = k
+            if p[P_BELTED] != 0 and pret_k < 0 and (fired_now or (ok and dv >= p[P_PT_DV])):
+                pret_k = k
+            if nev - 1 < events.shape[0]:
+                events[nev - 1, 1] = k
+            if fired_k < 0:
+                if abs(mwa_val) < quiet_au:
+                    quiet_run += 1
+                else:
+                    quiet_run = 0
+                if quiet_run >= p[P_QUIETN] or k - wake_k + 1 >= p[P_MAXAWAKE]:
+                    awake = False
+        if do_trace:
+            aw = awake_here
+            tr = trace[k]
+            tr[0] = k
+            tr[1] = cx[k]
+            tr[2] = a
+            tr[3] = 1 if valid else 0
+            tr[4] = 1 if aw else 0
+            tr[5] = dv if aw else 0
+            tr[6] = d if aw else 0
+            tr[7] = mwa_val if aw else 0
+            tr[8] = mwa_thr if aw else 0
+            tr[9] = red_val if aw else 0
+            tr[10] = prd_val if aw else 0
+            tr[11] = bit_val if aw else 0
+            tr[12] = g_sum
+            tr[13] = g_limit if aw else 0
+            tr[14] = safe_s
+            tr[15] = 1 if armed else 0
+            tr[16] = 1 if c0 else 0
+            tr[17] = 1 if c1 else 0
+            tr[18] = 1 if c2 else 0
+            tr[19] = 1 if c3 else 0
+            tr[20] = 1 if blocked else 0
+            tr[21] = 1 if fired_k >= 0 else 0
+            tr[22] = 1 if second_k >= 0 else 0
+            tr[23] = 1 if pret_k >= 0 else 0
+            tr[24] = off[0]
+            tr[25] = fault[0]
+            tr[26] = fault[1]
+            tr[27] = a_y
+    res[R_FIRED] = fired_k
+    res[R_SECOND] = second_k
+    res[R_PRET] = pret_k
+    for i in range(4):
+        res[R_P0 + i] = path_k[i]
+    res[R_SAFE] = safing_k
+    res[R_FIRSTWAKE] = first_wake_k
+    res[R_WAKE] = wake_k
+    res[R_FX] = fault[0]
+    res[R_FXK] = fault_k[0]
+    res[R_FY] = fault[1]
+    res[R_FYK] = fault_k[1]
+    res[R_NEV] = nev
+
+
+@njit(cache=True)
+def run_batch(
+    cx_all, cy_all, pr_all, starts, p, bp, thr, slope, table, sinh, wj, wv, res_all, events_all
+):
+    """Many streams, one after another (one core); ``starts`` has len(streams) + 1 offsets."""
+    dummy = np.zeros((1, N_TRACE), np.int64)
+    for s in range(starts.shape[0] - 1):
+        a, b = starts[s], starts[s + 1]
+        run_stream(
+            cx_all[a:b],
+            cy_all[a:b],
+            pr_all[a:b],
+            p,
+            bp,
+            thr,
+            slope,
+            table,
+            sinh,
+            wj,
+            wv,
+            dummy,
+            False,
+            res_all[s],
+            events_all[s],
+        )
+
+
+_FAULT_NAMES = {1: "saturation", 2: "stuck", 3: "timeout"}
+
+
+def _result(
+    ic: IntCalibration, res: np.ndarray, events: np.ndarray, n: int, t0_index: int
+) -> FirmwareResult:
+    def opt(v):
+        return None if v < 0 else int(v)
+
+    fired = int(res[R_FIRED])
+    wake = int(res[R_WAKE]) if fired >= 0 else int(res[R_FIRSTWAKE])
+    nev = min(int(res[R_NEV]), events.shape[0])
+    faults = []
+    for ch, fi, ki in (("x", R_FX, R_FXK), ("y", R_FY, R_FYK)):
+        if res[fi]:
+            faults.append(
+                {"channel": ch, "fault": _FAULT_NAMES[int(res[fi])], "index": int(res[ki])}
+            )
+    return FirmwareResult(
+        fs_hz=ic.fs_hz,
+        t0_index=t0_index,
+        belted=ic.belted,
+        fire_index=opt(fired),
+        wake_index=opt(wake),
+        stages={
+            "pretensioner": opt(res[R_PRET]),
+            "first": opt(fired),
+            "second": opt(res[R_SECOND]),
+        },
+        paths={name: opt(res[R_P0 + i]) for i, name in enumerate(PATHS)},
+        safing_index=opt(res[R_SAFE]),
+        events=[(int(events[i, 0]), int(events[i, 1])) for i in range(nev)],
+        faults=faults,
+        n_samples=n,
+    )
+
+
+class FastEngine:
+    """Same interface as ``ReferenceEngine.run``; ``trace=True`` also returns the full trace."""
+
+    def __init__(self, ic: IntCalibration) -> None:
+        self.ic = ic
+        self.params, self.tables = pack(ic)
+
+    def run(self, counts_x, counts_y=None, present=None, t0_index: int = 0, trace: bool = False):
+        cx = np.ascontiguousarray(counts_x, dtype=np.int64)
+        n = cx.size
+        cy = (
+            np.zeros(n, np.int64)
+            if counts_y is None
+            else np.ascontiguousarray(counts_y, dtype=np.int64)
+        )
+        pr = (
+            np.ones(n, np.bool_)
+            if present is None
+            else np.ascontiguousarray(present, dtype=np.bool_)
+        )
+        tr = np.zeros((n if trace else 1, N_TRACE), np.int64)
+        res = np.zeros(R_COUNT, np.int64)
+        events = np.zeros((MAX_EVENTS, 2), np.int64)
+        run_stream(cx, cy, pr, self.params, *self.tables, tr, trace, res, events)
+        result = _result(self.ic, res, events, n, t0_index)
+        return (result, tr) if trace else result
+
+    def run_many(self, streams, t0_indices=None):
+        """``streams``: list of (counts_x, counts_y or None). Returns a list of FirmwareResult."""
+        lengths = [len(s[0]) for s in streams]
+        starts = np.zeros(len(streams) + 1, np.int64)
+        starts[1:] = np.cumsum(lengths)
+        cx = np.concatenate([np.asarray(s[0], np.int64) for s in streams])
+        cy = np.concatenate(
+            [
+                np.zeros(n, np.int64) if s[1] is None else np.asarray(s[1], np.int64)
+                for s, n in zip(streams, lengths, strict=True)
+            ]
+        )
+        pr = np.ones(cx.size, np.bool_)
+        res = np.zeros((len(streams), R_COUNT), np.int64)
+        events = np.zeros((len(streams), MAX_EVENTS, 2), np.int64)
+        run_batch(cx, cy, pr, starts, self.params, *self.tables, res, events)
+        t0s = t0_indices or [0] * len(streams)
+        return [
+            _result(self.ic, res[i], events[i], lengths[i], t0s[i]) for i in range(len(streams))
+        ]

@@ -1,0 +1,76 @@
+"""Sensor front end: offset tracking while asleep, clipping flags, plausibility faults.
+
+Per channel and sample (``measure``, then ``track`` while the algorithm sleeps)::
+
+    a = (raw << 8) - round_shift(off_q16, 8)                       corrected sample, AU
+    off_q16 += round_shift((raw << 16) - off_q16, off_shift)       asleep only (alpha = 2**-shift)
+    off_q16 = raw << 16 at the first present sample after power-up (the module's start-up offset)
+
+Faults (latched until power-up; a faulted channel is never fired on):
+
+* ``saturation``: ``sat_n`` consecutive samples on a rail (includes open/short to a supply);
+* ``stuck``: ``stuck_n`` identical samples while awake with |a| >= the quiet level (a real
+  accelerometer in a crash is never constant; at rest it may be, so that is not flagged);
+* ``timeout``: ``missing_n`` consecutive missing samples (two sample periods by default).
+
+A sample on a rail is clipped: not trusted for a decision, though it is integrated (the best
+estimate there is). A missing sample repeats the last one (zero-order hold) and is not trusted.
+"""
+
+from __future__ import annotations
+
+from .fixedpoint import round_shift
+from .intcal import IntCalibration
+
+FAULT_CODES = {"saturation": 1, "stuck": 2, "timeout": 3}
+
+
+class FrontEnd:
+    def __init__(self, ic: IntCalibration, channel: str) -> None:
+        self.channel = channel
+        self.cmin, self.cmax = ic.counts_min, ic.counts_max
+        self.shift = ic.off_shift
+        self.sat_n, self.stuck_n, self.missing_n = ic.sat_n, ic.stuck_n, ic.missing_n
+        self.quiet_au = ic.quiet_au
+        self.off_q16 = 0
+        self.last_raw = 0
+        self.powered = False  # the offset starts at the first sample after power-up
+        self.rail_run = self.stuck_run = self.missing_run = 0
+        self.fault: str | None = None
+        self.fault_index: int | None = None
+        self.clipped = False
+
+    def _set_fault(self, name: str, k: int) -> None:
+        if self.fault is None:
+            self.fault, self.fault_index = name, k
+
+    def measure(self, raw: int, present: bool, awake: bool, k: int) -> tuple[int, bool]:
+        """Corrected sample (AU) and whether it may be used for a decision."""
+        if not present:
+            self.missing_run += 1
+            if self.missing_run >= self.missing_n:
+                self._set_fault("timeout", k)
+            raw = self.last_raw
+            self.clipped = False
+        else:
+            if not self.powered:
+                self.off_q16 = raw << 16
+                self.powered = True
+            self.missing_run = 0
+            self.clipped = raw <= self.cmin or raw >= self.cmax
+            self.rail_run = self.rail_run + 1 if self.clipped else 0
+            if self.rail_run >= self.sat_n:
+                self._set_fault("saturation", k)
+        a = (raw << 8) - round_shift(self.off_q16, 8)
+        if present and awake and raw == self.last_raw and abs(a) >= self.quiet_au:
+            self.stuck_run += 1
+            if self.stuck_run >= self.stuck_n:
+                self._set_fault("stuck", k)
+        else:
+            self.stuck_run = 0
+        self.last_raw = raw
+        return a, present and not self.clipped and self.fault is None
+
+    def track(self) -> None:
+        """Offset tracker step (asleep only), on the sample just measured."""
+        self.off_q16 += round_shift((self.last_raw << 16) - self.off_q16, self.shift)

@@ -1,0 +1,242 @@
+"""The calibration converted to the firmware's integers, once, at load.
+
+Units and formats of every signal in the per-sample path (module rate fs, LSB = 2 range / 2**bits;
+``AU`` = LSB / 256, the acceleration unit; ``U_dv`` = AU g0 / fs, the velocity unit)::
+
+    signal              width  format / unit                      range, saturation
+    raw_x, raw_y        16     ADC counts, signed 12-bit code      -2048 .. 2047 (rails = clipped)
+    off_q16             32     offset, counts * 2**16              tracks while asleep
+    a (corrected)       32     AU = counts * 2**8 - off_q16 >> 8   +/- 2**20
+    dv_acc              32     U_dv (1.12e-6 m/s at 2 kHz, 12 bit) saturates (~2400 m/s)
+    d_acc               32     U_dv / fs (5.6e-10 m)               saturates at 1.2 m (after RTTF)
+    mwa_sum, mwa        32     AU (sum over N, then C division by N)
+    mwa_thr             32     AU, table interpolated in dv_acc with Q16 slopes
+    red_e, red_kd       32     U_v**2, U_v = 1024 U_dv; e = (dv_acc >> 10)**2 >> 1; kd = k_q16 d >> 16
+    few c_n             64     sum of a * sine table (Q14), then C division by W * 2**13 -> AU
+    few jerk            32     Q12: AU per sample; dv second half: U_dv via Q12 weights
+    prd                 64     (AU g0)**2 = 5.04e-6 m^2/s^4 at 12 bit; a**2 + ((dv >> 6) j >> 6)
+    bit_s, safe_s       32     U_dv, floored at 0 (Lindley recursion)
+    guard seg, excess   32     AU: isqrt(D**2 + da**2) - D, D = kappa dt / AU
+    counters            32     samples
+
+Thresholds are rounded to the nearest integer of their unit; ``IntCalibration.rounding`` lists
+every one whose realised value differs from the TOML value, with the relative change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from sensing.calibration import Calibration
+from sensing.kinematics import G0
+
+from .errors import FirmwareConfigError
+from .fixedpoint import INT32_MAX, INT64_MAX
+
+SINE_Q = 14
+RED_SHIFT = 10
+Q16 = 16
+Q12 = 12
+
+
+@dataclass(frozen=True)
+class Rounding:
+    key: str
+    requested: float
+    realised: float
+
+    @property
+    def relative_change(self) -> float:
+        return 0.0 if self.requested == 0 else (self.realised - self.requested) / self.requested
+
+
+@dataclass(frozen=True)
+class IntCalibration:
+    belted: bool
+    fs_hz: float
+    lsb_g: float
+    counts_min: int
+    counts_max: int
+    off_shift: int
+    wake_au: int
+    max_awake_n: int
+    quiet_n: int
+    quiet_au: int
+    mwa_on: bool
+    mwa_n: int
+    mwa_bp_acc: tuple[int, ...]
+    mwa_thr_au: tuple[int, ...]
+    mwa_slope_q16: tuple[int, ...]
+    red_on: bool
+    red_k_q16: int
+    red_e0: int
+    few_on: bool
+    few_n: int
+    few_k: int
+    few_table: tuple[tuple[int, ...], ...]
+    few_div: int
+    few_wj_q12: tuple[int, ...]
+    few_wv_q12: tuple[int, ...]
+    few_prd_thr: int
+    few_min_dv_acc: int
+    few_soft_then_stiff: bool
+    bit_on: bool
+    bit_bias_au: int
+    bit_dv_acc: int
+    guard_on: bool
+    guard_n: int
+    guard_d_au: int
+    guard_base_au: int
+    guard_slope_q16: int
+    safe_bias_au: int
+    safe_dv_acc: int
+    safe_dwell_n: int
+    s2_dv_acc: int
+    s2_win_n: int
+    pt_dv_acc: int
+    sat_n: int = 4  # consecutive samples on a rail: saturation fault
+    stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
+    missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
+    rounding: tuple[Rounding, ...] = field(default=(), compare=False)
+
+    @property
+    def au_g(self) -> float:
+        return self.lsb_g / 256.0
+
+    @property
+    def u_dv_mps(self) -> float:
+        return self.au_g * G0 / self.fs_hz
+
+    def dv_kmh(self, dv_acc: int) -> float:
+        return dv_acc * self.u_dv_mps * 3.6
+
+
+def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration:
+    """Convert ``cal`` for one belt status. Raises FirmwareConfigError for what does not fit."""
+    m = cal.module
+    lsb = 2.0 * m.range_g / (1 << m.bits)
+    au = lsb / 256.0
+    fs = m.fs_hz
+    u_dv = au * G0 / fs
+    u_d = u_dv / fs
+    u_v = u_dv * (1 << RED_SHIFT)
+    th = cal.thresholds(belted)
+    rounding: list[Rounding] = []
+
+    def q(key: str, value: float, unit: float, limit: int = INT32_MAX) -> int:
+        n = int(round(value / unit))
+        if abs(n) > limit:
+            raise FirmwareConfigError(
+                key, f"{value} does not fit its width at {unit:.3e} per count"
+            )
+        if n * unit != value:
+            rounding.append(Rounding(key, value, n * unit))
+        return n
+
+    def g(key: str, v: float) -> int:
+        return q(key, v, au)
+
+    def kmh(key: str, v: float) -> int:
+        return q(key, v, u_dv * 3.6)
+
+    belt = "belted" if belted else "unbelted"
+    bp = tuple(
+        kmh(f"mwa.dv_breakpoints_kmh[{i}]", v) for i, v in enumerate(cal.mwa.dv_breakpoints_kmh)
+    )
+    thr = tuple(g(f"thresholds.{belt}.mwa_table_g[{i}]", v) for i, v in enumerate(th.mwa_table_g))
+    slopes = tuple(
+        int(round((thr[i + 1] - thr[i]) * (1 << Q16) / (bp[i + 1] - bp[i])))
+        for i in range(len(bp) - 1)
+    )
+    few_n = cal.samples(cal.few.window_ms)
+    k = cal.few.n_terms
+    table = tuple(
+        tuple(
+            int(round((1 << SINE_Q) * math.sin(n * math.pi * (j + 0.5) / few_n)))
+            for j in range(few_n)
+        )
+        for n in range(1, k + 1)
+    )
+    wj = tuple(int(round((1 << Q12) * n * math.pi / few_n * _cos_half(n))) for n in range(1, k + 1))
+    wv = tuple(
+        int(round((1 << Q12) * few_n / (n * math.pi) * (_cos_half(n) - (-1) ** n)))
+        for n in range(1, k + 1)
+    )
+    prd_unit = (au * G0) ** 2  # m^2/s^4 per PRD count
+    red_k = th.red_slope_g * G0 * u_d / (u_v * u_v)  # kd in U_v^2 per d_acc count
+    red_k_q16 = int(round(red_k * (1 << Q16)))
+    if red_k_q16 * 1.0 / (1 << Q16) != red_k:
+        rounding.append(
+            Rounding(
+                f"thresholds.{belt}.red_slope_g",
+                th.red_slope_g,
+                red_k_q16 / (1 << Q16) * u_v * u_v / (G0 * u_d),
+            )
+        )
+    guard_slope = th.guard_slope_g_per_kmh * 3.6 * G0 / fs  # AU per dv_acc count (AU cancels)
+    guard_slope_q16 = int(round(guard_slope * (1 << Q16)))
+    guard_d_g = cal.guard.kappa_g_per_ms * 1000.0 / fs
+    ic = IntCalibration(
+        belted=belted,
+        fs_hz=fs,
+        lsb_g=lsb,
+        counts_min=-(1 << (m.bits - 1)),
+        counts_max=(1 << (m.bits - 1)) - 1,
+        off_shift=cal.offset.gain_shift,
+        wake_au=g("wakeup.threshold_g", cal.wakeup.threshold_g),
+        max_awake_n=cal.samples(cal.wakeup.max_awake_ms),
+        quiet_n=cal.samples(cal.wakeup.quiet_ms),
+        quiet_au=g("wakeup.quiet_g", cal.wakeup.quiet_g),
+        mwa_on=cal.mwa.enabled,
+        mwa_n=cal.samples(cal.mwa.window_ms),
+        mwa_bp_acc=bp,
+        mwa_thr_au=thr,
+        mwa_slope_q16=slopes,
+        red_on=cal.red.enabled,
+        red_k_q16=red_k_q16,
+        red_e0=q(f"thresholds.{belt}.red_e0_j_per_kg", th.red_e0_j_per_kg, u_v * u_v),
+        few_on=cal.few.enabled,
+        few_n=few_n,
+        few_k=k,
+        few_table=table,
+        few_div=few_n << (SINE_Q - 1),
+        few_wj_q12=wj,
+        few_wv_q12=wv,
+        few_prd_thr=q(
+            f"thresholds.{belt}.few_prd_kw_per_kg_s",
+            th.few_prd_kw_per_kg_s * 1000.0,
+            prd_unit,
+            INT64_MAX >> 2,
+        ),
+        few_min_dv_acc=kmh(f"thresholds.{belt}.few_min_dv_kmh", th.few_min_dv_kmh),
+        few_soft_then_stiff=cal.few.require_soft_then_stiff,
+        bit_on=cal.bit.enabled,
+        bit_bias_au=g(f"thresholds.{belt}.bit_bias_g", th.bit_bias_g),
+        bit_dv_acc=kmh(f"thresholds.{belt}.bit_dv_kmh", th.bit_dv_kmh),
+        guard_on=cal.guard.enabled,
+        guard_n=cal.samples(cal.guard.window_ms),
+        guard_d_au=g("guard.kappa_g_per_ms (as g per sample)", guard_d_g),
+        guard_base_au=g(f"thresholds.{belt}.guard_base_g", th.guard_base_g),
+        guard_slope_q16=guard_slope_q16,
+        safe_bias_au=g("safing.bias_g", cal.safing.bias_g),
+        safe_dv_acc=kmh("safing.dv_kmh", cal.safing.dv_kmh),
+        safe_dwell_n=cal.samples(cal.safing.dwell_ms),
+        s2_dv_acc=kmh("stages.stage2_dv_kmh", cal.stages.stage2_dv_kmh),
+        s2_win_n=cal.samples(cal.stages.stage2_window_ms),
+        pt_dv_acc=kmh("stages.pretensioner_dv_kmh", cal.stages.pretensioner_dv_kmh),
+        rounding=tuple(rounding),
+    )
+    return ic
+
+
+def _cos_half(n: int) -> int:
+    """cos(n pi / 2) exactly: 1, 0, -1, 0 for n = 0, 1, 2, 3 (mod 4)."""
+    return (1, 0, -1, 0)[n % 4]
+
+
+def _sin_half(n: int) -> int:
+    return (0, 1, 0, -1)[n % 4]
+
+
+SIN_HALF = _sin_half

@@ -1,0 +1,52 @@
+"""Fourier-Equivalent-Wave path: power rate density at the sliding window's centre.
+
+Coefficients by the midpoint rule from a Q14 sine table (64-bit MAC), C-divided to AU; the
+centre values use exact sin(n pi/2) in {0, +1, -1} and Q12 weights (``sensing.few`` has the
+formulas). PRD = a_mid^2 + ((dv_mid >> 6) * jerk_q12 >> 6), in (AU g0)^2.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from operator import mul
+
+from ..fixedpoint import c_div
+from ..intcal import SIN_HALF, IntCalibration
+
+
+class FewPath:
+    name = "few"
+
+    def __init__(self, ic: IntCalibration) -> None:
+        self.n = ic.few_n
+        self.table = ic.few_table
+        self.div = ic.few_div
+        self.sin_half = tuple(SIN_HALF(k) for k in range(1, ic.few_k + 1))
+        self.wj = ic.few_wj_q12
+        self.wv = ic.few_wv_q12
+        self.thr = ic.few_prd_thr
+        self.min_dv = ic.few_min_dv_acc
+        self.soft_then_stiff = ic.few_soft_then_stiff
+        self.enabled = ic.few_on
+        self.buf: deque[int] = deque([0] * self.n, maxlen=self.n)  # oldest first
+        self.coeffs = [0] * ic.few_k
+        self.value = 0
+
+    def reset(self) -> None:  # the window runs continuously
+        pass
+
+    def push(self, a: int) -> None:
+        self.buf.append(a)
+
+    def step(self, a: int, dv: int, d: int) -> bool:
+        buf, div = self.buf, self.div
+        c = [c_div(sum(map(mul, buf, row)), div) for row in self.table]
+        self.coeffs = c
+        a_mid = sum(map(mul, c, self.sin_half))
+        jerk = sum(map(mul, c, self.wj))
+        dv_mid = dv - (sum(map(mul, c, self.wv)) >> 12)
+        self.value = a_mid * a_mid + (((dv_mid >> 6) * jerk) >> 6)
+        ok = self.enabled and self.value >= self.thr and dv >= self.min_dv
+        if ok and self.soft_then_stiff and len(c) >= 2:
+            ok = c[0] > 0 and c[1] < 0
+        return ok

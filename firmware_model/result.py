@@ -1,0 +1,65 @@
+"""What one firmware run decided, in sample indices, and its JSON form."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+PATHS = ("mwa", "red", "few", "bit")
+STAGES = ("pretensioner", "first", "second")
+
+
+@dataclass
+class FirmwareResult:
+    fs_hz: float
+    t0_index: int
+    belted: bool
+    fire_index: int | None
+    wake_index: int | None
+    stages: dict[str, int | None]
+    paths: dict[str, int | None]
+    safing_index: int | None
+    events: list[tuple[int, int]]
+    faults: list[dict] = field(default_factory=list)
+    n_samples: int = 0
+
+    @property
+    def deployed(self) -> bool:
+        return self.fire_index is not None
+
+    def ms_from_t0(self, index: int | None) -> float | None:
+        return None if index is None else 1000.0 * (index - self.t0_index) / self.fs_hz
+
+    def ms_from_wake(self, index: int | None) -> float | None:
+        if index is None or self.wake_index is None:
+            return None
+        return 1000.0 * (index - self.wake_index) / self.fs_hz
+
+    @property
+    def ttf_ms(self) -> float | None:
+        return self.ms_from_t0(self.fire_index)
+
+    def to_json(self, pulse: str, rttf_ms: float | None, engine: str) -> dict:
+        """The object ``acu run --json`` prints (same for both engines)."""
+        ttf = self.ttf_ms
+        return {
+            "pulse": pulse,
+            "deployed": self.deployed,
+            "ttf_ms": ttf,
+            "ttf_wakeup_ms": self.ms_from_wake(self.fire_index),
+            "rttf_ms": rttf_ms,
+            "margin_ms": None if ttf is None or rttf_ms is None else rttf_ms - ttf,
+            "belt": "belted" if self.belted else "unbelted",
+            "stages": {s: self.ms_from_t0(self.stages[s]) for s in STAGES},
+            "paths": {
+                p: {"fired": self.paths[p] is not None, "t_ms": self.ms_from_t0(self.paths[p])}
+                for p in PATHS
+            },
+            "safing": {
+                "armed": self.safing_index is not None,
+                "t_ms": self.ms_from_t0(self.safing_index),
+            },
+            "wakeup_ms": self.ms_from_t0(self.wake_index),
+            "events": [[self.ms_from_t0(a), self.ms_from_t0(b)] for a, b in self.events],
+            "faults": [dict(f, t_ms=self.ms_from_t0(f["index"])) for f in self.faults],
+            "samples": self.n_samples,
+        }

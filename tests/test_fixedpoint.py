@@ -1,0 +1,79 @@
+"""C integer semantics: corner cases, and the numba helpers equal to the Python ones."""
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from firmware_model import fast
+from firmware_model.fixedpoint import (
+    INT16_MAX,
+    INT16_MIN,
+    INT32_MAX,
+    INT32_MIN,
+    asr,
+    c_div,
+    c_mod,
+    isqrt,
+    mul_shift_sat32,
+    round_shift,
+    sat,
+    sat16,
+    sat32,
+)
+
+
+def test_c_division_truncates_toward_zero():
+    assert c_div(-7, 2) == -3 and -7 // 2 == -4
+    assert c_div(7, -2) == -3 and c_div(-7, -2) == 3 and c_div(7, 2) == 3
+    assert c_mod(-7, 2) == -1 and c_div(-7, 2) * 2 + c_mod(-7, 2) == -7
+    with pytest.raises(ZeroDivisionError):
+        c_div(1, 0)
+
+
+def test_most_negative_value_corners():
+    # INT32_MIN / -1 overflows in C; here the quotient is exact and saturation stores INT32_MAX
+    assert sat32(c_div(INT32_MIN, -1)) == INT32_MAX
+    assert sat32(-INT32_MIN) == INT32_MAX
+    assert abs(INT32_MIN) > INT32_MAX  # why |a| is never stored unsaturated
+    assert c_div(INT32_MIN, 2) == -(1 << 30)
+
+
+def test_saturation_not_wrap():
+    assert sat32(INT32_MAX + 1) == INT32_MAX and sat32(INT32_MIN - 1) == INT32_MIN
+    assert sat16(40000) == INT16_MAX and sat16(-40000) == INT16_MIN
+    assert sat(2048, 12) == 2047 and sat(-2049, 12) == -2048
+    assert mul_shift_sat32(INT32_MAX, INT32_MAX, 0) == INT32_MAX
+    assert mul_shift_sat32(1 << 20, 1 << 20, 16) == 1 << 24
+
+
+def test_shifts():
+    assert asr(-7, 1) == -4 and asr(7, 1) == 3 and asr(-1, 5) == -1
+    assert round_shift(5, 1) == 3 and round_shift(-5, 1) == -2 and round_shift(4, 1) == 2
+    assert round_shift(7, 0) == 7
+
+
+def test_isqrt_exact():
+    for x in (0, 1, 2, 3, 4, 15, 16, 17, (1 << 40) - 1, 1 << 40, (1 << 62) - 1):
+        r = isqrt(x)
+        assert r * r <= x < (r + 1) * (r + 1)
+    with pytest.raises(ValueError):
+        isqrt(-1)
+
+
+@given(st.integers(-(1 << 40), 1 << 40), st.integers(-(1 << 20), 1 << 20).filter(lambda b: b != 0))
+def test_numba_c_div_equals_python(a, b):
+    assert fast._c_div(a, b) == c_div(a, b)
+
+
+@given(st.integers(0, (1 << 62) - 1))
+def test_numba_isqrt_equals_math_isqrt(x):
+    assert fast._isqrt(x) == math.isqrt(x)
+
+
+@given(st.integers(-(1 << 50), 1 << 50), st.integers(0, 20))
+def test_numba_shift_and_saturation_equal_python(x, n):
+    assert fast._round_shift(x, n) == round_shift(x, n)
+    assert fast._sat32(x) == sat32(x)
+    assert (x >> n) == asr(x, n)
