@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .frontend import MISS_LIMIT, MISS_UP
 from .intcal import SIN_HALF, IntCalibration
 from .result import PATHS, FirmwareResult
 
@@ -197,6 +198,7 @@ def run_stream(
     rail = np.zeros(2, np.int64)
     stuck = np.zeros(2, np.int64)
     miss = np.zeros(2, np.int64)
+    miss_score = np.zeros(2, np.int64)
     fault = np.zeros(2, np.int64)
     fault_k = np.full(2, -1, np.int64)
     powered = np.zeros(2, np.bool_)
@@ -243,7 +245,8 @@ def run_stream(
             clipped = False
             if not pres:
                 miss[ch] += 1
-                if miss[ch] >= p[P_MISSN] and fault[ch] == 0:
+                miss_score[ch] += MISS_UP
+                if (miss[ch] >= p[P_MISSN] or miss_score[ch] >= MISS_LIMIT) and fault[ch] == 0:
                     fault[ch] = 3
                     fault_k[ch] = k
                 raw = last[ch]
@@ -252,6 +255,8 @@ def run_stream(
                     off[ch] = raw << 16
                     powered[ch] = True
                 miss[ch] = 0
+                if miss_score[ch] > 0:
+                    miss_score[ch] -= 1
                 clipped = raw <= cmin or raw >= cmax
                 if clipped:
                     rail[ch] += 1

@@ -11,7 +11,10 @@ Faults (latched until power-up; a faulted channel is never fired on):
 * ``saturation``: ``sat_n`` consecutive samples on a rail (includes open/short to a supply);
 * ``stuck``: ``stuck_n`` identical samples while awake with |a| >= the quiet level (a real
   accelerometer in a crash is never constant; at rest it may be, so that is not flagged);
-* ``timeout``: ``missing_n`` consecutive missing samples (two sample periods by default).
+* ``timeout``: ``missing_n`` consecutive missing samples (two sample periods by default), or a
+  loss rate the leaky bucket catches: +``MISS_UP`` per missing sample, -1 per present one (floor
+  0), fault at ``MISS_LIMIT`` (every other sample lost faults within a few ms; one loss in a
+  hundred never does).
 
 A sample on a rail is clipped: not trusted for a decision, though it is integrated (the best
 estimate there is). A missing sample repeats the last one (zero-order hold) and is not trusted.
@@ -23,6 +26,7 @@ from .fixedpoint import round_shift
 from .intcal import IntCalibration
 
 FAULT_CODES = {"saturation": 1, "stuck": 2, "timeout": 3}
+MISS_UP, MISS_LIMIT = 4, 12
 
 
 class FrontEnd:
@@ -35,7 +39,7 @@ class FrontEnd:
         self.off_q16 = 0
         self.last_raw = 0
         self.powered = False  # the offset starts at the first sample after power-up
-        self.rail_run = self.stuck_run = self.missing_run = 0
+        self.rail_run = self.stuck_run = self.missing_run = self.miss_score = 0
         self.fault: str | None = None
         self.fault_index: int | None = None
         self.clipped = False
@@ -48,7 +52,8 @@ class FrontEnd:
         """Corrected sample (AU) and whether it may be used for a decision."""
         if not present:
             self.missing_run += 1
-            if self.missing_run >= self.missing_n:
+            self.miss_score += MISS_UP
+            if self.missing_run >= self.missing_n or self.miss_score >= MISS_LIMIT:
                 self._set_fault("timeout", k)
             raw = self.last_raw
             self.clipped = False
@@ -57,6 +62,8 @@ class FrontEnd:
                 self.off_q16 = raw << 16
                 self.powered = True
             self.missing_run = 0
+            if self.miss_score > 0:
+                self.miss_score -= 1
             self.clipped = raw <= self.cmin or raw >= self.cmax
             self.rail_run = self.rail_run + 1 if self.clipped else 0
             if self.rail_run >= self.sat_n:

@@ -1,0 +1,79 @@
+"""``acu node``: the emulated module as its own process on a CAN bus (e.g. SocketCAN vcan0).
+
+Decisions go to standard output (or ``--log-json``) as JSON lines; a summary line at exit.
+Runs until SIGINT/SIGTERM, or ``--idle-exit`` seconds without a sample frame after the first.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+
+import can
+
+from can_replay.bus import add_bus_arguments, bus_config, open_bus
+from can_replay.node import FirmwareNode
+from sensing.calibration import load_calibration
+
+
+def register(sub) -> None:
+    p = sub.add_parser("node", help="run the emulated module as a CAN node")
+    add_bus_arguments(p)
+    p.add_argument("--calibration", metavar="FILE.toml")
+    p.add_argument("--belted", action="store_true")
+    p.add_argument("--log-json", metavar="FILE", help="JSON lines (default: standard output)")
+    p.add_argument(
+        "--idle-exit", type=float, default=0.0, metavar="S", help="exit after S idle seconds"
+    )
+    p.add_argument("--edr", metavar="IMAGE", help="EDR memory image (created if absent)")
+    p.add_argument("--ready-file", metavar="FILE", help="touch FILE once listening (for scripts)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    cal = load_calibration(args.calibration)
+    cfg = bus_config(args)
+    bus = open_bus(**cfg)
+    out = open(args.log_json, "a") if args.log_json else sys.stdout
+    recorder = None
+    if args.edr:
+        from firmware_model.edr import Recorder
+        from firmware_model.edr.storage import EdrStore
+
+        recorder = Recorder(EdrStore(args.edr), cal)
+    node = FirmwareNode(bus, cal, args.belted, log=out, watch_timeouts=True, recorder=recorder)
+    if recorder is not None:
+        from can_replay.uds import UdsServer
+
+        node.uds = UdsServer(bus, recorder)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    notifier = can.Notifier(bus, [node], timeout=0.05)
+    out.write(json.dumps({"event": "listening", "bus": {k: str(v) for k, v in cfg.items()}}) + "\n")
+    out.flush()
+    if args.ready_file:
+        open(args.ready_file, "w").close()
+    try:
+        while not stop.is_set():
+            time.sleep(0.05)
+            if (
+                args.idle_exit
+                and node.last_rx_wall
+                and time.time() - node.last_rx_wall > args.idle_exit
+            ):
+                break
+    finally:
+        notifier.stop()
+        summary = {
+            "event": "summary",
+            "result": node.result().to_json("node", None, "reference"),
+            "can": node.can_stats(),
+        }
+        out.write(json.dumps(summary, default=str) + "\n")
+        out.flush()
+        bus.shutdown()
+    return 0

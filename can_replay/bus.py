@@ -1,0 +1,57 @@
+"""One factory for transports: the replayer and the node never branch on the bus type.
+
+Bus options follow python-can's conventions: ``can.cli.add_bus_arguments`` on the command line,
+then python-can's own config files (``~/can.conf``, ``can.ini``) and environment variables
+(``CAN_INTERFACE``, ``CAN_CHANNEL``, ``CAN_BITRATE``) for whatever is not given. Without any of
+those the embedded default is python-can's in-process ``virtual`` interface on channel ``acu``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import can
+import can.cli
+
+from .errors import BusConfigError
+
+DEFAULT_INTERFACE = "virtual"
+DEFAULT_CHANNEL = "acu"
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    can.cli.add_bus_arguments(parser)
+
+
+def _configured() -> bool:
+    if os.environ.get("CAN_INTERFACE"):
+        return True
+    try:
+        cfg = can.util.load_config()
+    except Exception:  # a broken user config is python-can's message to give
+        return False
+    return bool(cfg.get("interface"))
+
+
+def bus_config(namespace: argparse.Namespace | None = None, **overrides) -> dict:
+    """The keyword arguments for ``can.Bus``: CLI values, else python-can config, else virtual."""
+    cfg: dict = {}
+    if namespace is not None:
+        for key in ("interface", "channel", "bitrate", "fd", "data_bitrate", "can_filters"):
+            if key in namespace and getattr(namespace, key) is not None:
+                cfg[key] = getattr(namespace, key)
+        cfg.update(getattr(namespace, "bus_kwargs", None) or {})
+    cfg.update({k: v for k, v in overrides.items() if v is not None})
+    if "interface" not in cfg and not _configured():
+        cfg["interface"] = DEFAULT_INTERFACE
+        cfg.setdefault("channel", DEFAULT_CHANNEL)
+    return cfg
+
+
+def open_bus(**config) -> can.BusABC:
+    """``can.Bus(**config)`` with a clear error naming what was asked for."""
+    try:
+        return can.Bus(**config)
+    except (can.CanError, OSError, ValueError, ImportError) as e:
+        raise BusConfigError(f"cannot open CAN bus {config}: {e}") from e

@@ -1,0 +1,178 @@
+"""Frames of the shipped DBC (``acu.dbc``): the message catalogue is the DBC and nowhere else.
+
+The sample frames are the hot path (2 kHz, and 20,000+ frames/s in fast replay): they are packed
+with ``struct`` layouts that ``_check_layouts`` derives and verifies against the DBC at import
+(cantools' generic encode/decode costs ~20-40 us per frame). The low-rate frames (deploy,
+status, vehicle) go through cantools itself. Every protected frame carries an AUTOSAR E2E alive
+counter and CRC (``e2e``), with data IDs from the DBC's ``E2EDataIdBase`` attribute.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+
+import cantools
+
+from .e2e import crc8_profile2, crc16_profile5, data_id_list
+from .errors import FrameError
+
+ID_DEPLOY, ID_SAMPLE, ID_SAMPLES_FD, ID_VEHICLE, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP = (
+    0x010,
+    0x080,
+    0x081,
+    0x200,
+    0x300,
+    0x7E0,
+    0x7E8,
+)
+FD_SAMPLES_PER_FRAME = 14
+
+_SAMPLE = struct.Struct("<BBHhh")  # CRC, counter nibble, SampleCounter, AccelX, AccelY
+_FD_HEAD = struct.Struct("<HBHB")  # CRC16, AliveCounter, SampleCounter, NSamples
+_FD_BODY = struct.Struct("<" + "hh" * FD_SAMPLES_PER_FRAME)
+
+
+@lru_cache(maxsize=1)
+def database() -> cantools.database.can.Database:
+    text = resources.files("can_replay").joinpath("acu.dbc").read_text()
+    return cantools.database.load_string(text, database_format="dbc")
+
+
+def dbc_path() -> str:
+    return str(resources.files("can_replay").joinpath("acu.dbc"))
+
+
+def _data_id_base(frame_id: int) -> int:
+    return int(database().get_message_by_frame_id(frame_id).dbc.attributes["E2EDataIdBase"].value)
+
+
+SAMPLE_IDS = data_id_list(_data_id_base(ID_SAMPLE))
+FD_DATA_ID = _data_id_base(ID_SAMPLES_FD)
+
+
+@dataclass(frozen=True, slots=True)
+class SampleFrame:
+    counter: int  # 16-bit sample counter
+    alive: int  # 4-bit E2E counter
+    x: int  # counts
+    y: int
+
+
+def encode_sample(counter: int, alive: int, x: int, y: int) -> bytes:
+    buf = bytearray(_SAMPLE.pack(0, alive & 0xF, counter & 0xFFFF, x, y))
+    buf[0] = crc8_profile2(buf, SAMPLE_IDS[alive & 0xF])
+    return bytes(buf)
+
+
+def decode_sample(data: bytes) -> SampleFrame:
+    if len(data) != 8:
+        raise FrameError("dlc", f"ACC_SAMPLE has {len(data)} bytes, 8 expected")
+    crc, alive, counter, x, y = _SAMPLE.unpack(data)
+    alive &= 0xF
+    if crc != crc8_profile2(data, SAMPLE_IDS[alive]):
+        raise FrameError("crc", f"ACC_SAMPLE counter {counter}: CRC mismatch")
+    return SampleFrame(counter, alive, x, y)
+
+
+def encode_samples_fd(counter: int, alive: int, xs, ys) -> bytes:
+    n = len(xs)
+    if not 1 <= n <= FD_SAMPLES_PER_FRAME or len(ys) != n:
+        raise ValueError("1..14 samples per CAN FD frame")
+    vals = []
+    for i in range(FD_SAMPLES_PER_FRAME):
+        vals += [int(xs[i]), int(ys[i])] if i < n else [0, 0]
+    buf = bytearray(
+        _FD_HEAD.pack(0, alive & 0xFF, counter & 0xFFFF, n) + _FD_BODY.pack(*vals) + b"\0\0"
+    )
+    crc = crc16_profile5(buf, FD_DATA_ID)
+    buf[0], buf[1] = crc & 0xFF, crc >> 8
+    return bytes(buf)
+
+
+def decode_samples_fd(data: bytes) -> list[SampleFrame]:
+    if len(data) != 64:
+        raise FrameError("dlc", f"ACC_SAMPLES_FD has {len(data)} bytes, 64 expected")
+    crc, alive, counter, n = _FD_HEAD.unpack_from(data)
+    if crc != crc16_profile5(data, FD_DATA_ID):
+        raise FrameError("crc", f"ACC_SAMPLES_FD counter {counter}: CRC mismatch")
+    if not 1 <= n <= FD_SAMPLES_PER_FRAME:
+        raise FrameError("range", f"ACC_SAMPLES_FD NSamples {n}")
+    v = _FD_BODY.unpack_from(data, _FD_HEAD.size)
+    return [SampleFrame((counter + i) & 0xFFFF, alive, v[2 * i], v[2 * i + 1]) for i in range(n)]
+
+
+# ---- low-rate frames through cantools ----------------------------------------------------------
+
+
+def encode_message(frame_id: int, alive: int, **signals) -> bytes:
+    """Encode a profile-2 protected frame with cantools (signals in physical units), then E2E."""
+    msg = database().get_message_by_frame_id(frame_id)
+    values = {s.name: 0 for s in msg.signals}
+    values.update(signals)
+    values["AliveCounter"] = alive & 0xF
+    values["CRC"] = 0
+    buf = bytearray(msg.encode(values, scaling=True, strict=True))
+    buf[0] = crc8_profile2(buf, data_id_list(_data_id_base(frame_id))[alive & 0xF])
+    return bytes(buf)
+
+
+def decode_message(frame_id: int, data: bytes) -> dict:
+    msg = database().get_message_by_frame_id(frame_id)
+    if len(data) != msg.length:
+        raise FrameError("dlc", f"{msg.name} has {len(data)} bytes, {msg.length} expected")
+    alive = data[1] & 0xF
+    if data[0] != crc8_profile2(data, data_id_list(_data_id_base(frame_id))[alive]):
+        raise FrameError("crc", f"{msg.name}: CRC mismatch")
+    return msg.decode(data, decode_choices=False)
+
+
+def _check_layouts() -> None:
+    """The struct layouts must agree with the DBC (the source of truth)."""
+    db = database()
+    ref = db.get_message_by_frame_id(ID_SAMPLE).encode(
+        {
+            "CRC": 0xA5,
+            "AliveCounter": 9,
+            "SampleCounter": 0xBEEF,
+            "AccelX": -1234 * 0.05859375,
+            "AccelY": 567 * 0.05859375,
+        },
+        scaling=True,
+    )
+    assert bytes(ref) == _SAMPLE.pack(0xA5, 9, 0xBEEF, -1234, 567), (
+        "ACC_SAMPLE layout differs from the DBC"
+    )
+    fd = db.get_message_by_frame_id(ID_SAMPLES_FD)
+    sig = {"CRC": 0x1234, "AliveCounter": 7, "SampleCounter": 0xCAFE, "NSamples": 14}
+    for i in range(FD_SAMPLES_PER_FRAME):
+        sig[f"AccelX{i}"] = (i * 37 - 200) * 0.05859375
+        sig[f"AccelY{i}"] = (-i * 11 + 5) * 0.05859375
+    vals = []
+    for i in range(FD_SAMPLES_PER_FRAME):
+        vals += [i * 37 - 200, -i * 11 + 5]
+    mine = _FD_HEAD.pack(0x1234, 7, 0xCAFE, 14) + _FD_BODY.pack(*vals) + b"\0\0"
+    assert bytes(fd.encode(sig, scaling=True)) == mine, "ACC_SAMPLES_FD layout differs from the DBC"
+
+
+_check_layouts()
+
+
+def frame_bits(dlc: int, extended: bool = False) -> tuple[int, int]:
+    """Bits on the wire of a classic data frame: (without stuffing, worst-case stuffing), with
+    the 3-bit interframe space. Standard frame: 44 + 8 dlc + 3; stuffing adds up to
+    floor((34 + 8 dlc - 1) / 4) bits over the stuffed region."""
+    overhead = 64 if extended else 44
+    stuffed_region = (54 if extended else 34) + 8 * dlc
+    base = overhead + 8 * dlc + 3
+    return base, base + (stuffed_region - 1) // 4
+
+
+def bus_load_percent(
+    frames_per_s: float, dlc: int = 8, bitrate: int = 500_000
+) -> tuple[float, float]:
+    """Bus load of a periodic frame: (best case, worst-case stuffing) in percent."""
+    lo, hi = frame_bits(dlc)
+    return 100.0 * frames_per_s * lo / bitrate, 100.0 * frames_per_s * hi / bitrate

@@ -1,0 +1,195 @@
+"""The replayer: sample frames on a CAN bus at the module rate, paced by absolute deadlines.
+
+Real time: frame i is due at ``t_start + i / (fs * speed)`` (absolute, so errors never
+accumulate: the drift of relative sleeps is what ``can.MessageSync`` suffers). The loop sleeps
+until ``SPIN_S`` before the deadline and spins the rest, then records the frame's lateness.
+Fast: as fast as the bus takes frames, with flow control (at most ``window`` frames ahead of
+what the node reports processed), so nothing is lost.
+"""
+
+from __future__ import annotations
+
+import gc
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from .codec import FD_SAMPLES_PER_FRAME, ID_SAMPLE, ID_SAMPLES_FD, encode_sample, encode_samples_fd
+from .inject import InjectSpec
+from .stats import LatencyHistogram
+
+SPIN_S = 0.0003
+
+
+@dataclass
+class Scheduled:
+    due_s: float  # from the start of the replay, at speed 1
+    msg: can.Message
+
+
+@dataclass
+class ReplayStats:
+    frames_sent: int = 0
+    send_errors: int = 0
+    lateness: LatencyHistogram = field(default_factory=LatencyHistogram)
+    wall_s: float = 0.0
+
+
+def sample_schedule(
+    cx,
+    cy,
+    fs_hz: float,
+    lead_in_n: int = 0,
+    loops: int = 1,
+    inject: InjectSpec | None = None,
+    t0_index: int = 0,
+    fd: bool = False,
+) -> list[Scheduled]:
+    """Frames for the sample stream (lead-in of repeated first samples, then ``loops`` copies),
+    with the faults of ``inject`` applied. Sample counters run on across loops (16-bit wrap)."""
+    cx = np.asarray(cx, dtype=np.int64)
+    cy = np.zeros_like(cx) if cy is None else np.asarray(cy, dtype=np.int64)
+    xs = np.concatenate([np.full(lead_in_n, cx[0]), np.tile(cx, loops)]).tolist()
+    ys = np.concatenate([np.full(lead_in_n, cy[0]), np.tile(cy, loops)]).tolist()
+    n = len(xs)
+    t0 = lead_in_n + t0_index
+    alive = list(range(n))
+    dropped = set()
+    crc_bad = set()
+    dup = set()
+    delayed = {}
+    inj = inject or InjectSpec()
+    starts = [t0 + int(round(inj.at_ms * fs_hz / 1000))]
+    if inj.every_ms > 0:
+        step = max(1, int(round(inj.every_ms * fs_hz / 1000)))
+        starts = list(range(starts[0], n, step))
+    for s in starts:
+        dropped.update(range(s, min(n, s + inj.drop)))
+        crc_bad.update(range(s, min(n, s + inj.crc)))
+        dup.update(range(s, min(n, s + inj.dup)))
+        for i in range(s, min(n, s + inj.delay_n)):
+            delayed[i] = inj.delay_ms / 1000.0
+        if inj.counter_freeze_ms:
+            m = int(round(inj.counter_freeze_ms * fs_hz / 1000))
+            for i in range(s, min(n, s + m)):
+                alive[i] = alive[s]
+        if inj.stuck_ms:
+            m = int(round(inj.stuck_ms * fs_hz / 1000))
+            for i in range(s, min(n, s + m)):
+                xs[i], ys[i] = xs[s], ys[s]
+    out: list[Scheduled] = []
+    period = 1.0 / fs_hz
+    if fd:
+        for i in range(0, n, FD_SAMPLES_PER_FRAME):
+            j = min(n, i + FD_SAMPLES_PER_FRAME)
+            data = encode_samples_fd(i, (i // FD_SAMPLES_PER_FRAME) & 0xFF, xs[i:j], ys[i:j])
+            msg = can.Message(
+                arbitration_id=ID_SAMPLES_FD,
+                data=data,
+                is_extended_id=False,
+                is_fd=True,
+                bitrate_switch=True,
+            )
+            out.append(Scheduled((j - 1) * period, msg))  # sent when its last sample exists
+        return out
+    for i in range(n):
+        if i in dropped:
+            continue
+        data = bytearray(encode_sample(i, alive[i], int(xs[i]), int(ys[i])))
+        if i in crc_bad:
+            data[0] ^= 0x5A
+        msg = can.Message(arbitration_id=ID_SAMPLE, data=data, is_extended_id=False)
+        due = i * period + delayed.get(i, 0.0)
+        out.append(Scheduled(due, msg))
+        if i in dup:
+            out.append(
+                Scheduled(
+                    due,
+                    can.Message(arbitration_id=ID_SAMPLE, data=bytes(data), is_extended_id=False),
+                )
+            )
+    if delayed:
+        out.sort(key=lambda s: s.due_s)
+    return out
+
+
+class Replayer:
+    def __init__(
+        self,
+        bus: can.BusABC,
+        speed: float = 1.0,
+        realtime: bool = True,
+        flow: Callable[[], int] | None = None,
+        window: int = 256,
+        tap: Callable[[can.Message], None] | None = None,
+    ) -> None:
+        if speed <= 0:
+            raise ValueError("speed must be > 0")
+        self.bus = bus
+        self.speed = speed
+        self.realtime = realtime
+        self.flow = flow
+        self.window = window
+        self.tap = tap
+
+    def play(self, schedule: list[Scheduled]) -> ReplayStats:
+        # While the clock matters: hand the GIL over within 50 us (default 5 ms) so the node's
+        # thread cannot hold a deadline hostage, and keep the cyclic GC (millisecond pauses over
+        # the prepared frames) out of the timed loop. Both restored afterwards.
+        switch, gc_on = sys.getswitchinterval(), gc.isenabled()
+        sys.setswitchinterval(5e-5)
+        gc.disable()
+        try:
+            return self._play(schedule)
+        finally:
+            sys.setswitchinterval(switch)
+            if gc_on:
+                gc.enable()
+
+    def _play(self, schedule: list[Scheduled]) -> ReplayStats:
+        st = ReplayStats()
+        send = self.bus.send
+        tap = self.tap
+        scale = 1.0 / self.speed
+        perf = time.perf_counter
+        t_start = perf()
+        for i, item in enumerate(schedule):
+            if self.realtime:
+                due = t_start + item.due_s * scale
+                rest = due - perf() - SPIN_S
+                if rest > 0:
+                    time.sleep(rest)
+                while perf() < due:
+                    pass
+                t = perf()
+                st.lateness.add((t - due) * 1e6)
+            elif self.flow is not None:
+                while i - self.flow() > self.window:
+                    time.sleep(0.0001)
+            try:
+                send(item.msg)
+                st.frames_sent += 1
+            except can.CanOperationError:
+                # ENOBUFS on SocketCAN: the kernel queue is full; retry after a short pause
+                if self._retry(item.msg):
+                    st.frames_sent += 1
+                else:
+                    st.send_errors += 1
+            if tap is not None:
+                tap(item.msg)
+        st.wall_s = perf() - t_start
+        return st
+
+    def _retry(self, msg: can.Message, attempts: int = 20) -> bool:
+        for k in range(attempts):
+            time.sleep(0.0002 * (k + 1))
+            try:
+                self.bus.send(msg)
+                return True
+            except can.CanOperationError:
+                continue
+        return False

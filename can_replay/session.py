@@ -1,0 +1,235 @@
+"""A replay session: replayer and node wired together (in-process on the virtual bus), or the
+replayer alone against a node in another process (``acu node``)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+
+from firmware_model.runner import sample_for_module, stream_of
+from sensing.analysis import summarise
+from sensing.calibration import Calibration
+from sensing.pulse import Pulse
+
+from .bus import open_bus
+from .codec import ID_DEPLOY, ID_STATUS, decode_message
+from .inject import InjectSpec
+from .node import FirmwareNode
+from .replayer import Replayer, sample_schedule
+
+
+@dataclass
+class ReplayOptions:
+    realtime: bool = True
+    speed: float = 1.0
+    lead_in_ms: float = 0.0
+    loops: int = 1
+    inject: InjectSpec | None = None
+    fd: bool = False
+    log_path: str | None = None
+    node: bool = True
+    settle_s: float = 2.0
+    edr_out: str | None = None
+
+
+class LockedLogger(can.Listener):
+    """A ``can.Logger`` written from two threads (the replayer's tap and the notifier): python-can
+    writers are not thread-safe, so calls are serialised."""
+
+    def __init__(self, path: str) -> None:
+        self.logger = can.Logger(path)
+        self.lock = threading.Lock()
+
+    def on_message_received(self, msg: can.Message) -> None:
+        with self.lock:
+            self.logger(msg)
+
+    __call__ = on_message_received
+
+    def stop(self) -> None:
+        with self.lock:
+            self.logger.stop()
+
+
+def warm_up(cal: Calibration) -> None:
+    """Run the per-frame code once before the clock starts (first-call costs are not lateness)."""
+    from firmware_model.engine import ReferenceEngine
+
+    from .codec import decode_sample, encode_sample
+
+    eng = ReferenceEngine(cal)
+    for k in range(64):
+        f = decode_sample(encode_sample(k, k, 0, 0))
+        eng.step(f.x, f.y, True)
+
+
+class RemoteWatcher(can.Listener):
+    """Collects what a remote node says: deploy frames and its last status."""
+
+    def __init__(self) -> None:
+        self.deploys: list[dict] = []
+        self.status: dict | None = None
+        self.last_sample = -1
+
+    def on_message_received(self, msg: can.Message) -> None:
+        try:
+            if msg.arbitration_id == ID_DEPLOY:
+                self.deploys.append(decode_message(ID_DEPLOY, bytes(msg.data)))
+            elif msg.arbitration_id == ID_STATUS:
+                self.status = decode_message(ID_STATUS, bytes(msg.data))
+        except Exception:  # a corrupt frame from elsewhere: not ours to judge here
+            pass
+
+    def on_error(self, exc: Exception) -> None:
+        pass
+
+
+def replay_pulse(
+    pulse: Pulse, cal: Calibration, bus_config: dict, opts: ReplayOptions, belted: bool = False
+) -> dict:
+    sp = sample_for_module(pulse, cal)
+    cx, cy = stream_of(sp)
+    fs = sp.fs_hz
+    lead_n = int(round(opts.lead_in_ms * fs / 1000.0))
+    schedule = sample_schedule(cx, cy, fs, lead_n, opts.loops, opts.inject, sp.t0_index, fd=opts.fd)
+    t0 = lead_n + sp.t0_index
+    rttf = summarise(pulse)["rttf_ms"]
+    cfg = dict(bus_config)
+    if opts.fd:
+        cfg["fd"] = True
+    rep_bus = open_bus(**cfg)
+    node_bus = open_bus(**cfg) if opts.node else None
+    logger = LockedLogger(opts.log_path) if opts.log_path else None
+    node = None
+    notifiers = []
+    watcher = RemoteWatcher()
+    try:
+        listeners = [watcher] + ([logger] if logger else [])
+        notifiers.append(can.Notifier(rep_bus, listeners, timeout=0.05))
+        if opts.node:
+            node = FirmwareNode(node_bus, cal, belted, watch_timeouts=opts.realtime)
+            notifiers.append(can.Notifier(node_bus, [node], timeout=0.05))
+            flow = lambda: node.processed  # noqa: E731
+        else:
+            flow = lambda: _remote_processed(watcher)  # noqa: E731
+        rep = Replayer(
+            rep_bus,
+            speed=opts.speed,
+            realtime=opts.realtime,
+            flow=flow,
+            tap=logger if logger else None,
+        )
+        warm_up(cal)
+        time.sleep(0.05)  # let the notifier threads reach their blocking recv
+        stats = rep.play(schedule)
+        deadline = time.time() + opts.settle_s + 0.002 * len(schedule) * (0 if opts.realtime else 1)
+        if node is not None:
+            while node.processed < stats.frames_sent and time.time() < deadline:
+                time.sleep(0.001)
+        else:
+            while _remote_processed(watcher) < len(schedule) - 25 and time.time() < deadline:
+                time.sleep(0.01)
+            time.sleep(0.05)
+    finally:
+        for n in notifiers:
+            n.stop()  # also stops their listeners (the logger among them)
+        rep_bus.shutdown()
+        if node_bus is not None:
+            node_bus.shutdown()
+    if node is not None:
+        res = node.result(t0)
+        out = res.to_json(pulse.meta.name, rttf, "reference")
+        can_out = node.can_stats()
+    else:
+        out = _remote_decision(watcher, pulse.meta.name, rttf, t0, fs)
+        can_out = {
+            "frames_lost": (watcher.status or {}).get("FramesLost"),
+            "remote_status": watcher.status,
+        }
+    out["expected"] = pulse.meta.expected
+    lat = stats.lateness.summary()
+    out["can"] = {
+        "interface": bus_config.get("interface"),
+        "channel": bus_config.get("channel"),
+        "fd": opts.fd,
+        "mode": "realtime" if opts.realtime else "fast",
+        "speed": opts.speed,
+        "frames_sent": stats.frames_sent,
+        "send_errors": stats.send_errors,
+        "frames_received": can_out.get("frames_received"),
+        "frames_lost": can_out.get("frames_lost"),
+        "crc_errors": can_out.get("crc_errors"),
+        "counter_errors": can_out.get("counter_errors"),
+        "lateness_us": {k: lat[k] for k in ("p50", "p99", "max")},
+        "decision_latency_us": (can_out.get("decision_latency_us") or {}),
+        "deploy_latency_us": can_out.get("deploy_latency_us"),
+        "wall_s": round(stats.wall_s, 4),
+        "inject": opts.inject.text if opts.inject else "",
+        "node": {k: v for k, v in can_out.items() if k not in ("decision_latency_us",)},
+        "log": opts.log_path,
+    }
+    return out
+
+
+def _remote_processed(w: RemoteWatcher) -> int:
+    return -1 if w.status is None else int(w.status["LastSample"])
+
+
+def _remote_decision(w: RemoteWatcher, name: str, rttf, t0: int, fs: float) -> dict:
+    first = next((d for d in w.deploys if d["Stage1"]), None)
+    ttf = None
+    if first is not None:
+        ttf = 1000.0 * (int(first["DecisionSample"]) - t0) / fs
+    return {
+        "pulse": name,
+        "deployed": first is not None,
+        "ttf_ms": ttf,
+        "ttf_wakeup_ms": None if first is None else float(first["TtfWakeup"]),
+        "rttf_ms": rttf,
+        "margin_ms": None if ttf is None or rttf is None else rttf - ttf,
+        "remote": True,
+        "deploy_frames": w.deploys,
+    }
+
+
+def replay_log(path: str | Path, bus_config: dict, cal: Calibration, realtime: bool = True) -> dict:
+    """Replay a python-can log (BLF, ASC, TRC, candump .log) into a node, with the log's own
+    timing (``can.MessageSync``) or as fast as possible."""
+    rep_bus = open_bus(**bus_config)
+    node_bus = open_bus(**bus_config)
+    node = FirmwareNode(node_bus, cal)
+    notifier = can.Notifier(node_bus, [node], timeout=0.05)
+    sent = 0
+    try:
+        with can.LogReader(str(path)) as reader:
+            msgs = [
+                m
+                for m in reader
+                if not m.is_error_frame and m.arbitration_id not in (ID_DEPLOY, ID_STATUS)
+            ]
+        it = can.MessageSync(msgs, timestamps=True) if realtime else msgs
+        for m in it:
+            rep_bus.send(
+                can.Message(
+                    arbitration_id=m.arbitration_id,
+                    data=m.data,
+                    is_extended_id=m.is_extended_id,
+                    is_fd=m.is_fd,
+                )
+            )
+            sent += 1
+        deadline = time.time() + 5
+        while node.processed < sent and time.time() < deadline:
+            time.sleep(0.001)
+    finally:
+        notifier.stop()
+        rep_bus.shutdown()
+        node_bus.shutdown()
+    res = node.result(0)
+    out = res.to_json(Path(path).name, None, "reference")
+    out["can"] = dict(node.can_stats(), frames_sent=sent)
+    return out

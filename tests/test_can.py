@@ -1,0 +1,286 @@
+"""CAN layer: DBC, codec against cantools, E2E against cantools.autosar, replay into the node."""
+
+import json
+
+import can
+import cantools
+import numpy as np
+import pytest
+from cantools.autosar import compute_profile2_crc, compute_profile5_crc
+from hypothesis import given
+from hypothesis import strategies as st
+
+from acu.cli import main
+from can_replay import codec
+from can_replay.e2e import crc8_profile2, crc16_profile5
+from can_replay.errors import FrameError, InjectSpecError
+from can_replay.inject import parse_inject
+from can_replay.node import FirmwareNode
+from can_replay.session import ReplayOptions, replay_pulse
+from firmware_model.runner import run_pulse
+from sensing import library_pulse
+from sensing.calibration import load_calibration
+from sensing.library import LIBRARY
+
+LSB = 240 / 4096
+
+
+@pytest.fixture(scope="module")
+def cal():
+    return load_calibration()
+
+
+def vbus(name):
+    return {"interface": "virtual", "channel": f"test-{name}"}
+
+
+# ---- DBC and codec ---------------------------------------------------------------------------
+
+
+def test_dbc_loads_in_cantools_with_every_message():
+    db = cantools.database.load_file(codec.dbc_path())
+    names = {m.name for m in db.messages}
+    assert {
+        "ACC_SAMPLE",
+        "ACC_SAMPLES_FD",
+        "ACU_DEPLOY",
+        "ACU_STATUS",
+        "VEHICLE_STATE",
+        "DIAG_REQUEST",
+        "DIAG_RESPONSE",
+    } <= names
+    assert db.get_message_by_name("ACC_SAMPLES_FD").is_fd
+    assert (
+        db.get_message_by_name("ACU_DEPLOY").frame_id
+        < db.get_message_by_name("ACC_SAMPLE").frame_id
+    )  # priority
+
+
+@given(
+    st.integers(0, 0xFFFF), st.integers(0, 15), st.integers(-2048, 2047), st.integers(-2048, 2047)
+)
+def test_sample_codec_matches_cantools(counter, alive, x, y):
+    data = codec.encode_sample(counter, alive, x, y)
+    msg = cantools.database.load_file(codec.dbc_path()).get_message_by_name("ACC_SAMPLE")
+    d = msg.decode(data, scaling=True)
+    assert d["SampleCounter"] == counter and d["AliveCounter"] == alive
+    assert d["AccelX"] == pytest.approx(x * LSB) and d["AccelY"] == pytest.approx(y * LSB)
+    assert data[0] == compute_profile2_crc(data, codec.SAMPLE_IDS[alive])
+    assert codec.decode_sample(data) == codec.SampleFrame(counter, alive, x, y)
+
+
+@given(st.binary(min_size=2, max_size=64), st.integers(0, 255))
+def test_profile2_crc_equals_cantools(payload, data_id):
+    assert crc8_profile2(payload, data_id) == compute_profile2_crc(payload, data_id)
+
+
+@given(st.binary(min_size=4, max_size=64), st.integers(0, 0xFFFF))
+def test_profile5_crc_equals_cantools(payload, data_id):
+    assert crc16_profile5(payload, data_id) == compute_profile5_crc(payload, data_id)
+
+
+def test_fd_frame_round_trip_and_cantools_decode():
+    xs, ys = list(range(-7, 7)), list(range(100, 114))
+    data = codec.encode_samples_fd(65530, 200, xs, ys)
+    frames = codec.decode_samples_fd(data)
+    assert [f.counter for f in frames] == [(65530 + i) & 0xFFFF for i in range(14)]
+    assert [f.x for f in frames] == xs
+    d = (
+        cantools.database.load_file(codec.dbc_path())
+        .get_message_by_name("ACC_SAMPLES_FD")
+        .decode(data)
+    )
+    assert d["AccelY13"] == pytest.approx(113 * LSB)
+    assert compute_profile5_crc(data, codec.FD_DATA_ID) == data[0] | data[1] << 8
+
+
+def test_bad_frames_are_errors():
+    good = bytearray(codec.encode_sample(1, 1, 2, 3))
+    with pytest.raises(FrameError, match="dlc"):
+        codec.decode_sample(bytes(good[:7]))
+    good[4] ^= 1
+    with pytest.raises(FrameError, match="crc"):
+        codec.decode_sample(bytes(good))
+    with pytest.raises(FrameError, match="dlc"):
+        codec.decode_samples_fd(b"\0" * 8)
+
+
+def test_low_rate_frames_through_cantools():
+    data = codec.encode_message(
+        codec.ID_VEHICLE,
+        3,
+        VehicleSpeed=56.25,
+        Accelerator=12.5,
+        ServiceBrake=1,
+        BeltDriver=1,
+        IgnitionCycle=4242,
+    )
+    d = codec.decode_message(codec.ID_VEHICLE, data)
+    assert d["VehicleSpeed"] == pytest.approx(56.25) and d["IgnitionCycle"] == 4242
+    bad = bytearray(data)
+    bad[3] ^= 0x10
+    with pytest.raises(FrameError):
+        codec.decode_message(codec.ID_VEHICLE, bytes(bad))
+
+
+def test_bus_load_of_the_classic_layout():
+    lo, hi = codec.bus_load_percent(2000, 8, 500_000)
+    assert lo == pytest.approx(44.4) and hi == pytest.approx(54.0)
+
+
+def test_inject_spec_parser():
+    s = parse_inject("drop=3,dup=2,crc=1,counter_freeze=5,stuck=10,delay=4:2.5,at=3")
+    assert (
+        s.drop,
+        s.dup,
+        s.crc,
+        s.counter_freeze_ms,
+        s.stuck_ms,
+        s.delay_n,
+        s.delay_ms,
+        s.at_ms,
+    ) == (3, 2, 1, 5, 10, 4, 2.5, 3)
+    for bad in ("drop", "drop=-1", "delay=3", "explode=1", "crc=x"):
+        with pytest.raises(InjectSpecError):
+            parse_inject(bad)
+
+
+# ---- replay into the node --------------------------------------------------------------------
+
+
+def test_every_must_fire_case_over_virtual_has_the_ttf_of_acu_run(cal):
+    for name, e in LIBRARY.items():
+        if e.expected != "must-fire":
+            continue
+        p = e.pulse()
+        out = replay_pulse(p, cal, vbus(name), ReplayOptions(realtime=False))
+        ref = run_pulse(p, cal).result
+        assert out["deployed"] and out["ttf_ms"] == ref.ttf_ms, name
+        assert out["stages"] == run_pulse(p, cal).to_json("fast")["stages"], name
+        assert out["can"]["frames_lost"] == 0 and out["can"]["crc_errors"] == 0, name
+
+
+@pytest.mark.parametrize("name", ["frontal-30mph", "door-slam"])
+def test_realtime_replay_with_lead_in_and_speed(cal, name):
+    p = library_pulse(name)
+    out = replay_pulse(
+        p, cal, vbus("rt" + name), ReplayOptions(realtime=True, lead_in_ms=50, speed=2.0)
+    )
+    ref = run_pulse(p, cal).result
+    assert out["deployed"] == ref.deployed and out["ttf_ms"] == ref.ttf_ms
+    assert out["can"]["frames_sent"] == out["can"]["frames_received"] == 100 + ref.n_samples
+    assert out["can"]["lateness_us"]["p50"] is not None
+
+
+@pytest.mark.parametrize(
+    "spec", ["crc=20", "drop=10", "counter_freeze=10", "delay=4:5", "drop=1,every=2"]
+)
+def test_corrupting_faults_are_flagged_and_never_fired_on(cal, spec):
+    out = replay_pulse(
+        library_pulse("frontal-35mph"),
+        cal,
+        vbus(spec),
+        ReplayOptions(realtime=False, inject=parse_inject(spec)),
+    )
+    assert not out["deployed"], spec
+    assert any(f["channel"] == "x" for f in out["faults"]), spec
+    node = out["can"]["node"]
+    assert node["crc_errors"] + node["frames_lost"] + node["counter_errors"] > 0
+
+
+def test_duplicates_leave_the_decision_unchanged(cal):
+    p = library_pulse("frontal-35mph")
+    out = replay_pulse(
+        p, cal, vbus("dup"), ReplayOptions(realtime=False, inject=parse_inject("dup=8"))
+    )
+    assert out["ttf_ms"] == run_pulse(p, cal).result.ttf_ms
+    assert out["can"]["node"]["repeated"] == 8 and out["faults"] == []
+
+
+def test_fault_after_the_decision_does_not_undo_it(cal):
+    p = library_pulse("frontal-35mph")
+    out = replay_pulse(
+        p, cal, vbus("late"), ReplayOptions(realtime=False, inject=parse_inject("crc=50,at=60"))
+    )
+    assert out["deployed"] and out["ttf_ms"] == run_pulse(p, cal).result.ttf_ms
+
+
+def test_can_fd_layout_gives_the_same_decision(cal):
+    p = library_pulse("frontal-30mph")
+    out = replay_pulse(p, cal, dict(vbus("fd"), fd=True), ReplayOptions(realtime=False, fd=True))
+    assert out["ttf_ms"] == run_pulse(p, cal).result.ttf_ms and out["can"]["frames_lost"] == 0
+
+
+def test_blf_and_asc_logs_written_and_replayed(cal, tmp_path, capsys):
+    p = library_pulse("frontal-30mph")
+    ref = run_pulse(p, cal).result
+    for suffix in (".blf", ".asc"):
+        log = tmp_path / f"r{suffix}"
+        replay_pulse(p, cal, vbus("log" + suffix), ReplayOptions(realtime=False, log_path=str(log)))
+        with can.LogReader(str(log)) as r:
+            ids = [m.arbitration_id for m in r]
+        assert ids.count(codec.ID_SAMPLE) == ref.n_samples and codec.ID_DEPLOY in ids
+        assert main(["replay", str(log), "--fast", "--json", "--channel", "log2" + suffix]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["deployed"] and out["stages"]["first"] == 1000.0 * ref.fire_index / ref.fs_hz
+
+
+def test_no_node_mode_reads_the_remote_deploy_frame(cal):
+    bus = can.Bus(interface="virtual", channel="test-remote")
+    node = FirmwareNode(bus, cal)
+    notifier = can.Notifier(bus, [node], timeout=0.05)
+    try:
+        p = library_pulse("frontal-30mph")
+        out = replay_pulse(p, cal, vbus("remote"), ReplayOptions(realtime=False, node=False))
+    finally:
+        notifier.stop()
+        bus.shutdown()
+    assert out["remote"] and out["deployed"] and out["ttf_ms"] == run_pulse(p, cal).result.ttf_ms
+
+
+def test_node_counts_foreign_ids_and_bad_dlc(cal):
+    class NullBus:
+        def send(self, msg):
+            pass
+
+    node = FirmwareNode(NullBus(), cal)
+    node.on_message_received(can.Message(arbitration_id=0x123, data=b"\1\2"))
+    node.on_message_received(can.Message(arbitration_id=codec.ID_SAMPLE, data=b"\1\2\3"))
+    node.on_message_received(
+        can.Message(arbitration_id=codec.ID_SAMPLE, data=codec.encode_sample(0, 0, 5000, 0))
+    )
+    assert (
+        node.counts["foreign_ids"] == 1
+        and node.counts["dlc_errors"] == 1
+        and node.counts["range_errors"] == 1
+    )
+
+
+def test_acu_replay_json_fields(capsys):
+    assert main(["replay", "frontal-30mph", "--fast", "--json", "--channel", "cli"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for k in (
+        "pulse",
+        "deployed",
+        "ttf_ms",
+        "ttf_wakeup_ms",
+        "rttf_ms",
+        "margin_ms",
+        "stages",
+        "paths",
+        "safing",
+        "faults",
+    ):
+        assert k in out
+    for k in (
+        "frames_sent",
+        "frames_received",
+        "frames_lost",
+        "crc_errors",
+        "counter_errors",
+        "lateness_us",
+        "decision_latency_us",
+    ):
+        assert k in out["can"]
+    assert set(out["can"]["decision_latency_us"]) >= {"p50", "p99", "max"}
+    assert np.isfinite(out["ttf_ms"])
