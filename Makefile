@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: run test lint bench clean
+.PHONY: run test test-vcan lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,12 +20,17 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
+# the SocketCAN tests against a real vcan0 (a VM where the host kernel has no CAN)
+test-vcan: $(STAMP)
+	bash .ci/vcan.sh
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 bench: $(STAMP)
 	$(PY) bench/load_filter.py
 	$(PY) bench/firmware_throughput.py
+	$(PY) bench/replay_timing.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -104,6 +104,30 @@ def decode_samples_fd(data: bytes) -> list[SampleFrame]:
     return [SampleFrame((counter + i) & 0xFFFF, alive, v[2 * i], v[2 * i + 1]) for i in range(n)]
 
 
+_STATUS = struct.Struct(
+    "<BBBBHH"
+)  # CRC, alive | state << 4, FaultBits, WarningLamp, LastSample, FramesLost
+STATUS_IDS = data_id_list(_data_id_base(ID_STATUS))
+
+
+def encode_status(
+    alive: int, state: int, fault_bits: int, lamp: int, last_sample: int, frames_lost: int
+) -> bytes:
+    """ACU_STATUS by struct: it goes out every 20 samples from the node's receive thread."""
+    buf = bytearray(
+        _STATUS.pack(
+            0,
+            (alive & 0xF) | (state & 0xF) << 4,
+            fault_bits & 0xFF,
+            lamp & 1,
+            last_sample & 0xFFFF,
+            min(frames_lost, 0xFFFF),
+        )
+    )
+    buf[0] = crc8_profile2(buf, STATUS_IDS[alive & 0xF])
+    return bytes(buf)
+
+
 # ---- low-rate frames through cantools ----------------------------------------------------------
 
 
@@ -155,6 +179,20 @@ def _check_layouts() -> None:
         vals += [i * 37 - 200, -i * 11 + 5]
     mine = _FD_HEAD.pack(0x1234, 7, 0xCAFE, 14) + _FD_BODY.pack(*vals) + b"\0\0"
     assert bytes(fd.encode(sig, scaling=True)) == mine, "ACC_SAMPLES_FD layout differs from the DBC"
+    st = db.get_message_by_frame_id(ID_STATUS).encode(
+        {
+            "CRC": 0,
+            "AliveCounter": 5,
+            "State": 2,
+            "FaultBits": 0x41,
+            "WarningLamp": 1,
+            "LastSample": 4321,
+            "FramesLost": 17,
+        }
+    )
+    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17))
+    mine[0] = 0
+    assert bytes(st) == bytes(mine), "ACU_STATUS layout differs from the DBC"
 
 
 _check_layouts()

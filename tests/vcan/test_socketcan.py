@@ -1,0 +1,188 @@
+"""Real SocketCAN: run by ``make test-vcan`` against a real vcan0 (directly where the host has
+vcan, otherwise inside a VM as in ../shared/vcan-vm.md). Skipped elsewhere."""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from can_replay import codec
+from can_replay.inject import parse_inject
+from can_replay.node import FirmwareNode
+from can_replay.replayer import Replayer, sample_schedule
+from can_replay.session import ReplayOptions, replay_pulse
+from firmware_model.runner import run_pulse, sample_for_module, stream_of
+from sensing import library_pulse, load_pulse
+from sensing.calibration import load_calibration
+
+CHANNEL = os.environ.get("ACU_VCAN_CHANNEL", "vcan0")
+
+
+def _vcan_available() -> bool:
+    if os.environ.get("ACU_VCAN") != "1":
+        return False
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        s.bind((CHANNEL,))
+        s.close()
+        return True
+    except OSError:
+        return False
+
+
+pytestmark = pytest.mark.skipif(
+    not _vcan_available(), reason=f"needs ACU_VCAN=1 and a SocketCAN {CHANNEL} (make test-vcan)"
+)
+BUS = {"interface": "socketcan", "channel": CHANNEL}
+
+
+@pytest.fixture(scope="module")
+def cal():
+    return load_calibration()
+
+
+@pytest.fixture()
+def node_process(tmp_path):
+    """``acu node`` in its own process on vcan0; yields the path of its JSON-lines log."""
+    log = tmp_path / "node.jsonl"
+    ready = tmp_path / "ready"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "acu",
+            "node",
+            "--interface",
+            "socketcan",
+            "--channel",
+            CHANNEL,
+            "--log-json",
+            str(log),
+            "--ready-file",
+            str(ready),
+            "--idle-exit",
+            "3",
+        ]
+    )
+    t_end = time.time() + 120
+    while not ready.exists():
+        assert proc.poll() is None and time.time() < t_end, "acu node did not start"
+        time.sleep(0.1)
+    yield log
+    proc.terminate()
+    proc.wait(timeout=60)
+
+
+def _summary(log: Path) -> dict:
+    for _ in range(600):
+        lines = [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
+        if lines and lines[-1]["event"] == "summary":
+            return lines[-1]
+        time.sleep(0.1)
+    raise AssertionError("no summary from acu node")
+
+
+def _replay_remote(cal, pulse, inject=None):
+    return replay_pulse(
+        pulse,
+        cal,
+        BUS,
+        ReplayOptions(realtime=False, node=False, inject=parse_inject(inject), settle_s=30),
+    )
+
+
+def test_must_fire_library_pulse_into_acu_node(cal, node_process):
+    p = library_pulse("frontal-30mph")
+    out = _replay_remote(cal, p)
+    ref = run_pulse(p, cal, engine="reference").result
+    assert out["deployed"] and out["ttf_ms"] == ref.ttf_ms
+    s = _summary(node_process)
+    assert s["can"]["frames_lost"] == 0 and s["result"]["deployed"]
+
+
+def test_nhtsa_10146_into_acu_node(cal, node_process, nhtsa_dir):
+    p = load_pulse(nhtsa_dir / "v10146.093")
+    out = _replay_remote(cal, p)
+    assert out["deployed"] and out["ttf_ms"] == run_pulse(p, cal, engine="reference").result.ttf_ms
+
+
+def test_must_not_fire_pulse_into_acu_node(cal, node_process):
+    out = _replay_remote(cal, library_pulse("frontal-8mph"))
+    assert not out["deployed"]
+    assert _summary(node_process)["can"]["frames_lost"] == 0
+
+
+def test_fault_injection_into_acu_node(cal, node_process):
+    out = _replay_remote(cal, library_pulse("frontal-35mph"), inject="crc=20")
+    assert not out["deployed"]
+    s = _summary(node_process)
+    assert s["can"]["crc_errors"] == 20 and not s["result"]["deployed"]
+    assert any(f["fault"] == "timeout" for f in s["result"]["faults"])
+
+
+def test_in_process_node_on_socketcan_same_as_acu_run(cal):
+    p = library_pulse("pole-25mph")
+    out = replay_pulse(p, cal, BUS, ReplayOptions(realtime=False))
+    assert (
+        out["ttf_ms"] == run_pulse(p, cal, engine="reference").result.ttf_ms
+        and out["can"]["frames_lost"] == 0
+    )
+
+
+def test_receive_buffer_overflow_is_counted(cal):
+    """A burst into a receiver that is not reading: the socket buffer overflows; the node counts
+    the loss from the sample counters instead of hiding it, and does not fire on the gap."""
+    rx = can.Bus(**BUS)
+    tx = can.Bus(**BUS)
+    try:
+        sp = sample_for_module(library_pulse("frontal-35mph"), cal)
+        sched = sample_schedule(*stream_of(sp), sp.fs_hz, loops=4)
+        Replayer(tx, realtime=False).play(sched)  # burst: nobody reads rx yet
+        time.sleep(0.2)
+        node = FirmwareNode(rx, cal)
+        while (m := rx.recv(0.2)) is not None:
+            node.on_message_received(m)
+        # the sender goes on: the next frame reveals the gap (as it would in the module)
+        tx.send(
+            can.Message(
+                arbitration_id=codec.ID_SAMPLE,
+                is_extended_id=False,
+                data=codec.encode_sample(len(sched), len(sched), 0, 0),
+            )
+        )
+        m = rx.recv(2.0)
+        node.on_message_received(m)
+        lost = node.counts["frames_lost"]
+        got = node.counts["frames_received"]
+    finally:
+        rx.shutdown()
+        tx.shutdown()
+    assert got < len(sched), "the burst did not overflow the receive buffer"
+    assert got - 1 + lost == len(sched)  # everything that did not arrive is counted lost
+    assert lost > 0 and node.engine.fe_x.fault == "timeout"
+
+
+def test_codec_frames_on_the_wire(cal):
+    rx = can.Bus(**BUS)
+    tx = can.Bus(**BUS)
+    try:
+        tx.send(
+            can.Message(
+                arbitration_id=codec.ID_SAMPLE,
+                data=codec.encode_sample(7, 7, -100, 100),
+                is_extended_id=False,
+            )
+        )
+        m = rx.recv(2.0)
+    finally:
+        rx.shutdown()
+        tx.shutdown()
+    assert m is not None and codec.decode_sample(bytes(m.data)) == codec.SampleFrame(
+        7, 7, -100, 100
+    )
