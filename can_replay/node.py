@@ -28,6 +28,7 @@ from sensing.calibration import Calibration
 from .codec import (
     ID_DEPLOY,
     ID_DIAG_REQ,
+    ID_DIAG_RESP,
     ID_SAMPLE,
     ID_SAMPLES_FD,
     ID_STATUS,
@@ -66,7 +67,7 @@ class FirmwareNode(can.Listener):
         self.lock = threading.Lock()
         self.expected_counter: int | None = None
         self.last_alive: int | None = None
-        self.processed = 0  # sample frames taken (flow control reads this)
+        self.processed = 0  # sample and vehicle frames taken (flow control and settling read this)
         self.counts = {
             k: 0
             for k in (
@@ -112,16 +113,28 @@ class FirmwareNode(can.Listener):
                     self.recorder.vehicle_frame(self.engine.k, self.vehicle)
             except FrameError as e:
                 self._count_frame_error(e)
-        elif aid == ID_DIAG_REQ:
-            if self.uds is not None:
-                self.uds.on_frame(msg)
-        elif aid in (ID_DEPLOY, ID_STATUS):
+            self.processed += 1
+        elif aid in (ID_DEPLOY, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP):
+            # our own kinds of frames from another node, and diagnostics (the ISO-TP stack has its
+            # own listener on the same notifier)
             pass  # our own kind of frames from another node: not for us
         else:
             self.counts["foreign_ids"] += 1
 
     def on_error(self, exc: Exception) -> None:
         self.counts["bus_errors"] += 1
+
+    def power_cycle(self) -> None:
+        """ECUReset (hard): the firmware starts again from power-up; the EDR memory persists."""
+        with self.lock:
+            if self.recorder is not None:
+                self.recorder.flush()
+            self.engine.power_up()
+            self.expected_counter = None
+            self.last_alive = None
+            self._stages_sent = set()
+            self.deploy_events = []
+            self.deploy_latency_us = None
 
     def stop(self) -> None:
         pass

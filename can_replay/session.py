@@ -10,16 +10,41 @@ from pathlib import Path
 
 import can
 
-from firmware_model.runner import sample_for_module, stream_of
+from firmware_model.runner import sample_for_module, stream_of, vehicle_signals
 from sensing.analysis import summarise
 from sensing.calibration import Calibration
 from sensing.pulse import Pulse
 
 from .bus import open_bus
-from .codec import ID_DEPLOY, ID_STATUS, decode_message
+from .codec import ID_DEPLOY, ID_STATUS, ID_VEHICLE, decode_message, encode_message
 from .inject import InjectSpec
 from .node import FirmwareNode
-from .replayer import Replayer, sample_schedule
+from .replayer import Replayer, Scheduled, sample_schedule
+
+VEHICLE_PERIOD_S = 0.1
+
+
+def with_vehicle_frames(schedule: list[Scheduled], signals: dict, fs_hz: float) -> list[Scheduled]:
+    """Interleave VEHICLE_STATE frames (10 Hz) with the samples, for the EDR's pre-crash data."""
+    if not schedule:
+        return schedule
+    end = schedule[-1].due_s
+    out: list[Scheduled] = []
+    t, alive, i = 0.0, 0, 0
+    while t <= end:
+        while i < len(schedule) and schedule[i].due_s < t:  # the vehicle frame goes first
+            out.append(schedule[i])
+            i += 1
+        msg = can.Message(
+            arbitration_id=ID_VEHICLE,
+            data=encode_message(ID_VEHICLE, alive, **signals),
+            is_extended_id=False,
+        )
+        out.append(Scheduled(t, msg))
+        alive += 1
+        t += VEHICLE_PERIOD_S
+    out.extend(schedule[i:])
+    return out
 
 
 @dataclass
@@ -96,6 +121,7 @@ def replay_pulse(
     fs = sp.fs_hz
     lead_n = int(round(opts.lead_in_ms * fs / 1000.0))
     schedule = sample_schedule(cx, cy, fs, lead_n, opts.loops, opts.inject, sp.t0_index, fd=opts.fd)
+    schedule = with_vehicle_frames(schedule, vehicle_signals(pulse, belted), fs)
     t0 = lead_n + sp.t0_index
     rttf = summarise(pulse)["rttf_ms"]
     cfg = dict(bus_config)
@@ -111,7 +137,14 @@ def replay_pulse(
         listeners = [watcher] + ([logger] if logger else [])
         notifiers.append(can.Notifier(rep_bus, listeners, timeout=0.05))
         if opts.node:
-            node = FirmwareNode(node_bus, cal, belted, watch_timeouts=opts.realtime)
+            recorder = None
+            if opts.edr_out:
+                from firmware_model.edr import EdrStore, Recorder
+
+                recorder = Recorder(EdrStore(opts.edr_out), cal)
+            node = FirmwareNode(
+                node_bus, cal, belted, watch_timeouts=opts.realtime, recorder=recorder
+            )
             notifiers.append(can.Notifier(node_bus, [node], timeout=0.05))
             flow = lambda: node.processed  # noqa: E731
         else:
@@ -140,6 +173,8 @@ def replay_pulse(
         rep_bus.shutdown()
         if node_bus is not None:
             node_bus.shutdown()
+    if node is not None and node.recorder is not None:
+        node.recorder.flush()
     if node is not None:
         res = node.result(t0)
         out = res.to_json(pulse.meta.name, rttf, "reference")

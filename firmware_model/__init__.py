@@ -1,19 +1,24 @@
 """The emulated ACU firmware: integer-only, one sample at a time (see ``intcal`` for the
-Q-format table and ``fixedpoint`` for the C semantics it emulates)."""
+Q-format table and ``fixedpoint`` for the C semantics it emulates).
 
-from .engine import TRACE_FIELDS, ReferenceEngine
-from .fast import FastEngine
-from .intcal import IntCalibration, to_int_calibration
-from .result import FirmwareResult
-from .runner import run_pulse, sample_for_module
+Names are imported lazily (PEP 562) so that ``firmware_model.edr`` loads without numba."""
 
-__all__ = [
-    "TRACE_FIELDS",
-    "FastEngine",
-    "FirmwareResult",
-    "IntCalibration",
-    "ReferenceEngine",
-    "run_pulse",
-    "sample_for_module",
-    "to_int_calibration",
-]
+from importlib import import_module
+
+_NAMES = {
+    "TRACE_FIELDS": "engine",
+    "ReferenceEngine": "engine",
+    "FastEngine": "fast",
+    "FirmwareResult": "result",
+    "IntCalibration": "intcal",
+    "to_int_calibration": "intcal",
+    "run_pulse": "runner",
+    "sample_for_module": "runner",
+}
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str):
+    if name in _NAMES:
+        return getattr(import_module(f".{_NAMES[name]}", __name__), name)
+    raise AttributeError(name)

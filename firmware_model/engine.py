@@ -83,6 +83,7 @@ class ReferenceEngine:
         self.first_wake_k = -1
         self.events: list[list[int]] = []
         self.trace: list[tuple] = []
+        self.last_a = self.last_a_y = 0
 
     # ---- one sample -----------------------------------------------------------------------
     def step(self, raw_x: int, raw_y: int = 0, present: bool = True) -> bool:
@@ -90,6 +91,7 @@ class ReferenceEngine:
         ic, k = self.ic, self.k
         a, valid = self.fe_x.measure(raw_x, present, self.awake, k)
         a_y, _ = self.fe_y.measure(raw_y, present, self.awake, k)
+        self.last_a, self.last_a_y = a, a_y  # for the EDR, which records the same samples
         if not self.awake:
             if a >= ic.wake_au:
                 self.awake = True

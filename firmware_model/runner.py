@@ -89,3 +89,65 @@ def write_trace_csv(run: Run, path: str | Path) -> None:
             w.writerow(
                 [f"{1000.0 * (row[0] - run.sampled.t0_index) / fs:.1f}", *(int(v) for v in row)]
             )
+
+
+EDR_LEAD_IN_S = 5.5  # fills the 5 s pre-crash buffer (and the -1 s belt/lamp point)
+EDR_TAIL_S = 0.4  # lets a capture started near the end of the data run its 300 ms
+
+
+def vehicle_signals(pulse: Pulse, belted: bool) -> dict:
+    """Pre-crash vehicle signals for a pulse that has none: cruising at the impact speed."""
+    return {
+        "VehicleSpeed": float(pulse.meta.impact_speed_kmh or 0.0),
+        "Accelerator": 15.0,
+        "ServiceBrake": 0,
+        "BeltDriver": int(belted),
+        "BeltPassenger": 0,
+        "IgnitionCycle": 1234,
+    }
+
+
+def record_pulse(
+    pulse: Pulse,
+    cal: Calibration,
+    store,
+    belted: bool = False,
+    r160: bool = False,
+    precrash: str = "part563",
+    recorder=None,
+    engine: ReferenceEngine | None = None,
+    lead_in_s: float | None = None,
+):
+    """Run ``pulse`` through the reference engine with the EDR recording into ``store``.
+
+    The stream is preceded by idle samples (the first sample repeated, which leaves the decision
+    unchanged): by default enough to fill the pre-crash buffer and the -1 s point
+    (``EDR_LEAD_IN_S`` for Part 563's 5 s, 21.5 s for the 2024 amendment's 20 s). Pass ``recorder`` and
+    ``engine`` to record several events in one power cycle. Returns (recorder, engine, t0_index).
+    """
+    from .edr import Recorder
+
+    sp = sample_for_module(pulse, cal)
+    cx, cy = stream_of(sp)
+    ic = to_int_calibration(cal, belted)
+    eng = engine or ReferenceEngine(ic)
+    rec = recorder or Recorder(store, cal, r160=r160, precrash=precrash)
+    rec.vehicle_frame(eng.k, vehicle_signals(pulse, belted))
+    if lead_in_s is None:
+        lead_in_s = EDR_LEAD_IN_S if precrash != "2024" else 21.5
+    lead = int(lead_in_s * ic.fs_hz)
+    y0 = 0 if cy is None else int(cy[0])
+    t0 = eng.k + lead + sp.t0_index
+    for _ in range(lead):
+        eng.step(int(cx[0]), y0, True)
+        rec.sample(eng)
+    ys = cy if cy is not None else np.zeros(len(cx), dtype=np.int64)
+    for x, y in zip(cx.tolist(), ys.tolist(), strict=True):
+        eng.step(x, y, True)
+        rec.sample(eng)
+    for _ in range(
+        int(EDR_TAIL_S * ic.fs_hz)
+    ):  # the module keeps sampling after the pulse data end
+        eng.step(int(cx[-1]), int(ys[-1]), True)
+        rec.sample(eng)
+    return rec, eng, t0

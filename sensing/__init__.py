@@ -2,60 +2,48 @@
 
 Units: acceleration in g (deceleration positive), time in s, velocity in m/s unless a name says
 otherwise (``_kmh``, ``_ms``). Functions take arrays and a sample rate ``fs_hz``.
+
+Names are imported lazily (PEP 562): ``import sensing`` costs nothing until a name is used, so
+light tools (the EDR reader, a child process) do not pay for scipy.
 """
 
-from .errors import AcuError, CalibrationError, PulseDataError, PulseFormatError, UnknownPulseError
-from .filters import (
-    cfc_coefficients,
-    cfc_filter,
-    cfc_magnitude_db,
-    moving_average,
-    mwa_equivalent_cutoff_hz,
-    mwa_gain,
-)
-from .io import load_pulse
-from .kinematics import (
-    G0,
-    KMH,
-    MPH,
-    delta_v,
-    dynamic_crush,
-    occupant_displacement,
-    required_time_to_fire,
-    time_to_displacement,
-)
-from .library import LIBRARY, expected_class, library_names, library_pulse
-from .pulse import Pulse, PulseMeta
-from .sensor import AccelerometerModel, SampledPulse, sample
+from importlib import import_module
 
-__all__ = [
-    "G0",
-    "KMH",
-    "LIBRARY",
-    "MPH",
-    "AccelerometerModel",
-    "AcuError",
-    "CalibrationError",
-    "Pulse",
-    "PulseDataError",
-    "PulseFormatError",
-    "PulseMeta",
-    "SampledPulse",
-    "UnknownPulseError",
-    "cfc_coefficients",
-    "cfc_filter",
-    "cfc_magnitude_db",
-    "delta_v",
-    "dynamic_crush",
-    "expected_class",
-    "library_names",
-    "library_pulse",
-    "load_pulse",
-    "moving_average",
-    "mwa_equivalent_cutoff_hz",
-    "mwa_gain",
-    "occupant_displacement",
-    "required_time_to_fire",
-    "sample",
-    "time_to_displacement",
-]
+_NAMES = {
+    "AcuError": "errors",
+    "CalibrationError": "errors",
+    "PulseDataError": "errors",
+    "PulseFormatError": "errors",
+    "UnknownPulseError": "errors",
+    "cfc_coefficients": "filters",
+    "cfc_filter": "filters",
+    "cfc_magnitude_db": "filters",
+    "moving_average": "filters",
+    "mwa_equivalent_cutoff_hz": "filters",
+    "mwa_gain": "filters",
+    "load_pulse": "io",
+    "G0": "kinematics",
+    "KMH": "kinematics",
+    "MPH": "kinematics",
+    "delta_v": "kinematics",
+    "dynamic_crush": "kinematics",
+    "occupant_displacement": "kinematics",
+    "required_time_to_fire": "kinematics",
+    "time_to_displacement": "kinematics",
+    "LIBRARY": "library",
+    "expected_class": "library",
+    "library_names": "library",
+    "library_pulse": "library",
+    "Pulse": "pulse",
+    "PulseMeta": "pulse",
+    "AccelerometerModel": "sensor",
+    "SampledPulse": "sensor",
+    "sample": "sensor",
+}
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str):
+    if name in _NAMES:
+        return getattr(import_module(f".{_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module 'sensing' has no attribute {name!r}")

@@ -16,6 +16,7 @@ import can
 
 from can_replay.bus import add_bus_arguments, bus_config, open_bus
 from can_replay.node import FirmwareNode
+from can_replay.uds import UdsServer
 from sensing.calibration import load_calibration
 
 
@@ -28,7 +29,14 @@ def register(sub) -> None:
     p.add_argument(
         "--idle-exit", type=float, default=0.0, metavar="S", help="exit after S idle seconds"
     )
-    p.add_argument("--edr", metavar="IMAGE", help="EDR memory image (created if absent)")
+    p.add_argument(
+        "--edr",
+        metavar="IMAGE",
+        help="EDR memory image (created if absent); read it with `acu edr read`",
+    )
+    p.add_argument(
+        "--r160", action="store_true", help="EDR: also record UN R160 post-crash acceleration"
+    )
     p.add_argument("--ready-file", metavar="FILE", help="touch FILE once listening (for scripts)")
     p.set_defaults(func=run)
 
@@ -43,16 +51,13 @@ def run(args) -> int:
         from firmware_model.edr import Recorder
         from firmware_model.edr.storage import EdrStore
 
-        recorder = Recorder(EdrStore(args.edr), cal)
+        recorder = Recorder(EdrStore(args.edr), cal, r160=args.r160)
     node = FirmwareNode(bus, cal, args.belted, log=out, watch_timeouts=True, recorder=recorder)
-    if recorder is not None:
-        from can_replay.uds import UdsServer
-
-        node.uds = UdsServer(bus, recorder)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     notifier = can.Notifier(bus, [node], timeout=0.05)
+    node.uds = UdsServer(bus, notifier, node).start()
     out.write(json.dumps({"event": "listening", "bus": {k: str(v) for k, v in cfg.items()}}) + "\n")
     out.flush()
     if args.ready_file:
@@ -67,6 +72,9 @@ def run(args) -> int:
             ):
                 break
     finally:
+        node.uds.stop()
+        if recorder is not None:
+            recorder.flush()
         notifier.stop()
         summary = {
             "event": "summary",

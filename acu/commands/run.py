@@ -24,6 +24,20 @@ def register(sub) -> None:
     p.add_argument("--engine", choices=ENGINES, default="fast")
     p.add_argument("--json", action="store_true")
     p.add_argument("--trace", metavar="FILE.csv", help="write every internal signal per sample")
+    p.add_argument(
+        "--edr-out",
+        metavar="IMAGE",
+        help="record the event into an EDR image (created or appended)",
+    )
+    p.add_argument(
+        "--r160", action="store_true", help="EDR: also record UN R160 post-crash acceleration"
+    )
+    p.add_argument(
+        "--precrash",
+        choices=("part563", "2024"),
+        default="part563",
+        help="EDR pre-crash buffer: 5 s at 2 Hz, or 20 s at 10 Hz (2024 amendment)",
+    )
     p.set_defaults(func=run)
 
 
@@ -33,6 +47,18 @@ def run(args) -> int:
     r = run_pulse(pulse, cal, belted=args.belted, engine=args.engine, trace=bool(args.trace))
     if args.trace:
         write_trace_csv(r, args.trace)
+    if args.edr_out:
+        from firmware_model.edr import EdrStore
+        from firmware_model.runner import record_pulse
+
+        record_pulse(
+            pulse,
+            cal,
+            EdrStore(args.edr_out),
+            belted=args.belted,
+            r160=args.r160,
+            precrash=args.precrash,
+        )
     out = r.to_json(args.engine)
     if args.json:
         print(json.dumps(out, indent=1))
@@ -52,4 +78,6 @@ def run(args) -> int:
         print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms (never fired on)")
     if args.trace:
         print(f"  trace written to {args.trace}")
+    if args.edr_out:
+        print(f"  EDR image written to {args.edr_out} (acu edr show {args.edr_out})")
     return 0

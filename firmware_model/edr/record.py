@@ -1,0 +1,180 @@
+"""One EDR event record: the Part 563 (and UN R160) data elements, in a fixed binary layout.
+
+Integers only, little endian. Units: delta-V in 0.1 km/h (Part 563 asks 1 km/h resolution),
+times in module samples (0.5 ms at 2 kHz) from the EDR's time zero, speed 0.01 km/h,
+accelerator 0.5 %, R160 acceleration 1 g. ``NOT_RECORDED`` marks a value past the end of the
+recording (end of event + 30 ms) or a stage that did not fire.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+
+DV_POINTS = 26  # 0, 10, ... 250 ms
+PRECRASH_MAX = 201  # 20 s at 10 Hz (the 2024 amendment); 11 used for 5 s at 2 Hz
+R160_POINTS = 126  # 0 .. 250 ms at 500 Hz
+NOT_RECORDED = -32768
+NO_TIME = 0xFFFF
+MAGIC = b"EDRv1\0"
+
+FLAG_LOCKED, FLAG_DEPLOYMENT, FLAG_COMPLETE, FLAG_MEMORY_FULL, FLAG_MULTI, FLAG_R160 = (
+    1,
+    2,
+    4,
+    8,
+    16,
+    32,
+)
+
+_HEAD = struct.Struct(
+    "<6sHIIIBBB"
+)  # magic, event_number, seq, wake sample, event id, flags, faults, precrash_n
+_DV = struct.Struct(f"<{DV_POINTS}h{DV_POINTS}h")
+_MAX = struct.Struct("<hHhH")  # max long, its time (samples), max lat, its time
+_STAGES = struct.Struct("<HHHH")  # pretensioner, first, second, time from event 1 (ms)
+_PRE = struct.Struct(f"<{PRECRASH_MAX}H{PRECRASH_MAX}B{PRECRASH_MAX}B")
+_MISC = struct.Struct(
+    "<HHBBBBH"
+)  # ignition at crash, precrash period ms, belt drv, belt pass, lamp, r160 n, fs
+_R160 = struct.Struct(f"<{R160_POINTS}b")
+BODY_SIZE = _HEAD.size + _DV.size + _MAX.size + _STAGES.size + _PRE.size + _MISC.size + _R160.size
+RECORD_SIZE = BODY_SIZE + 4  # + CRC-32
+
+
+@dataclass
+class EventRecord:
+    event_number: int = 1
+    seq: int = 0
+    wake_sample: int = 0
+    event_id: int = 0
+    flags: int = 0
+    fault_bits: int = 0
+    dv_long_dkmh: list[int] = field(default_factory=lambda: [NOT_RECORDED] * DV_POINTS)
+    dv_lat_dkmh: list[int] = field(default_factory=lambda: [NOT_RECORDED] * DV_POINTS)
+    max_dv_long_dkmh: int = 0
+    t_max_dv_long: int = 0
+    max_dv_lat_dkmh: int = 0
+    t_max_dv_lat: int = 0
+    t_pretensioner: int = NO_TIME
+    t_first: int = NO_TIME
+    t_second: int = NO_TIME
+    t_from_event1_ms: int = NO_TIME
+    precrash_speed: list[int] = field(default_factory=list)  # 0.01 km/h, oldest first, last = 0 s
+    precrash_accel: list[int] = field(default_factory=list)  # 0.5 %
+    precrash_brake: list[int] = field(default_factory=list)
+    precrash_period_ms: int = 500
+    ignition_at_crash: int = 0
+    belt_driver: int = 0
+    belt_passenger: int = 0
+    warning_lamp: int = 0
+    r160_accel_g: list[int] = field(default_factory=list)
+    fs_hz: int = 2000
+
+    def has(self, flag: int) -> bool:
+        return bool(self.flags & flag)
+
+    def pack(self) -> bytes:
+        n = len(self.precrash_speed)
+        pad = PRECRASH_MAX - n
+        r = list(self.r160_accel_g) + [0] * (R160_POINTS - len(self.r160_accel_g))
+        body = b"".join(
+            [
+                _HEAD.pack(
+                    MAGIC,
+                    self.event_number,
+                    self.seq,
+                    self.wake_sample,
+                    self.event_id,
+                    self.flags,
+                    self.fault_bits,
+                    n,
+                ),
+                _DV.pack(*self.dv_long_dkmh, *self.dv_lat_dkmh),
+                _MAX.pack(
+                    self.max_dv_long_dkmh,
+                    self.t_max_dv_long,
+                    self.max_dv_lat_dkmh,
+                    self.t_max_dv_lat,
+                ),
+                _STAGES.pack(
+                    self.t_pretensioner, self.t_first, self.t_second, self.t_from_event1_ms
+                ),
+                _PRE.pack(
+                    *self.precrash_speed,
+                    *[0] * pad,
+                    *self.precrash_accel,
+                    *[0] * pad,
+                    *self.precrash_brake,
+                    *[0] * pad,
+                ),
+                _MISC.pack(
+                    self.ignition_at_crash,
+                    self.precrash_period_ms,
+                    self.belt_driver,
+                    self.belt_passenger,
+                    self.warning_lamp,
+                    len(self.r160_accel_g),
+                    self.fs_hz,
+                ),
+                _R160.pack(*r),
+            ]
+        )
+        return body + struct.pack("<I", zlib.crc32(body))
+
+
+def crc_ok(blob: bytes) -> bool:
+    return (
+        len(blob) == RECORD_SIZE
+        and zlib.crc32(blob[:BODY_SIZE]) == struct.unpack_from("<I", blob, BODY_SIZE)[0]
+    )
+
+
+def unpack(blob: bytes) -> EventRecord:
+    """Parse a record whose CRC has been checked (``crc_ok``)."""
+    off = 0
+    magic, ev, seq, wake, eid, flags, faults, n = _HEAD.unpack_from(blob, off)
+    off += _HEAD.size
+    if magic != MAGIC:
+        raise ValueError("not an EDR record")
+    dv = _DV.unpack_from(blob, off)
+    off += _DV.size
+    mx = _MAX.unpack_from(blob, off)
+    off += _MAX.size
+    stg = _STAGES.unpack_from(blob, off)
+    off += _STAGES.size
+    pre = _PRE.unpack_from(blob, off)
+    off += _PRE.size
+    ign, period, bd, bp, lamp, rn, fs = _MISC.unpack_from(blob, off)
+    off += _MISC.size
+    r = _R160.unpack_from(blob, off)
+    n = min(n, PRECRASH_MAX)
+    return EventRecord(
+        event_number=ev,
+        seq=seq,
+        wake_sample=wake,
+        event_id=eid,
+        flags=flags,
+        fault_bits=faults,
+        dv_long_dkmh=list(dv[:DV_POINTS]),
+        dv_lat_dkmh=list(dv[DV_POINTS:]),
+        max_dv_long_dkmh=mx[0],
+        t_max_dv_long=mx[1],
+        max_dv_lat_dkmh=mx[2],
+        t_max_dv_lat=mx[3],
+        t_pretensioner=stg[0],
+        t_first=stg[1],
+        t_second=stg[2],
+        t_from_event1_ms=stg[3],
+        precrash_speed=list(pre[:n]),
+        precrash_accel=list(pre[PRECRASH_MAX : PRECRASH_MAX + n]),
+        precrash_brake=list(pre[2 * PRECRASH_MAX : 2 * PRECRASH_MAX + n]),
+        precrash_period_ms=period,
+        ignition_at_crash=ign,
+        belt_driver=bd,
+        belt_passenger=bp,
+        warning_lamp=lamp,
+        r160_accel_g=list(r[: min(rn, R160_POINTS)]),
+        fs_hz=fs,
+    )

@@ -1,0 +1,272 @@
+"""The event data recorder, fed by the same samples as the algorithm (integer arithmetic).
+
+49 CFR Part 563 rules as implemented (sample counts at the module rate):
+
+* time zero: the algorithm's wake-up, or (when the algorithm is already awake, e.g. latched
+  after a deployment) the first sample at which the longitudinal delta-V over the last 20 ms
+  exceeds 0.8 km/h;
+* trigger: longitudinal delta-V >= 8 km/h within 150 ms of time zero, or a deployment. An event
+  that never triggers is not recorded;
+* end of event: the resultant delta-V over the last 20 ms is <= 0.8 km/h; the delta-V table (every
+  10 ms, 0-250 ms) is kept up to end of event + 30 ms or 250 ms, whichever comes first, and marked
+  not recorded beyond; maximum delta-V and its time over 0-300 ms;
+* a wake-up within the 300 ms capture belongs to the same event; events that begin <= 5 s after
+  the previous one are numbered 2, 3, ... with the time from event 1;
+* pre-crash: vehicle speed, accelerator, service brake every 500 ms from -5.0 to 0 s (11
+  points) or, ``precrash="2024"``, every 100 ms over 20 s (201 points); belt status and warning
+  lamp at -1.0 s; ignition cycles at the crash (and at download, added by the reader);
+* UN R160 option: longitudinal acceleration at 500 Hz over 0-250 ms, +/-50 g, 1 g resolution.
+
+Capture rules (``choose_slot``): three slots; a deployment event is locked and never overwritten;
+at most two non-deployment events are kept, a newer one overwriting the oldest unlocked record;
+an event that finds every slot locked is not stored and counted in the image header
+(``events_not_recorded_full``); a record stored by overwriting carries ``FLAG_MEMORY_FULL``.
+A record is written when the event triggers (``complete`` clear) and again at the end of the
+capture (``complete`` set), so a power loss in between leaves an honest incomplete record.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from math import isqrt
+
+from sensing.calibration import Calibration
+
+from ..fixedpoint import c_div, sat32
+from ..intcal import to_int_calibration
+from .record import (
+    DV_POINTS,
+    FLAG_COMPLETE,
+    FLAG_DEPLOYMENT,
+    FLAG_LOCKED,
+    FLAG_MEMORY_FULL,
+    FLAG_MULTI,
+    FLAG_R160,
+    NO_TIME,
+    R160_POINTS,
+    EventRecord,
+)
+from .storage import SLOTS, EdrStore
+
+
+def choose_slot(slots, deployment: bool) -> tuple[int | None, bool]:
+    """(slot to write, whether an unlocked record is overwritten). None when memory is full."""
+    unlocked = [
+        (s.record.event_id, i)
+        for i, s in enumerate(slots)
+        if s.record is not None and not s.record.has(FLAG_LOCKED)
+    ]
+    free = [i for i, s in enumerate(slots) if s.record is None]
+    if free and (deployment or len(unlocked) < 2):
+        return free[0], False
+    if unlocked:
+        return min(unlocked)[1], True
+    return None, False
+
+
+class Recorder:
+    def __init__(
+        self, store: EdrStore, cal: Calibration, r160: bool = False, precrash: str = "part563"
+    ) -> None:
+        self.store = store
+        ic = to_int_calibration(cal)
+        self.ic = ic
+        fs = ic.fs_hz
+        ms = lambda v: int(round(v * fs / 1000.0))  # noqa: E731 (load time, not per sample)
+        self.n10, self.n20, self.n30 = ms(10), ms(20), ms(30)
+        self.n150, self.n250, self.n300, self.n5s = ms(150), ms(250), ms(300), ms(5000)
+        self.n2ms = ms(2)
+        kmh = lambda v: int(round(v / 3.6 / ic.u_dv_mps))  # noqa: E731
+        self.trig_acc, self.end_acc = kmh(8.0), kmh(0.8)
+        # dv_acc -> 0.1 km/h: multiply by a Q28 factor (about 10846 at 2 kHz, 12 bit: relative
+        # error 5e-5; Q16 would be 3, 13 % off) and shift by 28 with rounding; 64-bit product
+        self.dv_q28 = int(round(ic.u_dv_mps * 3.6 * 10 * (1 << 28)))
+        self.au_per_g = int(round(1.0 / ic.au_g))
+        self.r160 = r160
+        if precrash == "2024":
+            self.pre_period, self.pre_n = ms(100), 201
+        else:
+            self.pre_period, self.pre_n = ms(500), 11
+        self.pre_ms = int(round(self.pre_period * 1000 / fs))
+        self.ring: deque = deque(maxlen=self.pre_n + int(round(1000 / self.pre_ms)) + 1)
+        self.vehicle = {
+            "VehicleSpeed": 0.0,
+            "Accelerator": 0.0,
+            "ServiceBrake": 0,
+            "BeltDriver": 0,
+            "BeltPassenger": 0,
+            "IgnitionCycle": 0,
+        }
+        self.cap: dict | None = None
+        self.event_starts: list[int] = []
+        self.win = [0] * self.n20  # last 20 ms of samples, for the 0.8 km/h time-zero rule
+        self.win_i = 0
+        self.win_sum = 0
+        h = store.header()
+        self.next_event_id = h.events_seen + 1
+        self.k = 0
+
+    # ---- inputs ------------------------------------------------------------------------------
+    def vehicle_frame(self, k: int, decoded: dict) -> None:
+        self.vehicle = dict(decoded)
+
+    def _dv_dkmh(self, dv_acc: int) -> int:
+        return max(-32767, min(32767, (dv_acc * self.dv_q28 + (1 << 27)) >> 28))
+
+    def sample(self, eng) -> None:
+        """Called once after every firmware step (``eng`` is the ReferenceEngine)."""
+        k = eng.k - 1
+        self.k = k
+        if k % self.pre_period == 0:
+            v = self.vehicle
+            lamp = int(bool(eng.fe_x.fault or eng.fe_y.fault))
+            self.ring.append(
+                (
+                    int(round(v["VehicleSpeed"] * 100)),
+                    int(round(v["Accelerator"] * 2)),
+                    int(v["ServiceBrake"]),
+                    int(v["BeltDriver"]),
+                    int(v["BeltPassenger"]),
+                    lamp,
+                    int(v["IgnitionCycle"]),
+                )
+            )
+        self.win_sum += eng.last_a - self.win[self.win_i]
+        self.win[self.win_i] = eng.last_a
+        self.win_i = self.win_i + 1 if self.win_i + 1 < self.n20 else 0
+        cap = self.cap
+        if cap is None:
+            if not (eng.wake_k == k or self.win_sum > self.end_acc):
+                return
+            cap = self._start(k, eng)
+        j = k - cap["t0"]
+        cap["dv"] = sat32(cap["dv"] + eng.last_a)
+        cap["dv_y"] = sat32(cap["dv_y"] + eng.last_a_y)
+        hist = cap["hist"]
+        hist.append((cap["dv"], cap["dv_y"]))
+        if cap["end"] is None and j >= self.n20:
+            dx = cap["dv"] - hist[0][0]
+            dy = cap["dv_y"] - hist[0][1]
+            if isqrt(dx * dx + dy * dy) <= self.end_acc:
+                cap["end"] = j
+        rec = cap["rec"]
+        if j % self.n10 == 0 and j // self.n10 < DV_POINTS:
+            i = j // self.n10
+            if cap["end"] is None or j <= cap["end"] + self.n30:
+                rec.dv_long_dkmh[i] = self._dv_dkmh(cap["dv"])
+                rec.dv_lat_dkmh[i] = self._dv_dkmh(cap["dv_y"])
+        if j <= self.n300:
+            if cap["dv"] > cap["max"]:
+                cap["max"], rec.t_max_dv_long = cap["dv"], j
+            if abs(cap["dv_y"]) > abs(cap["max_y"]):
+                cap["max_y"], rec.t_max_dv_lat = cap["dv_y"], j
+        if self.r160 and j % 4 == 0 and j // 4 < R160_POINTS:  # 500 Hz at 2 kHz
+            a = eng.last_a
+            g = c_div(a + (self.au_per_g // 2 if a >= 0 else -(self.au_per_g // 2)), self.au_per_g)
+            rec.r160_accel_g.append(max(-50, min(50, g)))
+        for attr, idx in (
+            ("t_first", eng.fired_k),
+            ("t_second", eng.second_k),
+            ("t_pretensioner", eng.pret_k),
+        ):
+            if idx >= cap["t0"] and getattr(rec, attr) == NO_TIME:
+                setattr(rec, attr, idx - cap["t0"])
+        deployed = eng.fired_k >= cap["t0"]
+        if not cap["triggered"] and ((j <= self.n150 and cap["dv"] >= self.trig_acc) or deployed):
+            cap["triggered"] = True
+            self._commit(cap, deployed, complete=False)
+        elif cap["triggered"] and deployed and not rec.has(FLAG_DEPLOYMENT):
+            self._commit(cap, True, complete=False)  # a later deployment locks the event's record
+        if j >= self.n300:
+            if cap["triggered"]:
+                self._commit(cap, deployed, complete=True)
+            self.cap = None
+
+    # ---- event life ------------------------------------------------------------------------------
+    def _start(self, k: int, eng) -> dict:
+        rec = EventRecord(wake_sample=k, fs_hz=int(self.ic.fs_hz), precrash_period_ms=self.pre_ms)
+        if self.r160:
+            rec.flags |= FLAG_R160
+        ring = list(self.ring)
+        pre = ring[-self.pre_n :]
+        rec.precrash_speed = [p[0] for p in pre]
+        rec.precrash_accel = [p[1] for p in pre]
+        rec.precrash_brake = [p[2] for p in pre]
+        back = int(round(1000 / self.pre_ms))  # -1.0 s
+        at_minus_1 = (
+            ring[-1 - back] if len(ring) > back else (ring[0] if ring else (0, 0, 0, 0, 0, 0, 0))
+        )
+        rec.belt_driver, rec.belt_passenger, rec.warning_lamp = (
+            at_minus_1[3],
+            at_minus_1[4],
+            at_minus_1[5],
+        )
+        rec.ignition_at_crash = ring[-1][6] if ring else 0
+        recent = [s for s in self.event_starts if k - s <= self.n5s]
+        if recent:
+            rec.event_number = len(recent) + 1
+            rec.t_from_event1_ms = min(
+                NO_TIME - 1, int(round((k - recent[0]) * 1000 / self.ic.fs_hz))
+            )
+            rec.flags |= FLAG_MULTI
+        self.event_starts = [*recent, k]
+        self.cap = {
+            "t0": k,
+            "dv": 0,
+            "dv_y": 0,
+            "max": 0,
+            "max_y": 0,
+            "end": None,
+            "triggered": False,
+            "rec": rec,
+            "slot": None,
+            "no_room": False,
+            "hist": deque(maxlen=self.n20 + 1),
+        }
+        self.cap["hist"].append((0, 0))
+        return self.cap
+
+    def _commit(self, cap: dict, deployed: bool, complete: bool) -> None:
+        rec: EventRecord = cap["rec"]
+        rec.max_dv_long_dkmh = self._dv_dkmh(cap["max"])
+        rec.max_dv_lat_dkmh = self._dv_dkmh(cap["max_y"])
+        rec.fault_bits = 0
+        if deployed:
+            rec.flags |= FLAG_DEPLOYMENT | FLAG_LOCKED
+        if complete:
+            rec.flags |= FLAG_COMPLETE
+        store = self.store
+        if cap["slot"] is None and not cap["no_room"]:
+            h = store.header()
+            h.events_seen += 1
+            rec.event_id = h.events_seen
+            slot, overwrote = choose_slot(store.slots(), deployed)
+            if slot is None:
+                cap["no_room"] = True
+                h.events_not_recorded_full += 1
+                store.write_header(h)
+                return
+            if overwrote:
+                rec.flags |= FLAG_MEMORY_FULL
+            cap["slot"] = slot
+            store.write_header(h)
+        elif cap["slot"] is None and cap["no_room"] and deployed:
+            # a non-deployment event that found no room, turning into a deployment: try again
+            slot, overwrote = choose_slot(store.slots(), True)
+            if slot is None:
+                return
+            cap["slot"], cap["no_room"] = slot, False
+            if overwrote:
+                rec.flags |= FLAG_MEMORY_FULL
+        if cap["slot"] is not None:
+            store.write_record(cap["slot"], rec)
+
+    def flush(self) -> None:
+        """End of data (power down with energy reserve): finish a capture in progress."""
+        cap = self.cap
+        if cap is not None and cap["triggered"]:
+            self._commit(cap, cap["rec"].has(FLAG_DEPLOYMENT), complete=True)
+        self.cap = None
+
+
+__all__ = ["SLOTS", "Recorder", "choose_slot"]
