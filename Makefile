@@ -13,8 +13,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# the main job: the default must-fire / must-not-fire matrix over the virtual CAN bus; the exit
+# status is the matrix's (non-zero when a case failed), the report is written either way
 run: $(STAMP)
-	$(VENV)/bin/acu summary --out $(OUT)
+	$(VENV)/bin/acu matrix --over-can --out $(OUT); status=$$?; \
+	echo "open $(OUT)/matrix.html in a browser (also matrix.md, matrix.json, junit.xml)"; exit $$status
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -31,6 +34,7 @@ bench: $(STAMP)
 	$(PY) bench/load_filter.py
 	$(PY) bench/firmware_throughput.py
 	$(PY) bench/replay_timing.py
+	$(PY) bench/matrix_scale.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

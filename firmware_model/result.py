@@ -5,6 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 PATHS = ("mwa", "red", "few", "bit")
+# Bump an entry when that part's arithmetic or logic changes: reports quote these.
+ALGORITHM_VERSIONS = {
+    "frontend": "1.1",
+    "mwa": "1.0",
+    "red": "1.0",
+    "few": "1.0",
+    "bit": "1.0",
+    "guard": "1.0",
+    "safing": "1.0",
+    "fire_logic": "1.0",
+    "edr": "1.0",
+}
 STAGES = ("pretensioner", "first", "second")
 
 

@@ -93,7 +93,15 @@ def nhtsa_cases(cal: Calibration, folder: Path = NHTSA_DIR) -> list[Case]:
     return out
 
 
+# graded speeds beyond the named library entries (the default matrix runs them too), so the
+# calibration is not fitted to the named speeds alone
+GRADED_SPEEDS_MPH = {"frontal": (18, 22, 28), "pole": (35,), "odb40": (30,), "angular30": (25,)}
+
+
 def library_cases(cal: Calibration, with_nhtsa: bool = True) -> list[Case]:
+    from .kinematics import MPH
+    from .library import expected_class
+
     cases = []
     model = module_model(cal)
     for e in LIBRARY.values():
@@ -101,6 +109,16 @@ def library_cases(cal: Calibration, with_nhtsa: bool = True) -> list[Case]:
             continue
         p = e.pulse()
         cases.append(Case(e.name, e.expected, sample(p, model), summarise(p)["rttf_ms"]))
+    for kind, speeds in GRADED_SPEEDS_MPH.items():
+        base = next(e for e in LIBRARY.values() if e.kind == kind)
+        for mph in speeds:
+            kmh = round(mph * MPH * 3.6, 2)
+            exp = expected_class(kind, kmh)
+            if exp != "may-fire":
+                p = base.pulse(speed_kmh=kmh)
+                cases.append(
+                    Case(f"{kind}-{mph}mph", exp, sample(p, model), summarise(p)["rttf_ms"])
+                )
     return cases + (nhtsa_cases(cal) if with_nhtsa else [])
 
 

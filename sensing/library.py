@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .errors import UnknownPulseError
 from .kinematics import G0, MPH
@@ -145,58 +146,78 @@ FRONT_UNDERRIDE = (
 )
 
 
-def _crush_force_static(x: float, zones: tuple[CrushZone, ...]) -> float:
+@njit(cache=True)
+def _force_static(x, ends, ks):
     f = 0.0
     start = 0.0
-    for z in zones:
-        if x <= z.end_m:
-            return f + z.stiffness_n_per_m * (x - start)
-        f += z.stiffness_n_per_m * (z.end_m - start)
-        start = z.end_m
+    for i in range(ends.shape[0]):
+        if x <= ends[i]:
+            return f + ks[i] * (x - start)
+        f += ks[i] * (ends[i] - start)
+        start = ends[i]
     return f
+
+
+@njit(cache=True)
+def _crush_loop(v0, ends, ks, c, e, mass, n_out, fs_hz, sub):
+    """Semi-implicit Euler at fs * sub: loading with damping, then elastic unloading."""
+    h = 1.0 / (fs_hz * sub)
+    x, v = 0.0, v0
+    a_out = np.zeros(n_out)
+    zone_times = np.full(ends.shape[0], -1.0)
+    nb = ends.shape[0] - 1
+    zi = 0
+    loading = True
+    x_max = f_max = k_unload = x_zero = 0.0
+    for i in range(1, n_out):
+        for _ in range(sub):
+            f = 0.0
+            if loading:
+                f = _force_static(x, ends, ks) + c * v
+                if v <= 0.0:
+                    loading = False
+                    x_max = x
+                    f_max = _force_static(x, ends, ks)
+                    k_unload = f_max * f_max / (e * e * mass * v0 * v0)
+                    x_zero = x_max - f_max / k_unload
+            if not loading:
+                f = max(0.0, f_max - k_unload * (x_max - x)) if x > x_zero else 0.0
+            f = max(f, 0.0)
+            v -= f / mass * h
+            x += v * h
+            while zi < nb and x >= ends[zi]:
+                zone_times[zi] = i / fs_hz
+                zi += 1
+        if not loading and x <= x_zero:
+            break
+        if loading:
+            fs_ = _force_static(x, ends, ks) + c * max(v, 0.0)
+        else:
+            fs_ = max(0.0, f_max - k_unload * (x_max - x))
+        a_out[i] = fs_ / mass / G0
+    return a_out, zone_times
 
 
 def _simulate_crush(
     v0_mps: float, front: FrontModel, mass_kg: float, n_out: int, fs_hz: float
 ) -> tuple[np.ndarray, list[float]]:
-    """Deceleration (g) of the vehicle from first contact, and the times zones were entered."""
+    """Deceleration (g) of the vehicle from first contact, and the times zones were entered
+    (compiled with numba: robustness sweeps regenerate thousands of pulses)."""
     sub = max(1, int(round(200_000.0 / fs_hz)))
-    h = 1.0 / (fs_hz * sub)
-    x, v = 0.0, v0_mps
-    a_out = np.zeros(n_out)
-    zone_times: list[float] = []
-    bounds = [z.end_m for z in front.zones[:-1]]
-    loading = True
-    x_max = f_max = k_unload = 0.0
-    x_zero = 0.0
-    for i in range(1, n_out):
-        for _ in range(sub):
-            if loading:
-                f = _crush_force_static(x, front.zones) + front.damping_n_s_per_m * v
-                if v <= 0.0:
-                    loading = False
-                    x_max = x
-                    f_max = _crush_force_static(x, front.zones)
-                    e = max(front.restitution, 1e-3)
-                    k_unload = f_max * f_max / (e * e * mass_kg * v0_mps * v0_mps)
-                    x_zero = x_max - f_max / k_unload
-            if not loading:
-                f = max(0.0, f_max - k_unload * (x_max - x)) if x > x_zero else 0.0
-            f = max(f, 0.0)
-            v -= f / mass_kg * h
-            x += v * h
-            while bounds and x >= bounds[0]:
-                bounds.pop(0)
-                zone_times.append(i / fs_hz)
-        if not loading and x <= x_zero:
-            a_out[i:] = 0.0
-            break
-        if loading:
-            fs_ = _crush_force_static(x, front.zones) + front.damping_n_s_per_m * max(v, 0.0)
-        else:
-            fs_ = max(0.0, f_max - k_unload * (x_max - x))
-        a_out[i] = fs_ / mass_kg / G0
-    return a_out, zone_times
+    ends = np.array([z.end_m for z in front.zones])
+    ks = np.array([z.stiffness_n_per_m for z in front.zones])
+    a, zt = _crush_loop(
+        v0_mps,
+        ends,
+        ks,
+        front.damping_n_s_per_m,
+        max(front.restitution, 1e-3),
+        mass_kg,
+        n_out,
+        fs_hz,
+        sub,
+    )
+    return a, [float(t) for t in zt if t >= 0]
 
 
 def _ringing(

@@ -169,7 +169,9 @@ def test_realtime_replay_with_lead_in_and_speed(cal, name):
     ref = run_pulse(p, cal).result
     assert out["deployed"] == ref.deployed and out["ttf_ms"] == ref.ttf_ms
     assert out["can"]["frames_received"] == 100 + ref.n_samples  # sample frames
-    assert out["can"]["frames_sent"] > out["can"]["frames_received"]  # plus the 10 Hz vehicle frames
+    assert (
+        out["can"]["frames_sent"] > out["can"]["frames_received"]
+    )  # plus the 10 Hz vehicle frames
     assert out["can"]["lateness_us"]["p50"] is not None
 
 

@@ -1,5 +1,5 @@
 """One module per ``acu`` subcommand, each with ``register(subparsers)`` and ``run(args)``."""
 
-from . import dbc, edr, node, pulses, replay, run, show, summary
+from . import audit, dbc, edr, matrix, node, pulses, replay, run, show, summary, sweep
 
-COMMANDS = [pulses, show, run, replay, node, edr, summary, dbc]
+COMMANDS = [pulses, show, run, replay, node, edr, matrix, sweep, audit, summary, dbc]

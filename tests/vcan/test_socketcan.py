@@ -186,3 +186,66 @@ def test_codec_frames_on_the_wire(cal):
     assert m is not None and codec.decode_sample(bytes(m.data)) == codec.SampleFrame(
         7, 7, -100, 100
     )
+
+
+def test_edr_download_over_vcan_equals_the_node_image(cal, tmp_path):
+    img = tmp_path / "node.bin"
+    ready = tmp_path / "ready"
+    log = tmp_path / "node.jsonl"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "acu",
+            "node",
+            "--interface",
+            "socketcan",
+            "--channel",
+            CHANNEL,
+            "--edr",
+            str(img),
+            "--log-json",
+            str(log),
+            "--ready-file",
+            str(ready),
+        ]
+    )
+    try:
+        t_end = time.time() + 120
+        while not ready.exists():
+            assert proc.poll() is None and time.time() < t_end
+            time.sleep(0.1)
+        out = replay_pulse(
+            library_pulse("frontal-30mph"),
+            cal,
+            BUS,
+            ReplayOptions(realtime=False, node=False, lead_in_ms=1000, settle_s=30),
+        )
+        assert out["deployed"]
+        time.sleep(
+            1.0
+        )  # the capture runs 300 ms of sample time after wake-up: the node needs the tail
+        dl = tmp_path / "dl.bin"
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "acu",
+                "edr",
+                "read",
+                "--interface",
+                "socketcan",
+                "--channel",
+                CHANNEL,
+                "--out",
+                str(dl),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert r.returncode == 0, r.stderr
+        assert dl.read_bytes() == img.read_bytes()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=60)

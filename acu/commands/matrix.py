@@ -1,0 +1,86 @@
+"""``acu matrix [SPEC]``: a must-fire / must-not-fire matrix with a verdict per case.
+Exit status 0 only when nothing failed (late, missed, inadvertent)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from acu.matrix.report import write_reports
+from acu.matrix.run import resolve_calibration, run_matrix, summary
+from acu.matrix.spec import load_spec
+from can_replay.bus import add_bus_arguments, bus_config
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "matrix", help="run a must-fire / must-not-fire matrix (default: the shipped one)"
+    )
+    p.add_argument("spec", nargs="?", help="matrix TOML (default: the shipped default matrix)")
+    p.add_argument("--calibration", metavar="FILE.toml", help="overrides the spec's calibration")
+    p.add_argument(
+        "--over-can", action="store_true", help="through the replayer and node on a CAN bus"
+    )
+    add_bus_arguments(p)
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--out", metavar="DIR", help="write JSON, Markdown, HTML and JUnit reports here")
+    p.add_argument("--no-figures", action="store_true", help="HTML without figures (faster)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    spec = load_spec(args.spec)
+    cal = resolve_calibration(spec, args.calibration)
+    for s in spec.skipped:
+        print(f"skipped: {s}", file=sys.stderr)
+    bus = bus_config(args) if args.over_can else None
+    results = run_matrix(
+        spec,
+        cal,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        over_can=args.over_can,
+        bus=bus,
+        progress=not args.json and sys.stderr.isatty(),
+    )
+    summ = summary(results)
+    mode = "over-can" if args.over_can else ("dask" if args.scheduler else "fast-engine")
+    if args.out:
+        paths = write_reports(args.out, spec, cal, results, summ, mode, figures=not args.no_figures)
+    if args.json:
+        keys = ("name", "expected", "deployed", "ttf_ms", "rttf_ms", "margin_ms", "verdict")
+        print(
+            json.dumps(
+                {
+                    "cases": [
+                        {k: r[k] for k in keys}
+                        | {"required_ms": r["required_ms"], "kind": r["kind"]}
+                        for r in results
+                    ],
+                    "summary": summ,
+                },
+                indent=1,
+                default=float,
+            )
+        )
+    else:
+        f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+        print(f"{'case':22s} {'expected':14s} {'TTF':>6s} {'req.':>6s} {'margin':>7s}  verdict")
+        for r in results:
+            print(
+                f"{r['name']:22s} {r['expected']:14s} {f(r['ttf_ms']):>6s} {f(r['required_ms']):>6s} "
+                f"{f(r['margin_ms']):>7s}  {r['verdict']}"
+            )
+        v = summ["verdicts"]
+        print(
+            f"\n{summ['cases']} cases ({mode}): "
+            + ", ".join(f"{k} {n}" for k, n in sorted(v.items()))
+            + ("" if summ["passed"] else f"; FAILED: {', '.join(summ['failed'])}")
+        )
+        if args.out:
+            print(
+                f"report written to {paths['html']} (also {paths['markdown'].name}, {paths['json'].name}, {paths['junit'].name})"
+            )
+    return 0 if summ["passed"] else 1

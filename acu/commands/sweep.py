@@ -1,0 +1,77 @@
+"""``acu sweep SPEC --samples N``: Monte Carlo robustness of a calibration around each case."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from acu.matrix.run import resolve_calibration
+from acu.matrix.spec import load_spec
+from acu.matrix.sweep import run_sweep, sweep_summary
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="robustness sweep: sensor, mounting and crash variations per case"
+    )
+    p.add_argument("spec", nargs="?", help="matrix TOML (default: the shipped default matrix)")
+    p.add_argument("--samples", type=int, default=20)
+    p.add_argument(
+        "--threshold-grid", metavar="F,F,...", help="also scale every threshold, e.g. 0.9,1,1.1"
+    )
+    p.add_argument("--calibration", metavar="FILE.toml")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--scheduler", metavar="ADDRESS")
+    p.add_argument("--out", metavar="DIR")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    spec = load_spec(args.spec)
+    cal = resolve_calibration(spec, args.calibration)
+    grid = (
+        tuple(float(x) for x in args.threshold_grid.split(",")) if args.threshold_grid else (1.0,)
+    )
+    rows = run_sweep(
+        spec,
+        cal,
+        args.samples,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        threshold_scale=grid,
+    )
+    summ = sweep_summary(spec, rows)
+    fragile = [s for s in summ if s["fragile"]]
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "sweep.json").write_text(
+            json.dumps(
+                {"calibration_sha256": cal.sha256(), "summary": summ, "samples": rows},
+                default=float,
+            )
+        )
+        md = [
+            "| case | expected | scale | P(fire) | failures | margin p5 / p50 / p95 ms | fragile |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for s in summ:
+            m = "/".join(
+                "-" if s[k] is None else f"{s[k]:.1f}"
+                for k in ("margin_ms_p5", "margin_ms_p50", "margin_ms_p95")
+            )
+            md.append(
+                f"| {s['case']} | {s['expected']} | {s['threshold_scale']} | {s['fire_probability']:.2f} | {s['failures']} | {m} | {'FRAGILE' if s['fragile'] else ''} |"
+            )
+        (out / "sweep.md").write_text("\n".join(md) + "\n")
+    if args.json:
+        print(json.dumps({"summary": summ}, indent=1, default=float))
+    else:
+        for s in summ:
+            print(
+                f"{s['case']:22s} {s['expected']:14s} x{s['threshold_scale']:<4} P(fire) {s['fire_probability']:.2f}"
+                f"  failures {s['failures']:3d}{'  FRAGILE' if s['fragile'] else ''}"
+            )
+        print(f"\n{len(rows)} samples; fragile: {', '.join(s['case'] for s in fragile) or 'none'}")
+    return 0

@@ -1,0 +1,1 @@
+"""Must-fire / must-not-fire matrices, robustness sweeps and timing audits."""

@@ -1,0 +1,188 @@
+"""Running a matrix: every case through the fast engine (locally in processes, or on a Dask
+cluster, in batches), or through the replayer and node over CAN; a verdict per case.
+
+Verdicts: ``pass`` (must-fire fired no later than its required time, or must-not-fire did not
+fire), ``late``, ``missed``, ``inadvertent``, ``may-fire`` (reported, never a failure).
+The required time is the case's ``required_ms`` or else the 5 in - 30 ms RTTF of the pulse.
+"""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+from sensing.calibration import Calibration, load_calibration
+
+from .spec import Case, MatrixSpec
+
+FAILURES = ("late", "missed", "inadvertent")
+
+
+def case_pulse(case: Case):
+    from sensing.io import load_pulse
+    from sensing.library import library_pulse
+
+    if case.pulse is not None:
+        p = library_pulse(case.pulse, **case.params)
+    else:
+        p = load_pulse(case.file_path())
+        if case.polarity == "inverted":
+            p = p.with_accel(-p.accel_g)
+    meta = replace(p.meta, name=case.name, expected=case.expected)
+    return p.with_accel(p.accel_g, meta=meta)
+
+
+def verdict(expected: str, deployed: bool, ttf_ms: float | None, required_ms: float | None) -> str:
+    if expected == "may-fire":
+        return "may-fire"
+    if expected == "must-not-fire":
+        return "inadvertent" if deployed else "pass"
+    if not deployed:
+        return "missed"
+    if required_ms is not None and ttf_ms > required_ms:
+        return "late"
+    return "pass"
+
+
+def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) -> dict:
+    required = case.required_ms if case.required_ms is not None else rttf_ms
+    ttf = decision["ttf_ms"]
+    return {
+        "name": case.name,
+        "kind": case.kind,
+        "expected": case.expected,
+        "belt": case.belt,
+        "speed_kmh": speed_kmh,
+        "deployed": decision["deployed"],
+        "ttf_ms": ttf,
+        "rttf_ms": rttf_ms,
+        "required_ms": required,
+        "margin_ms": None if ttf is None or required is None else round(required - ttf, 3),
+        "verdict": verdict(case.expected, decision["deployed"], ttf, required),
+        "stages": decision["stages"],
+        "paths": decision["paths"],
+        "ttf_wakeup_ms": decision.get("ttf_wakeup_ms"),
+        "faults": decision.get("faults", []),
+    }
+
+
+def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
+    """One task: many cases through the fast engine. Picklable in and out (processes, Dask)."""
+    from firmware_model.fast import FastEngine
+    from firmware_model.intcal import to_int_calibration
+    from firmware_model.runner import sample_for_module, stream_of
+    from sensing.analysis import summarise
+    from sensing.calibration import calibration_from_dict
+
+    cal = calibration_from_dict(cal_dict)
+    engines = {
+        b: FastEngine(to_int_calibration(cal, b == "belted")) for b in ("unbelted", "belted")
+    }
+    out = []
+    for cd in cases:
+        case = Case(**cd)
+        p = case_pulse(case)
+        sp = sample_for_module(p, cal)
+        cx, cy = stream_of(sp)
+        r = engines[case.belt].run(cx, cy, t0_index=sp.t0_index)
+        rttf = summarise(p)["rttf_ms"]
+        out.append(
+            case_result(case, r.to_json(case.name, rttf, "fast"), rttf, p.meta.impact_speed_kmh)
+        )
+    return out
+
+
+def _batches(cases: list[Case], n: int) -> list[list[dict]]:
+    size = max(1, -(-len(cases) // n))
+    return [[c.to_dict() for c in cases[i : i + size]] for i in range(0, len(cases), size)]
+
+
+def resolve_calibration(spec: MatrixSpec, override: str | None) -> Calibration:
+    name = override or spec.calibration
+    return load_calibration(None if name in (None, "default") else name)
+
+
+def run_matrix(
+    spec: MatrixSpec,
+    cal: Calibration,
+    workers: int = 1,
+    scheduler: str | None = None,
+    over_can: bool = False,
+    bus: dict | None = None,
+    progress: bool = False,
+) -> list[dict]:
+    cases = list(spec.cases)
+    if over_can:
+        return _run_over_can(
+            cases, cal, bus or {"interface": "virtual", "channel": "acu-matrix"}, progress
+        )
+    cal_dict = cal.to_dict()
+    if scheduler:
+        from distributed import Client
+
+        with Client(scheduler) as client:
+            batches = _batches(cases, max(8, 2 * sum(client.nthreads().values())))
+            futures = client.map(run_batch, batches, [cal_dict] * len(batches), pure=False)
+            results = [r for part in client.gather(futures) for r in part]
+    elif workers > 1:
+        batches = _batches(cases, 4 * workers)
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            parts = ex.map(run_batch, batches, [cal_dict] * len(batches))
+            results = [
+                r for part in _progress(parts, len(batches), progress, "batches") for r in part
+            ]
+    else:
+        results = []
+        for b in _progress(_batches(cases, len(cases)), len(cases), progress, "cases"):
+            results += run_batch(b, cal_dict)
+    return results
+
+
+def _progress(it, total: int, on: bool, unit: str):
+    if not on:
+        return it
+    from tqdm import tqdm
+
+    return tqdm(it, total=total, unit=unit, file=sys.stderr, leave=False)
+
+
+def _run_over_can(cases: list[Case], cal: Calibration, bus: dict, progress: bool) -> list[dict]:
+    from can_replay.session import ReplayOptions, replay_pulse
+
+    out = []
+    for case in _progress(cases, len(cases), progress, "cases"):
+        p = case_pulse(case)
+        d = replay_pulse(p, cal, bus, ReplayOptions(realtime=False), belted=case.belt == "belted")
+        r = case_result(case, d, d["rttf_ms"], p.meta.impact_speed_kmh)
+        r["can"] = {
+            k: d["can"].get(k)
+            for k in (
+                "frames_sent",
+                "frames_lost",
+                "crc_errors",
+                "decision_latency_us",
+                "deploy_latency_us",
+            )
+        }
+        out.append(r)
+    return out
+
+
+def summary(results: list[dict]) -> dict:
+    counts: dict[str, int] = {}
+    for r in results:
+        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+    fails = [r["name"] for r in results if r["verdict"] in FAILURES]
+    mf = [
+        r["margin_ms"]
+        for r in results
+        if r["expected"] == "must-fire" and r["margin_ms"] is not None
+    ]
+    return {
+        "cases": len(results),
+        "verdicts": counts,
+        "failed": fails,
+        "passed": not fails,
+        "min_margin_ms": min(mf) if mf else None,
+    }

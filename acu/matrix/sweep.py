@@ -1,0 +1,179 @@
+"""Robustness sweep: Monte Carlo around each case of a matrix.
+
+Per sample (seeded by case and sample index, so a local and a Dask run draw the same): sensor
+gain (uniform +/-5 %), offset (+/-0.5 g), white noise (0..0.3 g rms), mounting angle about the
+vertical axis (0..5 deg: the longitudinal channel sees cos of it, plus sin of it of the lateral),
+and, for library pulses, impact speed (+/-5 %) and front stiffness (+/-10 %). ``threshold_scale``
+adds a grid: every crash-path threshold scaled by each factor. The result per case: the fire
+probability and the distribution of the margin to the required time; a case is *fragile* where
+its expected outcome is not met in every sample.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+
+from sensing.calibration import Calibration
+
+from .run import case_pulse
+from .spec import Case, MatrixSpec
+
+VARIATION = {
+    "gain": 0.05,
+    "offset_g": 0.5,
+    "noise_g": 0.3,
+    "angle_deg": 5.0,
+    "speed": 0.05,
+    "stiffness": 0.10,
+}
+
+
+def draw(case_index: int, sample_index: int) -> dict:
+    rng = np.random.default_rng([2026, case_index, sample_index])
+    v = VARIATION
+    return {
+        "gain": 1 + rng.uniform(-v["gain"], v["gain"]),
+        "offset_g": rng.uniform(-v["offset_g"], v["offset_g"]),
+        "noise_g": rng.uniform(0, v["noise_g"]),
+        "angle_deg": rng.uniform(0, v["angle_deg"]),
+        "speed": 1 + rng.uniform(-v["speed"], v["speed"]),
+        "stiffness": 1 + rng.uniform(-v["stiffness"], v["stiffness"]),
+        "seed": int(rng.integers(0, 2**31 - 1)),
+    }
+
+
+def scaled_thresholds(cal: Calibration, f: float) -> Calibration:
+    def s(th):
+        return replace(
+            th,
+            mwa_table_g=tuple(min(40.0, v * f) for v in th.mwa_table_g),
+            red_e0_j_per_kg=min(50.0, th.red_e0_j_per_kg * f),
+            few_prd_kw_per_kg_s=th.few_prd_kw_per_kg_s * f,
+            bit_dv_kmh=min(40.0, th.bit_dv_kmh * f),
+        )
+
+    return replace(cal, unbelted=s(cal.unbelted), belted=s(cal.belted))
+
+
+def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -> list[dict]:
+    """Items: (case dict, case index, sample index, threshold scale). One picklable task."""
+    from firmware_model.fast import FastEngine
+    from firmware_model.intcal import to_int_calibration
+    from firmware_model.runner import stream_of
+    from sensing.analysis import summarise
+    from sensing.calibration import calibration_from_dict
+    from sensing.discriminator import module_model
+    from sensing.sensor import sample
+
+    from .run import verdict
+
+    base = calibration_from_dict(cal_dict)
+    engines: dict = {}
+    out = []
+    for cd, ci, si, scale in items:
+        case = Case(**cd)
+        d = draw(ci, si)
+        if case.pulse is not None:
+            from sensing.library import LIBRARY
+
+            kw = dict(case.params)
+            if not LIBRARY[case.pulse].kind.startswith("abuse"):
+                kw["speed_kmh"] = kw.get("speed_kmh", LIBRARY[case.pulse].speed_kmh) * d["speed"]
+                kw["stiffness"] = kw.get("stiffness", 1.0) * d["stiffness"]
+            p = case_pulse(replace(case, params=kw))
+        else:
+            p = case_pulse(case)
+        th = math.radians(d["angle_deg"])
+        acc = p.accel_g.copy()
+        y = p.y_g if p.y_g is not None else np.zeros(p.n_samples)
+        acc[0] = p.x_g * math.cos(th) + y * math.sin(th)
+        p = p.with_accel(acc)
+        key = (case.belt, scale)
+        if key not in engines:
+            cal = scaled_thresholds(base, scale) if scale != 1.0 else base
+            engines[key] = FastEngine(to_int_calibration(cal, case.belt == "belted"))
+        model = module_model(base, gain=d["gain"], offset_g=d["offset_g"], noise_g_rms=d["noise_g"])
+        sp = sample(p, model, rng=np.random.default_rng(d["seed"]))
+        cx, cy = stream_of(sp)
+        r = engines[key].run(cx, cy, t0_index=sp.t0_index)
+        rttf = summarise(p)["rttf_ms"]
+        req = case.required_ms if case.required_ms is not None else rttf
+        ttf = r.ttf_ms
+        out.append(
+            {
+                "case": case.name,
+                "sample": si,
+                "scale": scale,
+                "deployed": r.deployed,
+                "ttf_ms": ttf,
+                "required_ms": req,
+                "margin_ms": None if ttf is None or req is None else req - ttf,
+                "verdict": verdict(case.expected, r.deployed, ttf, req),
+                **{k: d[k] for k in VARIATION},
+            }
+        )
+    return out
+
+
+def run_sweep(
+    spec: MatrixSpec,
+    cal: Calibration,
+    samples: int,
+    workers: int = 1,
+    scheduler: str | None = None,
+    threshold_scale: tuple[float, ...] = (1.0,),
+    batch: int = 200,
+) -> list[dict]:
+    items = [
+        (c.to_dict(), ci, si, f)
+        for ci, c in enumerate(spec.cases)
+        for f in threshold_scale
+        for si in range(samples)
+    ]
+    batches = [items[i : i + batch] for i in range(0, len(items), batch)]
+    cal_dict = cal.to_dict()
+    if scheduler:
+        from distributed import Client
+
+        with Client(scheduler) as client:
+            parts = client.gather(
+                client.map(run_sweep_batch, batches, [cal_dict] * len(batches), pure=False)
+            )
+    elif workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            parts = list(ex.map(run_sweep_batch, batches, [cal_dict] * len(batches)))
+    else:
+        parts = [run_sweep_batch(b, cal_dict) for b in batches]
+    return [r for part in parts for r in part]
+
+
+def sweep_summary(spec: MatrixSpec, rows: list[dict]) -> list[dict]:
+    out = []
+    exp = {c.name: c.expected for c in spec.cases}
+    for c in spec.cases:
+        for scale in sorted({r["scale"] for r in rows}):
+            rs = [r for r in rows if r["case"] == c.name and r["scale"] == scale]
+            if not rs:
+                continue
+            fired = np.mean([r["deployed"] for r in rs])
+            m = np.array([r["margin_ms"] for r in rs if r["margin_ms"] is not None])
+            bad = sum(r["verdict"] in ("late", "missed", "inadvertent") for r in rs)
+            out.append(
+                {
+                    "case": c.name,
+                    "expected": exp[c.name],
+                    "threshold_scale": scale,
+                    "samples": len(rs),
+                    "fire_probability": float(fired),
+                    "failures": int(bad),
+                    "margin_ms_p5": None if m.size == 0 else float(np.percentile(m, 5)),
+                    "margin_ms_p50": None if m.size == 0 else float(np.percentile(m, 50)),
+                    "margin_ms_p95": None if m.size == 0 else float(np.percentile(m, 95)),
+                    "fragile": bool(bad) and exp[c.name] != "may-fire",
+                }
+            )
+    return out

@@ -1,0 +1,247 @@
+"""Matrices: the spec, verdicts, local / process / Dask runs, over CAN, reports, sweep, audit."""
+
+import json
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from acu.cli import main
+from acu.matrix.audit import audit
+from acu.matrix.run import resolve_calibration, run_matrix, verdict
+from acu.matrix.spec import MatrixSpecError, default_spec_toml, load_spec, spec_from_dict
+from acu.matrix.sweep import run_sweep, sweep_summary
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load_spec()
+
+
+@pytest.fixture(scope="module")
+def cal(spec):
+    return resolve_calibration(spec, None)
+
+
+@pytest.fixture(scope="module")
+def local(spec, cal):
+    return run_matrix(spec, cal)
+
+
+def test_shipped_default_matrix_is_the_generated_one(spec):
+    from importlib import resources
+
+    assert (
+        resources.files("acu").joinpath("data/default_matrix.toml").read_text()
+        == default_spec_toml()
+    )
+    assert len(spec.cases) >= 40
+    kinds = {c.kind for c in spec.cases}
+    assert {
+        "frontal",
+        "pole",
+        "odb40",
+        "angular30",
+        "car-to-car",
+        "underride",
+        "abuse/hammer",
+    } <= kinds
+
+
+def test_nhtsa_cases_in_the_default_matrix(spec, nhtsa_dir):
+    assert {"nhtsa-10146-093", "nhtsa-10146-094"} <= {c.name for c in spec.cases}
+
+
+def test_verdict_rules():
+    assert verdict("must-fire", True, 10.0, 12.0) == "pass"
+    assert verdict("must-fire", True, 13.0, 12.0) == "late"
+    assert verdict("must-fire", False, None, 12.0) == "missed"
+    assert verdict("must-not-fire", True, 5.0, None) == "inadvertent"
+    assert verdict("must-not-fire", False, None, None) == "pass"
+    assert verdict("may-fire", True, 99.0, 1.0) == "may-fire"
+
+
+@pytest.mark.parametrize(
+    ("case", "where"),
+    [
+        ({"name": "a", "pulse": "frontal-30mph"}, "case 1 (a).expected"),
+        ({"name": "a", "pulse": "nope", "expected": "must-fire"}, "case 1 (a).pulse"),
+        (
+            {"name": "a", "pulse": "frontal-30mph", "file": "x.csv", "expected": "must-fire"},
+            "case 1 (a)",
+        ),
+        (
+            {
+                "name": "a",
+                "pulse": "frontal-30mph",
+                "expected": "must-fire",
+                "params": {"speed": 3},
+            },
+            "case 1 (a).params.speed",
+        ),
+        (
+            {"name": "a", "pulse": "frontal-30mph", "expected": "must-fire", "required_ms": -1},
+            "case 1 (a).required_ms",
+        ),
+        (
+            {"name": "a", "pulse": "frontal-30mph", "expected": "must-fire", "colour": 1},
+            "case 1 (a).colour",
+        ),
+        ({"name": "a", "file": "/nonexistent.csv", "expected": "must-fire"}, "case 1 (a).file"),
+        ({"pulse": "frontal-30mph", "expected": "must-fire"}, "case 1.name"),
+    ],
+)
+def test_spec_errors_name_case_and_key(case, where):
+    with pytest.raises(MatrixSpecError) as e:
+        spec_from_dict({"case": [case]})
+    assert e.value.where == where
+
+
+def test_optional_missing_file_is_skipped_with_a_message():
+    s = spec_from_dict(
+        {
+            "case": [
+                {
+                    "name": "x",
+                    "file": "/nonexistent.csv",
+                    "expected": "must-fire",
+                    "optional": True,
+                },
+                {"name": "y", "pulse": "hammer", "expected": "must-not-fire"},
+            ]
+        }
+    )
+    assert [c.name for c in s.cases] == ["y"] and "not found" in s.skipped[0]
+
+
+def test_default_matrix_results(local):
+    by = {r["name"]: r for r in local}
+    assert by["frontal-30mph"]["verdict"] == "pass" and by["frontal-8mph"]["verdict"] == "pass"
+    assert all(by[n]["verdict"] == "pass" for n in ("hammer", "door-slam", "rough-road", "deer"))
+    # the stated limit of the default calibration: soft-then-stiff cases that fire late
+    assert {r["name"] for r in local if r["verdict"] in ("late", "missed", "inadvertent")} <= {
+        "underride-30mph",
+        "underride-35mph",
+        "pole-35mph",
+    }
+    assert all(r["verdict"] != "missed" and r["verdict"] != "inadvertent" for r in local)
+
+
+def test_wrong_expectations_fail_with_the_right_verdict_and_exit_status(tmp_path, capsys):
+    spec = tmp_path / "wrong.toml"
+    spec.write_text(
+        '[matrix]\nname = "wrong"\n'
+        '[[case]]\nname = "low"\npulse = "frontal-8mph"\nexpected = "must-fire"\n'
+        '[[case]]\nname = "hard"\npulse = "frontal-35mph"\nexpected = "must-not-fire"\n'
+        '[[case]]\nname = "tight"\npulse = "frontal-30mph"\nexpected = "must-fire"\nrequired_ms = 5.0\n'
+        '[[case]]\nname = "ok"\npulse = "hammer"\nexpected = "must-not-fire"\n'
+    )
+    assert main(["matrix", str(spec), "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    v = {c["name"]: c["verdict"] for c in out["cases"]}
+    assert v == {"low": "missed", "hard": "inadvertent", "tight": "late", "ok": "pass"}
+    assert set(out["summary"]["failed"]) == {"low", "hard", "tight"}
+    for c in out["cases"]:
+        assert {"name", "expected", "deployed", "ttf_ms", "rttf_ms", "margin_ms", "verdict"} <= set(
+            c
+        )
+    spec.write_text('[[case]]\nname = "ok"\npulse = "hammer"\nexpected = "must-not-fire"\n')
+    assert main(["matrix", str(spec)]) == 0
+
+
+def test_process_workers_equal_local(spec, cal, local):
+    assert run_matrix(spec, cal, workers=2) == local
+
+
+def test_dask_local_cluster_equals_local(spec, cal, local):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", processes=True, dashboard_address=None
+    ) as cluster:
+        dask_results = run_matrix(spec, cal, scheduler=cluster.scheduler_address)
+        sweep_dask = run_sweep(spec, cal, 2, scheduler=cluster.scheduler_address)
+    assert dask_results == local
+    assert sweep_dask == run_sweep(spec, cal, 2)
+
+
+def test_over_can_gives_the_same_verdicts_and_times(cal):
+    s = spec_from_dict(
+        {
+            "case": [
+                {"name": n, "pulse": n, "expected": e}
+                for n, e in (
+                    ("frontal-30mph", "must-fire"),
+                    ("pole-25mph", "must-fire"),
+                    ("frontal-8mph", "must-not-fire"),
+                    ("deer", "must-not-fire"),
+                )
+            ]
+        }
+    )
+    fast = run_matrix(s, cal)
+    can = run_matrix(s, cal, over_can=True, bus={"interface": "virtual", "channel": "mx-test"})
+    for a, b in zip(fast, can, strict=True):
+        assert (a["verdict"], a["ttf_ms"], a["deployed"]) == (
+            b["verdict"],
+            b["ttf_ms"],
+            b["deployed"],
+        )
+        assert b["can"]["frames_lost"] == 0
+
+
+def test_reports(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        '[matrix]\nname = "r"\n[[case]]\nname = "f"\npulse = "frontal-30mph"\nexpected = "must-fire"\n'
+        '[[case]]\nname = "h"\npulse = "hammer"\nexpected = "must-not-fire"\n'
+    )
+    assert main(["matrix", str(spec), "--out", str(tmp_path / "o")]) == 0
+    o = tmp_path / "o"
+    data = json.loads((o / "matrix.json").read_text())
+    meta = data["meta"]
+    assert meta["calibration_sha256"] == resolve_calibration(load_spec(spec), None).sha256()
+    assert meta["tool_version"] and "mwa" in meta["algorithm_versions"]
+    suite = ET.parse(o / "junit.xml").getroot()
+    assert suite.get("tests") == "2" and suite.get("failures") == "0"
+    page = (o / "matrix.html").read_text()
+    assert page.count("data:image/png;base64") == 3 and meta["calibration_sha256"] in page
+    assert "| f |" in (o / "matrix.md").read_text()
+    assert "report written to" in capsys.readouterr().out
+
+
+def test_sweep_is_reproducible_and_finds_the_fragile(cal):
+    s = spec_from_dict(
+        {
+            "case": [
+                {"name": "f", "pulse": "frontal-30mph", "expected": "must-fire"},
+                {"name": "u", "pulse": "underride-35mph", "expected": "must-fire"},
+            ]
+        }
+    )
+    a = run_sweep(s, cal, 6, threshold_scale=(1.0, 1.3))
+    assert a == run_sweep(s, cal, 6, threshold_scale=(1.0, 1.3))
+    summ = {(x["case"], x["threshold_scale"]): x for x in sweep_summary(s, a)}
+    assert summ[("u", 1.0)]["fragile"]
+    assert summ[("f", 1.3)]["fire_probability"] <= summ[("f", 1.0)]["fire_probability"]
+    assert {r["gain"] for r in a} != {1.0}
+
+
+def test_audit(local):
+    a = audit(local)
+    assert a["first_path_counts"] and a["margin_distribution_ms"]["n"] > 20
+    row = next(x for x in a["deployments"] if x["case"] == "frontal-30mph")
+    assert row["first_path"] == "mwa" and row["stages_ms"]["first"] == row["paths_ms"]["mwa"]
+
+
+def test_acu_audit_over_can_latency_budget(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[[case]]\nname = "f"\npulse = "frontal-30mph"\nexpected = "must-fire"\n')
+    assert (
+        main(["audit", str(spec), "--over-can", "--channel", "audit-test", "--out", str(tmp_path)])
+        == 0
+    )
+    a = json.loads((tmp_path / "audit.json").read_text())
+    lat = a["deployments"][0]["latency_us"]
+    assert (
+        lat["deciding_frame_to_deploy_frame"] is not None
+        and lat["sample_to_decision_p99"] is not None
+    )
