@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: run test test-vcan lint bench clean
+.PHONY: run test test-vcan reliability lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ test: $(STAMP)
 # the SocketCAN tests against a real vcan0 (a VM where the host kernel has no CAN)
 test-vcan: $(STAMP)
 	bash .ci/vcan.sh
+
+# the long reliability campaign (10 min soak, 200 kills): writes docs/reliability.md
+reliability: $(STAMP)
+	$(PY) tools/reliability.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -100,6 +100,8 @@ class UdsServer:
         return None
 
     def handle(self, payload: bytes) -> bytes:
+        if not payload:  # an empty ISO-TP payload has no service id to answer for
+            return bytes([0x7F, 0x00, Code.IncorrectMessageLengthOrInvalidFormat])
         try:
             req = Request.from_payload(payload)
         except Exception:  # udsoncan raises plain exceptions for unknown service ids
