@@ -42,7 +42,7 @@ from .errors import FrameError
 from .stats import LatencyHistogram
 
 STATE_SLEEP, STATE_AWAKE, STATE_DEPLOYED, STATE_FAULT = 0, 1, 2, 3
-MAX_GAP = 2000  # a jump of more than 1 s of samples is a restart of the sender, not a gap
+RECENT = 64  # a counter up to this far behind is a repeat or a late frame; further back, a restart
 
 
 class FirmwareNode(can.Listener):
@@ -167,13 +167,19 @@ class FirmwareNode(can.Listener):
         if self.expected_counter is None:
             self.expected_counter = first.counter
         gap = (first.counter - self.expected_counter) & 0xFFFF
-        if gap >= 0x8000:  # behind what we already have: a repeat or an old frame
-            if gap == (-len(frames)) & 0xFFFF and self.last_alive == first.alive:
-                self.counts["repeated"] += 1
-            else:
-                self.counts["out_of_order"] += 1
-            self.processed += 1
-            return
+        if gap >= 0x8000:  # behind what we already have
+            behind = 0x10000 - gap
+            if behind <= RECENT:  # a repeat or a late frame: its sample was already handled
+                if gap == (-len(frames)) & 0xFFFF and self.last_alive == first.alive:
+                    self.counts["repeated"] += 1
+                else:
+                    self.counts["out_of_order"] += 1
+                self.processed += 1
+                return
+            # far behind: the sender restarted its counter; resynchronise (no samples were lost)
+            self.counts["restarts"] += 1
+            self.expected_counter = first.counter
+            self.last_alive = None
         # E2E alive counter, once per frame: a repeat means the sender's data are stale;
         # a jump that the sample counter does not explain is a counter error
         stale = self.last_alive is not None and first.alive == self.last_alive
@@ -193,9 +199,6 @@ class FirmwareNode(can.Listener):
     def _on_sample(self, f, rx_timestamp: float, stale: bool) -> None:
         ic = self.ic
         gap = (f.counter - self.expected_counter) & 0xFFFF
-        if gap > MAX_GAP:
-            self.counts["restarts"] += 1
-            gap = 0
         step = self.engine.step
         for _ in range(gap):  # lost samples reach the firmware as missing
             self._after_step(step(0, 0, False), rx_timestamp)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from sensing.discriminator import SampleTimes
+
 PATHS = ("mwa", "red", "few", "bit")
 # Bump an entry when that part's arithmetic or logic changes: reports quote these.
 ALGORITHM_VERSIONS = {
@@ -21,7 +23,7 @@ STAGES = ("pretensioner", "first", "second")
 
 
 @dataclass
-class FirmwareResult:
+class FirmwareResult(SampleTimes):
     fs_hz: float
     t0_index: int
     belted: bool
@@ -33,22 +35,6 @@ class FirmwareResult:
     events: list[tuple[int, int]]
     faults: list[dict] = field(default_factory=list)
     n_samples: int = 0
-
-    @property
-    def deployed(self) -> bool:
-        return self.fire_index is not None
-
-    def ms_from_t0(self, index: int | None) -> float | None:
-        return None if index is None else 1000.0 * (index - self.t0_index) / self.fs_hz
-
-    def ms_from_wake(self, index: int | None) -> float | None:
-        if index is None or self.wake_index is None:
-            return None
-        return 1000.0 * (index - self.wake_index) / self.fs_hz
-
-    @property
-    def ttf_ms(self) -> float | None:
-        return self.ms_from_t0(self.fire_index)
 
     def to_json(self, pulse: str, rttf_ms: float | None, engine: str) -> dict:
         """The object ``acu run --json`` prints (same for both engines)."""

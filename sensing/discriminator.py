@@ -45,19 +45,9 @@ PATHS = ("mwa", "red", "few", "bit")
 STAGES = ("pretensioner", "first", "second")
 
 
-@dataclass
-class Decision:
-    fs_hz: float
-    t0_index: int
-    belted: bool
-    fire_index: int | None
-    wake_index: int | None
-    stages: dict[str, int | None]
-    paths: dict[str, int | None]
-    safing_index: int | None
-    events: list[tuple[int, int]]
-    traces: dict[str, np.ndarray] = field(repr=False)
-    faults: list[str] = field(default_factory=list)
+class SampleTimes:
+    """Sample indices to ms, shared by the reference decision and the firmware's result:
+    needs ``fs_hz``, ``t0_index`` (crash time zero), ``wake_index`` and ``fire_index``."""
 
     @property
     def deployed(self) -> bool:
@@ -74,6 +64,21 @@ class Decision:
     @property
     def ttf_ms(self) -> float | None:
         return self.ms_from_t0(self.fire_index)
+
+
+@dataclass
+class Decision(SampleTimes):
+    fs_hz: float
+    t0_index: int
+    belted: bool
+    fire_index: int | None
+    wake_index: int | None
+    stages: dict[str, int | None]
+    paths: dict[str, int | None]
+    safing_index: int | None
+    events: list[tuple[int, int]]
+    traces: dict[str, np.ndarray] = field(repr=False)
+    faults: list[str] = field(default_factory=list)
 
 
 def module_model(cal: Calibration, **overrides) -> AccelerometerModel:

@@ -287,3 +287,25 @@ def test_acu_replay_json_fields(capsys):
         assert k in out["can"]
     assert set(out["can"]["decision_latency_us"]) >= {"p50", "p99", "max"}
     assert np.isfinite(out["ttf_ms"])
+
+
+def test_node_counts_a_long_gap_and_resyncs_after_a_sender_restart(cal):
+    class NullBus:
+        def send(self, msg):
+            pass
+
+    node = FirmwareNode(NullBus(), cal)
+
+    def feed(c):
+        node.on_message_received(
+            can.Message(arbitration_id=codec.ID_SAMPLE, data=codec.encode_sample(c, c, 0, 0))
+        )
+
+    for c in range(10):
+        feed(c)
+    feed(3000)  # 2990 samples never arrived: all counted lost, fed as missing
+    assert node.counts["frames_lost"] == 2990 and node.engine.fe_x.fault == "timeout"
+    feed(0)  # the sender restarted: resynchronised, not discarded
+    feed(1)
+    assert node.counts["restarts"] == 1 and node.counts["frames_lost"] == 2990
+    assert node.counts["samples_fed"] == 10 + 2991 + 2
