@@ -19,6 +19,10 @@ from .intcal import IntCalibration, to_int_calibration
 from .paths import BitPath, CurveLengthGuard, FewPath, MwaPath, RedPath, SafingPath
 from .result import PATHS, FirmwareResult
 
+MAX_EVENTS = (
+    64  # wake-up events kept for the result (the first ones); the fast engine keeps as many
+)
+
 TRACE_FIELDS = (
     "k",
     "raw_x",
@@ -84,6 +88,7 @@ class ReferenceEngine:
         self.events: list[list[int]] = []
         self.trace: list[tuple] = []
         self.last_a = self.last_a_y = 0
+        self.cur_event = [0, 0]
 
     # ---- one sample -----------------------------------------------------------------------
     def step(self, raw_x: int, raw_y: int = 0, present: bool = True) -> bool:
@@ -102,7 +107,9 @@ class ReferenceEngine:
                 self.quiet_run = 0
                 for p in self.crash_paths:
                     p.reset()
-                self.events.append([k, k])
+                self.cur_event = [k, k]
+                if len(self.events) < MAX_EVENTS:  # bounded, as in the module (and the fast engine)
+                    self.events.append(self.cur_event)
             else:
                 self.fe_x.track()
                 self.fe_y.track()
@@ -145,7 +152,7 @@ class ReferenceEngine:
                 self.second_k = k
             if ic.belted and self.pret_k < 0 and (fired_now or (ok and dv >= ic.pt_dv_acc)):
                 self.pret_k = k
-            self.events[-1][1] = k
+            self.cur_event[1] = k
             if self.fired_k < 0:
                 self.quiet_run = self.quiet_run + 1 if abs(self.mwa.value) < ic.quiet_au else 0
                 if self.quiet_run >= ic.quiet_n or k - self.wake_k + 1 >= ic.max_awake_n:

@@ -22,7 +22,7 @@ from .result import PATHS, FirmwareResult
 
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 N_TRACE = 28
-MAX_EVENTS = 64
+from .engine import MAX_EVENTS  # noqa: E402  (one number for both engines)
 
 # parameter vector layout
 (

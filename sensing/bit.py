@@ -101,21 +101,28 @@ def square_pulse(
 
 
 def critical_delta_v(
-    sensor: BallInTubeSensor, level_g: float, fs_hz: float = 20_000.0, tol_s: float = 2e-5
+    sensor: BallInTubeSensor,
+    level_g: float,
+    fs_hz: float = 20_000.0,
+    tol_s: float = 2e-5,
+    tail_s: float = 0.05,
 ) -> float | None:
     """Smallest delta-V (m/s) of a square pulse of ``level_g`` that closes the sensor, found by
     bisection on the pulse duration; None when the level is at or below the bias (never closes)."""
     if level_g <= sensor.bias_g:
         return None
     hi = 2.0 * sensor.dv_cal_mps * level_g / (level_g - sensor.bias_g) / (level_g * G0) + 0.01
-    while sensor.simulate(square_pulse(level_g, hi, fs_hz), fs_hz).closure_s is None:
+    tol_s = min(
+        tol_s, hi / 200.0
+    )  # short pulses (a low-travel safing sensor) need a finer bisection
+    while sensor.simulate(square_pulse(level_g, hi, fs_hz, tail_s), fs_hz).closure_s is None:
         hi *= 2.0
         if hi > 10.0:
             return None
     lo = 0.0
     while hi - lo > tol_s:
         mid = 0.5 * (lo + hi)
-        if sensor.simulate(square_pulse(level_g, mid, fs_hz), fs_hz).closure_s is None:
+        if sensor.simulate(square_pulse(level_g, mid, fs_hz, tail_s), fs_hz).closure_s is None:
             lo = mid
         else:
             hi = mid
@@ -123,10 +130,11 @@ def critical_delta_v(
 
 
 def damage_boundary_curve(
-    sensor: BallInTubeSensor, levels_g, fs_hz: float = 20_000.0
+    sensor: BallInTubeSensor, levels_g, fs_hz: float = 20_000.0, tail_s: float = 0.05
 ) -> np.ndarray:
-    """Critical delta-V (m/s) for each square-pulse level (NaN where it never closes)."""
-    out = [critical_delta_v(sensor, float(A), fs_hz) for A in levels_g]
+    """Critical delta-V (m/s) for each square-pulse level (NaN where it never closes).
+    ``tail_s``: time simulated after the pulse (the ball may still close while it coasts)."""
+    out = [critical_delta_v(sensor, float(A), fs_hz, tail_s=tail_s) for A in levels_g]
     return np.array([np.nan if v is None else v for v in out])
 
 

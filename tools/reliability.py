@@ -361,6 +361,12 @@ def soak(seconds: float) -> dict:
     tx, rx = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
     node = FirmwareNode(rx, CAL, watch_timeouts=True)
     notifier = can.Notifier(rx, [node], timeout=0.05)
+    # the tester side reads what the module sends (status frames), as a test bench does; an
+    # unread virtual bus keeps every frame sent to it in its queue
+    from can_replay.session import RemoteWatcher
+
+    watcher = RemoteWatcher()
+    tester = can.Notifier(tx, [watcher], timeout=0.05)
     rep = Replayer(tx, realtime=True)
     n_total = int(seconds * 2000)
     sent = 0
@@ -384,6 +390,7 @@ def soak(seconds: float) -> dict:
         time.sleep(0.2)
     finally:
         notifier.stop()
+        tester.stop()
         tx.shutdown()
         rx.shutdown()
     rss1 = _rss_kb()

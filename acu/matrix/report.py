@@ -185,16 +185,18 @@ def _dbc_figure(cal: Calibration, spec: MatrixSpec, results: list[dict]) -> str:
     level = mean deceleration up to the maximum delta-V, delta-V = its maximum."""
     from acu.plots import plt
     from sensing.analysis import summarise
-    from sensing.bit import BallInTubeSensor, damage_boundary_curve
+    from sensing.bit import BallInTubeSensor, dbc_closed_form
 
     th = cal.unbelted
     crash = BallInTubeSensor.from_calibration(th.bit_dv_kmh / 3.6, th.bit_bias_g, 2000.0)
     safing = BallInTubeSensor.from_calibration(cal.safing.dv_kmh / 3.6, cal.safing.bias_g, 2000.0)
-    levels = np.geomspace(max(crash.bias_g, safing.bias_g) + 0.3, 150, 30)
+    levels = np.geomspace(min(crash.bias_g, safing.bias_g) + 0.05, 150, 200)
     fig, ax = plt.subplots(figsize=(7, 5))
     for label, s in (("eBIT path", crash), ("safing", safing)):
         lv = levels[levels > s.bias_g]
-        ax.plot(damage_boundary_curve(s, lv, fs_hz=5000.0), lv, lw=1.5, label=f"{label} boundary")
+        # the heavy-damping closed form: at c/m = 2000 1/s the simulated boundary is within 2 %
+        # of it (tests/test_algorithms.py), and it costs nothing to draw
+        ax.plot(dbc_closed_form(s, lv), lv, lw=1.5, label=f"{label} boundary")
     by_name = {c.name: c for c in spec.cases}
     for r in results:
         s = summarise(case_pulse(by_name[r["name"]]))
