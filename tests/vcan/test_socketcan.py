@@ -47,33 +47,36 @@ def cal():
     return load_calibration()
 
 
-@pytest.fixture()
-def node_process(tmp_path):
-    """``acu node`` in its own process on vcan0; yields the path of its JSON-lines log."""
+def start_node(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen, Path]:
+    """``acu node`` in its own process on vcan0, once it listens; returns it and its log path."""
     log = tmp_path / "node.jsonl"
     ready = tmp_path / "ready"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "acu",
-            "node",
-            "--interface",
-            "socketcan",
-            "--channel",
-            CHANNEL,
-            "--log-json",
-            str(log),
-            "--ready-file",
-            str(ready),
-            "--idle-exit",
-            "3",
-        ]
-    )
-    t_end = time.time() + 120
+    cmd = [
+        sys.executable,
+        "-m",
+        "acu",
+        "node",
+        "--interface",
+        "socketcan",
+        "--channel",
+        CHANNEL,
+        "--log-json",
+        str(log),
+        "--ready-file",
+        str(ready),
+        *extra,
+    ]
+    proc = subprocess.Popen(cmd)
+    t_end = time.time() + 300  # the guest is software-emulated: imports take a while
     while not ready.exists():
         assert proc.poll() is None and time.time() < t_end, "acu node did not start"
         time.sleep(0.1)
+    return proc, log
+
+
+@pytest.fixture()
+def node_process(tmp_path):
+    proc, log = start_node(tmp_path, "--idle-exit", "3")
     yield log
     proc.terminate()
     proc.wait(timeout=60)
@@ -190,31 +193,8 @@ def test_codec_frames_on_the_wire(cal):
 
 def test_edr_download_over_vcan_equals_the_node_image(cal, tmp_path):
     img = tmp_path / "node.bin"
-    ready = tmp_path / "ready"
-    log = tmp_path / "node.jsonl"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "acu",
-            "node",
-            "--interface",
-            "socketcan",
-            "--channel",
-            CHANNEL,
-            "--edr",
-            str(img),
-            "--log-json",
-            str(log),
-            "--ready-file",
-            str(ready),
-        ]
-    )
+    proc, _ = start_node(tmp_path, "--edr", str(img))
     try:
-        t_end = time.time() + 120
-        while not ready.exists():
-            assert proc.poll() is None and time.time() < t_end
-            time.sleep(0.1)
         out = replay_pulse(
             library_pulse("frontal-30mph"),
             cal,
