@@ -34,22 +34,6 @@ class InjectSpec:
     every_ms: float = 0.0
     text: str = field(default="", compare=False)
 
-    @property
-    def active(self) -> bool:
-        return bool(
-            self.drop
-            or self.dup
-            or self.crc
-            or self.counter_freeze_ms
-            or self.stuck_ms
-            or self.delay_n
-        )
-
-    @property
-    def corrupts_data(self) -> bool:
-        """Faults after which the node must flag and must not fire on the affected samples."""
-        return bool(self.crc or self.drop or self.counter_freeze_ms or self.stuck_ms)
-
 
 def parse_inject(text: str | None) -> InjectSpec:
     spec = InjectSpec(text=text or "")

@@ -201,17 +201,18 @@ class FirmwareNode(can.Listener):
         gap = (f.counter - self.expected_counter) & 0xFFFF
         step = self.engine.step
         for _ in range(gap):  # lost samples reach the firmware as missing
-            self._after_step(step(0, 0, False), rx_timestamp)
+            step(0, 0, False)
+            self._after_step(rx_timestamp)
         self.counts["frames_lost"] += gap
         ok_range = ic.counts_min <= f.x <= ic.counts_max and ic.counts_min <= f.y <= ic.counts_max
         if not ok_range:
             self.counts["range_errors"] += 1
-        fired = step(f.x, f.y, ok_range and not stale)
+        step(f.x, f.y, ok_range and not stale)
         self.expected_counter = (f.counter + 1) & 0xFFFF
-        self._after_step(fired, rx_timestamp)
+        self._after_step(rx_timestamp)
         self.latency.add((time.time() - rx_timestamp) * 1e6)
 
-    def _after_step(self, fired_first: bool, rx_timestamp: float) -> None:
+    def _after_step(self, rx_timestamp: float) -> None:
         eng = self.engine
         k = eng.k - 1
         self.counts["samples_fed"] += 1

@@ -91,7 +91,7 @@ def write_trace_csv(run: Run, path: str | Path) -> None:
             )
 
 
-EDR_LEAD_IN_S = 5.5  # fills the 5 s pre-crash buffer (and the -1 s belt/lamp point)
+EDR_LEAD_MARGIN_S = 0.5  # beyond the recorder's own history need
 EDR_TAIL_S = 0.4  # lets a capture started near the end of the data run its 300 ms
 
 
@@ -121,8 +121,8 @@ def record_pulse(
     """Run ``pulse`` through the reference engine with the EDR recording into ``store``.
 
     The stream is preceded by idle samples (the first sample repeated, which leaves the decision
-    unchanged): by default enough to fill the pre-crash buffer and the -1 s point
-    (``EDR_LEAD_IN_S`` for Part 563's 5 s, 21.5 s for the 2024 amendment's 20 s). Pass ``recorder`` and
+    unchanged): by default as many as the recorder's pre-crash buffer needs (``history_s``: 5 s
+    plus the -1 s point for Part 563, 20 s for the 2024 amendment) and ``EDR_LEAD_MARGIN_S``. Pass ``recorder`` and
     ``engine`` to record several events in one power cycle. Returns (recorder, engine, t0_index).
     """
     from .edr import Recorder
@@ -134,7 +134,7 @@ def record_pulse(
     rec = recorder or Recorder(store, cal, r160=r160, precrash=precrash)
     rec.vehicle_frame(eng.k, vehicle_signals(pulse, belted))
     if lead_in_s is None:
-        lead_in_s = EDR_LEAD_IN_S if precrash != "2024" else 21.5
+        lead_in_s = rec.history_s + EDR_LEAD_MARGIN_S
     lead = int(lead_in_s * ic.fs_hz)
     y0 = 0 if cy is None else int(cy[0])
     t0 = eng.k + lead + sp.t0_index

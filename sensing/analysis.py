@@ -27,10 +27,6 @@ def get_pulse(spec: str | Path, **options) -> Pulse:
     raise UnknownPulseError(f"{s!r} is neither a library pulse nor a file; see `acu pulses`")
 
 
-def is_library(pulse: Pulse) -> bool:
-    return pulse.meta.source.startswith("library:")
-
-
 def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
     """Peak, delta-V, occupant free flight and RTTF of the longitudinal channel.
 

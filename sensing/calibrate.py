@@ -74,12 +74,12 @@ class Case:
 # Real crash tests added to the calibration set when the data folder is present: NHTSA 10146
 # (NCAP 57 km/h rigid barrier, air bags deployed in the test) is a must-fire by any standard.
 NHTSA_MUST_FIRE = ("v10146.093", "v10146.094")
-NHTSA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "nhtsa"
 
 
-def nhtsa_cases(cal: Calibration, folder: Path = NHTSA_DIR) -> list[Case]:
-    from .io import load_pulse
+def nhtsa_cases(cal: Calibration, folder: Path | None = None) -> list[Case]:
+    from .io import load_pulse, nhtsa_dir
 
+    folder = folder or nhtsa_dir()
     out = []
     for name in NHTSA_MUST_FIRE:
         path = folder / name

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .filters import trailing_sum
+
 
 def curve_length_segments_g(
     a_g: np.ndarray, fs_hz: float, kappa_g_per_ms: float = 1.0
@@ -42,8 +44,4 @@ def sliding_excess_g(
     a_g: np.ndarray, fs_hz: float, window_n: int, kappa_g_per_ms: float = 1.0
 ) -> np.ndarray:
     """Excess curve length (g) of the trailing ``window_n`` steps ending at every sample."""
-    seg = curve_length_segments_g(a_g, fs_hz, kappa_g_per_ms)
-    c = np.concatenate([[0.0], np.cumsum(seg)])
-    hi = np.arange(1, seg.size + 1)
-    lo = np.maximum(hi - window_n, 0)
-    return c[hi] - c[lo]
+    return trailing_sum(curve_length_segments_g(a_g, fs_hz, kappa_g_per_ms), window_n)

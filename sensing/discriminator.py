@@ -37,6 +37,7 @@ from scipy import signal
 from .calibration import Calibration, Thresholds
 from .curve_length import curve_length_segments_g
 from .few import sliding_few, sliding_prd
+from .filters import moving_average, trailing_sum
 from .kinematics import G0
 from .pulse import Pulse
 from .sensor import AccelerometerModel, SampledPulse, sample
@@ -92,18 +93,6 @@ def lindley(increments: np.ndarray) -> np.ndarray:
     return c - np.minimum(0.0, np.minimum.accumulate(c))
 
 
-def trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    hi = np.arange(1, x.size + 1)
-    return (c[hi] - c[np.maximum(hi - n, 0)]) / n
-
-
-def trailing_sum(x: np.ndarray, n: int) -> np.ndarray:
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    hi = np.arange(1, x.size + 1)
-    return c[hi] - c[np.maximum(hi - n, 0)]
-
-
 def _first(mask: np.ndarray, start: int = 0, stop: int | None = None) -> int | None:
     idx = np.flatnonzero(mask[start:stop])
     return None if idx.size == 0 else int(idx[0]) + start
@@ -129,7 +118,7 @@ class _Awake:
         dv_kmh = self.dv * 3.6
         self.dv_kmh = dv_kmh
         n_mwa = cal.samples(cal.mwa.window_ms)
-        self.mwa = trailing_mean(corr, n_mwa)[w:]
+        self.mwa = moving_average(corr, n_mwa, causal=True)[w:]
         self.mwa_thr = np.interp(dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
         self.red = 0.5 * self.dv**2 - th.red_slope_g * G0 * self.d
         self.bit = lindley((a - th.bit_bias_g) * G0 * dt) * 3.6
@@ -230,7 +219,7 @@ def discriminate(
         for cnd in m.cond.values():
             any_path |= cnd
         # reset (only matters if nothing fires first)
-        quiet = np.abs(trailing_mean(corr, n_mwa)[w:]) < cal.wakeup.quiet_g
+        quiet = np.abs(moving_average(corr, n_mwa, causal=True)[w:]) < cal.wakeup.quiet_g
         run = trailing_sum(quiet.astype(float), quiet_n) >= quiet_n
         r_quiet = _first(run)
         r = min(max_awake - 1, r_quiet if r_quiet is not None else n) + w

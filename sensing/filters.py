@@ -90,6 +90,15 @@ def cfc_magnitude_db(freq_hz: np.ndarray, fs_hz: float, cfc: float, standard: st
     return 20.0 * np.log10(np.abs(h) ** 2)
 
 
+def trailing_sum(x: np.ndarray, n: int) -> np.ndarray:
+    """Sum of the trailing ``n`` samples ending at every sample (last axis), with zeros before
+    the first sample: the firmware's window while it fills after power-up."""
+    x = np.asarray(x, dtype=float)
+    c = np.cumsum(np.concatenate([np.zeros(x.shape[:-1] + (1,)), x], axis=-1), axis=-1)
+    hi = np.arange(1, x.shape[-1] + 1)
+    return c[..., hi] - c[..., np.maximum(hi - n, 0)]
+
+
 def moving_average(x: np.ndarray, n: int, causal: bool = False) -> np.ndarray:
     """Moving window average (boxcar) of ``n`` samples along the last axis.
 
@@ -101,12 +110,10 @@ def moving_average(x: np.ndarray, n: int, causal: bool = False) -> np.ndarray:
     if n < 1 or int(n) != n:
         raise ValueError("window length n must be a positive integer")
     n = int(n)
+    if causal:
+        return trailing_sum(x, n) / n
     c = np.cumsum(np.concatenate([np.zeros(x.shape[:-1] + (1,)), x], axis=-1), axis=-1)
     m = x.shape[-1]
-    if causal:
-        hi = np.arange(1, m + 1)
-        lo = np.maximum(hi - n, 0)
-        return (c[..., hi] - c[..., lo]) / n
     half_lo = (n - 1) // 2
     half_hi = n - 1 - half_lo
     idx = np.arange(m)

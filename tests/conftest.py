@@ -1,14 +1,27 @@
-from pathlib import Path
+import json
 
 import pytest
 
-NHTSA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "nhtsa"
+from sensing.io import nhtsa_dir as _nhtsa_dir
 
 
 @pytest.fixture(scope="session")
-def nhtsa_dir() -> Path:
-    if not (NHTSA_DIR / "v10146.EV5").exists():
+def nhtsa_dir():
+    folder = _nhtsa_dir()
+    if not (folder / "v10146.EV5").exists():
         pytest.skip(
-            f"NHTSA crash-test data not found at {NHTSA_DIR} (../shared/data/nhtsa beside the checkout)"
+            f"NHTSA crash-test data not found at {folder} (../shared/data/nhtsa beside the checkout)"
         )
-    return NHTSA_DIR
+    return folder
+
+
+@pytest.fixture()
+def acu_json(capsys):
+    """Run ``acu ARGS`` (which must exit 0) and parse what it printed as JSON."""
+    from acu.cli import main
+
+    def run(*argv):
+        assert main(list(argv)) == 0
+        return json.loads(capsys.readouterr().out)
+
+    return run

@@ -1,33 +1,26 @@
 """The command line: pulses, show, summary."""
 
-import json
-
 import pytest
 
 from acu.cli import main
 
 
-def run_json(capsys, *argv):
-    assert main(list(argv)) == 0
-    return json.loads(capsys.readouterr().out)
-
-
-def test_pulses_json(capsys):
-    data = run_json(capsys, "pulses", "--json")
+def test_pulses_json(acu_json):
+    data = acu_json("pulses", "--json")
     assert len(data) >= 30
     for row in data:
         assert {"name", "kind", "speed_kmh", "expected", "source"} <= set(row)
 
 
-def test_show_library_pulse_json_and_plot(capsys, tmp_path):
+def test_show_library_pulse_json_and_plot(acu_json, tmp_path):
     png = tmp_path / "p.png"
-    s = run_json(capsys, "show", "frontal-30mph", "--json", "--plot", str(png))
+    s = acu_json("show", "frontal-30mph", "--json", "--plot", str(png))
     assert s["name"] == "frontal-30mph" and s["fs_hz"] == 10_000.0
     assert png.stat().st_size > 10_000
 
 
-def test_show_nhtsa_file(capsys, nhtsa_dir):
-    s = run_json(capsys, "show", str(nhtsa_dir / "v10146.093"), "--json")
+def test_show_nhtsa_file(acu_json, nhtsa_dir):
+    s = acu_json("show", str(nhtsa_dir / "v10146.093"), "--json")
     assert s["speed_kmh"] == pytest.approx(57.09)
     assert s["peak_g"] == pytest.approx(45, abs=1.5)
     assert s["delta_v_max_kmh"] == pytest.approx(66, abs=1)

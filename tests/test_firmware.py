@@ -1,7 +1,6 @@
 """The firmware model: integer-only, equivalent to the float reference, bit-identical engines."""
 
 import ast
-import json
 from pathlib import Path
 
 import numpy as np
@@ -321,15 +320,10 @@ def test_rounding_report_names_keys(cal):
 # ---- acu run ---------------------------------------------------------------------------------
 
 
-def _run_json(capsys, *argv):
-    assert main(list(argv)) == 0
-    return json.loads(capsys.readouterr().out)
-
-
-def test_acu_run_both_engines_same_json(capsys):
+def test_acu_run_both_engines_same_json(acu_json):
     for name in ("frontal-30mph", "frontal-8mph", "hammer", "door-slam", "deer", "pole-25mph"):
-        a = _run_json(capsys, "run", name, "--json", "--engine", "reference")
-        b = _run_json(capsys, "run", name, "--json", "--engine", "fast")
+        a = acu_json("run", name, "--json", "--engine", "reference")
+        b = acu_json("run", name, "--json", "--engine", "fast")
         assert a == b, name
         for key in (
             "pulse",
@@ -346,14 +340,14 @@ def test_acu_run_both_engines_same_json(capsys):
             assert key in a
 
 
-def test_acu_run_fires_30mph_before_rttf_and_not_8mph_or_abuse(capsys):
-    r = _run_json(capsys, "run", "frontal-30mph", "--json")
+def test_acu_run_fires_30mph_before_rttf_and_not_8mph_or_abuse(acu_json):
+    r = acu_json("run", "frontal-30mph", "--json")
     assert r["deployed"] and r["ttf_ms"] <= r["rttf_ms"] and r["margin_ms"] > 0
     assert r["ttf_wakeup_ms"] < r["ttf_ms"]
-    assert not _run_json(capsys, "run", "frontal-8mph", "--json")["deployed"]
+    assert not acu_json("run", "frontal-8mph", "--json")["deployed"]
     for name, e in LIBRARY.items():
         if e.kind.startswith("abuse/"):
-            assert not _run_json(capsys, "run", name, "--json")["deployed"], name
+            assert not acu_json("run", name, "--json")["deployed"], name
 
 
 def test_acu_run_trace_csv(tmp_path, capsys):

@@ -22,13 +22,13 @@ optional = true                # skipped, with a message, where the file is abse
 
 from __future__ import annotations
 
-import os
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 from sensing.errors import AcuError
+from sensing.io import nhtsa_dir
 from sensing.library import LIBRARY
 
 EXPECTED = ("must-fire", "must-not-fire", "may-fire")
@@ -52,13 +52,6 @@ class MatrixSpecError(AcuError, ValueError):
     def __init__(self, where: str, message: str) -> None:
         self.where = where
         super().__init__(f"{where}: {message}")
-
-
-def nhtsa_dir() -> Path:
-    env = os.environ.get("ACU_NHTSA_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "nhtsa"
 
 
 @dataclass(frozen=True)

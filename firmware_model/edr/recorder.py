@@ -74,8 +74,7 @@ class Recorder:
         fs = ic.fs_hz
         ms = lambda v: int(round(v * fs / 1000.0))  # noqa: E731 (load time, not per sample)
         self.n10, self.n20, self.n30 = ms(10), ms(20), ms(30)
-        self.n150, self.n250, self.n300, self.n5s = ms(150), ms(250), ms(300), ms(5000)
-        self.n2ms = ms(2)
+        self.n150, self.n300, self.n5s = ms(150), ms(300), ms(5000)
         kmh = lambda v: int(round(v / 3.6 / ic.u_dv_mps))  # noqa: E731
         self.trig_acc, self.end_acc = kmh(8.0), kmh(0.8)
         # dv_acc -> 0.1 km/h: multiply by a Q28 factor (about 10846 at 2 kHz, 12 bit: relative
@@ -88,6 +87,8 @@ class Recorder:
         else:
             self.pre_period, self.pre_n = ms(500), 11
         self.pre_ms = int(round(self.pre_period * 1000 / fs))
+        # history the pre-crash buffer needs: its span plus the -1.0 s belt/lamp point
+        self.history_s = (self.pre_n - 1) * self.pre_ms / 1000.0 + 1.0
         self.ring: deque = deque(maxlen=self.pre_n + int(round(1000 / self.pre_ms)) + 1)
         self.vehicle = {
             "VehicleSpeed": 0.0,
@@ -102,8 +103,6 @@ class Recorder:
         self.win = [0] * self.n20  # last 20 ms of samples, for the 0.8 km/h time-zero rule
         self.win_i = 0
         self.win_sum = 0
-        h = store.header()
-        self.next_event_id = h.events_seen + 1
         self.k = 0
 
     # ---- inputs ------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -19,6 +20,15 @@ PULSE_READERS = {
 }
 
 _EV5_CHANNEL = re.compile(r"^v\d+\.\d{3}$", re.IGNORECASE)
+
+
+def nhtsa_dir() -> Path:
+    """The NHTSA crash-test folder: ``$ACU_NHTSA_DIR``, else ``../shared/data/nhtsa`` beside the
+    checkout (the project reads the data from there and never copies it)."""
+    env = os.environ.get("ACU_NHTSA_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "nhtsa"
 
 
 def load_pulse(path: str | Path, **options) -> Pulse:
