@@ -73,9 +73,18 @@ def plot_algorithms(d: Decision, out: dict, cal, name: str, path: str) -> None:
                 ("delta-V", tr["dv_kmh"]),
             ],
         ),
+        (
+            "STS: plateau / stiff [g]",
+            [
+                ("plateau", tr["sts_plateau_g"]),
+                ("plateau threshold", np.full_like(t, th.sts_plateau_g)),
+                ("stiff", tr["sts_short_g"]),
+                ("stiff threshold", np.full_like(t, th.sts_stiff_g)),
+            ],
+        ),
         ("guard excess [g]", [("excess", tr["guard_excess_g"]), ("limit", tr["guard_limit_g"])]),
     ]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 11), sharex=True)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 13), sharex=True)
     for ax, (label, series) in zip(axes, panels, strict=True):
         for lab, y in series:
             ax.plot(t, y, lw=1.0, label=lab)

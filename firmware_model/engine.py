@@ -6,7 +6,7 @@ the same trace, sample for sample (``TRACE_FIELDS``).
 
 Order inside a step (it matters for bit-exactness and mirrors ``sensing.discriminator``):
 front end -> wake-up test (or offset tracking) -> integrators (awake) -> continuous windows
-(MWA, FEW, guard, safing) -> paths (awake) -> fire logic -> stages -> reset test.
+(MWA, FEW, STS, guard, safing) -> paths (awake) -> fire logic -> stages -> reset test.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from sensing.calibration import Calibration
 from .fixedpoint import sat32
 from .frontend import FAULT_CODES, FrontEnd
 from .intcal import IntCalibration, to_int_calibration
-from .paths import BitPath, CurveLengthGuard, FewPath, MwaPath, RedPath, SafingPath
+from .paths import BitPath, CurveLengthGuard, FewPath, MwaPath, RedPath, SafingPath, StsPath
 from .result import PATHS, FirmwareResult
 
 MAX_EVENTS = (
@@ -52,6 +52,9 @@ TRACE_FIELDS = (
     "fault_x",
     "fault_y",
     "a_y",
+    "sts_plateau",
+    "sts_short",
+    "c_sts",
 )
 
 
@@ -72,9 +75,10 @@ class ReferenceEngine:
         self.red = RedPath(ic)
         self.few = FewPath(ic)
         self.bit = BitPath(ic)
+        self.sts = StsPath(ic)
         self.guard = CurveLengthGuard(ic)
         self.safing = SafingPath(ic)
-        self.crash_paths = (self.mwa, self.red, self.few, self.bit)
+        self.crash_paths = (self.mwa, self.red, self.few, self.bit, self.sts)
         self.awake = False
         self.wake_k = -1
         self.dv = self.d = self.dv_y = 0
@@ -82,7 +86,7 @@ class ReferenceEngine:
         self.fired_k = -1
         self.second_k = -1
         self.pret_k = -1
-        self.path_k = [-1, -1, -1, -1]
+        self.path_k = [-1] * len(self.crash_paths)
         self.safing_k = -1
         self.first_wake_k = -1
         self.events: list[list[int]] = []
@@ -119,12 +123,13 @@ class ReferenceEngine:
             self.dv_y = sat32(self.dv_y + a_y)
         self.mwa.push(a)
         self.few.push(a)
+        self.sts.push(a)
         self.guard.push(a)
         armed = self.safing.step(a)
         if armed and self.safing_k < 0:
             self.safing_k = k
         fired_now = False
-        conds = (False, False, False, False)
+        conds = (False, False, False, False, False)
         blocked = False
         awake_here = self.awake
         if awake_here:
@@ -134,13 +139,14 @@ class ReferenceEngine:
                 self.red.step(a, dv, d),
                 self.few.step(a, dv, d),
                 self.bit.step(a, dv, d),
+                self.sts.step(a, dv, d),
             )
-            for i in range(4):
+            for i in range(5):
                 if conds[i] and self.path_k[i] < 0:
                     self.path_k[i] = k
             blocked = self.guard.blocked(dv)
             ok = armed and not blocked and valid
-            if self.fired_k < 0 and ok and (conds[0] or conds[1] or conds[2] or conds[3]):
+            if self.fired_k < 0 and ok and any(conds):
                 self.fired_k = k
                 fired_now = True
             if (
@@ -193,6 +199,9 @@ class ReferenceEngine:
                 FAULT_CODES.get(self.fe_x.fault, 0),
                 FAULT_CODES.get(self.fe_y.fault, 0),
                 a_y,
+                self.sts.plateau,
+                self.sts.stiff,
+                int(conds[4]),
             )
         )
 

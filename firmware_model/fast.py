@@ -21,7 +21,7 @@ from .intcal import SIN_HALF, IntCalibration
 from .result import PATHS, FirmwareResult
 
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
-N_TRACE = 28
+N_TRACE = 31
 from .engine import MAX_EVENTS  # noqa: E402  (one number for both engines)
 
 # parameter vector layout
@@ -63,8 +63,18 @@ from .engine import MAX_EVENTS  # noqa: E402  (one number for both engines)
     P_SATN,
     P_STUCKN,
     P_MISSN,
+    P_STS_ON,
+    P_STS_AVGN,
+    P_STS_PLN,
+    P_STS_GAPN,
+    P_STS_SHN,
+    P_STS_PLTHR,
+    P_STS_STTHR,
+    P_STS_MAXDV,
+    P_MISS_UP,
+    P_MISS_LIMIT,
     P_COUNT,
-) = range(38)
+) = range(48)
 
 # result vector layout
 (
@@ -75,6 +85,7 @@ from .engine import MAX_EVENTS  # noqa: E402  (one number for both engines)
     R_P1,
     R_P2,
     R_P3,
+    R_P4,
     R_SAFE,
     R_FIRSTWAKE,
     R_WAKE,
@@ -84,7 +95,7 @@ from .engine import MAX_EVENTS  # noqa: E402  (one number for both engines)
     R_FYK,
     R_NEV,
     R_COUNT,
-) = range(16)
+) = range(17)
 
 
 def pack(ic: IntCalibration):
@@ -127,6 +138,18 @@ def pack(ic: IntCalibration):
         P_SATN: ic.sat_n,
         P_STUCKN: ic.stuck_n,
         P_MISSN: ic.missing_n,
+        P_STS_ON: ic.sts_on,
+        P_STS_AVGN: ic.sts_avg_n,
+        P_STS_PLN: ic.sts_plateau_n,
+        P_STS_GAPN: ic.sts_gap_n,
+        P_STS_SHN: ic.sts_short_n,
+        P_STS_PLTHR: ic.sts_plateau_au,
+        P_STS_STTHR: ic.sts_stiff_au,
+        P_STS_MAXDV: ic.sts_max_dv_acc,
+        # passed as parameters, not read as globals: numba's on-disk cache freezes globals of
+        # other modules at compile time and would not see a change in frontend.py
+        P_MISS_UP: MISS_UP,
+        P_MISS_LIMIT: MISS_LIMIT,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -208,6 +231,23 @@ def run_stream(
     few_buf = np.zeros(few_n, np.int64)
     few_idx = 0  # index of the oldest sample
     coeff = np.zeros(few_k, np.int64)
+    sts_avg_n, sts_pl_n, sts_gap_n, sts_sh_n = (
+        p[P_STS_AVGN],
+        p[P_STS_PLN],
+        p[P_STS_GAPN],
+        p[P_STS_SHN],
+    )
+    sts_hist_n = sts_gap_n + sts_pl_n
+    sts_avg = np.zeros(sts_avg_n, np.int64)
+    sts_avg_idx = 0
+    sts_avg_sum = np.int64(0)
+    sts_hist = np.zeros(sts_hist_n, np.int64)
+    sts_hist_idx = 0
+    sts_sh = np.zeros(sts_sh_n, np.int64)
+    sts_sh_idx = 0
+    sts_sh_sum = np.int64(0)
+    sts_plateau = np.int64(0)
+    sts_stiff = np.int64(0)
     g_ring = np.zeros(guard_n, np.int64)
     g_idx = 0
     g_sum = np.int64(0)
@@ -226,7 +266,7 @@ def run_stream(
     fired_k = -1
     second_k = -1
     pret_k = -1
-    path_k = np.full(4, -1, np.int64)
+    path_k = np.full(5, -1, np.int64)
     safing_k = -1
     first_wake_k = -1
     nev = 0
@@ -245,8 +285,8 @@ def run_stream(
             clipped = False
             if not pres:
                 miss[ch] += 1
-                miss_score[ch] += MISS_UP
-                if (miss[ch] >= p[P_MISSN] or miss_score[ch] >= MISS_LIMIT) and fault[ch] == 0:
+                miss_score[ch] += p[P_MISS_UP]
+                if (miss[ch] >= p[P_MISSN] or miss_score[ch] >= p[P_MISS_LIMIT]) and fault[ch] == 0:
                     fault[ch] = 3
                     fault_k[ch] = k
                 raw = last[ch]
@@ -308,6 +348,25 @@ def run_stream(
         mwa_idx = mwa_idx + 1 if mwa_idx + 1 < mwa_n else 0
         few_buf[few_idx] = a  # overwrite the oldest, which makes the next one the oldest
         few_idx = few_idx + 1 if few_idx + 1 < few_n else 0
+        # soft-then-stiff windows (paths/sts.py)
+        sts_avg_sum += a - sts_avg[sts_avg_idx]
+        sts_avg[sts_avg_idx] = a
+        sts_avg_idx = sts_avg_idx + 1 if sts_avg_idx + 1 < sts_avg_n else 0
+        sts_hist_idx = sts_hist_idx + 1 if sts_hist_idx + 1 < sts_hist_n else 0
+        sts_hist[sts_hist_idx] = _c_div(sts_avg_sum, sts_avg_n)
+        j = sts_hist_idx - sts_gap_n
+        if j < 0:
+            j += sts_hist_n
+        low = sts_hist[j]
+        for _ in range(sts_pl_n - 1):
+            j = j - 1 if j > 0 else sts_hist_n - 1
+            if sts_hist[j] < low:
+                low = sts_hist[j]
+        sts_plateau = low
+        sts_sh_sum += a - sts_sh[sts_sh_idx]
+        sts_sh[sts_sh_idx] = a
+        sts_sh_idx = sts_sh_idx + 1 if sts_sh_idx + 1 < sts_sh_n else 0
+        sts_stiff = _c_div(sts_sh_sum, sts_sh_n)
         if g_has_prev:
             da = a - g_prev
         else:
@@ -328,7 +387,7 @@ def run_stream(
         if armed and safing_k < 0:
             safing_k = k
         fired_now = False
-        c0 = c1 = c2 = c3 = False
+        c0 = c1 = c2 = c3 = c4 = False
         blocked = False
         awake_here = awake
         if awake_here:
@@ -374,6 +433,13 @@ def run_stream(
             sb = _sat32(bit_val + a - p[P_BIT_BIAS])
             bit_val = sb if sb > 0 else 0
             c3 = p[P_BIT_ON] != 0 and bit_val >= p[P_BIT_DV]
+            # STS
+            c4 = (
+                p[P_STS_ON] != 0
+                and sts_plateau >= p[P_STS_PLTHR]
+                and sts_stiff >= p[P_STS_STTHR]
+                and dv < p[P_STS_MAXDV]
+            )
             if c0 and path_k[0] < 0:
                 path_k[0] = k
             if c1 and path_k[1] < 0:
@@ -382,10 +448,12 @@ def run_stream(
                 path_k[2] = k
             if c3 and path_k[3] < 0:
                 path_k[3] = k
+            if c4 and path_k[4] < 0:
+                path_k[4] = k
             g_limit = _sat32(p[P_GUARD_BASE] + ((dv * p[P_GUARD_SLOPE]) >> 16))
             blocked = p[P_GUARD_ON] != 0 and g_sum > g_limit
             ok = armed and (not blocked) and valid
-            if fired_k < 0 and ok and (c0 or c1 or c2 or c3):
+            if fired_k < 0 and ok and (c0 or c1 or c2 or c3 or c4):
                 fired_k = k
                 fired_now = True
             if fired_k >= 0 and second_k < 0 and k - fired_k <= p[P_S2_WIN] and dv >= p[P_S2_DV]:
@@ -432,10 +500,13 @@ def run_stream(
             tr[25] = fault[0]
             tr[26] = fault[1]
             tr[27] = a_y
+            tr[28] = sts_plateau
+            tr[29] = sts_stiff
+            tr[30] = 1 if c4 else 0
     res[R_FIRED] = fired_k
     res[R_SECOND] = second_k
     res[R_PRET] = pret_k
-    for i in range(4):
+    for i in range(5):
         res[R_P0 + i] = path_k[i]
     res[R_SAFE] = safing_k
     res[R_FIRSTWAKE] = first_wake_k

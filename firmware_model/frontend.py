@@ -13,8 +13,10 @@ Faults (latched until power-up; a faulted channel is never fired on):
   accelerometer in a crash is never constant; at rest it may be, so that is not flagged);
 * ``timeout``: ``missing_n`` consecutive missing samples (two sample periods by default), or a
   loss rate the leaky bucket catches: +``MISS_UP`` per missing sample, -1 per present one (floor
-  0), fault at ``MISS_LIMIT`` (every other sample lost faults within a few ms; one loss in a
-  hundred never does).
+  0), fault at ``MISS_LIMIT``: a sustained loss rate above 1/(MISS_UP + 1) = 11 % faults (every
+  other sample lost: after 3 losses, 2.5 ms at 2 kHz; one in four: within 8 ms), one in ten never
+  does. It must be fast: the integrals hold the repeated samples, and a crash decided in 15 ms
+  must not be decided on a quarter of its samples missing (v1.1 allowed 24 ms at one in four).
 
 A sample on a rail is clipped: not trusted for a decision, though it is integrated (the best
 estimate there is). A missing sample repeats the last one (zero-order hold) and is not trusted.
@@ -26,7 +28,7 @@ from .fixedpoint import round_shift
 from .intcal import IntCalibration
 
 FAULT_CODES = {"saturation": 1, "stuck": 2, "timeout": 3}
-MISS_UP, MISS_LIMIT = 4, 12
+MISS_UP, MISS_LIMIT = 8, 16
 
 
 class FrontEnd:

@@ -16,6 +16,7 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     few jerk            32     Q12: AU per sample; dv second half: U_dv via Q12 weights
     prd                 64     (AU g0)**2 = 5.04e-6 m^2/s^4 at 12 bit; a**2 + ((dv >> 6) j >> 6)
     bit_s, safe_s       32     U_dv, floored at 0 (Lindley recursion)
+    sts m, plateau, s   32     AU: C division of window sums; plateau = min of m over a window
     guard seg, excess   32     AU: isqrt(D**2 + da**2) - D, D = kappa dt / AU
     counters            32     samples
 
@@ -84,6 +85,14 @@ class IntCalibration:
     bit_on: bool
     bit_bias_au: int
     bit_dv_acc: int
+    sts_on: bool
+    sts_avg_n: int
+    sts_plateau_n: int
+    sts_gap_n: int
+    sts_short_n: int
+    sts_plateau_au: int
+    sts_stiff_au: int
+    sts_max_dv_acc: int
     guard_on: bool
     guard_n: int
     guard_d_au: int
@@ -214,6 +223,14 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         bit_on=cal.bit.enabled,
         bit_bias_au=g(f"thresholds.{belt}.bit_bias_g", th.bit_bias_g),
         bit_dv_acc=kmh(f"thresholds.{belt}.bit_dv_kmh", th.bit_dv_kmh),
+        sts_on=cal.sts.enabled,
+        sts_avg_n=cal.samples(cal.sts.window_ms),
+        sts_plateau_n=cal.samples(cal.sts.plateau_ms),
+        sts_gap_n=cal.delay_samples(cal.sts.gap_ms),
+        sts_short_n=cal.samples(cal.sts.short_ms),
+        sts_plateau_au=g(f"thresholds.{belt}.sts_plateau_g", th.sts_plateau_g),
+        sts_stiff_au=g(f"thresholds.{belt}.sts_stiff_g", th.sts_stiff_g),
+        sts_max_dv_acc=kmh(f"thresholds.{belt}.sts_max_dv_kmh", th.sts_max_dv_kmh),
         guard_on=cal.guard.enabled,
         guard_n=cal.samples(cal.guard.window_ms),
         guard_d_au=g("guard.kappa_g_per_ms (as g per sample)", guard_d_g),

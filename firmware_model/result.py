@@ -6,17 +6,18 @@ from dataclasses import dataclass, field
 
 from sensing.discriminator import SampleTimes
 
-PATHS = ("mwa", "red", "few", "bit")
+PATHS = ("mwa", "red", "few", "bit", "sts")
 # Bump an entry when that part's arithmetic or logic changes: reports quote these.
 ALGORITHM_VERSIONS = {
-    "frontend": "1.1",
+    "frontend": "1.2",
     "mwa": "1.0",
     "red": "1.0",
     "few": "1.0",
     "bit": "1.0",
+    "sts": "1.0",
     "guard": "1.0",
     "safing": "1.0",
-    "fire_logic": "1.0",
+    "fire_logic": "1.1",  # 1.1: the STS path joins the OR
     "edr": "1.0",
 }
 STAGES = ("pretensioner", "first", "second")

@@ -13,6 +13,7 @@ Layout (units in the names)::
     [red]         enabled
     [few]         enabled, window_ms, n_terms, require_soft_then_stiff
     [bit]         enabled
+    [sts]         enabled, window_ms, plateau_ms, gap_ms, short_ms (the soft-then-stiff path)
     [guard]       enabled, window_ms, kappa_g_per_ms
     [safing]      bias_g, dv_kmh, dwell_ms
     [stages]      stage2_dv_kmh, stage2_window_ms, pretensioner_dv_kmh
@@ -21,6 +22,7 @@ Layout (units in the names)::
                   red_slope_g, red_e0_j_per_kg,
                   few_prd_kw_per_kg_s, few_min_dv_kmh,
                   bit_bias_g, bit_dv_kmh,
+                  sts_plateau_g, sts_stiff_g, sts_max_dv_kmh,
                   guard_base_g, guard_slope_g_per_kmh
 """
 
@@ -89,6 +91,19 @@ class Bit:
 
 
 @dataclass(frozen=True)
+class Sts:
+    """Soft-then-stiff (stiffening) path: the ``window_ms`` average has stayed at or above
+    ``sts_plateau_g`` for ``plateau_ms``, ending ``gap_ms`` ago, and the ``short_ms`` average
+    now reaches ``sts_stiff_g``, while delta-V is still below ``sts_max_dv_kmh``."""
+
+    enabled: bool = True
+    window_ms: float = 4.0
+    plateau_ms: float = 8.0
+    gap_ms: float = 1.0
+    short_ms: float = 0.5
+
+
+@dataclass(frozen=True)
 class Guard:
     enabled: bool = True
     window_ms: float = 10.0
@@ -119,6 +134,9 @@ class Thresholds:
     few_min_dv_kmh: float = 3.0
     bit_bias_g: float = 5.0
     bit_dv_kmh: float = 6.0
+    sts_plateau_g: float = 2.0
+    sts_stiff_g: float = 12.0
+    sts_max_dv_kmh: float = 10.0  # the path judges the early part of an event only
     guard_base_g: float = 60.0
     guard_slope_g_per_kmh: float = 5.0
 
@@ -133,6 +151,7 @@ class Calibration:
     red: Red = field(default_factory=Red)
     few: Few = field(default_factory=Few)
     bit: Bit = field(default_factory=Bit)
+    sts: Sts = field(default_factory=Sts)
     guard: Guard = field(default_factory=Guard)
     safing: Safing = field(default_factory=Safing)
     stages: Stages = field(default_factory=Stages)
@@ -145,6 +164,10 @@ class Calibration:
     def samples(self, ms: float) -> int:
         """A duration in ms as a whole number of module samples (at least 1)."""
         return max(1, int(round(ms * self.module.fs_hz / 1000.0)))
+
+    def delay_samples(self, ms: float) -> int:
+        """A delay in ms as a whole number of module samples (0 allowed)."""
+        return int(round(ms * self.module.fs_hz / 1000.0))
 
     # ---- TOML -------------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -176,6 +199,7 @@ _SECTIONS = {
     "red": Red,
     "few": Few,
     "bit": Bit,
+    "sts": Sts,
     "guard": Guard,
     "safing": Safing,
     "stages": Stages,
@@ -194,6 +218,10 @@ _RANGES = {
     "mwa.window_ms": (1.0, 50.0),
     "few.window_ms": (2.0, 64.0),
     "few.n_terms": (1, 8),
+    "sts.window_ms": (0.5, 50.0),
+    "sts.plateau_ms": (0.5, 100.0),
+    "sts.gap_ms": (0.0, 50.0),
+    "sts.short_ms": (0.5, 50.0),
     "guard.window_ms": (1.0, 100.0),
     "guard.kappa_g_per_ms": (0.05, 100.0),
     "safing.bias_g": (0.0, 20.0),
@@ -213,6 +241,9 @@ _THRESHOLD_RANGES = {
     "few_min_dv_kmh": (0.0, 100.0),
     "bit_bias_g": (0.0, 40.0),
     "bit_dv_kmh": (0.1, 40.0),
+    "sts_plateau_g": (0.0, 40.0),
+    "sts_stiff_g": (0.5, 40.0),
+    "sts_max_dv_kmh": (0.1, 200.0),
     "guard_base_g": (0.0, 10_000.0),
     "guard_slope_g_per_kmh": (0.0, 1000.0),
 }

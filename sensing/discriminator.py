@@ -17,6 +17,9 @@ follows the firmware's semantics exactly, so that the two differ only by arithme
   - FEW: power rate density at the sliding window's centre (``sensing.few``) >= threshold, dv >=
     min, optionally with the soft-then-stiff sign pattern (a_1 > 0, a_2 < 0);
   - eBIT: ``s = max(0, s + (corr - bias) g0 dt)`` >= dv threshold (the heavily damped BIT);
+  - STS (soft then stiff, ``sensing.stiffening``): the plateau level (lowest trailing average
+    over a window that ended a gap ago) >= ``sts_plateau_g`` and the short average >=
+    ``sts_stiff_g``, while delta-V < ``sts_max_dv_kmh`` (it judges the early part of an event);
 * abuse guard: excess curve length over its window > ``guard_base + guard_slope dv_kmh`` blocks;
 * safing (independent of wake-up and of the crash paths): its own biased integrator on the same
   channel, armed for ``dwell_ms`` after it last reached ``safing.dv_kmh``;
@@ -41,8 +44,9 @@ from .filters import moving_average, trailing_sum
 from .kinematics import G0
 from .pulse import Pulse
 from .sensor import AccelerometerModel, SampledPulse, sample
+from .stiffening import plateau_level, stiff_level
 
-PATHS = ("mwa", "red", "few", "bit")
+PATHS = ("mwa", "red", "few", "bit", "sts")
 STAGES = ("pretensioner", "first", "second")
 
 
@@ -122,12 +126,23 @@ class _Awake:
         self.mwa_thr = np.interp(dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
         self.red = 0.5 * self.dv**2 - th.red_slope_g * G0 * self.d
         self.bit = lindley((a - th.bit_bias_g) * G0 * dt) * 3.6
+        sts = cal.sts
+        self.sts_plateau = plateau_level(
+            corr,
+            cal.samples(sts.window_ms),
+            cal.samples(sts.plateau_ms),
+            cal.delay_samples(sts.gap_ms),
+        )[w:]
+        self.sts_short = stiff_level(corr, cal.samples(sts.short_ms))[w:]
         self.guard_excess = trailing_sum(seg_g, cal.samples(cal.guard.window_ms))[w:]
         self.guard_limit = th.guard_base_g + th.guard_slope_g_per_kmh * dv_kmh
         cond = {
             "mwa": self.mwa >= self.mwa_thr,
             "red": (self.red >= th.red_e0_j_per_kg) & (self.dv > 0),
             "bit": self.bit >= th.bit_dv_kmh,
+            "sts": (self.sts_plateau >= th.sts_plateau_g)
+            & (self.sts_short >= th.sts_stiff_g)
+            & (dv_kmh < th.sts_max_dv_kmh),
         }
         if coeffs is not None:
             n_few = cal.samples(cal.few.window_ms)
@@ -144,6 +159,7 @@ class _Awake:
             "red": cal.red.enabled,
             "few": cal.few.enabled,
             "bit": cal.bit.enabled,
+            "sts": cal.sts.enabled,
         }
         self.cond = {p: (c if enabled[p] else np.zeros_like(c)) for p, c in cond.items()}
         self.blocked = (
@@ -186,6 +202,8 @@ def discriminate(
             "red_j_per_kg",
             "prd_kw_per_kg_s",
             "bit_kmh",
+            "sts_plateau_g",
+            "sts_short_g",
             "guard_excess_g",
             "guard_limit_g",
         )
@@ -250,6 +268,8 @@ def discriminate(
         traces["red_j_per_kg"][sl] = m.red[:ln]
         traces["prd_kw_per_kg_s"][sl] = m.prd[:ln]
         traces["bit_kmh"][sl] = m.bit[:ln]
+        traces["sts_plateau_g"][sl] = m.sts_plateau[:ln]
+        traces["sts_short_g"][sl] = m.sts_short[:ln]
         traces["guard_excess_g"][sl] = m.guard_excess[:ln]
         traces["guard_limit_g"][sl] = m.guard_limit[:ln]
         for p in PATHS:

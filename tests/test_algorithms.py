@@ -226,3 +226,73 @@ def test_linear_bias_needs_more_delta_v():
         bias_g=5.0, damping_per_s=2000.0, travel_mm=3.0, bias_slope_g_per_mm=1.0
     )
     assert damage_boundary_curve(spring, [15.0])[0] > damage_boundary_curve(flat, [15.0])[0]
+
+
+# ---- soft then stiff --------------------------------------------------------------------------
+
+
+def test_plateau_level_against_a_loop():
+    """Independent computation: the definition, a loop over explicit windows."""
+    from sensing.stiffening import plateau_level
+
+    rng = np.random.default_rng(11)
+    a = rng.normal(3.0, 4.0, 300)
+    for n_avg, n_pl, gap in ((8, 16, 2), (1, 1, 0), (3, 7, 5)):
+        got = plateau_level(a, n_avg, n_pl, gap)
+        padded = np.concatenate([np.zeros(n_avg + n_pl + gap), a])
+        off = n_avg + n_pl + gap
+        m = [padded[off + k - n_avg + 1 : off + k + 1].mean() for k in range(-n_pl - gap, a.size)]
+        m = np.array(m)  # m[j + n_pl + gap] is the trailing mean at sample j
+        ref = [
+            min(m[k - gap - n_pl + 1 + n_pl + gap : k - gap + 1 + n_pl + gap])
+            for k in range(a.size)
+        ]
+        np.testing.assert_allclose(got, ref, atol=1e-12)
+
+
+def test_plateau_of_a_constant_is_the_filling_window():
+    """Closed form: a constant c from sample 0 gives m[k] = c min(k + 1, n) / n, rising, so the
+    plateau at k is m at the oldest sample of its window, k - gap - n_plateau + 1."""
+    from sensing.stiffening import plateau_level
+
+    c, n_avg, n_pl, gap = 4.0, 8, 16, 2
+    got = plateau_level(np.full(100, c), n_avg, n_pl, gap)
+    j = np.arange(100) - gap - n_pl + 1
+    ref = np.where(j >= 0, c * np.minimum(j + 1, n_avg) / n_avg, 0.0)
+    np.testing.assert_allclose(got, ref, atol=1e-12)
+
+
+def test_sts_path_fires_at_the_step_of_a_soft_then_stiff_pulse_and_not_on_a_burst():
+    """3 g for 20 ms then 15 g: with window 4 ms, plateau 8 ms, gap 1 ms, short 0.5 ms the path
+    fires at the first 15 g sample; a 15 g, 10 ms half-sine out of rest never does (its
+    plateau window always holds the quiet samples before it)."""
+    from dataclasses import replace
+
+    from sensing.calibration import Calibration, Safing, Sts, Wakeup
+    from sensing.discriminator import discriminate
+
+    fs = 2000.0
+    cal = Calibration(sts=Sts(window_ms=4.0, plateau_ms=8.0, gap_ms=1.0, short_ms=0.5))
+    cal = replace(
+        cal,
+        mwa=replace(cal.mwa, enabled=False),
+        red=replace(cal.red, enabled=False),
+        few=replace(cal.few, enabled=False),
+        bit=replace(cal.bit, enabled=False),
+        guard=replace(cal.guard, enabled=False),
+        safing=Safing(bias_g=0.0, dv_kmh=0.1, dwell_ms=50.0),
+        wakeup=Wakeup(threshold_g=1.0),
+    )
+    cal = cal.with_threshold("unbelted", sts_plateau_g=2.5, sts_stiff_g=12.0)
+    x = np.zeros(400)
+    x[100:140] = 3.0
+    x[140:] = 15.0
+    d = discriminate(x, fs, cal)
+    assert d.paths["sts"] == 140 and d.fire_index == 140
+    # the delta-V gate: 20 ms at 3 g is 2.1 km/h, above a 2 km/h limit, so the path stays shut
+    gated = cal.with_threshold("unbelted", sts_max_dv_kmh=2.0)
+    assert discriminate(x, fs, gated).paths["sts"] is None
+    t = np.arange(400) / fs
+    burst = np.where((t >= 0.05) & (t <= 0.06), 15.0 * np.sin(np.pi * (t - 0.05) / 0.01), 0.0)
+    d = discriminate(burst, fs, cal)
+    assert d.paths["sts"] is None and not d.deployed

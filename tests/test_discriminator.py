@@ -18,9 +18,9 @@ from sensing.errors import CalibrationError
 from sensing.library import LIBRARY
 
 # The default calibration's stated claims (README, closing note): every must-fire library event
-# fires no later than its RTTF except these soft-then-stiff underride cases, which fire late by
-# the stated bound; no must-not-fire event fires.
-KNOWN_LATE_MS = {"underride-30mph": 2.0, "underride-35mph": 1.0}
+# fires no later than its RTTF and no must-not-fire event fires. A late case would be listed
+# here with its bound (none is, since the soft-then-stiff path).
+KNOWN_LATE_MS: dict[str, float] = {}
 
 
 @pytest.fixture(scope="module")
@@ -115,12 +115,13 @@ def test_lindley_matches_a_loop():
 
 
 def test_one_threshold_changes_the_decision(cal):
-    """A test that cannot pass by construction: raising the one threshold table entry that
-    fires frontal-30mph moves its TTF; the result depends on the calibration."""
+    """A test that cannot pass by construction: raising the stiff threshold of the path that
+    fires frontal-30mph (soft then stiff) moves its TTF; the result depends on the calibration."""
     p = library_pulse("frontal-30mph")
     d0 = discriminate_pulse(p, cal)
-    table = tuple(min(v * 3, 40.0) for v in cal.unbelted.mwa_table_g)
-    d1 = discriminate_pulse(p, cal.with_threshold("unbelted", mwa_table_g=table))
+    assert d0.paths["sts"] == d0.fire_index
+    stiff = min(cal.unbelted.sts_stiff_g * 3, 40.0)
+    d1 = discriminate_pulse(p, cal.with_threshold("unbelted", sts_stiff_g=stiff))
     assert d1.ttf_ms is None or d1.ttf_ms > d0.ttf_ms
 
 
@@ -182,6 +183,7 @@ def test_disabling_every_path_never_fires(cal):
         red=replace(cal.red, enabled=False),
         few=replace(cal.few, enabled=False),
         bit=replace(cal.bit, enabled=False),
+        sts=replace(cal.sts, enabled=False),
     )
     assert not discriminate_pulse(library_pulse("frontal-35mph"), off).deployed
 

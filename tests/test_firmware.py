@@ -108,6 +108,7 @@ def test_every_state_field_is_an_integer_after_every_step(cal, sampled):
                 eng.red,
                 eng.few,
                 eng.bit,
+                eng.sts,
                 eng.guard,
                 eng.safing,
             ):
@@ -123,8 +124,10 @@ BOUNDS = {
     "mwa_g": 0.002,
     "bit_kmh": 0.01,
     "guard_excess_g": 0.02,
-    "prd_kw_per_kg_s": 0.5,
+    "prd_kw_per_kg_s": 1.0,  # depends on the window (sine-table rounding): 0.56 at 35 samples
     "red_j_per_kg": 0.05,
+    "sts_plateau_g": 0.001,
+    "sts_short_g": 0.001,
 }
 
 
@@ -138,6 +141,8 @@ def _metric_errors(d, trace, ic):
         "guard_excess_g": ("guard_excess", ic.au_g),
         "prd_kw_per_kg_s": ("prd", (ic.au_g * 9.80665) ** 2 / 1000),
         "red_j_per_kg": ("red", (ic.u_dv_mps * 1024) ** 2),
+        "sts_plateau_g": ("sts_plateau", ic.au_g),
+        "sts_short_g": ("sts_short", ic.au_g),
     }
     return {
         k: float(np.max(np.abs(col[c][aw] * s - d.traces[k][aw]), initial=0.0))
@@ -246,6 +251,9 @@ def calibrations(draw, base):
         bit_bias_g=min(40.0, th.bit_bias_g * f()),
         bit_dv_kmh=min(40.0, th.bit_dv_kmh * f()),
         guard_base_g=th.guard_base_g * f(),
+        sts_plateau_g=min(40.0, th.sts_plateau_g * f()),
+        sts_stiff_g=min(40.0, max(0.5, th.sts_stiff_g * f())),
+        sts_max_dv_kmh=th.sts_max_dv_kmh * f(),
     )
     cal = replace(
         base,
@@ -259,6 +267,13 @@ def calibrations(draw, base):
             require_soft_then_stiff=draw(st.booleans()),
         ),
         wakeup=replace(base.wakeup, threshold_g=draw(st.floats(1.0, 6.0))),
+        sts=replace(
+            base.sts,
+            window_ms=draw(st.sampled_from([0.5, 2.0, 4.0])),
+            plateau_ms=draw(st.sampled_from([0.5, 4.0, 8.0, 12.0])),
+            gap_ms=draw(st.sampled_from([0.0, 1.0, 3.0])),
+            short_ms=draw(st.sampled_from([0.5, 1.5])),
+        ),
     )
     return to_int_calibration(cal, draw(st.booleans()))
 

@@ -117,13 +117,10 @@ def test_default_matrix_results(local):
     by = {r["name"]: r for r in local}
     assert by["frontal-30mph"]["verdict"] == "pass" and by["frontal-8mph"]["verdict"] == "pass"
     assert all(by[n]["verdict"] == "pass" for n in ("hammer", "door-slam", "rough-road", "deer"))
-    # the stated limit of the default calibration: soft-then-stiff cases that fire late
-    assert {r["name"] for r in local if r["verdict"] in ("late", "missed", "inadvertent")} <= {
-        "underride-30mph",
-        "underride-35mph",
-        "pole-35mph",
-    }
-    assert all(r["verdict"] != "missed" and r["verdict"] != "inadvertent" for r in local)
+    # the default calibration's claim: every case of the default matrix passes
+    assert {r["name"] for r in local if r["verdict"] in ("late", "missed", "inadvertent")} == set()
+    for n in ("underride-30mph", "underride-35mph", "pole-35mph"):  # soft then stiff, on time
+        assert by[n]["verdict"] == "pass" and by[n]["margin_ms"] > 0
 
 
 def test_wrong_expectations_fail_with_the_right_verdict_and_exit_status(tmp_path, capsys):
@@ -214,14 +211,18 @@ def test_sweep_is_reproducible_and_finds_the_fragile(cal):
             "case": [
                 {"name": "f", "pulse": "frontal-30mph", "expected": "must-fire"},
                 {"name": "u", "pulse": "underride-35mph", "expected": "must-fire"},
+                {"name": "e", "pulse": "frontal-8mph", "expected": "must-not-fire"},
             ]
         }
     )
     a = run_sweep(s, cal, 6, threshold_scale=(1.0, 1.3))
     assert a == run_sweep(s, cal, 6, threshold_scale=(1.0, 1.3))
     summ = {(x["case"], x["threshold_scale"]): x for x in sweep_summary(s, a)}
-    assert summ[("u", 1.0)]["fragile"]
-    assert summ[("f", 1.3)]["fire_probability"] <= summ[("f", 1.0)]["fire_probability"]
+    # 8 mph is the must-not-fire boundary: a faster or stiffer sample fires (README: Known
+    # limits); scaled thresholds make it robust and make the soft-then-stiff case late
+    assert summ[("e", 1.0)]["fragile"] and not summ[("e", 1.3)]["fragile"]
+    assert summ[("u", 1.3)]["fragile"] and not summ[("u", 1.0)]["fragile"]
+    assert summ[("e", 1.3)]["fire_probability"] <= summ[("e", 1.0)]["fire_probability"]
     assert {r["gain"] for r in a} != {1.0}
 
 
@@ -229,7 +230,7 @@ def test_audit(local):
     a = audit(local)
     assert a["first_path_counts"] and a["margin_distribution_ms"]["n"] > 20
     row = next(x for x in a["deployments"] if x["case"] == "frontal-30mph")
-    assert row["first_path"] == "mwa" and row["stages_ms"]["first"] == row["paths_ms"]["mwa"]
+    assert row["first_path"] == "sts" and row["stages_ms"]["first"] == row["paths_ms"]["sts"]
 
 
 def test_acu_audit_over_can_latency_budget(tmp_path, capsys):

@@ -54,6 +54,7 @@ def scaled_thresholds(cal: Calibration, f: float) -> Calibration:
             red_e0_j_per_kg=min(50.0, th.red_e0_j_per_kg * f),
             few_prd_kw_per_kg_s=th.few_prd_kw_per_kg_s * f,
             bit_dv_kmh=min(40.0, th.bit_dv_kmh * f),
+            sts_stiff_g=min(40.0, th.sts_stiff_g * f),
         )
 
     return replace(cal, unbelted=s(cal.unbelted), belted=s(cal.belted))

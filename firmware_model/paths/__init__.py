@@ -14,5 +14,6 @@ from .guard import CurveLengthGuard
 from .mwa import MwaPath
 from .red import RedPath
 from .safing import SafingPath
+from .sts import StsPath
 
-__all__ = ["BitPath", "CurveLengthGuard", "FewPath", "MwaPath", "RedPath", "SafingPath"]
+__all__ = ["BitPath", "CurveLengthGuard", "FewPath", "MwaPath", "RedPath", "SafingPath", "StsPath"]

@@ -1,0 +1,43 @@
+"""Soft-then-stiff (stiffening) measures: a sustained low deceleration followed by a sharp rise.
+
+Pole impacts and truck underride load the vehicle softly at first (the fascia wraps the pole,
+the bumper passes under the trailer's guard): a few g for 10-20 ms, then the engine or the
+A-pillars engage and the deceleration rises steeply. Their RTTF falls at about the start of the
+rise, when their delta-V (2-3 km/h) and peak are still below what a curb strike or an
+undercarriage hit produces, so no magnitude threshold separates them in time. What does is the
+history: abuse is a short burst out of nothing; these crashes have been decelerating steadily
+before the rise. The path asks for both:
+
+* **plateau level** ``P[k] = min(m[k-gap-n+1 .. k-gap])``, where ``m`` is the trailing average
+  over ``n_avg`` samples: the deceleration has stayed at or above P for the plateau window,
+  which ended ``gap`` samples ago (the gap keeps the rise itself out of the plateau);
+* **stiff level** ``S[k]``: the trailing average over ``n_short`` samples, now.
+
+The path fires when ``P >= sts_plateau_g`` and ``S >= sts_stiff_g``. Windows run continuously,
+with zeros before the first sample, as in the firmware (``firmware_model.paths.sts``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import minimum_filter1d
+
+from .filters import moving_average
+
+
+def plateau_level(a_g: np.ndarray, n_avg: int, n_plateau: int, n_gap: int) -> np.ndarray:
+    """Lowest ``n_avg``-sample trailing average (g) over the ``n_plateau`` samples that ended
+    ``n_gap`` samples before each sample; samples before the first count as 0 g."""
+    if n_avg < 1 or n_plateau < 1 or n_gap < 0:
+        raise ValueError("n_avg and n_plateau must be >= 1, n_gap >= 0")
+    m = moving_average(np.asarray(a_g, dtype=float), n_avg, causal=True)
+    pad = n_plateau + n_gap
+    padded = np.concatenate([np.zeros(pad), m])
+    # minimum over [i - n_plateau + 1, i] of the padded series (origin shifts the window back)
+    mins = minimum_filter1d(padded, n_plateau, origin=(n_plateau - 1) // 2, mode="nearest")
+    return mins[pad - n_gap : pad - n_gap + m.size]
+
+
+def stiff_level(a_g: np.ndarray, n_short: int) -> np.ndarray:
+    """Trailing ``n_short``-sample average (g), zeros before the first sample."""
+    return moving_average(np.asarray(a_g, dtype=float), n_short, causal=True)
