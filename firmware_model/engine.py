@@ -141,9 +141,10 @@ class ReferenceEngine:
                 self.bit.step(a, dv, d),
                 self.sts.step(a, dv, d),
             )
-            for i in range(5):
-                if conds[i] and self.path_k[i] < 0:
-                    self.path_k[i] = k
+            if any(conds):
+                for i in range(5):
+                    if conds[i] and self.path_k[i] < 0:
+                        self.path_k[i] = k
             blocked = self.guard.blocked(dv)
             ok = armed and not blocked and valid
             if self.fired_k < 0 and ok and any(conds):
@@ -199,7 +200,7 @@ class ReferenceEngine:
                 FAULT_CODES.get(self.fe_x.fault, 0),
                 FAULT_CODES.get(self.fe_y.fault, 0),
                 a_y,
-                self.sts.plateau,
+                self.sts.plateau_level() if aw else 0,
                 self.sts.stiff,
                 int(conds[4]),
             )

@@ -354,15 +354,6 @@ def run_stream(
         sts_avg_idx = sts_avg_idx + 1 if sts_avg_idx + 1 < sts_avg_n else 0
         sts_hist_idx = sts_hist_idx + 1 if sts_hist_idx + 1 < sts_hist_n else 0
         sts_hist[sts_hist_idx] = _c_div(sts_avg_sum, sts_avg_n)
-        j = sts_hist_idx - sts_gap_n
-        if j < 0:
-            j += sts_hist_n
-        low = sts_hist[j]
-        for _ in range(sts_pl_n - 1):
-            j = j - 1 if j > 0 else sts_hist_n - 1
-            if sts_hist[j] < low:
-                low = sts_hist[j]
-        sts_plateau = low
         sts_sh_sum += a - sts_sh[sts_sh_idx]
         sts_sh[sts_sh_idx] = a
         sts_sh_idx = sts_sh_idx + 1 if sts_sh_idx + 1 < sts_sh_n else 0
@@ -433,7 +424,16 @@ def run_stream(
             sb = _sat32(bit_val + a - p[P_BIT_BIAS])
             bit_val = sb if sb > 0 else 0
             c3 = p[P_BIT_ON] != 0 and bit_val >= p[P_BIT_DV]
-            # STS
+            # STS: the plateau is the minimum of the ring but its n_gap newest entries
+            j = sts_hist_idx - sts_gap_n
+            if j < 0:
+                j += sts_hist_n
+            low = sts_hist[j]
+            for _ in range(sts_pl_n - 1):
+                j = j - 1 if j > 0 else sts_hist_n - 1
+                if sts_hist[j] < low:
+                    low = sts_hist[j]
+            sts_plateau = low
             c4 = (
                 p[P_STS_ON] != 0
                 and sts_plateau >= p[P_STS_PLTHR]
@@ -500,7 +500,7 @@ def run_stream(
             tr[25] = fault[0]
             tr[26] = fault[1]
             tr[27] = a_y
-            tr[28] = sts_plateau
+            tr[28] = sts_plateau if aw else 0
             tr[29] = sts_stiff
             tr[30] = 1 if c4 else 0
     res[R_FIRED] = fired_k

@@ -18,9 +18,7 @@ from sensing.errors import CalibrationError
 from sensing.library import LIBRARY
 
 # The default calibration's stated claims (README, closing note): every must-fire library event
-# fires no later than its RTTF and no must-not-fire event fires. A late case would be listed
-# here with its bound (none is, since the soft-then-stiff path).
-KNOWN_LATE_MS: dict[str, float] = {}
+# fires no later than its RTTF and no must-not-fire event fires.
 
 
 @pytest.fixture(scope="module")
@@ -42,17 +40,9 @@ def test_default_calibration_claims_on_the_whole_library(library_results):
     for name, (expected, d, rttf) in library_results.items():
         if expected == "must-fire":
             assert d.deployed, f"{name}: missed"
-            late = d.ttf_ms - rttf
-            assert late <= KNOWN_LATE_MS.get(name, 0.0), f"{name}: TTF {d.ttf_ms} > RTTF {rttf:.1f}"
+            assert d.ttf_ms <= rttf, f"{name}: TTF {d.ttf_ms} > RTTF {rttf:.1f}"
         elif expected == "must-not-fire":
             assert not d.deployed, f"{name}: inadvertent fire at {d.ttf_ms} ms"
-
-
-def test_known_late_list_is_not_stale(library_results):
-    # if a later calibration meets RTTF on these, the claim list must shrink with it
-    for name in KNOWN_LATE_MS:
-        _, d, rttf = library_results[name]
-        assert d.ttf_ms > rttf
 
 
 def test_nhtsa_10146_fires_before_rttf_unbelted(cal, nhtsa_dir):

@@ -82,10 +82,11 @@ def run(args) -> int:
         f"counter errors {c.get('counter_errors')}"
     )
     lat = c["lateness_us"]
-    print(
-        f"  send lateness p50/p99/max {lat['p50']}/{lat['p99']}/{lat['max']} us; "
-        f"decision latency p99 {c['decision_latency_us'].get('p99')} us"
-    )
+    if lat["p50"] is not None:  # paced replay only: --fast sends as fast as the bus takes
+        print(
+            f"  send lateness p50/p99/max {lat['p50']}/{lat['p99']}/{lat['max']} us; "
+            f"decision latency p99 {c['decision_latency_us'].get('p99')} us"
+        )
     for fl in out.get("faults", []):
         print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms: never fired on")
     if c.get("log"):

@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections import deque
 from operator import mul
 
-from ..fixedpoint import c_div
 from ..intcal import SIN_HALF, IntCalibration
 
 
@@ -40,7 +39,11 @@ class FewPath:
 
     def step(self, a: int, dv: int, d: int) -> bool:
         buf, div = self.buf, self.div
-        c = [c_div(sum(map(mul, buf, row)), div) for row in self.table]
+        # c_div inlined (div > 0): truncation toward zero, in the engine's hot loop
+        c = [
+            s // div if s >= 0 else -(-s // div)
+            for s in [sum(map(mul, buf, r)) for r in self.table]
+        ]
         self.coeffs = c
         a_mid = sum(map(mul, c, self.sin_half))
         jerk = sum(map(mul, c, self.wj))

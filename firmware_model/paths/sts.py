@@ -4,9 +4,9 @@ Three rings, all running continuously from power-up with zeros in them:
 
 * ``avg``: the last ``n_avg`` corrected samples (AU); ``m = c_div(sum, n_avg)``;
 * ``hist``: the last ``n_gap + n_plateau`` values of ``m``; the plateau level is the minimum of
-  those aged ``n_gap .. n_gap + n_plateau - 1`` samples: a scan of the window every sample, as
-  a module would do it (16 compares at the default 8 ms; a monotonic deque would cost more code
-  than it saves);
+  those aged ``n_gap .. n_gap + n_plateau - 1`` samples: a scan of the window at every awake
+  sample, as a module would do it (22 compares at the default 11 ms; a monotonic deque would
+  cost more code than it saves);
 * ``short``: the last ``n_short`` corrected samples; ``s = c_div(sum, n_short)``.
 
 All values are AU in 32 bits (a window sum of +/-2**20 AU samples fits for windows below 2**11
@@ -15,7 +15,6 @@ samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
 
 from __future__ import annotations
 
-from ..fixedpoint import c_div
 from ..intcal import IntCalibration
 
 
@@ -51,35 +50,38 @@ class StsPath:
         self.avg_sum = avg_sum = self.avg_sum + a - self.avg[i]
         self.avg[i] = a
         self.avg_idx = i + 1 if i + 1 < self.n_avg else 0
-        h, n_hist, n_gap = self.hist, self.n_hist, self.n_gap
-        i = self.hist_idx + 1 if self.hist_idx + 1 < n_hist else 0
+        i = self.hist_idx + 1 if self.hist_idx + 1 < self.n_hist else 0
         self.hist_idx = i
-        h[i] = c_div(avg_sum, self.n_avg)
-        # the ring holds exactly n_gap + n_plateau values: the plateau window is every entry
-        # except the n_gap newest, at indices i - n_gap + 1 .. i (mod n_hist)
-        lo = i - n_gap + 1
-        if n_gap == 0:
-            self.plateau = min(h)
-        elif lo > 0:
-            self.plateau = min(min(h[:lo]), min(h[i + 1 :])) if i + 1 < n_hist else min(h[:lo])
-        elif lo == 0:
-            self.plateau = min(h[i + 1 :])
-        else:
-            self.plateau = min(h[i + 1 : n_hist + lo])
+        n = self.n_avg  # c_div inlined (n > 0): truncation toward zero
+        self.hist[i] = avg_sum // n if avg_sum >= 0 else -(-avg_sum // n)
         i = self.short_idx
         self.short_sum = short_sum = self.short_sum + a - self.short[i]
         self.short[i] = a
         self.short_idx = i + 1 if i + 1 < self.n_short else 0
-        self.stiff = c_div(short_sum, self.n_short)
+        n = self.n_short
+        self.stiff = short_sum // n if short_sum >= 0 else -(-short_sum // n)
+
+    def plateau_level(self) -> int:
+        """Minimum of the plateau window (evaluated when awake: only then is it used)."""
+        # the ring holds exactly n_gap + n_plateau values: the plateau window is every entry
+        # except the n_gap newest, at indices i - n_gap + 1 .. i (mod n_hist)
+        h, i, n_gap, n_hist = self.hist, self.hist_idx, self.n_gap, self.n_hist
+        lo = i - n_gap + 1
+        if n_gap == 0:
+            return min(h)
+        if lo > 0:
+            return min(min(h[:lo]), min(h[i + 1 :])) if i + 1 < n_hist else min(h[:lo])
+        if lo == 0:
+            return min(h[i + 1 :])
+        return min(h[i + 1 : n_hist + lo])
 
     @property
     def value(self) -> int:
         return self.stiff
 
     def step(self, a: int, dv: int, d: int) -> bool:
-        return (
-            self.enabled
-            and self.plateau >= self.plateau_thr
-            and self.stiff >= self.stiff_thr
-            and dv < self.max_dv
-        )
+        # the plateau scan only where it can decide (the trace asks for it on every awake sample)
+        if not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
+            return False
+        self.plateau = self.plateau_level()
+        return self.plateau >= self.plateau_thr
