@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sensing.discriminator import SampleTimes
+from sensing.discriminator import PATHS, SampleTimes
 
-PATHS = ("mwa", "red", "few", "bit", "sts")
 # Bump an entry when that part's arithmetic or logic changes: reports quote these.
 ALGORITHM_VERSIONS = {
     "frontend": "1.2",

@@ -39,6 +39,7 @@ import tomli_w
 from .errors import CalibrationError
 
 BELTS = ("unbelted", "belted")
+CRASH_PATHS = ("mwa", "red", "few", "bit", "sts")  # the sections with an ``enabled`` switch
 
 
 @dataclass(frozen=True)
@@ -189,6 +190,15 @@ class Calibration:
 
     def with_threshold(self, belt: str, **changes) -> Calibration:
         return replace(self, **{belt: replace(getattr(self, belt), **changes)})
+
+    def only_paths(self, *paths: str) -> Calibration:
+        """This calibration with only the named crash paths enabled (to study one path)."""
+        unknown = set(paths) - set(CRASH_PATHS)
+        if unknown:
+            raise ValueError(f"unknown paths {sorted(unknown)} (known: {', '.join(CRASH_PATHS)})")
+        return replace(
+            self, **{p: replace(getattr(self, p), enabled=p in paths) for p in CRASH_PATHS}
+        )
 
 
 _SECTIONS = {

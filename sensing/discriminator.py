@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from .calibration import Calibration, Thresholds
+from .calibration import CRASH_PATHS, Calibration, Thresholds
 from .curve_length import curve_length_segments_g
 from .few import sliding_few, sliding_prd
 from .filters import moving_average, trailing_sum
@@ -46,7 +46,7 @@ from .pulse import Pulse
 from .sensor import AccelerometerModel, SampledPulse, sample
 from .stiffening import plateau_level, stiff_level
 
-PATHS = ("mwa", "red", "few", "bit", "sts")
+PATHS = CRASH_PATHS
 STAGES = ("pretensioner", "first", "second")
 
 

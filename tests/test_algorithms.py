@@ -274,11 +274,7 @@ def test_sts_path_fires_at_the_step_of_a_soft_then_stiff_pulse_and_not_on_a_burs
     fs = 2000.0
     cal = Calibration(sts=Sts(window_ms=4.0, plateau_ms=8.0, gap_ms=1.0, short_ms=0.5))
     cal = replace(
-        cal,
-        mwa=replace(cal.mwa, enabled=False),
-        red=replace(cal.red, enabled=False),
-        few=replace(cal.few, enabled=False),
-        bit=replace(cal.bit, enabled=False),
+        cal.only_paths("sts"),
         guard=replace(cal.guard, enabled=False),
         safing=Safing(bias_g=0.0, dv_kmh=0.1, dwell_ms=50.0),
         wakeup=Wakeup(threshold_g=1.0),
@@ -296,3 +292,18 @@ def test_sts_path_fires_at_the_step_of_a_soft_then_stiff_pulse_and_not_on_a_burs
     burst = np.where((t >= 0.05) & (t <= 0.06), 15.0 * np.sin(np.pi * (t - 0.05) / 0.01), 0.0)
     d = discriminate(burst, fs, cal)
     assert d.paths["sts"] is None and not d.deployed
+
+
+def test_the_package_names_the_issue_asks_for():
+    """`sensing.few_coefficients`, `sensing.BallInTubeSensor`, `sensing.damage_boundary_curve`
+    are the public names; the lazy table resolves every one it lists."""
+    import sensing
+
+    for name in sensing.__all__:
+        assert getattr(sensing, name) is not None, name
+    t, a = half_sine()
+    coeffs = sensing.few_coefficients(a, FS, 3, duration_s=T)
+    assert abs(coeffs[0] - 20.0) < 0.01 and np.all(np.abs(coeffs[1:]) < 0.01)
+    s = sensing.BallInTubeSensor(bias_g=5.0, damping_per_s=2000.0, travel_mm=3.0)
+    dv = sensing.damage_boundary_curve(s, np.array([20.0]))
+    assert abs(dv[0] - 8.0) < 0.2  # the primer's worked value at 20 g

@@ -1,7 +1,5 @@
 """The reference decision and the default calibration's claims, run on the whole library."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -167,15 +165,10 @@ def test_bad_toml_text():
 
 
 def test_disabling_every_path_never_fires(cal):
-    off = replace(
-        cal,
-        mwa=replace(cal.mwa, enabled=False),
-        red=replace(cal.red, enabled=False),
-        few=replace(cal.few, enabled=False),
-        bit=replace(cal.bit, enabled=False),
-        sts=replace(cal.sts, enabled=False),
-    )
+    off = cal.only_paths()
     assert not discriminate_pulse(library_pulse("frontal-35mph"), off).deployed
+    with pytest.raises(ValueError, match="unknown paths"):
+        cal.only_paths("mwa", "radar")
 
 
 def test_default_constructor_is_valid():
