@@ -8,7 +8,8 @@ from firmware_model.edr.recorder import choose_slot
 from firmware_model.edr.storage import EdrStore
 
 path = sys.argv[1]
-store = EdrStore(path, fsync=False)  # the kill is a process death, the page cache survives it
+# the kill is a process death, the page cache survives it; 0.5 ms per page as flash programs
+store = EdrStore(path, fsync=False, page_program_s=0.0005)
 if not any(s.record is not None and s.record.has(FLAG_LOCKED) for s in store.slots()):
     locked = EventRecord(
         event_id=1,

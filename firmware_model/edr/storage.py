@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import struct
+import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,9 +44,13 @@ class Header:
 
 
 class EdrStore:
-    def __init__(self, path: str | Path, fsync: bool = True) -> None:
+    def __init__(self, path: str | Path, fsync: bool = True, page_program_s: float = 0.0) -> None:
+        """``page_program_s``: time to program one page (a module's flash takes about 1 ms);
+        0 writes at file speed. Power-loss tests set it so that a kill lands inside a write as
+        often as it would on the module, not only when the scheduler happens to allow it."""
         self.path = Path(path)
         self.fsync = fsync
+        self.page_program_s = page_program_s
         if not self.path.exists():
             self.path.write_bytes(b"\xff" * IMAGE_SIZE)  # erased flash reads all ones
             self._sync_dir()
@@ -75,6 +80,8 @@ class EdrStore:
             for i in range(0, len(data), self.PAGE):
                 f.write(data[i : i + self.PAGE])
                 f.flush()
+                if self.page_program_s:
+                    time.sleep(self.page_program_s)
             if self.fsync:
                 os.fsync(f.fileno())
 
