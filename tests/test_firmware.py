@@ -80,6 +80,9 @@ def _assert_all_int(obj, where):
     for name, v in vars(obj).items():
         if isinstance(v, bool | int | str) or v is None:
             continue
+        if isinstance(v, np.ndarray):  # a buffer or table of the 64-bit MAC
+            assert v.dtype == np.int64, f"{where}.{name} is {v.dtype}"
+            continue
         if isinstance(v, list | tuple) or hasattr(v, "maxlen"):
             for item in v:
                 if hasattr(item, "__dict__"):

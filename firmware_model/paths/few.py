@@ -7,8 +7,9 @@ formulas). PRD = a_mid^2 + ((dv_mid >> 6) * jerk_q12 >> 6), in (AU g0)^2.
 
 from __future__ import annotations
 
-from collections import deque
 from operator import mul
+
+import numpy as np
 
 from ..intcal import SIN_HALF, IntCalibration
 
@@ -27,7 +28,13 @@ class FewPath:
         self.min_dv = ic.few_min_dv_acc
         self.soft_then_stiff = ic.few_soft_then_stiff
         self.enabled = ic.few_on
-        self.buf: deque[int] = deque([0] * self.n, maxlen=self.n)  # oldest first
+        # The window twice over, so that the last n samples are always one contiguous slice
+        # (oldest first) at [idx, idx + n). The MAC is numpy's int64 matrix product: exact
+        # integer arithmetic, |sum| < 2**20 AU * 2**14 * 2**11 samples = 2**45, as the module's
+        # 64-bit MAC; in pure Python it was two thirds of the engine's time per sample.
+        self.buf2 = np.zeros(2 * self.n, dtype=np.int64)
+        self.idx = 0
+        self.table_i64 = np.array(self.table, dtype=np.int64)
         self.coeffs = [0] * ic.few_k
         self.value = 0
 
@@ -35,15 +42,21 @@ class FewPath:
         pass
 
     def push(self, a: int) -> None:
-        self.buf.append(a)
+        i, n = self.idx, self.n
+        self.buf2[i] = a
+        self.buf2[i + n] = a
+        self.idx = i + 1 if i + 1 < n else 0
+
+    @property
+    def window(self) -> list[int]:
+        """The last n samples, oldest first."""
+        return self.buf2[self.idx : self.idx + self.n].tolist()
 
     def step(self, a: int, dv: int, d: int) -> bool:
-        buf, div = self.buf, self.div
+        div, i = self.div, self.idx
+        macs = (self.table_i64 @ self.buf2[i : i + self.n]).tolist()
         # c_div inlined (div > 0): truncation toward zero, in the engine's hot loop
-        c = [
-            s // div if s >= 0 else -(-s // div)
-            for s in [sum(map(mul, buf, r)) for r in self.table]
-        ]
+        c = [s // div if s >= 0 else -(-s // div) for s in macs]
         self.coeffs = c
         a_mid = sum(map(mul, c, self.sin_half))
         jerk = sum(map(mul, c, self.wj))
