@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sensing.discriminator import PATHS, SampleTimes
+from sensing.discriminator import PATHS, STAGES, DecisionIndices
 
 # Bump an entry when that part's arithmetic or logic changes: reports quote these.
 ALGORITHM_VERSIONS = {
@@ -19,20 +19,10 @@ ALGORITHM_VERSIONS = {
     "fire_logic": "1.1",  # 1.1: the STS path joins the OR
     "edr": "1.0",
 }
-STAGES = ("pretensioner", "first", "second")
 
 
 @dataclass
-class FirmwareResult(SampleTimes):
-    fs_hz: float
-    t0_index: int
-    belted: bool
-    fire_index: int | None
-    wake_index: int | None
-    stages: dict[str, int | None]
-    paths: dict[str, int | None]
-    safing_index: int | None
-    events: list[tuple[int, int]]
+class FirmwareResult(DecisionIndices):
     faults: list[dict] = field(default_factory=list)
     n_samples: int = 0
 

@@ -50,9 +50,20 @@ PATHS = CRASH_PATHS
 STAGES = ("pretensioner", "first", "second")
 
 
-class SampleTimes:
-    """Sample indices to ms, shared by the reference decision and the firmware's result:
-    needs ``fs_hz``, ``t0_index`` (crash time zero), ``wake_index`` and ``fire_index``."""
+@dataclass
+class DecisionIndices:
+    """What a decision is, in sample indices, and their conversion to ms: the fields the
+    reference decision and the firmware's result share (``t0_index``: the crash's time zero)."""
+
+    fs_hz: float
+    t0_index: int
+    belted: bool
+    fire_index: int | None
+    wake_index: int | None
+    stages: dict[str, int | None]
+    paths: dict[str, int | None]
+    safing_index: int | None
+    events: list[tuple[int, int]]
 
     @property
     def deployed(self) -> bool:
@@ -72,16 +83,7 @@ class SampleTimes:
 
 
 @dataclass
-class Decision(SampleTimes):
-    fs_hz: float
-    t0_index: int
-    belted: bool
-    fire_index: int | None
-    wake_index: int | None
-    stages: dict[str, int | None]
-    paths: dict[str, int | None]
-    safing_index: int | None
-    events: list[tuple[int, int]]
+class Decision(DecisionIndices):
     traces: dict[str, np.ndarray] = field(repr=False)
     faults: list[str] = field(default_factory=list)
 

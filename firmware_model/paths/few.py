@@ -19,7 +19,6 @@ class FewPath:
 
     def __init__(self, ic: IntCalibration) -> None:
         self.n = ic.few_n
-        self.table = ic.few_table
         self.div = ic.few_div
         self.sin_half = tuple(SIN_HALF(k) for k in range(1, ic.few_k + 1))
         self.wj = ic.few_wj_q12
@@ -34,7 +33,7 @@ class FewPath:
         # 64-bit MAC; in pure Python it was two thirds of the engine's time per sample.
         self.buf2 = np.zeros(2 * self.n, dtype=np.int64)
         self.idx = 0
-        self.table_i64 = np.array(self.table, dtype=np.int64)
+        self.table_i64 = np.array(ic.few_table, dtype=np.int64)
         self.coeffs = [0] * ic.few_k
         self.value = 0
 
@@ -46,11 +45,6 @@ class FewPath:
         self.buf2[i] = a
         self.buf2[i + n] = a
         self.idx = i + 1 if i + 1 < n else 0
-
-    @property
-    def window(self) -> list[int]:
-        """The last n samples, oldest first."""
-        return self.buf2[self.idx : self.idx + self.n].tolist()
 
     def step(self, a: int, dv: int, d: int) -> bool:
         div, i = self.div, self.idx

@@ -39,7 +39,6 @@ class StsPath:
         self.short = [0] * self.n_short
         self.short_idx = 0
         self.short_sum = 0
-        self.plateau = 0
         self.stiff = 0
 
     def reset(self) -> None:  # windows run continuously; nothing event-bound
@@ -83,5 +82,4 @@ class StsPath:
         # the plateau scan only where it can decide (the trace asks for it on every awake sample)
         if not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
             return False
-        self.plateau = self.plateau_level()
-        return self.plateau >= self.plateau_thr
+        return self.plateau_level() >= self.plateau_thr
