@@ -16,8 +16,9 @@ from importlib import resources
 
 import cantools
 
+from . import secoc
 from .e2e import crc8_profile2, crc16_profile5, data_id_list
-from .errors import FrameError
+from .errors import FrameError, LayoutError
 
 ID_DEPLOY, ID_SAMPLE, ID_SAMPLES_FD, ID_VEHICLE, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP = (
     0x010,
@@ -28,7 +29,10 @@ ID_DEPLOY, ID_SAMPLE, ID_SAMPLES_FD, ID_VEHICLE, ID_STATUS, ID_DIAG_REQ, ID_DIAG
     0x7E0,
     0x7E8,
 )
+ID_SAMPLES_FD_AUTH = 0x082  # SecOC-style authenticated CAN FD samples (``secoc``)
+ID_DIAG_FUNCTIONAL = 0x7DF  # OBD/UDS functional request address (every module listens)
 FD_SAMPLES_PER_FRAME = 14
+FD_AUTH_SAMPLES_PER_FRAME = 12
 
 _SAMPLE = struct.Struct("<BBHhh")  # CRC, counter nibble, SampleCounter, AccelX, AccelY
 _FD_HEAD = struct.Struct("<HBHB")  # CRC16, AliveCounter, SampleCounter, NSamples
@@ -51,6 +55,7 @@ def _data_id_base(frame_id: int) -> int:
 
 SAMPLE_IDS = data_id_list(_data_id_base(ID_SAMPLE))
 FD_DATA_ID = _data_id_base(ID_SAMPLES_FD)
+FD_AUTH_DATA_ID = _data_id_base(ID_SAMPLES_FD_AUTH)
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +106,41 @@ def decode_samples_fd(data: bytes) -> list[SampleFrame]:
     if not 1 <= n <= FD_SAMPLES_PER_FRAME:
         raise FrameError("range", f"ACC_SAMPLES_FD NSamples {n}")
     v = _FD_BODY.unpack_from(data, _FD_HEAD.size)
+    return [SampleFrame((counter + i) & 0xFFFF, alive, v[2 * i], v[2 * i + 1]) for i in range(n)]
+
+
+_AUTH_BODY = struct.Struct("<" + "hh" * FD_AUTH_SAMPLES_PER_FRAME)
+_AUTH_FV_AT = _FD_HEAD.size + _AUTH_BODY.size  # 54: freshness value, then the MAC at 60
+
+
+def encode_samples_fd_auth(counter: int, alive: int, xs, ys, fv: int, key: bytes) -> bytes:
+    """ACC_SAMPLES_FD_AUTH: E2E profile 5 over the samples, then freshness value and MAC."""
+    n = len(xs)
+    if not 1 <= n <= FD_AUTH_SAMPLES_PER_FRAME or len(ys) != n:
+        raise ValueError("1..12 samples per authenticated CAN FD frame")
+    vals = []
+    for i in range(FD_AUTH_SAMPLES_PER_FRAME):
+        vals += [int(xs[i]), int(ys[i])] if i < n else [0, 0]
+    buf = bytearray(_FD_HEAD.pack(0, alive & 0xFF, counter & 0xFFFF, n) + _AUTH_BODY.pack(*vals))
+    buf += (fv & (1 << 48) - 1).to_bytes(secoc.FV_BYTES, "little")
+    crc = crc16_profile5(buf, FD_AUTH_DATA_ID)  # over bytes 2..59: the MAC is not E2E's
+    buf += bytes(secoc.MAC_BYTES)
+    buf[0], buf[1] = crc & 0xFF, crc >> 8
+    n_auth = len(buf) - secoc.MAC_BYTES
+    buf[n_auth:] = secoc.mac(key, ID_SAMPLES_FD_AUTH, bytes(buf[:n_auth]))
+    return bytes(buf)
+
+
+def decode_samples_fd_auth(data: bytes) -> list[SampleFrame]:
+    """The samples of an authenticated frame (its CRC checked; the MAC is the node's to check)."""
+    if len(data) != 64:
+        raise FrameError("dlc", f"ACC_SAMPLES_FD_AUTH has {len(data)} bytes, 64 expected")
+    crc, alive, counter, n = _FD_HEAD.unpack_from(data)
+    if crc != crc16_profile5(data[: -secoc.MAC_BYTES], FD_AUTH_DATA_ID):
+        raise FrameError("crc", f"ACC_SAMPLES_FD_AUTH counter {counter}: CRC mismatch")
+    if not 1 <= n <= FD_AUTH_SAMPLES_PER_FRAME:
+        raise FrameError("range", f"ACC_SAMPLES_FD_AUTH NSamples {n}")
+    v = _AUTH_BODY.unpack_from(data, _FD_HEAD.size)
     return [SampleFrame((counter + i) & 0xFFFF, alive, v[2 * i], v[2 * i + 1]) for i in range(n)]
 
 
@@ -166,9 +206,9 @@ def _check_layouts() -> None:
         },
         scaling=True,
     )
-    assert bytes(ref) == _SAMPLE.pack(0xA5, 9, 0xBEEF, -1234, 567), (
-        "ACC_SAMPLE layout differs from the DBC"
-    )
+    # an explicit error, not ``assert``: ``python -O`` removes asserts
+    if bytes(ref) != _SAMPLE.pack(0xA5, 9, 0xBEEF, -1234, 567):
+        raise LayoutError("ACC_SAMPLE: the struct layout in codec.py differs from acu.dbc")
     fd = db.get_message_by_frame_id(ID_SAMPLES_FD)
     sig = {"CRC": 0x1234, "AliveCounter": 7, "SampleCounter": 0xCAFE, "NSamples": 14}
     for i in range(FD_SAMPLES_PER_FRAME):
@@ -178,7 +218,24 @@ def _check_layouts() -> None:
     for i in range(FD_SAMPLES_PER_FRAME):
         vals += [i * 37 - 200, -i * 11 + 5]
     mine = _FD_HEAD.pack(0x1234, 7, 0xCAFE, 14) + _FD_BODY.pack(*vals) + b"\0\0"
-    assert bytes(fd.encode(sig, scaling=True)) == mine, "ACC_SAMPLES_FD layout differs from the DBC"
+    if bytes(fd.encode(sig, scaling=True)) != mine:
+        raise LayoutError("ACC_SAMPLES_FD: the struct layout in codec.py differs from acu.dbc")
+    auth = db.get_message_by_frame_id(ID_SAMPLES_FD_AUTH)
+    sig = {"CRC": 0x1234, "AliveCounter": 7, "SampleCounter": 0xCAFE, "NSamples": 12}
+    vals = []
+    for i in range(FD_AUTH_SAMPLES_PER_FRAME):
+        sig[f"AccelX{i}"] = (i * 37 - 200) * 0.05859375
+        sig[f"AccelY{i}"] = (-i * 11 + 5) * 0.05859375
+        vals += [i * 37 - 200, -i * 11 + 5]
+    sig["FreshnessValue"], sig["Mac"] = 0x0123456789AB, 0xDEADBEEF
+    mine = (
+        _FD_HEAD.pack(0x1234, 7, 0xCAFE, 12)
+        + _AUTH_BODY.pack(*vals)
+        + (0x0123456789AB).to_bytes(6, "little")
+        + (0xDEADBEEF).to_bytes(4, "little")
+    )
+    if _AUTH_FV_AT != 54 or bytes(auth.encode(sig, scaling=True)) != mine:
+        raise LayoutError("ACC_SAMPLES_FD_AUTH: the layout in codec.py differs from acu.dbc")
     st = db.get_message_by_frame_id(ID_STATUS).encode(
         {
             "CRC": 0,
@@ -192,7 +249,8 @@ def _check_layouts() -> None:
     )
     mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17))
     mine[0] = 0
-    assert bytes(st) == bytes(mine), "ACU_STATUS layout differs from the DBC"
+    if bytes(st) != bytes(mine):
+        raise LayoutError("ACU_STATUS: the struct layout in codec.py differs from acu.dbc")
 
 
 _check_layouts()

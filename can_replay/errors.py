@@ -19,3 +19,19 @@ class BusConfigError(AcuError):
 
 class InjectSpecError(AcuError, ValueError):
     """A malformed ``--inject`` specification."""
+
+
+class SecOCKeyError(AcuError, ValueError):
+    """A SecOC key file that is missing, unreadable or not an AES-128 key."""
+
+
+class LayoutError(AcuError, RuntimeError):
+    """A hand-written frame layout disagrees with the DBC (the source of truth)."""
+
+
+class ReplayOptionError(AcuError, ValueError):
+    """A replay option out of its range (speed, loops, lead-in, an injection window)."""
+
+
+class UdsError(AcuError):
+    """A diagnostic request that got no answer, or a negative one the caller cannot go on from."""

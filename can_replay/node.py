@@ -1,23 +1,73 @@
-"""The emulated module as a CAN node: a python-can ``Listener`` fed by a ``Notifier`` thread,
-and a client of the firmware model. It is not a bus subclass and does not know the transport.
+"""The emulated module as a CAN node: a python-can ``Listener`` fed by a ``Notifier``, and a client
+of the firmware model. It is not a bus subclass and does not know the transport.
 
-Every sample frame is validated: ID, DLC, E2E CRC, alive counter (a repeat or a freeze marks
-the data stale), sample-counter continuity (a gap becomes that many *missing* samples, a repeat
-or an old counter is dropped and counted), range (counts outside the 12-bit code). The firmware
-is fed strictly by sample counter, never by arrival time, so a replay from a file, the virtual
-bus or vcan gives the same decision. Invalid or missing data reach the firmware as not-present
-samples: it never fires on them, and its front end faults the channel after two missing
-periods (``timeout``). The node sends the deploy frame from the receiving thread the moment the
-firmware fires, and a status frame every ``status_every`` samples; decisions go to ``log`` as
-JSON lines with the sample-time TTF and the wall-clock latency.
+**One owner of module state.** The engine, the recorder, the sequence state and the counters
+belong to one thread, the module thread (``start()``). The notifier thread only queues frames
+(``on_message_received``); UDS requests and power cycles are posted to the same queue
+(``call``) and answered from it, so no request can land in the middle of a step and no lock is
+needed. A node that was not started is driven synchronously by whoever calls it (unit tests,
+tools that feed frames one by one): that caller is then the owner.
+
+**Frame checks** are declared per frame in ``RX_CHECKS`` (ID, standard or extended, classic or
+FD, length), as panda declares its receive checks. Anything else is counted, never fed:
+an extended (29-bit) frame whose ID happens to be 0x080 is not the standard frame 0x080.
+
+**Sample-stream rules** (the firmware is fed strictly by sample counter, never by arrival time,
+so a replay from a file, the virtual bus or vcan gives the same decision):
+
+* *In sequence*: the frame whose counter is the next one expected. An unauthenticated frame is
+  held until the next frame arrives (or the bus goes quiet for ``IDLE_FLUSH_S``, or ``stop()``)
+  and only then fed: a second frame with the same counter and a different payload that arrives
+  meanwhile is a *conflict*, and the sample is fed as invalid rather than on either payload.
+  This costs one frame of wall-clock latency (0.5 ms classic, 7 ms FD at 14 samples a frame),
+  never a sample of decision time. Authenticated frames (SecOC, ``secoc``) are fed at once.
+* *Repeat*: a counter already fed (up to ``RECENT`` back) with the same payload: counted
+  (``repeated``), dropped. With a different payload: a *conflict* (``conflicts``): the next
+  sample is fed as invalid, and a leaky bucket (+8 per conflict, -1 per sample fed, fault at 16)
+  latches the ``stream`` fault, after which every sample is fed as invalid until power-up: a
+  second sender that shadows the stream (one counter ahead, say) faults the module within three
+  samples instead of hijacking it.
+* *Jump*: any other counter (ahead, or further back than ``RECENT``) is a candidate, not
+  history. A lone outlier is counted (``outliers``) and dropped the moment the stream goes on in
+  sequence. A new position is taken only after ``CONFIRM`` consecutive consistent frames with no
+  frame of the current stream between them:
+  - ahead by G: the G samples were lost; they reach the firmware as missing (at most
+    ``GAP_FEED_MAX`` of them: enough to latch the channel's timeout fault, not G samples of
+    history), and ``frames_lost`` counts all G;
+  - back to near 0 (counter < ``RESTART_MAX``) after a silence of at least the firmware's
+    timeout (``missing_n`` sample periods, by receive timestamp): a sender restart
+    (``restarts``); any other backward jump is refused (``restarts_refused``): an old recording
+    replayed into a running stream is not a restart.
+* *No sequence*: ``CONFIRM`` frames in a row none of which is in sequence or consistent with the
+  one before (every other frame lost, say): the stream is taken where the last one is, the
+  samples between lost (the channel's timeout fault latches); ``STREAK_FAULT`` frames in a row
+  out of sequence latch the ``stream`` fault. A stream the node cannot follow is never ignored
+  silently.
+* E2E alive counter: a repeat marks the sample stale (fed as invalid); a jump that the sample
+  counter does not explain is a ``counter_errors``.
+
+E2E profiles 2 and 5 detect faults, not attackers: their data IDs are in the DBC. Against a
+forger, use authenticated sample frames (``secoc_key``): with a key the node takes only
+``ACC_SAMPLES_FD_AUTH`` frames whose MAC and freshness check (``mac_errors``,
+``freshness_errors``); unauthenticated sample frames are counted (``unauthenticated``) and dropped.
+
+**The deploy frame goes out first**: the moment the firmware fires, before any recording work.
+An exception anywhere in the module's handling of a frame is logged, counted
+(``internal_errors``) and raised as an internal fault (DTC, status bit 7): never swallowed, never
+allowed to stop the frame after it. Decisions go to ``log`` as JSON lines with the sample-time
+TTF and the wall-clock latency.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import queue
 import threading
 import time
-from typing import IO
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import IO, Any
 
 import can
 
@@ -25,24 +75,107 @@ from firmware_model.engine import ReferenceEngine
 from firmware_model.intcal import IntCalibration, to_int_calibration
 from sensing.calibration import Calibration
 
+from . import secoc
 from .codec import (
+    FD_AUTH_DATA_ID,
     ID_DEPLOY,
+    ID_DIAG_FUNCTIONAL,
     ID_DIAG_REQ,
     ID_DIAG_RESP,
     ID_SAMPLE,
     ID_SAMPLES_FD,
+    ID_SAMPLES_FD_AUTH,
     ID_STATUS,
     ID_VEHICLE,
     decode_message,
     decode_sample,
     decode_samples_fd,
+    decode_samples_fd_auth,
     encode_message,
 )
 from .errors import FrameError
 from .stats import LatencyHistogram
 
+log = logging.getLogger(__name__)
+
 STATE_SLEEP, STATE_AWAKE, STATE_DEPLOYED, STATE_FAULT = 0, 1, 2, 3
-RECENT = 64  # a counter up to this far behind is a repeat or a late frame; further back, a restart
+RECENT = 64  # counters this far back are remembered (payload) for repeats and conflicts
+CONFIRM = 3  # consecutive consistent frames before a jump, restart or resync is taken
+STREAK_FAULT = 16  # this many frames in a row out of sequence latch the stream fault
+GAP_FEED_MAX = 64  # missing samples fed for a confirmed forward jump (timeout latches at 2)
+RESTART_MAX = 64  # a sender restart starts again below this counter
+CONFLICT_UP, CONFLICT_LIMIT = 8, 16
+IDLE_FLUSH_S = 0.005
+FAULT_BIT_STREAM = 128
+
+
+@dataclass(frozen=True)
+class RxCheck:
+    """What a received frame must be to be taken: panda's receive-check line, as data."""
+
+    name: str
+    length: int
+    fd: bool
+    handler: str
+    extended: bool = False
+
+
+RX_CHECKS: dict[int, RxCheck] = {
+    ID_SAMPLE: RxCheck("ACC_SAMPLE", 8, False, "_on_samples"),
+    ID_SAMPLES_FD: RxCheck("ACC_SAMPLES_FD", 64, True, "_on_samples"),
+    ID_SAMPLES_FD_AUTH: RxCheck("ACC_SAMPLES_FD_AUTH", 64, True, "_on_samples"),
+    ID_VEHICLE: RxCheck("VEHICLE_STATE", 8, False, "_on_vehicle"),
+}
+# our own kinds of frames from another node, and diagnostics (the ISO-TP stacks have their own
+# listeners on the same notifier): seen, not for the module's algorithm
+NOT_FOR_US = frozenset({ID_DEPLOY, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP, ID_DIAG_FUNCTIONAL})
+
+COUNTS = (
+    "frames_received",
+    "samples_fed",
+    "frames_lost",
+    "crc_errors",
+    "counter_errors",
+    "dlc_errors",
+    "range_errors",
+    "format_errors",
+    "repeated",
+    "out_of_order",
+    "outliers",
+    "conflicts",
+    "foreign_ids",
+    "bus_errors",
+    "timeouts",
+    "status_sent",
+    "deploy_sent",
+    "send_errors",
+    "restarts",
+    "restarts_refused",
+    "resyncs",
+    "mac_errors",
+    "freshness_errors",
+    "unauthenticated",
+    "internal_errors",
+    "edr_errors",
+    "requests",
+)
+
+
+def _signed16(v: int) -> int:
+    v &= 0xFFFF
+    return v - 0x10000 if v >= 0x8000 else v
+
+
+class _Post:
+    """A request posted to the module thread, answered from it."""
+
+    __slots__ = ("fn", "args", "done", "result", "error")
+
+    def __init__(self, fn: Callable, args: tuple) -> None:
+        self.fn, self.args = fn, args
+        self.done = threading.Event()
+        self.result: Any = None
+        self.error: BaseException | None = None
 
 
 class FirmwareNode(can.Listener):
@@ -55,6 +188,7 @@ class FirmwareNode(can.Listener):
         log: IO[str] | None = None,
         watch_timeouts: bool = False,
         recorder=None,
+        secoc_key: bytes | None = None,
     ) -> None:
         self.bus = bus
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
@@ -64,80 +198,192 @@ class FirmwareNode(can.Listener):
         self.watch_timeouts = watch_timeouts
         self.recorder = recorder
         self.period_s = 1.0 / self.ic.fs_hz
-        self.lock = threading.Lock()
-        self.expected_counter: int | None = None
-        self.last_alive: int | None = None
-        self.processed = 0  # sample and vehicle frames taken (flow control and settling read this)
-        self.counts = {
-            k: 0
-            for k in (
-                "frames_received",
-                "samples_fed",
-                "frames_lost",
-                "crc_errors",
-                "counter_errors",
-                "dlc_errors",
-                "range_errors",
-                "repeated",
-                "out_of_order",
-                "foreign_ids",
-                "bus_errors",
-                "timeouts",
-                "status_sent",
-                "deploy_sent",
-                "send_errors",
-                "restarts",
-            )
-        }
+        self.silence_s = self.ic.missing_n * self.period_s
+        self.verifier = (
+            None
+            if secoc_key is None
+            else secoc.Verifier(secoc_key, ID_SAMPLES_FD_AUTH, clock=time.time)
+        )
+        self.processed = 0  # frames handled (flow control and settling read this)
+        self.counts = dict.fromkeys(COUNTS, 0)
         self.latency = LatencyHistogram()  # frame receive timestamp -> firmware step done
         self.deploy_latency_us: float | None = None
         self.deploy_events: list[dict] = []
         self.vehicle: dict = {}
         self.last_rx_wall: float | None = None
+        self.internal_fault: str | None = None
         self._alive_out = 0
-        self._stages_sent = set()
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread: threading.Thread | None = None
+        self._stopping = False
         self.uds = None
+        self._reset_stream()
+
+    def _reset_stream(self) -> None:
+        self.expected_counter: int | None = None
+        self.last_alive: int | None = None
+        self.last_rx_ts: float | None = None
+        self._held: tuple | None = None  # (samples, rx_ts, stale, payload key)
+        self._cand: list[tuple] = []  # frames of a candidate jump: (samples, rx_ts)
+        self._streak = 0  # sample frames in a row that were not in sequence
+        self._hist: list[tuple | None] = [None] * RECENT  # counter & 63 -> (counter, x, y)
+        self._invalid_next = 0
+        self._conflict_score = 0
+        self.stream_fault: str | None = None
+        self._stages_sent: set[str] = set()
+
+    # ---- ownership -------------------------------------------------------------------------
+    def start(self) -> FirmwareNode:
+        """Run the module thread: from now on it alone touches the module's state."""
+        if self._thread is None:
+            self._stopping = False
+            self._thread = threading.Thread(target=self._run, name="acu-module", daemon=True)
+            self._thread.start()
+        return self
+
+    def __enter__(self) -> FirmwareNode:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def stop(self) -> None:
+        """Handle what is queued, feed a held frame, stop the module thread (idempotent)."""
+        t = self._thread
+        if t is not None:
+            self._stopping = True
+            self._inbox.put(None)
+            t.join(timeout=10)
+            if t.is_alive():
+                log.error("the module thread did not stop within 10 s")
+            self._thread = None
+        else:
+            self._guarded(self.flush)
+
+    def call(self, fn: Callable, *args, timeout: float = 5.0):
+        """Run ``fn(*args)`` on the module thread and return its result (or raise its error)."""
+        t = self._thread
+        if t is None or threading.current_thread() is t:
+            return fn(*args)
+        post = _Post(fn, args)
+        self._inbox.put(post)
+        if not post.done.wait(timeout):
+            raise TimeoutError(f"the module thread did not answer within {timeout} s")
+        if post.error is not None:
+            raise post.error
+        return post.result
+
+    def _run(self) -> None:
+        get = self._inbox.get
+        while True:
+            try:
+                item = get(timeout=IDLE_FLUSH_S) if self._held is not None else get()
+            except queue.Empty:  # the bus went quiet: feed the held frame
+                self._guarded(self.flush)
+                continue
+            if item is None:
+                if self._stopping:
+                    while True:  # what was queued before stop() is still handled
+                        try:
+                            rest = self._inbox.get_nowait()
+                        except queue.Empty:
+                            break
+                        if rest is not None:
+                            self._dispatch_item(rest)
+                    self._guarded(self.flush)
+                    return
+                continue
+            self._dispatch_item(item)
+
+    def _dispatch_item(self, item) -> None:
+        if isinstance(item, _Post):
+            try:
+                item.result = item.fn(*item.args)
+            except BaseException as e:  # handed back to the caller, who raises it
+                item.error = e
+            item.done.set()
+        else:
+            self._guarded(self._handle, item)
+
+    def _guarded(self, fn: Callable, *args) -> None:
+        """Run one unit of the module's work; an error is logged, counted, a DTC: never silent."""
+        try:
+            fn(*args)
+        except Exception as e:
+            self.counts["internal_errors"] += 1
+            self.internal_fault = f"{type(e).__name__}: {e}"
+            log.exception("internal fault in the module (counted, DTC set): %s", e)
 
     # ---- python-can Listener ---------------------------------------------------------------
     def on_message_received(self, msg: can.Message) -> None:
+        if self._thread is not None:
+            self._inbox.put(msg)
+        else:
+            self._guarded(self._handle, msg)
+
+    def on_error(self, exc: Exception) -> None:
+        n = self.counts["bus_errors"] = self.counts["bus_errors"] + 1
+        # said at once, then at 2, 4, 8, ... errors: a bus off is thousands of them
+        (log.warning if n & (n - 1) == 0 else log.debug)(
+            "bus error %d reported by the notifier: %s", n, exc
+        )
+
+    def _handle(self, msg: can.Message) -> None:
         if msg.is_error_frame:
             self.counts["bus_errors"] += 1
             return
         aid = msg.arbitration_id
-        if aid == ID_SAMPLE or aid == ID_SAMPLES_FD:
-            self._on_samples(msg)
-        elif aid == ID_VEHICLE:
-            try:
-                self.vehicle = decode_message(ID_VEHICLE, bytes(msg.data))
-                if self.recorder is not None:
-                    self.recorder.vehicle_frame(self.engine.k, self.vehicle)
-            except FrameError as e:
-                self._count_frame_error(e)
-            self.processed += 1
-        elif aid in (ID_DEPLOY, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP):
-            # our own kinds of frames from another node, and diagnostics (the ISO-TP stack has its
-            # own listener on the same notifier)
-            pass  # our own kind of frames from another node: not for us
-        else:
+        check = RX_CHECKS.get(aid)
+        if check is None:
+            if aid in NOT_FOR_US and not msg.is_extended_id:
+                return
             self.counts["foreign_ids"] += 1
+            return
+        if msg.is_extended_id != check.extended:
+            self.counts["foreign_ids"] += 1  # 0x00000080 is not the standard frame 0x080
+            return
+        if msg.is_remote_frame or bool(msg.is_fd) != check.fd:
+            self.counts["format_errors"] += 1
+            self.processed += 1
+            return
+        getattr(self, check.handler)(msg)
 
-    def on_error(self, exc: Exception) -> None:
-        self.counts["bus_errors"] += 1
+    def _on_vehicle(self, msg: can.Message) -> None:
+        try:
+            self.vehicle = decode_message(ID_VEHICLE, bytes(msg.data))
+            if self.recorder is not None:
+                self.recorder.vehicle_frame(self.engine.k, self.vehicle)
+        except FrameError as e:
+            self._count_frame_error(e)
+        self.processed += 1
+
+    # ---- requests (run on the module thread through ``call``) ------------------------------
+    def reset_refusal(self) -> str | None:
+        """Why an ECUReset is refused now (ISO 14229 NRC 0x22 conditionsNotCorrect), or None.
+
+        As production modules do: not while the algorithm is awake, after a deployment, while
+        the EDR is capturing an event, or while the vehicle moves (last VEHICLE_STATE speed)."""
+        eng = self.engine
+        if eng.fired_k >= 0:
+            return "deployed"
+        if eng.awake:
+            return "algorithm awake"
+        if self.recorder is not None and self.recorder.capturing:
+            return "EDR capture in progress"
+        if float(self.vehicle.get("VehicleSpeed", 0.0) or 0.0) > 0.0:
+            return "vehicle moving"
+        return None
 
     def power_cycle(self) -> None:
-        """ECUReset (hard): the firmware starts again from power-up; the EDR memory persists."""
-        with self.lock:
-            if self.recorder is not None:
-                self.recorder.flush()
-            self.engine.power_up()
-            self.expected_counter = None
-            self.last_alive = None
-            self._stages_sent = set()
-            self.deploy_events = []
-            self.deploy_latency_us = None
-
-    def stop(self) -> None:
-        pass
+        """ECUReset (hard): the firmware starts again from power-up; the EDR memory persists.
+        Call it through ``call`` (the UDS server does)."""
+        if self.recorder is not None:
+            self.recorder.power_cycle()
+        self.engine.power_up()
+        self._reset_stream()
+        self.internal_fault = None
+        self.deploy_events = []
+        self.deploy_latency_us = None
 
     # ---- samples ---------------------------------------------------------------------------
     def _count_frame_error(self, e: FrameError) -> None:
@@ -148,6 +394,7 @@ class FirmwareNode(can.Listener):
 
     def _on_samples(self, msg: can.Message) -> None:
         self.counts["frames_received"] += 1
+        self.processed += 1
         now = time.time()
         if (
             self.watch_timeouts
@@ -156,75 +403,211 @@ class FirmwareNode(can.Listener):
         ):
             self.counts["timeouts"] += 1
         self.last_rx_wall = now
-        fd = msg.arbitration_id == ID_SAMPLES_FD
+        aid = msg.arbitration_id
+        data = bytes(msg.data)
+        authenticated = aid == ID_SAMPLES_FD_AUTH
+        if self.verifier is not None and not authenticated:
+            self.counts["unauthenticated"] += 1
+            return
         try:
-            frames = decode_samples_fd(bytes(msg.data)) if fd else [decode_sample(bytes(msg.data))]
+            if aid == ID_SAMPLE:
+                frames = [decode_sample(data)]
+            elif aid == ID_SAMPLES_FD:
+                frames = decode_samples_fd(data)
+            else:
+                frames = decode_samples_fd_auth(data)
         except FrameError as e:
             self._count_frame_error(e)
-            self.processed += 1
             return
-        first = frames[0]
-        if self.expected_counter is None:
-            self.expected_counter = first.counter
-        gap = (first.counter - self.expected_counter) & 0xFFFF
-        if gap >= 0x8000:  # behind what we already have
-            behind = 0x10000 - gap
-            if behind <= RECENT:  # a repeat or a late frame: its sample was already handled
-                if gap == (-len(frames)) & 0xFFFF and self.last_alive == first.alive:
-                    self.counts["repeated"] += 1
-                else:
-                    self.counts["out_of_order"] += 1
-                self.processed += 1
+        if authenticated:
+            if self.verifier is None:
+                self.counts["unauthenticated"] += 1  # no key: the MAC cannot be checked
                 return
-            # far behind: the sender restarted its counter; resynchronise (no samples were lost)
-            self.counts["restarts"] += 1
-            self.expected_counter = first.counter
-            self.last_alive = None
-        # E2E alive counter, once per frame: a repeat means the sender's data are stale;
-        # a jump that the sample counter does not explain is a counter error
+            bad = self.verifier.check(data)
+            if bad is not None:
+                self.counts["mac_errors" if bad == "mac" else "freshness_errors"] += 1
+                return
+        lo, hi = self.ic.counts_min, self.ic.counts_max
+        for f in frames:  # counted on arrival; such a sample is fed as invalid
+            if not (lo <= f.x <= hi and lo <= f.y <= hi):
+                self.counts["range_errors"] += 1
+        self._sequence(frames, msg.timestamp, authenticated)
+
+    def _sequence(self, frames: list, rx_ts: float, authenticated: bool) -> None:
+        first = frames[0]
+        c = first.counter
+        if self._held is not None and self._held[0][0].counter == c:
+            self._compare_held(frames)
+            return
+        E = self.expected_counter
+        delta = None if E is None else _signed16(c - E)
+        if delta == 0:
+            self._streak = 0
+            if self._cand:
+                self.counts["outliers"] += len(self._cand)
+                self._cand = []
+            self._accept(frames, rx_ts, authenticated)
+            return
+        if delta is not None and -RECENT <= delta < 0 and not self._restart_like(c, rx_ts):
+            self._behind(frames)
+            return
+        # a jump (or the first frame since power-up): a candidate until confirmed
+        self._streak += 1
+        if self._streak >= STREAK_FAULT and self.stream_fault is None:
+            self.stream_fault = "sequence"
+            log.warning("%d sample frames in a row out of sequence: stream fault", self._streak)
+        cand = self._cand
+        if cand and cand[-1][0][-1].counter + 1 & 0xFFFF == c:
+            cand.append((frames, rx_ts))
+        else:
+            self.counts["outliers"] += len(cand)
+            self._cand = cand = [(frames, rx_ts)]
+        if len(cand) < CONFIRM:
+            if self._streak >= CONFIRM and (E is None or 0 < _signed16(c - E) <= 0x7FFF - RECENT):
+                # frames go on arriving, none in sequence and none consistent with the one
+                # before (say, every other frame lost): the stream is where the last one is
+                self._cand = []
+                self._resync([(frames, rx_ts)], authenticated)
+            return
+        self._cand = []
+        head = cand[0][0][0].counter
+        if E is not None:
+            jump = _signed16(head - E)
+            if (jump < 0 or jump > 0x7FFF - RECENT) and not self._restart_like(head, cand[0][1]):
+                self.counts["restarts_refused"] += 1
+                self.counts["outliers"] += len(cand)
+                return
+        self._resync(cand, authenticated)
+
+    def _resync(self, cand: list, authenticated: bool) -> None:
+        """Take the candidate's position: a sender restart, or a forward jump whose samples were
+        lost (fed as missing, at most GAP_FEED_MAX; all counted)."""
+        head = cand[0][0][0].counter
+        rx_ts = cand[0][1]
+        self._feed_held()
+        E = self.expected_counter
+        if E is not None:
+            jump = _signed16(head - E)
+            if 0 < jump <= 0x7FFF - RECENT:
+                self.counts["resyncs"] += 1
+                self.counts["frames_lost"] += jump
+                for _ in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing
+                    self._step(0, 0, False, rx_ts, None)
+            else:
+                self.counts["restarts"] += 1
+        self.expected_counter = head
+        self.last_alive = None
+        for fr, ts in cand:
+            self._accept(fr, ts, authenticated)
+
+    def _restart_like(self, c: int, rx_ts: float) -> bool:
+        return (
+            c < RESTART_MAX
+            and self.last_rx_ts is not None
+            and rx_ts - self.last_rx_ts >= self.silence_s
+        )
+
+    def _behind(self, frames: list) -> None:
+        """Counters already fed: a repeat, a late frame, or a conflicting second payload."""
+        conflict = known = False
+        for f in frames:
+            h = self._hist[f.counter & (RECENT - 1)]
+            if h is not None and h[0] == f.counter:
+                known = True
+                if (h[1], h[2]) != (f.x, f.y):
+                    conflict = True
+        if conflict:
+            self._conflict()
+        elif known:
+            self.counts["repeated"] += 1
+        else:
+            self.counts["out_of_order"] += 1
+
+    def _conflict(self) -> None:
+        self.counts["conflicts"] += 1
+        self._invalid_next = 1
+        self._conflict_score += CONFLICT_UP
+        if self._conflict_score >= CONFLICT_LIMIT and self.stream_fault is None:
+            self.stream_fault = "conflict"
+            log.warning(
+                "two payloads for the same sample counters, repeatedly: stream fault latched"
+            )
+
+    def _compare_held(self, frames: list) -> None:
+        held = self._held[0]
+        if [(f.x, f.y) for f in held] == [(f.x, f.y) for f in frames]:
+            self.counts["repeated"] += 1
+        else:
+            # two payloads for one counter before either was fed: feed neither
+            self._held = (held, self._held[1], True)
+            self._conflict()
+
+    def _accept(self, frames: list, rx_ts: float, authenticated: bool) -> None:
+        """An in-sequence frame: alive-counter check, then held (or fed, if authenticated)."""
+        first = frames[0]
         stale = self.last_alive is not None and first.alive == self.last_alive
         if stale:
             self.counts["counter_errors"] += 1
         elif (
             self.last_alive is not None
-            and not fd
-            and ((first.alive - self.last_alive) & 0xF) != ((gap + 1) & 0xF)
+            and len(frames) == 1
+            and ((first.alive - self.last_alive) & 0xF) != 1
         ):
             self.counts["counter_errors"] += 1
         self.last_alive = first.alive
-        for f in frames:
-            self._on_sample(f, msg.timestamp, stale)
-        self.processed += 1
+        self.last_rx_ts = rx_ts
+        self.expected_counter = (frames[-1].counter + 1) & 0xFFFF
+        self._feed_held()
+        if authenticated:
+            self._feed(frames, rx_ts, stale)
+        else:
+            self._held = (frames, rx_ts, stale)
 
-    def _on_sample(self, f, rx_timestamp: float, stale: bool) -> None:
+    def _feed_held(self) -> None:
+        if self._held is not None:
+            frames, ts, invalid = self._held
+            self._held = None
+            self._feed(frames, ts, invalid)
+
+    def flush(self) -> None:
+        """Feed a held frame now (the bus went quiet, or the node stops)."""
+        self._feed_held()
+
+    def _feed(self, frames: list, rx_ts: float, invalid: bool) -> None:
         ic = self.ic
-        gap = (f.counter - self.expected_counter) & 0xFFFF
-        step = self.engine.step
-        for _ in range(gap):  # lost samples reach the firmware as missing
-            step(0, 0, False)
-            self._after_step(rx_timestamp)
-        self.counts["frames_lost"] += gap
-        ok_range = ic.counts_min <= f.x <= ic.counts_max and ic.counts_min <= f.y <= ic.counts_max
-        if not ok_range:
-            self.counts["range_errors"] += 1
-        step(f.x, f.y, ok_range and not stale)
-        self.expected_counter = (f.counter + 1) & 0xFFFF
-        self._after_step(rx_timestamp)
-        self.latency.add((time.time() - rx_timestamp) * 1e6)
+        lo, hi = ic.counts_min, ic.counts_max
+        for f in frames:
+            self._hist[f.counter & (RECENT - 1)] = (f.counter, f.x, f.y)
+            ok_range = lo <= f.x <= hi and lo <= f.y <= hi
+            ok = ok_range and not invalid and self.stream_fault is None
+            if self._invalid_next:
+                self._invalid_next -= 1
+                ok = False
+            if self._conflict_score > 0:
+                self._conflict_score -= 1
+            self._step(f.x, f.y, ok, rx_ts, f.counter)
+            self.latency.add((time.time() - rx_ts) * 1e6)
 
-    def _after_step(self, rx_timestamp: float) -> None:
+    def _step(self, x: int, y: int, present: bool, rx_ts: float, counter: int | None) -> None:
         eng = self.engine
+        eng.step(x, y, present)
         k = eng.k - 1
         self.counts["samples_fed"] += 1
-        if self.recorder is not None:
-            self.recorder.sample(eng)
+        # the deploy frame first: nothing after it (recording, status) may delay or stop it
         for stage, idx in (
             ("first", eng.fired_k),
             ("second", eng.second_k),
             ("pretensioner", eng.pret_k),
         ):
             if idx == k and stage not in self._stages_sent:
-                self._send_deploy(stage, k, rx_timestamp)
+                self._send_deploy(stage, k, rx_ts)
+        if self.recorder is not None:
+            try:
+                self.recorder.sample(eng)
+            except Exception as e:
+                self.counts["edr_errors"] += 1
+                self.internal_fault = f"EDR: {type(e).__name__}: {e}"
+                log.exception("EDR recording failed at sample %d (counted, DTC set)", k)
         if k % self.status_every == 0:
             self._send_status(k)
 
@@ -273,7 +656,9 @@ class FirmwareNode(can.Listener):
             bits |= 32
         if self.counts["timeouts"]:
             bits |= 64
-        if fx:
+        if self.stream_fault or self.internal_fault:
+            bits |= FAULT_BIT_STREAM
+        if fx or self.stream_fault:
             st = STATE_FAULT
         elif eng.fired_k >= 0:
             st = STATE_DEPLOYED
@@ -283,7 +668,14 @@ class FirmwareNode(can.Listener):
 
     def _send_status(self, k: int) -> None:
         st, bits = self.state()
-        lamp = int(bool(self.engine.fe_x.fault or self.engine.fe_y.fault))
+        lamp = int(
+            bool(
+                self.engine.fe_x.fault
+                or self.engine.fe_y.fault
+                or self.stream_fault
+                or self.internal_fault
+            )
+        )
         data = encode_message(
             ID_STATUS,
             self._next_alive(),
@@ -299,8 +691,9 @@ class FirmwareNode(can.Listener):
     def _send(self, msg: can.Message) -> None:
         try:
             self.bus.send(msg)
-        except can.CanError:
+        except can.CanError as e:
             self.counts["send_errors"] += 1
+            log.warning("send of 0x%03X failed: %s", msg.arbitration_id, e)
 
     def _next_alive(self) -> int:
         self._alive_out = (self._alive_out + 1) & 0xF
@@ -313,6 +706,11 @@ class FirmwareNode(can.Listener):
 
     # ---- reporting ---------------------------------------------------------------------------
     def result(self, t0_index: int = 0):
+        """The firmware's result so far; a held frame is fed first (the end of the data)."""
+        return self.call(self._result, t0_index)
+
+    def _result(self, t0_index: int):
+        self.flush()
         return self.engine.result(t0_index)
 
     def can_stats(self) -> dict:
@@ -321,4 +719,9 @@ class FirmwareNode(can.Listener):
         out["deploy_latency_us"] = (
             None if self.deploy_latency_us is None else round(self.deploy_latency_us, 1)
         )
+        out["stream_fault"] = self.stream_fault
+        out["internal_fault"] = self.internal_fault
         return out
+
+
+__all__ = ["CONFIRM", "RECENT", "RX_CHECKS", "FD_AUTH_DATA_ID", "FirmwareNode", "RxCheck"]

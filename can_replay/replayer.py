@@ -18,7 +18,18 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from .codec import FD_SAMPLES_PER_FRAME, ID_SAMPLE, ID_SAMPLES_FD, encode_sample, encode_samples_fd
+from . import secoc
+from .codec import (
+    FD_AUTH_SAMPLES_PER_FRAME,
+    FD_SAMPLES_PER_FRAME,
+    ID_SAMPLE,
+    ID_SAMPLES_FD,
+    ID_SAMPLES_FD_AUTH,
+    encode_sample,
+    encode_samples_fd,
+    encode_samples_fd_auth,
+)
+from .errors import ReplayOptionError
 from .inject import InjectSpec
 from .stats import LatencyHistogram
 
@@ -48,9 +59,11 @@ def sample_schedule(
     inject: InjectSpec | None = None,
     t0_index: int = 0,
     fd: bool = False,
+    secoc_key: bytes | None = None,
 ) -> list[Scheduled]:
     """Frames for the sample stream (lead-in of repeated first samples, then ``loops`` copies),
-    with the faults of ``inject`` applied. Sample counters run on across loops (16-bit wrap)."""
+    with the faults of ``inject`` applied. Sample counters run on across loops (16-bit wrap).
+    ``fd``: CAN FD frames of 14 samples; ``secoc_key``: authenticated CAN FD frames of 12."""
     cx = np.asarray(cx, dtype=np.int64)
     cy = np.zeros_like(cx) if cy is None else np.asarray(cy, dtype=np.int64)
     xs = np.concatenate([np.full(lead_in_n, cx[0]), np.tile(cx, loops)]).tolist()
@@ -83,19 +96,8 @@ def sample_schedule(
                 xs[i], ys[i] = xs[s], ys[s]
     out: list[Scheduled] = []
     period = 1.0 / fs_hz
-    if fd:
-        for i in range(0, n, FD_SAMPLES_PER_FRAME):
-            j = min(n, i + FD_SAMPLES_PER_FRAME)
-            data = encode_samples_fd(i, (i // FD_SAMPLES_PER_FRAME) & 0xFF, xs[i:j], ys[i:j])
-            msg = can.Message(
-                arbitration_id=ID_SAMPLES_FD,
-                data=data,
-                is_extended_id=False,
-                is_fd=True,
-                bitrate_switch=True,
-            )
-            out.append(Scheduled((j - 1) * period, msg))  # sent when its last sample exists
-        return out
+    if fd or secoc_key is not None:
+        return _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key)
     for i in range(n):
         if i in dropped:
             continue
@@ -117,6 +119,42 @@ def sample_schedule(
     return out
 
 
+def _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key):
+    """CAN FD frames; a fault on any of a frame's samples applies to the whole frame."""
+    per = FD_SAMPLES_PER_FRAME if secoc_key is None else FD_AUTH_SAMPLES_PER_FRAME
+    fv0 = secoc.now_ticks() if secoc_key is not None else 0
+    n = len(xs)
+    out: list[Scheduled] = []
+    for i in range(0, n, per):
+        j = min(n, i + per)
+        span = range(i, j)
+        if any(s in dropped for s in span):
+            continue
+        a = (alive[i] // per) & 0xFF  # a frozen sample alive counter freezes the frame's
+        if secoc_key is None:
+            data = bytearray(encode_samples_fd(i, a, xs[i:j], ys[i:j]))
+            fid = ID_SAMPLES_FD
+        else:
+            data = bytearray(encode_samples_fd_auth(i, a, xs[i:j], ys[i:j], fv0 + i, secoc_key))
+            fid = ID_SAMPLES_FD_AUTH
+        if any(s in crc_bad for s in span):
+            data[0] ^= 0x5A
+        due = (j - 1) * period + max((delayed.get(s, 0.0) for s in span), default=0.0)
+        copies = 2 if any(s in dup for s in span) else 1
+        for _ in range(copies):
+            msg = can.Message(
+                arbitration_id=fid,
+                data=bytes(data),
+                is_extended_id=False,
+                is_fd=True,
+                bitrate_switch=True,
+            )
+            out.append(Scheduled(due, msg))  # sent when its last sample exists
+    if delayed:
+        out.sort(key=lambda s: s.due_s)
+    return out
+
+
 class Replayer:
     def __init__(
         self,
@@ -127,8 +165,8 @@ class Replayer:
         window: int = 256,
         tap: Callable[[can.Message], None] | None = None,
     ) -> None:
-        if speed <= 0:
-            raise ValueError("speed must be > 0")
+        if not (speed > 0 and speed <= 1000):  # also refuses NaN
+            raise ReplayOptionError(f"--speed {speed}: must be a number above 0 and up to 1000")
         self.bus = bus
         self.speed = speed
         self.realtime = realtime

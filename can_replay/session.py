@@ -3,6 +3,7 @@ replayer alone against a node in another process (``acu node``)."""
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass
@@ -17,9 +18,12 @@ from sensing.pulse import Pulse
 
 from .bus import open_bus
 from .codec import ID_DEPLOY, ID_STATUS, ID_VEHICLE, decode_message, encode_message
-from .inject import InjectSpec
+from .errors import BusConfigError, FrameError, ReplayOptionError
+from .inject import InjectSpec, check_fits
 from .node import FirmwareNode
 from .replayer import Replayer, Scheduled, sample_schedule
+
+log = logging.getLogger(__name__)
 
 VEHICLE_PERIOD_S = 0.1
 
@@ -59,6 +63,36 @@ class ReplayOptions:
     node: bool = True
     settle_s: float = 2.0
     edr_out: str | None = None
+    secoc_key: bytes | None = None
+
+    def validate(self) -> None:
+        """Every option in range, NaN and inf refused (:raises ReplayOptionError:)."""
+        if not (self.speed > 0 and self.speed <= 1000):
+            raise ReplayOptionError(f"--speed {self.speed}: must be above 0 and up to 1000")
+        if not isinstance(self.loops, int) or not 1 <= self.loops <= 10_000:
+            raise ReplayOptionError(f"--loops {self.loops}: must be an integer from 1 to 10000")
+        if not (0 <= self.lead_in_ms <= 600_000):
+            raise ReplayOptionError(
+                f"--lead-in-ms {self.lead_in_ms}: must be from 0 to 600000 ms (10 min)"
+            )
+
+
+def open_logger(path: str) -> can.Listener:
+    """python-can's writer for ``path`` (by suffix), with a clear error where it cannot be."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".mf4":
+        try:
+            import asammdf  # noqa: F401  (python-can's MF4 writer needs it)
+        except ImportError:
+            raise BusConfigError(
+                f"--log {path}: MF4 needs asammdf: pip install 'acu-emulator[mf4]'"
+            ) from None
+    try:
+        return can.Logger(path)
+    except ValueError as e:  # an unknown suffix: python-can lists the ones it knows
+        raise BusConfigError(f"--log {path}: {e}") from None
+    except OSError as e:
+        raise BusConfigError(f"--log {path}: cannot write: {e.strerror or e}") from None
 
 
 class LockedLogger(can.Listener):
@@ -66,7 +100,7 @@ class LockedLogger(can.Listener):
     writers are not thread-safe, so calls are serialised."""
 
     def __init__(self, path: str) -> None:
-        self.logger = can.Logger(path)
+        self.logger = open_logger(path)
         self.lock = threading.Lock()
 
     def on_message_received(self, msg: can.Message) -> None:
@@ -99,33 +133,45 @@ class RemoteWatcher(can.Listener):
         self.deploys: list[dict] = []
         self.status: dict | None = None
         self.last_sample = -1
+        self.corrupt_frames = 0
+        self.bus_errors = 0
 
     def on_message_received(self, msg: can.Message) -> None:
+        if msg.is_extended_id or msg.arbitration_id not in (ID_DEPLOY, ID_STATUS):
+            return
         try:
             if msg.arbitration_id == ID_DEPLOY:
                 self.deploys.append(decode_message(ID_DEPLOY, bytes(msg.data)))
-            elif msg.arbitration_id == ID_STATUS:
+            else:
                 self.status = decode_message(ID_STATUS, bytes(msg.data))
-        except Exception:  # a corrupt frame from elsewhere: not ours to judge here
-            pass
+        except FrameError as e:  # a corrupt deploy or status frame: counted and said
+            self.corrupt_frames += 1
+            log.warning("corrupt frame 0x%03X from the module: %s", msg.arbitration_id, e)
 
     def on_error(self, exc: Exception) -> None:
-        pass
+        self.bus_errors += 1
+        log.warning("bus error on the replay side: %s", exc)
 
 
 def replay_pulse(
     pulse: Pulse, cal: Calibration, bus_config: dict, opts: ReplayOptions, belted: bool = False
 ) -> dict:
+    opts.validate()
     sp = sample_for_module(pulse, cal)
     cx, cy = stream_of(sp)
     fs = sp.fs_hz
     lead_n = int(round(opts.lead_in_ms * fs / 1000.0))
-    schedule = sample_schedule(cx, cy, fs, lead_n, opts.loops, opts.inject, sp.t0_index, fd=opts.fd)
+    if opts.inject is not None:
+        check_fits(opts.inject, lead_n + len(cx) * opts.loops, lead_n + sp.t0_index, fs)
+    fd = opts.fd or opts.secoc_key is not None  # authenticated frames are CAN FD frames
+    schedule = sample_schedule(
+        cx, cy, fs, lead_n, opts.loops, opts.inject, sp.t0_index, fd=fd, secoc_key=opts.secoc_key
+    )
     schedule = with_vehicle_frames(schedule, vehicle_signals(pulse, belted), fs)
     t0 = lead_n + sp.t0_index
     rttf = summarise(pulse)["rttf_ms"]
     cfg = dict(bus_config)
-    if opts.fd:
+    if fd:
         cfg["fd"] = True
     rep_bus = open_bus(**cfg)
     node_bus = open_bus(**cfg) if opts.node else None
@@ -143,8 +189,13 @@ def replay_pulse(
 
                 recorder = Recorder(EdrStore(opts.edr_out), cal)
             node = FirmwareNode(
-                node_bus, cal, belted, watch_timeouts=opts.realtime, recorder=recorder
-            )
+                node_bus,
+                cal,
+                belted,
+                watch_timeouts=opts.realtime,
+                recorder=recorder,
+                secoc_key=opts.secoc_key,
+            ).start()
             notifiers.append(can.Notifier(node_bus, [node], timeout=0.05))
             flow = lambda: node.processed  # noqa: E731
         else:
@@ -169,7 +220,9 @@ def replay_pulse(
             time.sleep(0.05)
     finally:
         for n in notifiers:
-            n.stop()  # also stops their listeners (the logger among them)
+            n.stop()  # also stops their listeners (the logger and the node's thread among them)
+        if node is not None:
+            node.stop()  # idempotent: also when the notifier never started
         rep_bus.shutdown()
         if node_bus is not None:
             node_bus.shutdown()
@@ -190,7 +243,8 @@ def replay_pulse(
     out["can"] = {
         "interface": bus_config.get("interface"),
         "channel": bus_config.get("channel"),
-        "fd": opts.fd,
+        "fd": fd,
+        "secoc": opts.secoc_key is not None,
         "mode": "realtime" if opts.realtime else "fast",
         "speed": opts.speed,
         "frames_sent": stats.frames_sent,
@@ -231,12 +285,18 @@ def _remote_decision(w: RemoteWatcher, name: str, rttf, t0: int, fs: float) -> d
     }
 
 
-def replay_log(path: str | Path, bus_config: dict, cal: Calibration, realtime: bool = True) -> dict:
+def replay_log(
+    path: str | Path,
+    bus_config: dict,
+    cal: Calibration,
+    realtime: bool = True,
+    secoc_key: bytes | None = None,
+) -> dict:
     """Replay a python-can log (BLF, ASC, TRC, candump .log) into a node, with the log's own
     timing (``can.MessageSync``) or as fast as possible."""
     rep_bus = open_bus(**bus_config)
     node_bus = open_bus(**bus_config)
-    node = FirmwareNode(node_bus, cal)
+    node = FirmwareNode(node_bus, cal, secoc_key=secoc_key).start()
     notifier = can.Notifier(node_bus, [node], timeout=0.05)
     sent = 0
     try:
@@ -262,6 +322,7 @@ def replay_log(path: str | Path, bus_config: dict, cal: Calibration, realtime: b
             time.sleep(0.001)
     finally:
         notifier.stop()
+        node.stop()
         rep_bus.shutdown()
         node_bus.shutdown()
     res = node.result(0)

@@ -247,10 +247,11 @@ def test_node_counts_foreign_ids_and_bad_dlc(cal):
             pass
 
     node = FirmwareNode(NullBus(), cal)
-    node.on_message_received(can.Message(arbitration_id=0x123, data=b"\1\2"))
-    node.on_message_received(can.Message(arbitration_id=codec.ID_SAMPLE, data=b"\1\2\3"))
+    std = {"is_extended_id": False}
+    node.on_message_received(can.Message(arbitration_id=0x123, data=b"\1\2", **std))
+    node.on_message_received(can.Message(arbitration_id=codec.ID_SAMPLE, data=b"\1\2\3", **std))
     node.on_message_received(
-        can.Message(arbitration_id=codec.ID_SAMPLE, data=codec.encode_sample(0, 0, 5000, 0))
+        can.Message(arbitration_id=codec.ID_SAMPLE, data=codec.encode_sample(0, 0, 5000, 0), **std)
     )
     assert (
         node.counts["foreign_ids"] == 1
@@ -290,22 +291,35 @@ def test_acu_replay_json_fields(capsys):
 
 
 def test_node_counts_a_long_gap_and_resyncs_after_a_sender_restart(cal):
+    """A confirmed jump is a loss (counted in full, fed as missing up to GAP_FEED_MAX); a restart
+    near 0 after a silence is a resync, not a loss (node rules in can_replay/node.py)."""
+
     class NullBus:
         def send(self, msg):
             pass
 
     node = FirmwareNode(NullBus(), cal)
+    t = [0.0]
 
-    def feed(c):
+    def feed(c, dt=0.0005):
+        t[0] += dt
         node.on_message_received(
-            can.Message(arbitration_id=codec.ID_SAMPLE, data=codec.encode_sample(c, c, 0, 0))
+            can.Message(
+                arbitration_id=codec.ID_SAMPLE,
+                data=codec.encode_sample(c, c, 0, 0),
+                is_extended_id=False,
+                timestamp=t[0],
+            )
         )
 
     for c in range(10):
         feed(c)
-    feed(3000)  # 2990 samples never arrived: all counted lost, fed as missing
+    for c in range(3000, 3003):  # 2990 samples never arrived: three consistent frames confirm it
+        feed(c, dt=1.5)
     assert node.counts["frames_lost"] == 2990 and node.engine.fe_x.fault == "timeout"
-    feed(0)  # the sender restarted: resynchronised, not discarded
-    feed(1)
+    assert node.counts["samples_fed"] == 10 + 64 + 2  # the last frame is held (one frame)
+    for c in range(3):  # the sender restarted after a silence: resynchronised, not a loss
+        feed(c, dt=0.5 if c == 0 else 0.0005)
+    node.flush()
     assert node.counts["restarts"] == 1 and node.counts["frames_lost"] == 2990
-    assert node.counts["samples_fed"] == 10 + 2991 + 2
+    assert node.counts["samples_fed"] == 10 + 64 + 3 + 3

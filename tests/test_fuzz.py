@@ -145,7 +145,7 @@ def test_fuzz_can_codec(data):
 @FUZZ
 @given(st.binary(max_size=40))
 def test_fuzz_uds_handler(payload):
-    from can_replay.uds import UdsServer
+    from can_replay.uds import Diagnostics
 
     class Node:
         recorder = None
@@ -153,12 +153,19 @@ def test_fuzz_uds_handler(payload):
         def power_cycle(self):
             pass
 
-    srv = UdsServer.__new__(UdsServer)
-    srv.node = Node()
+        def reset_refusal(self):
+            return None
+
+    diag = Diagnostics(Node())
     with bounded():
-        resp = srv.handle(payload)
-    assert isinstance(resp, bytes) and len(resp) >= 2
-    assert resp[0] == 0x7F or (payload and resp[0] == payload[0] + 0x40)
+        resp = diag.handle(payload)
+        functional = diag.handle(payload, functional=True)
+    if resp is None:  # only a positive response may be suppressed, by the 0x80 bit
+        assert len(payload) >= 2 and payload[1] & 0x80
+    else:
+        assert isinstance(resp, bytes) and len(resp) >= 2
+        assert resp[0] == 0x7F or (payload and resp[0] == payload[0] + 0x40)
+    assert functional is None or functional[0] in (0x7F, 0x7E, 0x62)
 
 
 @FUZZ

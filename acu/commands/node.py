@@ -16,6 +16,7 @@ import can
 
 from can_replay.bus import add_bus_arguments, bus_config, open_bus
 from can_replay.node import FirmwareNode
+from can_replay.secoc import load_key
 from can_replay.uds import UdsServer
 from sensing.calibration import load_calibration
 
@@ -38,6 +39,18 @@ def register(sub) -> None:
         "--r160", action="store_true", help="EDR: also record UN R160 post-crash acceleration"
     )
     p.add_argument("--ready-file", metavar="FILE", help="touch FILE once listening (for scripts)")
+    p.add_argument(
+        "--secoc-key",
+        metavar="FILE",
+        help="accept only authenticated sample frames (ACC_SAMPLES_FD_AUTH) verified with the "
+        "AES-128 key in FILE (16 bytes or 32 hex digits); default: E2E-protected frames",
+    )
+    p.add_argument(
+        "--security-key",
+        metavar="FILE",
+        help="UDS SecurityAccess level-1 secret (16 bytes or 32 hex digits); default: the "
+        "published development secret",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,12 +65,16 @@ def run(args) -> int:
         from firmware_model.edr.storage import EdrStore
 
         recorder = Recorder(EdrStore(args.edr), cal, r160=args.r160)
-    node = FirmwareNode(bus, cal, args.belted, log=out, watch_timeouts=True, recorder=recorder)
+    key = load_key(args.secoc_key) if args.secoc_key else None
+    secret = load_key(args.security_key) if args.security_key else None
+    node = FirmwareNode(
+        bus, cal, args.belted, log=out, watch_timeouts=True, recorder=recorder, secoc_key=key
+    ).start()
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     notifier = can.Notifier(bus, [node], timeout=0.05)
-    node.uds = UdsServer(bus, notifier, node).start()
+    node.uds = UdsServer(bus, notifier, node, secret=secret).start()
     out.write(json.dumps({"event": "listening", "bus": {k: str(v) for k, v in cfg.items()}}) + "\n")
     out.flush()
     if args.ready_file:
@@ -73,9 +90,10 @@ def run(args) -> int:
                 break
     finally:
         node.uds.stop()
+        notifier.stop()  # stops the module thread too: from here this thread owns the module
+        node.stop()
         if recorder is not None:
             recorder.flush()
-        notifier.stop()
         summary = {
             "event": "summary",
             "result": node.result().to_json("node", None, "reference"),

@@ -76,6 +76,14 @@ class EventRecord:
         return bool(self.flags & flag)
 
     def pack(self) -> bytes:
+        """The stored bytes. :raises ValueError: a field outside its stored range (a bug in
+        the writer: the message names the struct error, never a silently wrapped value)."""
+        try:
+            return self._pack()
+        except struct.error as e:
+            raise ValueError(f"EDR record event {self.event_id}: field out of range: {e}") from e
+
+    def _pack(self) -> bytes:
         n = len(self.precrash_speed)
         pad = PRECRASH_MAX - n
         r = list(self.r160_accel_g) + [0] * (R160_POINTS - len(self.r160_accel_g))

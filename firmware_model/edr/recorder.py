@@ -263,9 +263,27 @@ class Recorder:
     def flush(self) -> None:
         """End of data (power down with energy reserve): finish a capture in progress."""
         cap = self.cap
+        self.cap = None  # first: a failed commit must not leave a capture behind
         if cap is not None and cap["triggered"]:
             self._commit(cap, cap["rec"].has(FLAG_DEPLOYMENT), complete=True)
-        self.cap = None
+
+    @property
+    def capturing(self) -> bool:
+        """An event is being captured (the module must not be reset now)."""
+        return self.cap is not None
+
+    def power_cycle(self) -> None:
+        """The module restarts: a capture in progress is finished from the energy reserve, then
+        everything in RAM (capture, pre-crash ring, time-zero window, event times) starts again,
+        so no sample index of the old power cycle meets one of the new (the engine's sample
+        count starts again at 0). The EDR memory persists."""
+        self.flush()
+        self.ring.clear()
+        self.event_starts = []
+        self.win = [0] * self.n20
+        self.win_i = 0
+        self.win_sum = 0
+        self.k = 0
 
 
 __all__ = ["SLOTS", "Recorder", "choose_slot"]

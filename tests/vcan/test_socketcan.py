@@ -14,7 +14,7 @@ import pytest
 
 from can_replay import codec
 from can_replay.inject import parse_inject
-from can_replay.node import FirmwareNode
+from can_replay.node import CONFIRM, FirmwareNode
 from can_replay.replayer import Replayer, sample_schedule
 from can_replay.session import ReplayOptions, replay_pulse
 from firmware_model.runner import run_pulse, sample_for_module, stream_of
@@ -151,18 +151,20 @@ def test_receive_buffer_overflow_is_counted(cal):
         node = FirmwareNode(rx, cal)
         while (m := rx.recv(0.2)) is not None:
             node.on_message_received(m)
-        # the sender goes on: the next frame reveals the gap (as it would in the module)
-        tx.send(
-            can.Message(
-                arbitration_id=codec.ID_SAMPLE,
-                is_extended_id=False,
-                data=codec.encode_sample(len(sched), len(sched), 0, 0),
+        # the sender goes on: the next frames reveal the gap (as they would in the module: a
+        # jump is taken after CONFIRM consistent frames)
+        for k in range(len(sched), len(sched) + CONFIRM):
+            tx.send(
+                can.Message(
+                    arbitration_id=codec.ID_SAMPLE,
+                    is_extended_id=False,
+                    data=codec.encode_sample(k, k, 0, 0),
+                )
             )
-        )
-        m = rx.recv(2.0)
-        node.on_message_received(m)
+            m = rx.recv(2.0)
+            node.on_message_received(m)
         lost = node.counts["frames_lost"]
-        got = node.counts["frames_received"]
+        got = node.counts["frames_received"] - (CONFIRM - 1)
     finally:
         rx.shutdown()
         tx.shutdown()

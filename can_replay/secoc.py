@@ -1,0 +1,98 @@
+"""Authenticated sample frames, in the manner of AUTOSAR SecOC (Secure Onboard Communication).
+
+Why: AUTOSAR E2E (profiles 2 and 5) protects against *faults* (corruption, loss, repetition,
+delay), not against an *attacker*: its data IDs are in the DBC and the CRC is public, so anyone on
+the bus can compute a valid frame. SecOC adds a message authentication code over a freshness
+value with a key shared by sender and receiver.
+
+The frame ``ACC_SAMPLES_FD_AUTH`` (0x082, CAN FD, 64 bytes, layout in ``acu.dbc``)::
+
+    bytes 0-1   E2E profile 5 CRC-16 (over bytes 2..57 and the data ID, as ACC_SAMPLES_FD)
+    byte  2     alive counter, bytes 3-4 sample counter, byte 5 NSamples (1..12)
+    bytes 6-53  12 x (AccelX, AccelY) int16
+    bytes 54-59 freshness value, 48 bit little endian: the frame's first sample as 0.5 ms ticks
+                since the Unix epoch on the sender's clock (a time-based freshness value)
+    bytes 60-63 MAC: AES-128 CMAC (NIST SP 800-38B) over data ID (2 bytes, big endian) and
+                bytes 0..59, truncated to its 32 most significant bits (SecOC's truncated MAC)
+
+Receiver rules (``Verifier``): the MAC must match (else ``mac_errors``); the freshness value must
+be strictly greater than the last one accepted and not older than ``FRESHNESS_WINDOW_S`` on the
+receiver's clock (else ``freshness_errors``): a recording replayed later, or the same frame sent
+twice, is rejected. The freshness check is the only place where the node reads a wall clock: it is
+a question of *when a frame was made*, not of the firmware's sample time, which stays the sample
+counter. A 32-bit MAC gives a forger one chance in 4.3e9 per frame.
+
+The CMAC is the ``cryptography`` package's (OpenSSL); nothing cryptographic is written here.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from cryptography.hazmat.primitives.ciphers import algorithms
+from cryptography.hazmat.primitives.cmac import CMAC
+
+from .errors import SecOCKeyError
+
+MAC_BYTES = 4
+FV_BYTES = 6
+TICKS_PER_S = 2000  # freshness ticks: 0.5 ms
+FRESHNESS_WINDOW_S = 2.0
+
+
+def load_key(path: str | Path) -> bytes:
+    """A 128-bit key from a file: 16 raw bytes, or 32 hexadecimal digits (whitespace ignored).
+
+    :raises SecOCKeyError: the file is missing, unreadable or not a 128-bit key
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as e:
+        raise SecOCKeyError(f"--secoc-key {path}: cannot read: {e.strerror or e}") from None
+    if len(raw) == 16:
+        return raw
+    text = raw.decode("ascii", errors="replace").strip().replace(" ", "")
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != 16:
+        raise SecOCKeyError(
+            f"--secoc-key {path}: expected 16 raw bytes or 32 hex digits (AES-128), "
+            f"found {len(raw)} bytes"
+        )
+    return key
+
+
+def mac(key: bytes, data_id: int, authentic: bytes) -> bytes:
+    """Truncated AES-128 CMAC over the data ID and the authentic part of the frame."""
+    c = CMAC(algorithms.AES(key))
+    c.update(data_id.to_bytes(2, "big") + authentic)
+    return c.finalize()[:MAC_BYTES]
+
+
+def now_ticks(clock=time.time) -> int:
+    return int(clock() * TICKS_PER_S)
+
+
+class Verifier:
+    """The receiving side's SecOC state: key, last accepted freshness value, error counts."""
+
+    def __init__(self, key: bytes, data_id: int, clock=time.time) -> None:
+        self.key = key
+        self.data_id = data_id
+        self.clock = clock
+        self.last_fv = -1
+
+    def check(self, frame: bytes) -> str | None:
+        """None when ``frame`` is authentic and fresh, else "mac" or "freshness"."""
+        n = len(frame) - MAC_BYTES
+        if mac(self.key, self.data_id, frame[:n]) != frame[n:]:
+            return "mac"
+        fv = int.from_bytes(frame[n - FV_BYTES : n], "little")
+        if fv <= self.last_fv or fv < now_ticks(self.clock) - FRESHNESS_WINDOW_S * TICKS_PER_S:
+            return "freshness"
+        self.last_fv = fv
+        return None
