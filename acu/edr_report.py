@@ -1,4 +1,11 @@
-"""The CDR-style report of an EDR image: text, JSON (``events``) and a self-contained HTML page."""
+"""The CDR-style report of an EDR image: text, JSON (``events``) and a self-contained HTML page.
+
+Every report lists the state of the header and of each slot (``valid``, ``corrupt copy``,
+``both copies corrupt``, ``only copy corrupt``, ``unsupported version``, ``erased``: see
+``firmware_model.edr.storage``), marks an event shown from a copy that may be older than an
+unreadable one, and says "DATA LOST" where a record cannot be read. Reading never writes.
+``exit_status`` gives ``acu edr show`` its status: 0 intact, 1 data lost.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +24,15 @@ from firmware_model.edr.record import (
     NOT_RECORDED,
     EventRecord,
 )
-from firmware_model.edr.storage import EdrStore
+from firmware_model.edr.storage import (
+    ERASED,
+    SLOT_STATES,
+    VALID,
+    CopyState,
+    Header,
+    analyse_image,
+    read_image_file,
+)
 from firmware_model.errors import EdrStorageError
 
 
@@ -69,20 +84,72 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
     }
 
 
+def _copy_json(i: int, c: CopyState) -> dict:
+    return {"copy": "AB"[i], "state": c.state, "seq": c.seq, "detail": c.detail}
+
+
 def image_report(path: str | Path) -> dict:
-    store = EdrStore(path)
-    image = store.read_image()
-    h = store.header(image)
-    slots = store.slots(image)
-    events = sorted((s.record for s in slots if s.record is not None), key=lambda r: r.event_id)
+    """The report of an image file, read-only (a missing file is an ``EdrStorageError``).
+
+    Besides the events: ``header`` and ``slots`` give every copy's state (``SLOT_STATES``);
+    an event carries ``slot``, ``copy`` and ``newest_copy`` (False: the slot's other copy is
+    unreadable and may be newer than what is shown); ``data_lost`` is True when a record cannot be
+    read or may not be the newest, and ``problems`` says so in words."""
+    image = read_image_file(path)
+    st = analyse_image(image, str(path))
+    h = st.header
+    slots, events, problems = [], [], []
+    for n, s in enumerate(st.slots, start=1):
+        slots.append(
+            {
+                "slot": n,
+                "state": s.state,
+                "copies": [_copy_json(i, c) for i, c in enumerate(s.copies)],
+                "shown_copy": None if s.copy < 0 else "AB"[s.copy],
+                "newest": s.newest,
+                "event_id": None if s.record is None else s.record.event_id,
+                "detail": s.detail,
+            }
+        )
+        if s.state not in (VALID, ERASED):
+            problems.append(f"slot {n}: {s.state}: {s.detail}")
+        if s.record is not None:
+            e = event_json(s.record)
+            e.update(slot=n, copy="AB"[s.copy], newest_copy=s.newest)
+            events.append(e)
+    if h.state not in (VALID, ERASED):
+        problems.append(f"header: {h.state}: {h.detail}")
+    events.sort(key=lambda e: e["event_id"])
+    known = any(c.state == VALID for c in h.copies)
     return {
         "image": str(path),
-        "events_seen": h.events_seen,
-        "events_not_recorded_memory_full": h.events_not_recorded_full,
-        "incomplete_copies": [s.incomplete_copies for s in slots],
-        "events": [event_json(r) for r in events],
+        "header": {
+            "state": h.state,
+            "copies": [_copy_json(i, c) for i, c in enumerate(h.copies)],
+            "newest": h.newest,
+            "detail": h.detail,
+        },
+        # unknown (None), not 0, when no header copy can be read
+        "events_seen": h.header.events_seen if known or h.state == ERASED else None,
+        "events_not_recorded_memory_full": (
+            h.header.events_not_recorded_full if known or h.state == ERASED else None
+        ),
+        "slots": slots,
+        "incomplete_copies": [s.incomplete_copies for s in st.slots],
+        "events": events,
+        "data_lost": st.data_lost,
+        "problems": problems,
         "data_limitations": LIMITATIONS,
     }
+
+
+def exit_status(rep: dict) -> int:
+    """``acu edr show``: 0 every record shown is the newest and nothing written is unreadable;
+    1 data lost (a slot whose record cannot be read, e.g. both copies of a locked deployment
+    record corrupt or of an unsupported version, or a record or the header shown from a copy that
+    may be older than an unreadable one). Errors reading the image (missing, wrong size, not an
+    EDR image, unsupported image version) are exit status 2, raised before any report."""
+    return 1 if rep["data_lost"] else 0
 
 
 LIMITATIONS = [
@@ -91,27 +158,108 @@ LIMITATIONS = [
     "Values after the end of the event + 30 ms are not recorded (shown as -).",
     "Pre-crash data come from the vehicle-signal frames the module received; in offline runs they are "
     "synthetic (cruising at the impact speed).",
-    "Records flagged incomplete were cut short (power loss before the end of the capture).",
+    "A record flagged incomplete holds what was written when the event triggered: the end-of-capture "
+    "write did not happen (power loss before the end of the capture) or, where the slot state says "
+    "so, its copy is unreadable.",
+    "Each slot holds two copies (A/B); a copy that fails its CRC is never shown. Where a slot's other "
+    "copy is unreadable, the copy shown may be an older write: the report says so.",
 ]
+
+
+def edr_snapshot(path: str | Path) -> Header | None:
+    """The image's header counts before a recording; None when there is no image yet."""
+    p = Path(path)
+    if not p.exists():
+        return None
+    return analyse_image(read_image_file(p), str(p)).header.header
+
+
+def recording_outcome(path: str | Path, before: Header | None) -> dict:
+    """What a recording did to the image at ``path`` (counts ``before`` from ``edr_snapshot``):
+    ``stored`` and a one-line ``message``. A full memory says the event was NOT recorded, rather
+    than "image written" as if it had been."""
+    st = analyse_image(read_image_file(path), str(path))
+    b = before or Header()
+    h = st.header.header
+    if h.events_not_recorded_full > b.events_not_recorded_full:
+        n = h.events_not_recorded_full - b.events_not_recorded_full
+        return {
+            "stored": False,
+            "message": f"EDR memory full: this event was NOT recorded (every slot holds a locked "
+            f"record); {path} counts {n} more event(s) not recorded "
+            f"({h.events_not_recorded_full} in all)",
+        }
+    new = [
+        (i, s.record)
+        for i, s in enumerate(st.slots, start=1)
+        if s.record is not None and s.record.event_id > b.events_seen
+    ]
+    if new:
+        i, r = max(new, key=lambda t: t[1].event_id)
+        over = ", overwriting the oldest non-deployment record" if r.has(FLAG_MEMORY_FULL) else ""
+        return {
+            "stored": True,
+            "message": f"EDR record written to {path} (slot {i}, event id {r.event_id}"
+            f"{over}; acu edr show {path})",
+        }
+    if h.events_seen > b.events_seen:
+        return {
+            "stored": False,
+            "message": f"EDR event counted in {path} but its record cannot be read back "
+            f"(acu edr show {path})",
+        }
+    return {
+        "stored": False,
+        "message": f"no EDR record: the event did not trigger the recorder (nothing added to {path})",
+    }
+
+
+def _fmt_count(v) -> str:
+    return "unknown" if v is None else str(v)
+
+
+def _event_status(e: dict) -> str:
+    if e["complete"]:
+        return "complete"
+    if not e["newest_copy"]:
+        return "INCOMPLETE (an earlier write; the slot's newer copy is unreadable)"
+    return "INCOMPLETE (the capture did not finish: power lost before its end)"
 
 
 def text_report(rep: dict) -> str:
     lines = [
-        f"EDR image {rep['image']}: {len(rep['events'])} record(s); events seen {rep['events_seen']}, "
-        f"not recorded (memory full) {rep['events_not_recorded_memory_full']}"
+        f"EDR image {rep['image']}: {len(rep['events'])} record(s); events seen "
+        f"{_fmt_count(rep['events_seen'])}, not recorded (memory full) "
+        f"{_fmt_count(rep['events_not_recorded_memory_full'])}"
     ]
+    hd = rep["header"]
+    lines.append(f"header: {hd['state']}" + (f" ({hd['detail']})" if hd["detail"] else ""))
+    for s in rep["slots"]:
+        what = f", event id {s['event_id']} from copy {s['shown_copy']}" if s["event_id"] else ""
+        lines.append(
+            f"slot {s['slot']}: {s['state']}{what}" + (f" ({s['detail']})" if s["detail"] else "")
+        )
+    if rep["data_lost"]:
+        lines.append("DATA LOST: " + "; ".join(rep["problems"]) + " (exit status 1)")
     for e in rep["events"]:
         f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
         lines.append(
-            f"\nEvent {e['event_number']} (id {e['event_id']}): {'DEPLOYMENT' if e['deployment'] else 'non-deployment'}"
-            f", {'locked' if e['locked'] else 'unlocked'}, {'complete' if e['complete'] else 'INCOMPLETE'}"
+            f"\nEvent {e['event_number']} (id {e['event_id']}, slot {e['slot']} copy {e['copy']}): "
+            f"{'DEPLOYMENT' if e['deployment'] else 'non-deployment'}"
+            f", {'locked' if e['locked'] else 'unlocked'}, {_event_status(e)}"
         )
+        if not e["newest_copy"]:
+            lines.append(
+                "  OLDER COPY: the slot's other copy is unreadable and may be newer; the values "
+                "below are those of this earlier write, not necessarily the final record"
+            )
         lines.append(
             f"  time to first stage {f(e['time_to_first_stage_ms'])} ms, second {f(e['time_to_second_stage_ms'])} ms, "
             f"pretensioner {f(e['time_to_pretensioner_ms'])} ms"
         )
+        so_far = "" if e["complete"] else " (so far: record incomplete)"
         lines.append(
-            f"  max delta-V {e['max_delta_v_long_kmh']:.1f} km/h at {e['time_max_delta_v_ms']:.1f} ms"
+            f"  max delta-V {e['max_delta_v_long_kmh']:.1f} km/h at {e['time_max_delta_v_ms']:.1f} ms{so_far}"
         )
         lines.append(
             "  delta-V (km/h) at 0..250 ms every 10 ms: "
@@ -129,17 +277,59 @@ def text_report(rep: dict) -> str:
     return "\n".join(lines)
 
 
+def _state_table(rep: dict) -> str:
+    rows = [("header", rep["header"]["state"], "", rep["header"]["detail"])]
+    for s in rep["slots"]:
+        rows.append(
+            (
+                f"slot {s['slot']}",
+                s["state"],
+                ""
+                if s["event_id"] is None
+                else f"event id {s['event_id']}, copy {s['shown_copy']}",
+                s["detail"],
+            )
+        )
+    body = "".join(
+        f"<tr class='{'' if st in (VALID, ERASED) else 'bad'}'><td>{html.escape(a)}</td>"
+        f"<td>{html.escape(st)}</td><td>{html.escape(c)}</td><td>{html.escape(d)}</td></tr>"
+        for a, st, c, d in rows
+    )
+    lost = (
+        "<p class='bad'><b>DATA LOST:</b> " + html.escape("; ".join(rep["problems"])) + "</p>"
+        if rep["data_lost"]
+        else ""
+    )
+    return (
+        "<h2>Image state</h2><table><tr><th>part</th><th>state</th><th>shown</th><th>detail</th></tr>"
+        + body
+        + "</table>"
+        + lost
+    )
+
+
 def html_report(rep: dict, path: str | Path) -> None:
     from acu.plots import plt
 
     parts = [
         f"<html><head><meta charset='utf-8'><title>EDR report</title><style>"
         "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}td,th{border:1px solid #999;padding:2px 6px}"
-        f"</style></head><body><h1>EDR report</h1><p>Image {html.escape(rep['image'])}; events seen {rep['events_seen']}; "
-        f"not recorded (memory full) {rep['events_not_recorded_memory_full']}</p>"
+        ".bad{color:#b00020;font-weight:bold}"
+        f"</style></head><body><h1>EDR report</h1><p>Image {html.escape(rep['image'])}; events seen "
+        f"{_fmt_count(rep['events_seen'])}; "
+        f"not recorded (memory full) {_fmt_count(rep['events_not_recorded_memory_full'])}</p>",
+        _state_table(rep),
     ]
     for e in rep["events"]:
-        parts.append(f"<h2>Event {e['event_number']} (id {e['event_id']})</h2>")
+        parts.append(
+            f"<h2>Event {e['event_number']} (id {e['event_id']}, slot {e['slot']} copy {e['copy']})</h2>"
+        )
+        if not e["newest_copy"]:
+            parts.append(
+                "<p class='bad'>OLDER COPY: the slot's other copy is unreadable and may be newer; "
+                "the values below are those of this earlier write, not necessarily the final "
+                "record.</p>"
+            )
         parts.append(
             "<h3>System status at the event</h3><table>"
             + "".join(
@@ -147,7 +337,7 @@ def html_report(rep: dict, path: str | Path) -> None:
                 for k, v in (
                     ("deployment", e["deployment"]),
                     ("locked", e["locked"]),
-                    ("complete file", e["complete"]),
+                    ("complete file", _event_status(e)),
                     ("multi-event", e["multi_event"]),
                     ("time from event 1 (ms)", e["time_from_event_1_ms"]),
                     ("belt driver at -1 s", e["belt_driver_buckled_at_minus_1s"]),
@@ -212,4 +402,14 @@ def html_report(rep: dict, path: str | Path) -> None:
     Path(path).write_text("".join(parts))
 
 
-__all__ = ["EdrStorageError", "event_json", "html_report", "image_report", "text_report"]
+__all__ = [
+    "SLOT_STATES",
+    "EdrStorageError",
+    "edr_snapshot",
+    "event_json",
+    "exit_status",
+    "html_report",
+    "image_report",
+    "recording_outcome",
+    "text_report",
+]

@@ -43,10 +43,27 @@ def bus_config(namespace: argparse.Namespace | None = None, **overrides) -> dict
                 cfg[key] = getattr(namespace, key)
         cfg.update(getattr(namespace, "bus_kwargs", None) or {})
     cfg.update({k: v for k, v in overrides.items() if v is not None})
+    _check_rates(cfg)
     if "interface" not in cfg and not _configured():
         cfg["interface"] = DEFAULT_INTERFACE
         cfg.setdefault("channel", DEFAULT_CHANNEL)
     return cfg
+
+
+BITRATE_RANGE = (5_000, 1_000_000)  # classic CAN (ISO 11898-1): 5 kbit/s .. 1 Mbit/s
+DATA_BITRATE_RANGE = (5_000, 8_000_000)  # CAN FD data phase: up to 8 Mbit/s in practice
+
+
+def _check_rates(cfg: dict) -> None:
+    """Bit rates are plausible integers (the virtual bus would take any number silently)."""
+    for key, (lo, hi) in (("bitrate", BITRATE_RANGE), ("data_bitrate", DATA_BITRATE_RANGE)):
+        v = cfg.get(key)
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise BusConfigError(
+                f"--{key.replace('_', '-')} {v}: must be an integer from {lo} to {hi} bit/s"
+            )
 
 
 def open_bus(**config) -> can.BusABC:

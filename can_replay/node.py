@@ -43,6 +43,11 @@ so a replay from a file, the virtual bus or vcan gives the same decision):
   samples between lost (the channel's timeout fault latches); ``STREAK_FAULT`` frames in a row
   out of sequence latch the ``stream`` fault. A stream the node cannot follow is never ignored
   silently.
+* *Start-up*: the first ``CONFIRM`` consistent frames after power-up define the stream and the
+  firmware's sample index (= the sample counter). Two payloads for one counter among them make
+  that sample invalid. A forged frame that precedes the legitimate first frame with the
+  counter just before it cannot be told from the stream's own start: without SecOC, the
+  start-up window is trusted as production modules trust their initialisation phase.
 * E2E alive counter: a repeat marks the sample stale (fed as invalid); a jump that the sample
   counter does not explain is a ``counter_errors``.
 
@@ -225,7 +230,10 @@ class FirmwareNode(can.Listener):
         self.last_rx_ts: float | None = None
         self._held: tuple | None = None  # (samples, rx_ts, stale, payload key)
         self._cand: list[tuple] = []  # frames of a candidate jump: (samples, rx_ts)
-        self._streak = 0  # sample frames in a row that were not in sequence
+        self._streak = 0  # new candidates in a row (frames consistent with nothing before)
+        self._unsequenced = 0  # sample frames in a row that were not in sequence
+        self._presync: dict[int, tuple[int, int]] = {}  # before the first sync: counter -> x, y
+        self._presync_conflicts: set[int] = set()
         self._hist: list[tuple | None] = [None] * RECENT  # counter & 63 -> (counter, x, y)
         self._invalid_next = 0
         self._conflict_score = 0
@@ -442,7 +450,7 @@ class FirmwareNode(can.Listener):
         E = self.expected_counter
         delta = None if E is None else _signed16(c - E)
         if delta == 0:
-            self._streak = 0
+            self._streak = self._unsequenced = 0
             if self._cand:
                 self.counts["outliers"] += len(self._cand)
                 self._cand = []
@@ -452,24 +460,35 @@ class FirmwareNode(can.Listener):
             self._behind(frames)
             return
         # a jump (or the first frame since power-up): a candidate until confirmed
-        self._streak += 1
-        if self._streak >= STREAK_FAULT and self.stream_fault is None:
+        if E is None:  # before the first sync: remember payloads, to see two for one counter
+            for f in frames:
+                seen = self._presync.setdefault(f.counter, (f.x, f.y))
+                if seen != (f.x, f.y):
+                    self._presync_conflicts.add(f.counter)
+                    self.counts["conflicts"] += 1
+            if len(self._presync) > RECENT:
+                self._presync.clear()
+        self._unsequenced += 1
+        if self._unsequenced >= STREAK_FAULT and self.stream_fault is None:
             self.stream_fault = "sequence"
-            log.warning("%d sample frames in a row out of sequence: stream fault", self._streak)
+            log.warning("%d sample frames in a row out of sequence: stream fault", STREAK_FAULT)
         cand = self._cand
         if cand and cand[-1][0][-1].counter + 1 & 0xFFFF == c:
             cand.append((frames, rx_ts))
         else:
             self.counts["outliers"] += len(cand)
             self._cand = cand = [(frames, rx_ts)]
+            self._streak += 1  # one more frame consistent with nothing before it
         if len(cand) < CONFIRM:
             if self._streak >= CONFIRM and (E is None or 0 < _signed16(c - E) <= 0x7FFF - RECENT):
                 # frames go on arriving, none in sequence and none consistent with the one
                 # before (say, every other frame lost): the stream is where the last one is
                 self._cand = []
+                self._streak = 0
                 self._resync([(frames, rx_ts)], authenticated)
             return
         self._cand = []
+        self._streak = 0
         head = cand[0][0][0].counter
         if E is not None:
             jump = _signed16(head - E)
@@ -486,6 +505,10 @@ class FirmwareNode(can.Listener):
         rx_ts = cand[0][1]
         self._feed_held()
         E = self.expected_counter
+        if E is None and self.engine.k == 0:
+            # the first sync since power-up: the firmware's sample index is the stream's sample
+            # counter, so times agree with the sender's whichever frames came first
+            self.engine.k = head
         if E is not None:
             jump = _signed16(head - E)
             if 0 < jump <= 0x7FFF - RECENT:
@@ -497,8 +520,10 @@ class FirmwareNode(can.Listener):
                 self.counts["restarts"] += 1
         self.expected_counter = head
         self.last_alive = None
+        doubtful = self._presync_conflicts
         for fr, ts in cand:
-            self._accept(fr, ts, authenticated)
+            self._accept(fr, ts, authenticated, invalid=any(f.counter in doubtful for f in fr))
+        self._presync, self._presync_conflicts = {}, set()
 
     def _restart_like(self, c: int, rx_ts: float) -> bool:
         return (
@@ -517,15 +542,16 @@ class FirmwareNode(can.Listener):
                 if (h[1], h[2]) != (f.x, f.y):
                     conflict = True
         if conflict:
-            self._conflict()
+            self._conflict(mark_next=True)  # the sample was fed already: distrust the next
         elif known:
             self.counts["repeated"] += 1
         else:
             self.counts["out_of_order"] += 1
 
-    def _conflict(self) -> None:
+    def _conflict(self, mark_next: bool) -> None:
         self.counts["conflicts"] += 1
-        self._invalid_next = 1
+        if mark_next:
+            self._invalid_next = 1
         self._conflict_score += CONFLICT_UP
         if self._conflict_score >= CONFLICT_LIMIT and self.stream_fault is None:
             self.stream_fault = "conflict"
@@ -540,9 +566,11 @@ class FirmwareNode(can.Listener):
         else:
             # two payloads for one counter before either was fed: feed neither
             self._held = (held, self._held[1], True)
-            self._conflict()
+            self._conflict(mark_next=False)
 
-    def _accept(self, frames: list, rx_ts: float, authenticated: bool) -> None:
+    def _accept(
+        self, frames: list, rx_ts: float, authenticated: bool, invalid: bool = False
+    ) -> None:
         """An in-sequence frame: alive-counter check, then held (or fed, if authenticated)."""
         first = frames[0]
         stale = self.last_alive is not None and first.alive == self.last_alive
@@ -559,9 +587,9 @@ class FirmwareNode(can.Listener):
         self.expected_counter = (frames[-1].counter + 1) & 0xFFFF
         self._feed_held()
         if authenticated:
-            self._feed(frames, rx_ts, stale)
+            self._feed(frames, rx_ts, stale or invalid)
         else:
-            self._held = (frames, rx_ts, stale)
+            self._held = (frames, rx_ts, stale or invalid)
 
     def _feed_held(self) -> None:
         if self._held is not None:

@@ -2,23 +2,48 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from .conditioning import condition
-from .errors import PulseFormatError, UnknownPulseError
+from .errors import InputOptionError, PulseFormatError, UnknownPulseError
 from .io import load_pulse
 from .kinematics import delta_v, dynamic_crush, occupant_displacement, required_time_to_fire
 from .library import LIBRARY, library_pulse
 from .pulse import Pulse
 
 
-def get_pulse(spec: str | Path, **options) -> Pulse:
-    """A library name (``frontal-30mph``) or a path to a crash-test file."""
+def get_pulse(
+    spec: str | Path,
+    *,
+    channel: str | Sequence[str] | None = None,
+    as_axis: str | Sequence[str] | None = None,
+    units: str | None = None,
+    polarity: str | None = None,
+    **options,
+) -> Pulse:
+    """A library name (``frontal-30mph``) or a path to a crash-test file.
+
+    ``channel``/``as_axis``/``units``/``polarity`` say how to read a file (``--channel``,
+    ``--as-axis``, ``--units``, ``--polarity``; see ``sensing.io.load_pulse``); a library pulse
+    has nothing to map, and is an error with any of them.
+    """
     s = str(spec)
+    given = {
+        k: v
+        for k, v in dict(channel=channel, as_axis=as_axis, units=units, polarity=polarity).items()
+        if v not in (None, [], ())
+    }
     if s in LIBRARY:
+        if given:
+            opts = ", ".join("--" + k.replace("_", "-") for k in given)
+            raise InputOptionError(
+                f"{opts}: only for a crash-test file, not the library pulse {s!r}"
+            )
         return library_pulse(s, **options)
+    options.update(given)
     p = Path(s)
     if p.exists():
         return load_pulse(p, **options)
@@ -51,6 +76,13 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
         "expected": pulse.meta.expected,
         "cfc": cfc,
         "polarity_inverted": pulse.meta.polarity_inverted,
+        # which of the file's channels feeds each module input, and who said so
+        "axis": {
+            "file_axis": pulse.meta.axis,
+            "channels": dict(zip(pulse.channel_names, pulse.meta.source_channels, strict=False)),
+            "source": pulse.meta.axis_source,
+        },
+        "input_notes": list(pulse.meta.notes),
         "peak_g": float(a[k_peak]),
         "t_peak_ms": 1000.0 * k_peak / fs,
         "delta_v_max_kmh": float(dv[k_dv] * 3.6),

@@ -63,6 +63,10 @@ class Wakeup:
 
 
 MWA_BREAKPOINTS_KMH = (0.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0)
+MWA_MAX_POINTS = 32
+# 1 km/h: Part 563's delta-V resolution, and above the coarsest module's delta-V count (0.55 km/h
+# at 500 Hz, 8 bit, 1000 g)
+MWA_MIN_STEP_KMH = 1.0
 
 
 @dataclass(frozen=True)
@@ -226,6 +230,8 @@ _RANGES = {
     "wakeup.quiet_g": (0.0, 20.0),
     "wakeup.quiet_ms": (1.0, 500.0),
     "mwa.window_ms": (1.0, 50.0),
+    # delta-V points of the MWA table: 0 (at rest) up to 200 km/h, beyond any crash's delta-V
+    "mwa.dv_breakpoints_kmh": (0.0, 200.0),
     "few.window_ms": (2.0, 64.0),
     "few.n_terms": (1, 8),
     "sts.window_ms": (0.5, 50.0),
@@ -244,7 +250,6 @@ _RANGES = {
 _THRESHOLD_RANGES = {
     # 40 g: a threshold above what any crash averages over a window is a switch-off, not a threshold
     "mwa_table_g": (0.5, 40.0),
-    "dv_breakpoints_kmh": (0.0, 200.0),
     "red_slope_g": (0.0, 40.0),
     "red_e0_j_per_kg": (0.01, 50.0),
     "few_prd_kw_per_kg_s": (0.1, 10_000.0),
@@ -271,7 +276,10 @@ def _coerce(key: str, value, default):
     if isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise CalibrationError(key, f"must be a number, got {value!r}")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an int beyond any float (from a dict; TOML caps at 64 bits)
+            raise CalibrationError(key, f"must be finite, got {value!r}") from None
         if v != v or v in (float("inf"), float("-inf")):
             raise CalibrationError(key, "must be finite")
         return v
@@ -284,6 +292,12 @@ def _coerce(key: str, value, default):
             raise CalibrationError(key, f"must be a string, got {value!r}")
         return value
     raise CalibrationError(key, "unsupported type")  # pragma: no cover
+
+
+def _numeric(default) -> bool:
+    if isinstance(default, tuple):
+        return True
+    return isinstance(default, int | float) and not isinstance(default, bool)
 
 
 def _section(cls, data, prefix: str, ranges: dict):
@@ -299,8 +313,13 @@ def _section(cls, data, prefix: str, ranges: dict):
         key = f"{prefix}.{name}"
         if name not in data:
             raise CalibrationError(key, "missing")
-        v = _coerce(key, data[name], getattr(defaults, name))
+        default = getattr(defaults, name)
+        v = _coerce(key, data[name], default)
         lo_hi = ranges.get(key) or ranges.get(name)
+        if lo_hi is None and _numeric(default):
+            # every number must have a range: a field without one is never checked (that is how
+            # mwa.dv_breakpoints_kmh went unchecked); fail here rather than accept anything
+            raise CalibrationError(key, "no range defined for this numeric key (a bug)")
         for item in v if isinstance(v, tuple) else (v,):
             if lo_hi and not (lo_hi[0] <= item <= lo_hi[1]):
                 raise CalibrationError(key, f"{item} is outside {lo_hi[0]} .. {lo_hi[1]}")
@@ -334,8 +353,17 @@ def calibration_from_dict(data: dict) -> Calibration:
         kw[belt] = _section(Thresholds, th[belt], f"thresholds.{belt}", _THRESHOLD_RANGES)
     cal = Calibration(**kw)
     bp = cal.mwa.dv_breakpoints_kmh
+    if len(bp) > MWA_MAX_POINTS:
+        raise CalibrationError(
+            "mwa.dv_breakpoints_kmh", f"{len(bp)} points; at most {MWA_MAX_POINTS}"
+        )
     if any(b2 <= b1 for b1, b2 in zip(bp, bp[1:], strict=False)):
         raise CalibrationError("mwa.dv_breakpoints_kmh", "must increase strictly")
+    if any(b2 - b1 < MWA_MIN_STEP_KMH for b1, b2 in zip(bp, bp[1:], strict=False)):
+        # closer points fall on one integer delta-V count in the firmware (a zero-width segment)
+        raise CalibrationError(
+            "mwa.dv_breakpoints_kmh", f"points must be at least {MWA_MIN_STEP_KMH} km/h apart"
+        )
     for belt in BELTS:
         if len(getattr(cal, belt).mwa_table_g) != len(bp):
             raise CalibrationError(
@@ -343,6 +371,12 @@ def calibration_from_dict(data: dict) -> Calibration:
             )
     if cal.few.window_ms * cal.module.fs_hz / 1000.0 < 2 * cal.few.n_terms:
         raise CalibrationError("few.window_ms", "window holds too few samples for n_terms")
+    if not any(getattr(cal, p).enabled for p in CRASH_PATHS):
+        # a module that can never deploy; Calibration.only_paths() still builds one for studies
+        raise CalibrationError(
+            ", ".join(f"{p}.enabled" for p in CRASH_PATHS),
+            "every crash path is disabled: the module could never deploy; enable at least one",
+        )
     return cal
 
 

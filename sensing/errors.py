@@ -38,3 +38,24 @@ class UnknownPulseError(AcuError, KeyError):
 
     def __str__(self) -> str:  # KeyError quotes its argument; keep the message readable
         return str(self.args[0]) if self.args else "unknown pulse"
+
+
+class PulseAxisError(PulseFormatError):
+    """A file's channels do not give the module the axis it needs (no X channel, two X channels,
+    or a ``--channel``/``--as-axis`` mapping that does not fit the file). Lists the channels."""
+
+
+class PulsePlausibilityError(PulseFormatError):
+    """Samples that read cleanly but cannot be a vehicle crash pulse as stated: beyond the
+    physical bound of a vehicle accelerometer, a crash-sized velocity gain (wrong polarity),
+    or a severity no vehicle reaches (wrong units). Says which option fixes it."""
+
+
+class InputOptionError(AcuError, ValueError):
+    """An input option (``--channel``, ``--as-axis``, ``--units``, ``--polarity``) that cannot
+    apply. Names the option."""
+
+
+class FilterSpecError(AcuError, ValueError):
+    """A filter that cannot be built: a CFC that is not positive and finite, or not realisable
+    at the sample rate (J211 needs the sample rate well above the class)."""

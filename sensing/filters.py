@@ -23,7 +23,7 @@ import math
 import numpy as np
 from scipy import optimize, signal
 
-from .errors import PulseDataError
+from .errors import FilterSpecError, PulseDataError
 
 CFC_CLASSES = (60, 180, 600, 1000)
 STANDARDS = ("J211", "ISO6487")
@@ -42,13 +42,15 @@ def cfc_coefficients(fs_hz: float, cfc: float, standard: str = "J211") -> tuple[
     """Return (a0, a1, a2, b1, b2) of one pass of the CFC filter at sample rate ``fs_hz``."""
     if standard not in STANDARDS:
         raise ValueError(f"standard must be one of {STANDARDS}, got {standard!r}")
-    if not (cfc > 0 and fs_hz > 0):
-        raise ValueError("cfc and fs_hz must be positive")
+    if not (math.isfinite(cfc) and math.isfinite(fs_hz) and cfc > 0 and fs_hz > 0):
+        raise FilterSpecError(f"CFC {cfc} at {fs_hz} Hz: the class and the rate must be positive")
     factor = 2.0775 if standard == "J211" else 1.25 * 5.0 / 3.0
     wd = 2.0 * math.pi * cfc * factor
+    if not math.isfinite(wd) or wd / fs_hz >= math.pi:
+        raise FilterSpecError(f"CFC{cfc:g} is not realisable at {fs_hz:g} Hz (fs too low)")
     wa = math.tan(wd / fs_hz / 2.0)
     if wa <= 0 or not math.isfinite(wa) or wd / fs_hz >= math.pi:
-        raise ValueError(f"CFC{cfc} is not realisable at {fs_hz} Hz (fs too low)")
+        raise FilterSpecError(f"CFC{cfc:g} is not realisable at {fs_hz:g} Hz (fs too low)")
     d = 1.0 + math.sqrt(2.0) * wa + wa * wa
     a0 = wa * wa / d
     b1 = -2.0 * (wa * wa - 1.0) / d

@@ -32,6 +32,11 @@ class PulseMeta:
     polarity_inverted: bool = False
     units_in: str = "g"
     notes: tuple[str, ...] = ()
+    # the file's own name for each channel of the pulse (CSV header, EV5 curve, MME code, TDMS
+    # group/channel), parallel to ``Pulse.channel_names``; empty for generated pulses
+    source_channels: tuple[str, ...] = ()
+    # "file" when each axis comes from the file itself, "user" when --as-axis mapped one
+    axis_source: str = "file"
 
     def __post_init__(self) -> None:
         if self.expected is not None and self.expected not in EXPECTED_CLASSES:
@@ -69,6 +74,12 @@ class Pulse:
             raise PulseDataError(f"{self.meta.name}: non-finite acceleration at sample {bad}")
         if not (np.isfinite(self.fs_hz) and self.fs_hz > 0):
             raise PulseDataError(f"{self.meta.name}: sample rate must be > 0, got {self.fs_hz}")
+        if "x" in self.channel_names and self.channel_names[0] != "x":
+            # the firmware feeds channel 0 to its X input: an X channel anywhere else would
+            # silently put another axis on it
+            raise PulseDataError(
+                f"{self.meta.name}: channel 'x' must come first (names {self.channel_names})"
+            )
         if not 0 <= self.t0_index < a.shape[1]:
             raise PulseDataError(f"{self.meta.name}: t0_index {self.t0_index} outside the data")
         a.setflags(write=False)
@@ -97,8 +108,9 @@ class Pulse:
 
     @property
     def x_g(self) -> np.ndarray:
-        """Longitudinal channel (the first one), g, deceleration positive."""
-        return self.accel_g[0]
+        """Longitudinal channel, g, deceleration positive. Only a channel named 'x' is
+        longitudinal: a pulse without one raises rather than hand another axis to the X input."""
+        return self.channel("x")
 
     @property
     def y_g(self) -> np.ndarray | None:

@@ -305,8 +305,9 @@ def test_f03_secoc_rejects_spoofed_forged_and_replayed_frames(cal, tmp_path, ref
 
 def test_f03_secoc_over_the_virtual_bus_with_the_cli(cal, tmp_path, acu_json, ref):
     k, _ = _key(tmp_path)
-    out = acu_json("replay", "frontal-30mph", "--fast", "--json", "--channel", "secoc",
-                   "--secoc-key", str(k))
+    out = acu_json(
+        "replay", "frontal-30mph", "--fast", "--json", "--channel", "secoc", "--secoc-key", str(k)
+    )
     assert out["deployed"] and out["ttf_ms"] == ref["frontal-30mph"].ttf_ms
     assert out["can"]["secoc"] and out["can"]["node"]["mac_errors"] == 0
 
@@ -338,8 +339,9 @@ def test_f04_fd_flag_and_remote_frames_are_format_errors(cal):
     node, _ = _node(cal)
     m = sample_msg(0, 0)
     m.is_fd = True
-    r = can.Message(arbitration_id=codec.ID_SAMPLE, is_remote_frame=True, dlc=8,
-                    is_extended_id=False)
+    r = can.Message(
+        arbitration_id=codec.ID_SAMPLE, is_remote_frame=True, dlc=8, is_extended_id=False
+    )
     feed(node, [m, r])
     assert node.counts["format_errors"] == 2 and node.counts["samples_fed"] == 0
 
@@ -473,8 +475,13 @@ def test_f06_injection_with_fd_is_applied_not_ignored(cal):
         library_pulse("frontal-30mph"),
         cal,
         {"interface": "virtual", "channel": "f06fd", "fd": True},
-        ReplayOptions(realtime=False, fd=True, inject=__import__(
-            "can_replay.inject", fromlist=["parse_inject"]).parse_inject("drop=20,at=2")),
+        ReplayOptions(
+            realtime=False,
+            fd=True,
+            inject=__import__("can_replay.inject", fromlist=["parse_inject"]).parse_inject(
+                "drop=20,at=2"
+            ),
+        ),
     )
     assert out["can"]["frames_lost"] >= 14 and not out["deployed"]
     assert any(f["fault"] == "timeout" for f in out["faults"])
@@ -512,6 +519,9 @@ def _attacked(draw, name: str, cal):
     for block in range(0, s.n_samples, per_10ms):
         if draw(st.booleans()):
             slots.add(block + draw(st.integers(0, per_10ms - 1)))
+    # the start-up window (the first CONFIRM frames define the stream) is trusted, as the node's
+    # docstring states: a frame forged just before the stream's first one cannot be told apart
+    slots = {s_ for s_ in slots if s_ > CONFIRM}
     for m in msgs:
         if m.arbitration_id == codec.ID_SAMPLE:
             if sample_i in slots:

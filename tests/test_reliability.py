@@ -20,8 +20,11 @@ def test_campaign_short_form(tmp_path):
     rows = [
         line
         for line in table.splitlines()
-        if line.startswith("| ") and not line.startswith("| category")
+        if line.startswith("| ") and not line.startswith(("| category", "| area"))
     ]
     assert len(rows) >= 20 and all(line.rstrip().endswith("| ok |") for line in rows)
     for category in ("fuzz", "bus", "sensor", "soak", "power loss"):
         assert any(line.startswith(f"| {category} |") for line in rows), category
+    assert "## Hostile inputs" in table  # issue 12: every probe ran, and its outcome is ok
+    for area in ("uds", "options", "files", "specs", "edr"):
+        assert any(line.startswith(f"| {area} |") for line in rows), area

@@ -24,6 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
 
 import can  # noqa: E402
 import numpy as np  # noqa: E402
@@ -172,7 +173,7 @@ def bus_faults(repeat: int) -> None:
                     is_extended_id=False,
                 )
             )
-        r = node.result(sp.t0_index)
+        r = node.result(start + sp.t0_index)  # the firmware's index is the sample counter
         ok += r.ttf_ms == ref.ttf_ms and node.counts["frames_lost"] == 0
     row("bus", "sample and alive counters wrap mid-crash: decision unchanged", repeat, ok)
     # wrong DLC, bus error frames, foreign-ID flood
@@ -499,7 +500,37 @@ def write_table(path: Path, args, extra: dict) -> None:
     ]
     if extra.get("soak"):
         lines += ["Soak details: `" + json.dumps(extra["soak"]) + "`", ""]
+    lines += hostile_section(extra.get("hostile", []))
     path.write_text("\n".join(lines))
+
+
+HOSTILE_HEADING = "## Hostile inputs"
+
+
+def hostile_section(rows: list[dict]) -> list[str]:
+    lines = [
+        HOSTILE_HEADING,
+        "",
+        "Each probe is one worst case of an input class (issue 12), run for real by",
+        "`tools/hostile.py`; the outcome is what a user sees. The suite's property tests",
+        "(`tests/test_hostile_*.py`) cover the classes around these examples.",
+        "",
+        "| area | probe | wanted | outcome | result |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['area']} | {r['probe']} | {r['wanted']} | {r['outcome']} | "
+            f"{'ok' if r['ok'] else 'FAIL'} |"
+        )
+    return [*lines, ""]
+
+
+def hostile_only(out: Path, rows: list[dict]) -> None:
+    """Replace the hostile-inputs section of an existing report (the rest is kept)."""
+    text = out.read_text() if out.exists() else "# Reliability campaign\n\n"
+    head = text.split(HOSTILE_HEADING)[0].rstrip("\n") + "\n\n"
+    out.write_text(head + "\n".join(hostile_section(rows)))
 
 
 def main(argv=None) -> int:
@@ -508,21 +539,34 @@ def main(argv=None) -> int:
     ap.add_argument("--soak-minutes", type=float, default=10.0)
     ap.add_argument("--kills", type=int, default=200)
     ap.add_argument("--out", default=str(ROOT / "docs" / "reliability.md"))
+    ap.add_argument(
+        "--hostile-only",
+        action="store_true",
+        help="run only the hostile-inputs probes and replace that section of --out",
+    )
     args = ap.parse_args(argv)
     import tempfile
 
+    from hostile import run_all
+
     tmp = Path(tempfile.mkdtemp())
+    hostile_rows = run_all(tmp)
+    out = Path(args.out)
+    if args.hostile_only:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        hostile_only(out, hostile_rows)
+        print("\n".join(hostile_section(hostile_rows)))
+        return 0 if all(r["ok"] for r in hostile_rows) else 1
     repeat = 1 if args.short else 3
     fuzz(100 if args.short else 2000, tmp)
     bus_faults(repeat)
     sensor_faults(repeat)
     s = soak(10.0 if args.short else args.soak_minutes * 60)
     power_loss(10 if args.short else args.kills, tmp)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_table(out, args, {"soak": s})
+    write_table(out, args, {"soak": s, "hostile": hostile_rows})
     print(out.read_text())
-    return 0 if all(r["ok"] for r in ROWS) else 1
+    return 0 if all(r["ok"] for r in ROWS + hostile_rows) else 1
 
 
 if __name__ == "__main__":

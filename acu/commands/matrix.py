@@ -1,11 +1,15 @@
 """``acu matrix [SPEC]``: a must-fire / must-not-fire matrix with a verdict per case.
-Exit status 0 only when nothing failed (late, missed, inadvertent)."""
+
+Exit status: 0 nothing failed; 1 a verdict failed (late, missed, inadvertent); 2 bad input or
+environment (a spec or calibration error naming the key, a bad option, Dask missing or the
+scheduler unreachable, an ``--out`` folder that cannot be written)."""
 
 from __future__ import annotations
 
 import json
 import sys
 
+from acu.matrix import options
 from acu.matrix.report import write_reports
 from acu.matrix.run import resolve_calibration, run_matrix, summary
 from acu.matrix.spec import load_spec
@@ -22,8 +26,17 @@ def register(sub) -> None:
         "--over-can", action="store_true", help="through the replayer and node on a CAN bus"
     )
     add_bus_arguments(p)
-    p.add_argument("--workers", type=int, default=1, help="local worker processes")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument(
+        "--workers",
+        type=options.workers,
+        default=1,
+        help=f"local worker processes, 1 .. {options.MAX_WORKERS}",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler, e.g. tcp://host:8786 (needs pip install acu-emulator[dask])",
+    )
     p.add_argument("--out", metavar="DIR", help="write JSON, Markdown, HTML and JUnit reports here")
     p.add_argument("--no-figures", action="store_true", help="HTML without figures (faster)")
     p.add_argument("--json", action="store_true")

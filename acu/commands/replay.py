@@ -4,13 +4,15 @@ virtual bus by default; ``--no-node`` to drive an ``acu node`` in another proces
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 from can_replay.bus import add_bus_arguments, bus_config
 from can_replay.inject import parse_inject
+from can_replay.secoc import load_key
 from can_replay.session import ReplayOptions, replay_log, replay_pulse
-from sensing.analysis import get_pulse
 from sensing.calibration import load_calibration
+from sensing.io import classify_replay_input
+
+from .run import add_input_arguments, load_input_pulse
 
 LOG_SUFFIXES = (".blf", ".asc", ".trc", ".log", ".csv", ".mf4")
 
@@ -46,14 +48,24 @@ def register(sub) -> None:
     p.add_argument("--belted", action="store_true")
     p.add_argument("--json", action="store_true")
     p.add_argument("--edr-out", metavar="IMAGE", help="write the node's EDR memory image")
+    p.add_argument(
+        "--secoc-key",
+        metavar="FILE",
+        help="authenticated sample frames (SecOC-style AES-128 CMAC and freshness value, CAN FD): "
+        "the sender signs and the node verifies with the 128-bit key in FILE (16 bytes or 32 hex "
+        "digits); default: unauthenticated frames",
+    )
+    add_input_arguments(p, channel_flags=("--input-channel",))  # -c/--channel is the bus's
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     cal = load_calibration(args.calibration)
     cfg = bus_config(args)
-    if Path(args.pulse).suffix.lower() in LOG_SUFFIXES and Path(args.pulse).exists():
-        out = replay_log(args.pulse, cfg, cal, realtime=not args.fast)
+    key = load_key(args.secoc_key) if args.secoc_key else None
+    # by content, not suffix: a .csv may be a pulse or a python-can log
+    if classify_replay_input(args.pulse) == "log":
+        out = replay_log(args.pulse, cfg, cal, realtime=not args.fast, secoc_key=key)
     else:
         opts = ReplayOptions(
             realtime=not args.fast,
@@ -65,8 +77,12 @@ def run(args) -> int:
             log_path=args.log,
             node=not args.no_node,
             edr_out=args.edr_out,
+            secoc_key=key,
         )
-        out = replay_pulse(get_pulse(args.pulse), cal, cfg, opts, belted=args.belted)
+        pulse = load_input_pulse(
+            args, "replay", read_as="taken as a crash-pulse file by its content, not a CAN log"
+        )
+        out = replay_pulse(pulse, cal, cfg, opts, belted=args.belted)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
         return 0
@@ -81,8 +97,8 @@ def run(args) -> int:
         f"received {c.get('frames_received')}, lost {c.get('frames_lost')}, CRC errors {c.get('crc_errors')}, "
         f"counter errors {c.get('counter_errors')}"
     )
-    lat = c["lateness_us"]
-    if lat["p50"] is not None:  # paced replay only: --fast sends as fast as the bus takes
+    lat = c.get("lateness_us") or {}
+    if lat.get("p50") is not None:  # paced replay only: --fast sends as fast as the bus takes
         print(
             f"  send lateness p50/p99/max {lat['p50']}/{lat['p99']}/{lat['max']} us; "
             f"decision latency p99 {c['decision_latency_us'].get('p99')} us"

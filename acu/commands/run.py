@@ -3,10 +3,75 @@
 from __future__ import annotations
 
 import json
+import sys
 
 from firmware_model.runner import ENGINES, run_pulse, write_trace_csv
 from sensing.analysis import get_pulse
 from sensing.calibration import load_calibration
+from sensing.errors import PulseFormatError
+from sensing.io import reporting_warnings
+from sensing.io.common import AXES, POLARITIES
+
+
+def add_input_arguments(
+    p, channel_flags: tuple[str, ...] = ("--channel", "--input-channel")
+) -> None:
+    """How a crash-test file is read: shared by ``run``, ``show`` and ``replay`` (where
+    ``--channel`` is python-can's bus channel, so only ``--input-channel`` names a file's)."""
+    g = p.add_argument_group("input file")
+    g.add_argument(
+        *channel_flags,
+        dest="input_channel",
+        metavar="NAME",
+        action="append",
+        help="the file's channel to use (CSV column, EV5 curve, MME code, TDMS group/channel); "
+        "pair with --as-axis to map it (repeat both for X and Y)",
+    )
+    g.add_argument(
+        "--as-axis",
+        choices=AXES,
+        action="append",
+        help="run the --channel as the module's X (or Y) input whatever axis the file gives it",
+    )
+    g.add_argument(
+        "--units",
+        metavar="UNIT",
+        help="units of the acceleration when the file does not say (g, m/s^2)",
+    )
+    g.add_argument(
+        "--polarity",
+        choices=POLARITIES,
+        help="j211: the file records deceleration as negative X (NHTSA, DIAdem, asammdf); "
+        "decel-positive: as the project (default: what the format records)",
+    )
+
+
+def load_input_pulse(args, command: str, read_as: str | None = None):
+    """``get_pulse`` with the input options, showing the importers' warnings on stderr.
+    ``read_as`` is added to a file error, to say how the file was taken (``acu replay``)."""
+    show = lambda m: print(f"acu {command}: warning: {m}", file=sys.stderr)  # noqa: E731
+    try:
+        with reporting_warnings(show):
+            return get_pulse(
+                args.pulse,
+                channel=getattr(args, "input_channel", None),
+                as_axis=getattr(args, "as_axis", None),
+                units=getattr(args, "units", None),
+                polarity=getattr(args, "polarity", None),
+            )
+    except PulseFormatError as e:
+        if read_as:
+            e.args = (f"{e} ({read_as})",)
+        raise
+
+
+def input_line(pulse) -> str | None:
+    """One line on how the input was read, when it is not the file's plain X in g."""
+    m = pulse.meta
+    said = [n for n in m.notes if "mapped to" in n or "converted to g" in n or "--polarity" in n]
+    if not said:
+        return None
+    return "  input: " + "; ".join(said)
 
 
 def register(sub) -> None:
@@ -38,19 +103,22 @@ def register(sub) -> None:
         default="part563",
         help="EDR pre-crash buffer: 5 s at 2 Hz, or 20 s at 10 Hz (2024 amendment)",
     )
+    add_input_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     cal = load_calibration(args.calibration)
-    pulse = get_pulse(args.pulse)
+    pulse = load_input_pulse(args, "run")
     r = run_pulse(pulse, cal, belted=args.belted, engine=args.engine, trace=bool(args.trace))
     if args.trace:
         write_trace_csv(r, args.trace)
     if args.edr_out:
+        from acu.edr_report import edr_snapshot, recording_outcome
         from firmware_model.edr import EdrStore
         from firmware_model.runner import record_pulse
 
+        edr_before = edr_snapshot(args.edr_out)
         record_pulse(
             pulse,
             cal,
@@ -60,6 +128,8 @@ def run(args) -> int:
             precrash=args.precrash,
         )
     out = r.to_json(args.engine)
+    if args.edr_out:  # what the recording did: a full memory stores nothing
+        out["edr"] = recording_outcome(args.edr_out, edr_before)
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
@@ -71,6 +141,8 @@ def run(args) -> int:
         f"  first stage {f(out['ttf_ms'])} ms from time zero, {f(out['ttf_wakeup_ms'])} ms from wake-up"
         f"; RTTF {f(out['rttf_ms'])} ms; margin {f(out['margin_ms'])} ms"
     )
+    if input_line(pulse):
+        print(input_line(pulse))
     print("  stages: " + ", ".join(f"{k} {f(v)}" for k, v in out["stages"].items()))
     print("  paths:  " + ", ".join(f"{k} {f(v['t_ms'])}" for k, v in out["paths"].items()))
     print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")
@@ -79,5 +151,5 @@ def run(args) -> int:
     if args.trace:
         print(f"  trace written to {args.trace}")
     if args.edr_out:
-        print(f"  EDR image written to {args.edr_out} (acu edr show {args.edr_out})")
+        print(f"  {out['edr']['message']}")
     return 0

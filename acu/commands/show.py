@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import json
 
-from sensing.analysis import get_pulse, summarise
+from sensing.analysis import summarise
+
+from .run import add_input_arguments, load_input_pulse
 
 
 def register(sub) -> None:
@@ -19,11 +21,12 @@ def register(sub) -> None:
     p.add_argument("--algorithms", action="store_true", help="each path's metric and the decision")
     p.add_argument("--calibration", metavar="FILE.toml", help="calibration for --algorithms")
     p.add_argument("--belted", action="store_true", help="belted thresholds for --algorithms")
+    add_input_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    pulse = get_pulse(args.pulse)
+    pulse = load_input_pulse(args, "show")
     summary = summarise(pulse, args.cfc)
     if args.algorithms:
         from acu.algorithms_view import algorithms_report
@@ -53,6 +56,7 @@ def format_summary(s: dict) -> str:
     lines = [
         f"{s['name']}  ({s['source']}, {s['fs_hz']:g} Hz, CFC{_f(s['cfc'], 'g')})",
         f"  impact speed      {_f(s['speed_kmh'])} km/h   expected: {s['expected'] or 'unknown'}",
+        f"  axis              {_axis_text(s)}",
         f"  peak              {s['peak_g']:.1f} g at {s['t_peak_ms']:.1f} ms",
         f"  delta-V max       {s['delta_v_max_kmh']:.1f} km/h at {s['t_delta_v_max_ms']:.1f} ms",
         "  delta-V at 10/15/20/30 ms  "
@@ -69,7 +73,20 @@ def format_summary(s: dict) -> str:
         lines.append(
             "  polarity          X negated on import (file records deceleration as negative)"
         )
+    for note in s.get("input_notes", []):
+        if "converted to g" in note or "mapped to" in note:
+            lines.append(f"  input             {note}")
     return "\n".join(lines)
+
+
+def _axis_text(s: dict) -> str:
+    ax = s.get("axis") or {}
+    chans = ax.get("channels") or {}
+    if not chans:
+        return f"X longitudinal (file axis {ax.get('file_axis') or 'X'})"
+    inputs = ", ".join(f"{k.upper()} = channel {v}" for k, v in chans.items())
+    how = "mapped by --as-axis" if ax.get("source") == "user" else "as the file gives it"
+    return f"{inputs} (file axis {ax.get('file_axis') or '?'}, {how})"
 
 
 def format_algorithms(a: dict) -> str:

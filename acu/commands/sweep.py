@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from acu.matrix import options
 from acu.matrix.run import resolve_calibration
 from acu.matrix.spec import load_spec
 from acu.matrix.sweep import run_sweep, sweep_summary
@@ -15,13 +16,30 @@ def register(sub) -> None:
         "sweep", help="robustness sweep: sensor, mounting and crash variations per case"
     )
     p.add_argument("spec", nargs="?", help="matrix TOML (default: the shipped default matrix)")
-    p.add_argument("--samples", type=int, default=20)
     p.add_argument(
-        "--threshold-grid", metavar="F,F,...", help="also scale every threshold, e.g. 0.9,1,1.1"
+        "--samples",
+        type=options.samples,
+        default=20,
+        help=f"samples per case and scale, 1 .. {options.MAX_SAMPLES} (default 20)",
+    )
+    p.add_argument(
+        "--threshold-grid",
+        metavar="F,F,...",
+        type=options.scale_grid,
+        help="also scale every threshold, e.g. 0.9,1,1.1 (each factor 0.1 .. 10)",
     )
     p.add_argument("--calibration", metavar="FILE.toml")
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--scheduler", metavar="ADDRESS")
+    p.add_argument(
+        "--workers",
+        type=options.workers,
+        default=1,
+        help=f"local worker processes, 1 .. {options.MAX_WORKERS}",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler, e.g. tcp://host:8786 (needs pip install acu-emulator[dask])",
+    )
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
@@ -30,9 +48,7 @@ def register(sub) -> None:
 def run(args) -> int:
     spec = load_spec(args.spec)
     cal = resolve_calibration(spec, args.calibration)
-    grid = (
-        tuple(float(x) for x in args.threshold_grid.split(",")) if args.threshold_grid else (1.0,)
-    )
+    grid = args.threshold_grid or (1.0,)
     rows = run_sweep(
         spec,
         cal,

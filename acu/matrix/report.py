@@ -10,7 +10,7 @@ import io
 import json
 from importlib import metadata
 from pathlib import Path
-from xml.sax.saxutils import escape
+from xml.sax.saxutils import escape as _xml_escape
 
 import numpy as np
 
@@ -98,6 +98,12 @@ def markdown(meta: dict, results: list[dict], summ: dict) -> str:
         + ", ".join(f"{k} {v}" for k, v in meta["algorithm_versions"].items()),
     ]
     return "\n".join(lines) + "\n"
+
+
+def escape(text: str) -> str:
+    """For an XML attribute value in double quotes: saxutils.escape alone leaves ``"`` as is,
+    and a case named ``a"b`` would break the JUnit file."""
+    return _xml_escape(text, {'"': "&quot;"})
 
 
 def junit(meta: dict, results: list[dict]) -> str:

@@ -13,10 +13,33 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 from sensing.calibration import Calibration, load_calibration
+from sensing.errors import AcuError
 
 from .spec import Case, MatrixSpec
 
 FAILURES = ("late", "missed", "inadvertent")
+DASK_EXTRA = "pip install acu-emulator[dask]"
+
+
+class SchedulerError(AcuError):
+    """``--scheduler``: Dask is not installed, or the scheduler cannot be reached."""
+
+
+def connect_scheduler(address: str):
+    """A ``distributed.Client`` for ``address``; a missing Dask or an unreachable or malformed
+    address is a ``SchedulerError`` naming the extra to install or the address. The connect
+    timeout is Dask's ``distributed.comm.timeouts.connect`` (30 s unless configured)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SchedulerError(
+            f"--scheduler {address}: Dask is not installed ({DASK_EXTRA})"
+        ) from None
+    try:
+        return Client(address)
+    except (OSError, ValueError, TypeError) as e:
+        # OSError: refused or timed out; ValueError: no port, unknown scheme
+        raise SchedulerError(f"--scheduler {address}: cannot connect: {e}") from None
 
 
 def case_pulse(case: Case):
@@ -119,9 +142,7 @@ def run_matrix(
         )
     cal_dict = cal.to_dict()
     if scheduler:
-        from distributed import Client
-
-        with Client(scheduler) as client:
+        with connect_scheduler(scheduler) as client:
             batches = _batches(cases, max(8, 2 * sum(client.nthreads().values())))
             futures = client.map(run_batch, batches, [cal_dict] * len(batches), pure=False)
             results = [r for part in client.gather(futures) for r in part]

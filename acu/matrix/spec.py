@@ -18,10 +18,18 @@ name = "nhtsa-10146-093"
 file = "nhtsa:v10146.093"      # a crash-test file; "nhtsa:" = the NHTSA data folder
 polarity = "file"              # "file" (the importer's convention) or "inverted"
 optional = true                # skipped, with a message, where the file is absent
+
+Every field is checked for type and range; an error names the case and the key
+(``case 3 (frontal-30mph).params.speed_kmh: must be > 0 and <= 300, got 0``). Ranges:
+``required_ms`` finite, > 0 and <= 1000; ``params.speed_kmh`` > 0 .. 300; ``params.stiffness``
+0.1 .. 10 (crash pulses only); ``params.severity`` > 0 .. 10 (abuse events only); ``params.seed``
+an integer 0 .. 2**63-1. Booleans are not numbers. ``polarity`` and ``optional`` apply to files
+only. ``channel`` is rejected: a case always runs the pulse's longitudinal (X) channel.
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -43,9 +51,29 @@ CASE_KEYS = {
     "belt",
     "required_ms",
     "optional",
-    "channel",
 }
+# Keys that were once accepted and then ignored: rejected with a reason, not a bare "unknown key".
+# (A case runs the pulse's longitudinal channel as the module's X input; choosing another channel
+# of a file belongs to the importer, not to the matrix.)
+REJECTED_KEYS = {
+    "channel": "not supported: a case always runs the pulse's longitudinal (X) channel as the "
+    "module's X input; remove the key (a lateral channel is not a longitudinal pulse)",
+}
+# Generator parameters, their plausible ranges and the pulse families that take them. A value
+# outside is an error naming the key: a 0 km/h crash divides by zero in the crush model, a
+# 10,000 km/h one is no crash test, and a fractional seed is not a seed.
 PARAM_KEYS = {"speed_kmh", "stiffness", "seed", "severity"}
+PARAM_RANGES: dict[str, tuple[float, float, bool]] = {
+    # key: (lowest, highest, lowest allowed?)
+    "speed_kmh": (0.0, 300.0, False),
+    "stiffness": (0.1, 10.0, True),
+    "severity": (0.0, 10.0, False),
+    "seed": (0, 2**63 - 1, True),
+}
+CRASH_PARAMS = {"speed_kmh", "stiffness", "seed"}
+ABUSE_PARAMS = {"speed_kmh", "severity", "seed"}
+REQUIRED_MS_MAX = 1000.0  # library pulses last 300 ms; a longer required time is a typo
+NAME_MAX = 200
 
 
 class MatrixSpecError(AcuError, ValueError):
@@ -91,63 +119,104 @@ class MatrixSpec:
     skipped: tuple[str, ...] = ()
 
 
-def _case(i: int, raw: dict, default_belt: str) -> Case:
-    where = f"case {i + 1}" + (f" ({raw['name']})" if isinstance(raw.get("name"), str) else "")
-    for k in raw:
-        if k not in CASE_KEYS:
-            raise MatrixSpecError(
-                f"{where}.{k}", f"unknown key (known: {', '.join(sorted(CASE_KEYS))})"
-            )
-    name = raw.get("name")
-    if not isinstance(name, str) or not name:
-        raise MatrixSpecError(f"{where}.name", "missing or not a string")
-    expected = raw.get("expected")
-    if expected not in EXPECTED:
-        raise MatrixSpecError(f"{where}.expected", f"must be one of {EXPECTED}, got {expected!r}")
-    belt = raw.get("belt", default_belt)
-    if belt not in BELTS:
-        raise MatrixSpecError(f"{where}.belt", f"must be one of {BELTS}")
-    pulse, file = raw.get("pulse"), raw.get("file")
-    if (pulse is None) == (file is None):
-        raise MatrixSpecError(where, "give exactly one of 'pulse' (library) or 'file'")
-    if pulse is not None and pulse not in LIBRARY:
-        raise MatrixSpecError(f"{where}.pulse", f"no library pulse {pulse!r}")
-    params = raw.get("params", {})
+def _text(where: str, v: object, what: str = "a non-empty string") -> str:
+    """A name-like string: non-empty, bounded, no control characters (they end up in file
+    names, JUnit XML and HTML)."""
+    if not isinstance(v, str) or not v.strip():
+        raise MatrixSpecError(where, f"must be {what}, got {v!r}")
+    if len(v) > NAME_MAX:
+        raise MatrixSpecError(where, f"longer than {NAME_MAX} characters")
+    if any(not ch.isprintable() for ch in v):
+        raise MatrixSpecError(where, f"contains a control character: {v!r}")
+    return v
+
+
+def _choice(where: str, v: object, choices: tuple[str, ...]) -> str:
+    # isinstance first: a list or table is unhashable and compares oddly with ``in``
+    if not isinstance(v, str) or v not in choices:
+        raise MatrixSpecError(where, f"must be one of {', '.join(choices)}, got {v!r}")
+    return v
+
+
+def _number(where: str, v: object, lo: float, hi: float, lo_ok: bool, integer: bool = False):
+    """A finite number in range; bools (a TOML ``true`` is an ``int`` to Python) are not numbers."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        kind = "an integer" if integer else "a number"
+        raise MatrixSpecError(where, f"must be {kind}, got {v!r}")
+    if integer and not isinstance(v, int):
+        raise MatrixSpecError(where, f"must be an integer, got {v!r}")
+    if not math.isfinite(v):
+        raise MatrixSpecError(where, f"must be a finite number, got {v!r}")
+    if v > hi or v < lo or (v == lo and not lo_ok):
+        low = f">= {lo:g}" if lo_ok else f"> {lo:g}"
+        raise MatrixSpecError(where, f"must be {low} and <= {hi:g}, got {v!r}")
+    return v
+
+
+def _params(where: str, params: object, pulse: str) -> dict:
     if not isinstance(params, dict):
         raise MatrixSpecError(f"{where}.params", "must be a table")
+    abuse = LIBRARY[pulse].kind.startswith("abuse")
+    takes = ABUSE_PARAMS if abuse else CRASH_PARAMS
+    out = {}
     for k, v in params.items():
         if k not in PARAM_KEYS:
             raise MatrixSpecError(
                 f"{where}.params.{k}", f"unknown parameter (known: {', '.join(sorted(PARAM_KEYS))})"
             )
-        if isinstance(v, bool) or not isinstance(v, int | float) or v < 0:
+        if k not in takes:
+            family = "abuse events" if abuse else "crash pulses"
             raise MatrixSpecError(
-                f"{where}.params.{k}", f"must be a non-negative number, got {v!r}"
+                f"{where}.params.{k}",
+                f"{pulse!r} does not take it ({family} take {', '.join(sorted(takes))})",
             )
-    if params and file is not None:
-        raise MatrixSpecError(f"{where}.params", "parameters apply to library pulses only")
+        lo, hi, lo_ok = PARAM_RANGES[k]
+        out[k] = _number(f"{where}.params.{k}", v, lo, hi, lo_ok, integer=k == "seed")
+    return out
+
+
+def _case(i: int, raw: dict, default_belt: str) -> Case:
+    where = f"case {i + 1}" + (
+        f" ({raw['name']})"
+        if isinstance(raw.get("name"), str) and raw["name"].isprintable()
+        else ""
+    )
+    for k in raw:
+        if k in REJECTED_KEYS:
+            raise MatrixSpecError(f"{where}.{k}", REJECTED_KEYS[k])
+        if k not in CASE_KEYS:
+            raise MatrixSpecError(
+                f"{where}.{k}", f"unknown key (known: {', '.join(sorted(CASE_KEYS))})"
+            )
+    name = _text(f"{where}.name", raw.get("name"))
+    expected = _choice(f"{where}.expected", raw.get("expected"), EXPECTED)
+    belt = _choice(f"{where}.belt", raw.get("belt", default_belt), BELTS)
+    pulse, file = raw.get("pulse"), raw.get("file")
+    if (pulse is None) == (file is None):
+        raise MatrixSpecError(where, "give exactly one of 'pulse' (library) or 'file'")
+    if pulse is not None and (not isinstance(pulse, str) or pulse not in LIBRARY):
+        raise MatrixSpecError(f"{where}.pulse", f"no library pulse {pulse!r}")
+    if file is not None:
+        file = _text(f"{where}.file", file, "a file path (string)")
+    params: dict = {}
+    if "params" in raw:
+        if file is not None:
+            raise MatrixSpecError(f"{where}.params", "parameters apply to library pulses only")
+        params = _params(where, raw["params"], pulse)
     req = raw.get("required_ms")
-    if req is not None and (isinstance(req, bool) or not isinstance(req, int | float) or req <= 0):
-        raise MatrixSpecError(
-            f"{where}.required_ms", f"must be a positive number of ms, got {req!r}"
-        )
-    polarity = raw.get("polarity", "file")
-    if polarity not in ("file", "inverted"):
-        raise MatrixSpecError(f"{where}.polarity", "must be 'file' or 'inverted'")
+    if req is not None:
+        req = float(_number(f"{where}.required_ms", req, 0.0, REQUIRED_MS_MAX, False))
+    polarity = _choice(f"{where}.polarity", raw.get("polarity", "file"), ("file", "inverted"))
     optional = raw.get("optional", False)
     if not isinstance(optional, bool):
-        raise MatrixSpecError(f"{where}.optional", "must be true or false")
-    return Case(
-        name,
-        expected,
-        belt,
-        pulse,
-        dict(params),
-        file,
-        polarity,
-        None if req is None else float(req),
-        optional,
-    )
+        raise MatrixSpecError(f"{where}.optional", f"must be true or false, got {optional!r}")
+    # options that only mean something for a file: refuse them on a library pulse rather than
+    # accept and ignore them
+    if pulse is not None and "polarity" in raw:
+        raise MatrixSpecError(f"{where}.polarity", "applies to crash-test files only")
+    if pulse is not None and "optional" in raw:
+        raise MatrixSpecError(f"{where}.optional", "applies to crash-test files only")
+    return Case(name, expected, belt, pulse, params, file, polarity, req, optional)
 
 
 def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
@@ -162,9 +231,11 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
     for k in m:
         if k not in ("name", "calibration", "belt"):
             raise MatrixSpecError(f"matrix.{k}", "unknown key (known: name, calibration, belt)")
-    belt = m.get("belt", "unbelted")
-    if belt not in BELTS:
-        raise MatrixSpecError("matrix.belt", f"must be one of {BELTS}")
+    belt = _choice("matrix.belt", m.get("belt", "unbelted"), BELTS)
+    name = _text("matrix.name", m.get("name", "unnamed"))
+    calibration = _text(
+        "matrix.calibration", m.get("calibration", "default"), '"default" or a calibration path'
+    )
     raw_cases = data.get("case", [])
     if not isinstance(raw_cases, list) or not raw_cases:
         raise MatrixSpecError(source, "no [[case]] entries")
@@ -177,18 +248,20 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
             raise MatrixSpecError(f"case {i + 1} ({c.name}).name", "duplicate case name")
         seen.add(c.name)
         p = c.file_path()
-        if p is not None and not p.exists():
+        if p is not None and not _is_file(p):
             if c.optional:
                 skipped.append(f"{c.name}: {p} not found (optional case skipped)")
                 continue
-            raise MatrixSpecError(f"case {i + 1} ({c.name}).file", f"{p} not found")
+            raise MatrixSpecError(f"case {i + 1} ({c.name}).file", f"{p} not found (or not a file)")
         cases.append(c)
-    return MatrixSpec(
-        str(m.get("name", "unnamed")),
-        str(m.get("calibration", "default")),
-        tuple(cases),
-        tuple(skipped),
-    )
+    return MatrixSpec(name, calibration, tuple(cases), tuple(skipped))
+
+
+def _is_file(p: Path) -> bool:
+    try:
+        return p.is_file()
+    except (OSError, ValueError):  # a NUL byte, a name too long, a folder we may not enter
+        return False
 
 
 def load_spec(path: str | Path | None = None) -> MatrixSpec:

@@ -18,9 +18,15 @@ from dataclasses import replace
 import numpy as np
 
 from sensing.calibration import Calibration
+from sensing.errors import AcuError
 
 from .run import case_pulse
 from .spec import Case, MatrixSpec
+
+
+class SweepError(AcuError, ValueError):
+    """Sweep arguments that cannot give a meaningful result."""
+
 
 VARIATION = {
     "gain": 0.05,
@@ -129,6 +135,12 @@ def run_sweep(
     threshold_scale: tuple[float, ...] = (1.0,),
     batch: int = 200,
 ) -> list[dict]:
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        # 0 samples would "pass" every case without running one
+        raise SweepError(f"samples must be a positive integer, got {samples!r}")
+    for f in threshold_scale:
+        if isinstance(f, bool) or not isinstance(f, int | float) or not (0 < f < math.inf):
+            raise SweepError(f"threshold scale factors must be finite and > 0, got {f!r}")
     items = [
         (c.to_dict(), ci, si, f)
         for ci, c in enumerate(spec.cases)
@@ -138,9 +150,9 @@ def run_sweep(
     batches = [items[i : i + batch] for i in range(0, len(items), batch)]
     cal_dict = cal.to_dict()
     if scheduler:
-        from distributed import Client
+        from .run import connect_scheduler
 
-        with Client(scheduler) as client:
+        with connect_scheduler(scheduler) as client:
             parts = client.gather(
                 client.map(run_sweep_batch, batches, [cal_dict] * len(batches), pure=False)
             )

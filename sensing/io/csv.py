@@ -1,84 +1,422 @@
-"""CSV pulses: ``time_s, accel_g[, accel_y_g]`` with an optional header line.
+"""CSV pulses: ``time_s, accel_g[, accel_y_g]`` with an optional header line (and units row).
 
-The file is in the project's sign convention (deceleration positive) unless
-``polarity="acceleration-positive"`` says the longitudinal column reads negative when the
-vehicle slows down (as NHTSA/J211 data does); units ``"g"`` (default) or ``"m/s^2"``.
+The header says what each column is: a time column (``time``, ``t``; units ``s``/``ms``/``us``)
+and acceleration columns whose names carry the axis (``accel_x``, ``ax``, ``accel_y_g``,
+``lateral``; a lone ``accel_g`` is the longitudinal one, the README's format) and the units
+(``accel_x_g``, ``accel_x [m/s^2]``, ``accel_x (g)``, or a units row under the header). Without a
+header the columns are ``time_s, accel_g[, accel_y_g]``. Units not stated anywhere are g unless
+``units=`` (``--units``) says otherwise; a stated unit contradicting ``units=`` is an error.
+
+The file is decel-positive (the project's convention) unless ``polarity="j211"``
+(``--polarity j211``) says the longitudinal column reads negative when the vehicle slows down, as
+NHTSA/J211, DIAdem and asammdf exports do.
+
+Large files are read in blocks by numpy's C parser (peak memory about twice the parsed numbers),
+with a progress bar on a terminal when it takes more than a few seconds.
 """
 
 from __future__ import annotations
 
+import io
+import logging
+import re
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import PulseFormatError
 from ..pulse import Pulse, PulseMeta
-from .common import check_time_base, parse_float, t0_index, unit_scale_to_g
+from .common import (
+    UNIT_SCALE_TO_G,
+    RawChannel,
+    assemble_pulse,
+    check_time_base,
+    parse_float,
+    resolve_units,
+    t0_index,
+    unit_key,
+)
 
-POLARITIES = ("deceleration-positive", "acceleration-positive")
+log = logging.getLogger(__name__)
+
+POLARITIES = ("decel-positive", "j211")
+BLOCK_CHARS = 1 << 22  # 4 MiB of text per numpy parse: bounded temporaries
+PROGRESS_DELAY_S = 3.0
+MAX_COLUMNS = 16
+
+TIME_UNITS = {
+    "s": 1.0,
+    "sec": 1.0,
+    "secs": 1.0,
+    "second": 1.0,
+    "seconds": 1.0,
+    "ms": 1e-3,
+    "msec": 1e-3,
+    "us": 1e-6,
+    "µs": 1e-6,
+    "usec": 1e-6,
+}
+_TIME_WORDS = {"time", "t", "zeit", "tempo", "temps", "timestamp"}
+_ACCEL_WORDS = {"accel", "acc", "acceleration", "a", "decel", "deceleration", "value", "g"}
+_AXIS_WORDS = {
+    "x": "x",
+    "long": "x",
+    "longitudinal": "x",
+    "fore-aft": "x",
+    "foreaft": "x",
+    "y": "y",
+    "lat": "y",
+    "lateral": "y",
+    "z": "z",
+    "vert": "z",
+    "vertical": "z",
+}
+_AXIS_TOKEN = re.compile(r"^(?:a|acc|accel|acceleration)([xyz])$")
+_ISO_CODE = re.compile(r"^[0-9a-z]{12}ac([xyz])[0-9a-z]?$")
+_BRACKET_UNIT = re.compile(r"^(.*?)\s*[\[(]\s*([^\])]*?)\s*[\])]\s*$")
+
+
+@dataclass(frozen=True)
+class Column:
+    label: str
+    role: str  # "time" | "accel"
+    axis: str | None
+    unit: str | None  # as stated by the name or the units row; None: not stated
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip().strip('"').strip("'").strip() for c in line.replace(";", ",").split(",")]
+
+
+def _is_unit(token: str) -> bool:
+    k = unit_key(token)
+    return k in UNIT_SCALE_TO_G or k in TIME_UNITS
+
+
+def parse_column_name(cell: str) -> Column:
+    """What a header cell says: role, axis and unit (see the module docstring)."""
+    label = cell.strip()
+    base, unit = label, None
+    m = _BRACKET_UNIT.match(label)
+    if m and m.group(2):
+        base, unit = m.group(1), m.group(2)
+    tokens = [t for t in re.split(r"[_\s.\-]+", base.strip().lower()) if t]
+    if unit is None and len(tokens) > 1 and _is_unit(tokens[-1]):
+        unit, tokens = tokens[-1], tokens[:-1]
+    # "m/s^2" split on nothing stays whole; "accel_x_m/s^2" ends in it
+    if unit is None and tokens and "/" in tokens[-1] and _is_unit(tokens[-1]):
+        unit, tokens = tokens[-1], tokens[:-1]
+    words = set(tokens)
+    if words & _TIME_WORDS or (unit is not None and unit_key(unit) in TIME_UNITS):
+        return Column(label, "time", None, unit)
+    axis = None
+    for t in tokens:
+        a = _AXIS_WORDS.get(t)
+        if a is None:
+            m2 = _AXIS_TOKEN.match(t) or _ISO_CODE.match(t)
+            a = m2.group(1) if m2 else None
+        if a is not None:
+            axis = a
+            break
+    if axis is None and not words & _ACCEL_WORDS:
+        return Column(label, "accel", None, unit)
+    return Column(label, "accel", axis, unit)
+
+
+def _is_numeric_row(cells: list[str]) -> bool:
+    try:
+        [float(c) for c in cells]
+    except ValueError:
+        return False
+    return True
+
+
+def _is_units_row(cells: list[str]) -> bool:
+    def unitish(c: str) -> bool:
+        c = c.strip().strip("[]()").strip()
+        return not c or _is_unit(c)
+
+    return any(c.strip() for c in cells) and all(unitish(c) for c in cells)
+
+
+def _open(path: Path):
+    try:
+        # utf-8-sig: a byte-order mark is not part of the first cell (Excel writes one)
+        return open(path, encoding="utf-8-sig")
+    except OSError as e:
+        raise PulseFormatError(path, f"cannot read: {e.strerror or e}") from None
 
 
 def load_csv(
     path: str | Path,
-    units: str = "g",
-    polarity: str = "deceleration-positive",
+    units: str | None = None,
+    polarity: str | None = None,
     name: str | None = None,
+    channel: str | Sequence[str] | None = None,
+    as_axis: str | Sequence[str] | None = None,
 ) -> Pulse:
     path = Path(path)
-    if polarity not in POLARITIES:
-        raise ValueError(f"polarity must be one of {POLARITIES}")
-    scale = unit_scale_to_g(units, path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with _open(path) as fh:
+            header, units_row, first_line, pending, lineno = _read_preamble(fh, path)
+            ncols = len(header) if header else (len(_cells(pending)) if pending else 0)
+            if header is None and ncols not in (2, 3):
+                raise PulseFormatError(path, f"expected 2 or 3 columns, found {ncols}", first_line)
+            if header is not None and not 2 <= ncols <= MAX_COLUMNS:
+                raise PulseFormatError(
+                    path, f"expected 2 to {MAX_COLUMNS} columns, found {ncols}", first_line
+                )
+            data, line_of, ends_nl = _read_body(fh, path, ncols, pending, lineno)
     except UnicodeDecodeError as e:
         raise PulseFormatError(path, f"not a text file ({e.reason})") from None
+    except OSError as e:
+        raise PulseFormatError(path, f"cannot read: {e.strerror or e}") from None
+    n = data[0].size if data else 0
+    if n and not ends_nl:
+        raise PulseFormatError(
+            path, "file does not end with a newline (truncated?)", line_of(n - 1)
+        )
+    if n < 2:
+        raise PulseFormatError(path, "no data rows (need at least 2)")
+    columns = _columns(path, header, units_row, ncols, first_line)
+    t_col = [i for i, c in enumerate(columns) if c.role == "time"]
+    if len(t_col) != 1:
+        raise PulseFormatError(
+            path,
+            f"{'no' if not t_col else len(t_col)} time column(s) in the header "
+            f"({', '.join(c.label for c in columns)}): name one 'time_s'",
+            first_line,
+        )
+    ti = t_col[0]
+    t_unit = columns[ti].unit
+    t_scale = TIME_UNITS[unit_key(t_unit)] if t_unit else 1.0
+    t = data[ti] * t_scale if t_scale != 1.0 else data[ti]
+    fs = check_time_base(t, line_of, path)
+    t0 = t0_index(t, fs, path)
+    del t
+    accel_cols = [i for i, c in enumerate(columns) if c.role == "accel"]
+    if not accel_cols:
+        raise PulseFormatError(path, "no acceleration column", first_line)
+    lone = [i for i in accel_cols if columns[i].axis is None]
+    named = [i for i in accel_cols if columns[i].axis is not None]
+    channels: list[RawChannel] = []
+    notes: list[str] = []
+    units_explicit = units is not None
+    for i in accel_cols:
+        c = columns[i]
+        axis = c.axis
+        if (
+            axis is None
+            and header is not None
+            and len(lone) == 1
+            and c.label
+            and (set(re.split(r"[_\s.\-]+", c.label.lower())) & _ACCEL_WORDS)
+            and not any(columns[j].axis == "x" for j in named)
+        ):
+            # the README's `accel_g`: the one acceleration column without an axis is X
+            axis = "x"
+        scale, unit, note = resolve_units(c.unit, units, path, f"column {c.label}", first_line)
+        if note:
+            notes.append(note)
+        col = data[i]
+        if scale != 1.0:
+            col *= scale  # in place: a big file's column is not copied
+        channels.append(
+            RawChannel(c.label, axis, col, unit, line_of, aliases=(str(i + 1), f"column {i + 1}"))
+        )
+    del data
+    meta = PulseMeta(
+        name=name or path.stem, source=str(path), kind="file", axis="X", units_in=channels[0].units
+    )
+    return assemble_pulse(
+        path,
+        channels,
+        fs,
+        t0,
+        meta,
+        file_polarity="decel-positive",
+        polarity=polarity,
+        channel=channel,
+        as_axis=as_axis,
+        units_explicit=units_explicit,
+        notes=notes,
+    )
+
+
+def _read_preamble(fh, path: Path):
+    """Header, units row and the first data line. Returns (header cells or None, units cells or
+    None, line of the header (or first data line), first data line text or None, its number)."""
+    header = units_row = None
+    first_line = None
+    lineno = 0
+    for raw in iter(fh.readline, ""):
+        lineno += 1
+        s = raw.strip()
+        if not s or s.startswith("#"):
+            continue
+        cells = _cells(s)
+        if first_line is None:
+            first_line = lineno
+        if header is None and units_row is None and not _is_numeric_row(cells):
+            if first_line == lineno:
+                header = cells
+                continue
+        if (
+            header is not None
+            and units_row is None
+            and lineno > first_line
+            and (not _is_numeric_row(cells) and _is_units_row(cells))
+        ):
+            if len(cells) != len(header):
+                raise PulseFormatError(
+                    path, f"units row has {len(cells)} cells for {len(header)} columns", lineno
+                )
+            units_row = cells
+            continue
+        return header, units_row, first_line, raw, lineno
+    return header, units_row, first_line, None, lineno
+
+
+def _columns(path, header, units_row, ncols, line) -> list[Column]:
+    if header is None:
+        names = ["time_s", "accel_g", "accel_y_g"][:ncols]
+        cols = [parse_column_name(n) for n in names]
+        return [
+            Column(f"column {i + 1}" if i else c.label, c.role, "x" if i == 1 else c.axis, None)
+            for i, c in enumerate(cols)
+        ]
+    cols = [parse_column_name(c) for c in header]
+    if units_row is not None:
+        out = []
+        for c, u in zip(cols, units_row, strict=True):
+            u = u.strip().strip("[]()").strip()
+            if u and c.unit and unit_key(u) != unit_key(c.unit):
+                raise PulseFormatError(
+                    path, f"column {c.label}: the units row says {u!r}, the name {c.unit!r}", line
+                )
+            unit = c.unit or (u or None)
+            role = "time" if unit and unit_key(unit) in TIME_UNITS else c.role
+            out.append(Column(c.label, role, c.axis if role == "accel" else None, unit))
+        cols = out
+    for c in cols:
+        if c.role == "time" and c.unit and unit_key(c.unit) not in TIME_UNITS:
+            raise PulseFormatError(path, f"column {c.label}: {c.unit!r} is not a time unit", line)
+    return cols
+
+
+def _progress(path: Path):
+    """A byte-count progress bar on a terminal, shown only past PROGRESS_DELAY_S."""
+    try:
+        size = path.stat().st_size
+        if not sys.stderr.isatty() or size < BLOCK_CHARS:
+            return None
+        from tqdm import tqdm
+    except (OSError, ImportError, ValueError):
+        return None
+    return tqdm(
+        total=size,
+        unit="B",
+        unit_scale=True,
+        delay=PROGRESS_DELAY_S,
+        leave=False,
+        desc=f"reading {path.name}",
+        file=sys.stderr,
+    )
+
+
+def _read_body(fh, path: Path, ncols: int, pending: str | None, lineno: int):
+    """Parse the data rows block by block. Returns (one array per column, line_of, ends_newline).
+
+    Each block goes to numpy's C reader; a block it rejects (or with comments, blank lines,
+    non-finite values) is re-read line by line so the error names the line."""
+    # per column, its parsed blocks: a column is concatenated (and its blocks dropped) at a time,
+    # so the peak is the numbers once plus one column, not twice the numbers
+    blocks: list[list[np.ndarray]] = [[] for _ in range(ncols)]
+    # (first row index, first line, explicit line numbers or None) per block, for line_of
+    spans: list[tuple[int, int, np.ndarray | None]] = []
+    rows = 0
+    ends_nl = True
+    bar = _progress(path)
+    carry = pending or ""
+    next_line = lineno  # the line number of carry's first line
+    try:
+        while True:
+            chunk = fh.read(BLOCK_CHARS)
+            if bar is not None:
+                bar.update(len(chunk))
+            text = carry + chunk
+            if not chunk:
+                if not text:
+                    break
+                block, carry = text, ""
+                ends_nl = text.endswith("\n")
+            else:
+                cut = text.rfind("\n")
+                if cut < 0:
+                    carry = text
+                    continue
+                block, carry = text[: cut + 1], text[cut + 1 :]
+            nlines = block.count("\n") + (0 if block.endswith("\n") else 1)
+            arr = _fast_block(block, ncols, nlines)
+            if arr is not None:
+                spans.append((rows, next_line, None))
+            else:
+                arr, lines = _slow_block(block, path, ncols, next_line)
+                spans.append((rows, next_line, lines))
+            if arr.shape[0]:
+                for i in range(ncols):
+                    blocks[i].append(np.ascontiguousarray(arr[:, i]))
+                rows += arr.shape[0]
+            del arr
+            next_line += nlines
+            if not chunk:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    data = []
+    for i in range(ncols):
+        data.append(np.concatenate(blocks[i]) if blocks[i] else np.empty(0))
+        blocks[i] = []  # this column's blocks go before the next column is built
+    starts = np.array([s[0] for s in spans], dtype=np.int64)
+
+    def line_of(k: int) -> int:
+        b = int(np.searchsorted(starts, k, side="right")) - 1
+        first_row, first_line, lines = spans[b]
+        return int(lines[k - first_row]) if lines is not None else first_line + (k - first_row)
+
+    return data, line_of, ends_nl
+
+
+def _fast_block(block: str, ncols: int, nlines: int) -> np.ndarray | None:
+    if "#" in block or "\n\n" in block or block.startswith("\n"):
+        return None
+    text = block.replace(";", ",") if ";" in block else block
+    try:
+        arr = np.loadtxt(io.StringIO(text), delimiter=",", dtype=float, ndmin=2, comments=None)
+    except ValueError:
+        return None
+    if arr.shape != (nlines, ncols) or not np.all(np.isfinite(arr)):
+        return None
+    return arr
+
+
+def _slow_block(block: str, path: Path, ncols: int, first_line: int):
     rows: list[list[float]] = []
     lines: list[int] = []
-    ncols = None
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(block.splitlines(), start=first_line):
         s = raw.strip()
         if not s or s.startswith("#"):
             continue
         cells = [c.strip() for c in s.replace(";", ",").split(",")]
-        if not rows and ncols is None and _is_header(cells):
-            ncols = len(cells)
-            continue
-        if ncols is None:
-            ncols = len(cells)
-        if ncols not in (2, 3):
-            raise PulseFormatError(path, f"expected 2 or 3 columns, found {ncols}", lineno)
         if len(cells) != ncols:
             raise PulseFormatError(
                 path, f"{len(cells)} column(s) where {ncols} expected (truncated line?)", lineno
             )
         rows.append([parse_float(c, path, lineno, f"column {i + 1}") for i, c in enumerate(cells)])
         lines.append(lineno)
-    if not text.endswith("\n") and rows:
-        raise PulseFormatError(path, "file does not end with a newline (truncated?)", lines[-1])
-    if len(rows) < 2:
-        raise PulseFormatError(path, "no data rows (need at least 2)")
-    data = np.asarray(rows)
-    t = data[:, 0]
-    fs = check_time_base(t, lines, path)
-    accel = data[:, 1:].T * scale
-    inverted = polarity == "acceleration-positive"
-    if inverted:
-        accel[0] = -accel[0]
-    names = ("x", "y")[: accel.shape[0]]
-    meta = PulseMeta(
-        name=name or path.stem,
-        source=str(path),
-        kind="file",
-        axis="x",
-        polarity_inverted=inverted,
-        units_in=units,
-    )
-    return Pulse(accel, fs, meta, t0_index=t0_index(t, fs, path), channel_names=names)
-
-
-def _is_header(cells: list[str]) -> bool:
-    try:
-        [float(c) for c in cells]
-    except ValueError:
-        return True
-    return False
+    arr = np.asarray(rows, dtype=float).reshape(-1, ncols)
+    return arr, np.asarray(lines, dtype=np.int64)

@@ -10,20 +10,23 @@ Fields used, by 0-based position:
   vehicle, 14/15 first and last sample index, 16 sample interval in microseconds, 19 comment.
 
 NHTSA records a vehicle slowing down as negative X: X channels are negated on import
-(``meta.polarity_inverted``); Y and Z keep their recorded sign.
+(``meta.polarity_inverted``; ``polarity="decel-positive"`` keeps the signs); Y and Z keep their
+recorded sign. The axis code says which input a curve may feed: a Y curve is never run as X
+unless mapped explicitly. A unit other than g (``M/S**2``) is converted, and said in the notes.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import PulseFormatError
+from ..errors import PulseAxisError, PulseFormatError
 from ..pulse import Pulse, PulseMeta
-from .common import parse_float, unit_scale_to_g
+from .common import RawChannel, assemble_pulse, parse_float, resolve_units
 
 _SECTION = re.compile(r"^-{3,}\s*(\w+)\s*-{3,}\s*$")
 
@@ -209,10 +212,28 @@ def _check_channel(path: Path, curve: Ev5Curve, text: str, t: np.ndarray, v: np.
     return t, v
 
 
-def load_ev5(path: str | Path, lateral: str | Path | None = None) -> Pulse:
-    """Load an EV5 channel (optionally with a lateral channel of the same test as channel 'y')."""
+def ev5_axis(code: str) -> str | None:
+    """``XG``/``XL`` -> "x" and so on; None for a code that is not an axis."""
+    a = code.strip()[:1].lower()
+    return a if a in ("x", "y", "z") else None
+
+
+def load_ev5(
+    path: str | Path,
+    lateral: str | Path | None = None,
+    channel: str | Sequence[str] | None = None,
+    as_axis: str | Sequence[str] | None = None,
+    units: str | None = None,
+    polarity: str | None = None,
+) -> Pulse:
+    """Load an EV5 channel (optionally with a lateral channel of the same test).
+
+    Each curve's axis is the header's axis code: the module's X input takes only an X curve
+    unless ``channel``/``as_axis`` map one (``--channel 146 --as-axis x``). Units other than g
+    (``M/S**2``) are converted and the conversion said in ``meta.notes``.
+    """
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise PulseFormatError(path, "no such file")
     header = read_ev5_header(header_path_for(path))
     curve = _curve_for(path, header)
@@ -221,24 +242,19 @@ def load_ev5(path: str | Path, lateral: str | Path | None = None) -> Pulse:
             path, f"curve {curve.curve} is a {curve.sensor_type}, not an accelerometer"
         )
     t, v = _read_channel(path, curve)
-    scale = unit_scale_to_g(curve.units, header.path)
-    axis = curve.axis[:1].upper()
-    inverted = axis == "X"
-    x = v * scale * (-1.0 if inverted else 1.0)
-    channels = [x]
-    names = ["x" if axis == "X" else axis.lower()]
+    fs = 1e6 / curve.interval_us
+    t0 = -curve.first_index
+    if not 0 <= t0 < t.size:
+        raise PulseFormatError(path, "time zero is outside the data")
+    notes: list[str] = []
+    channels = [_raw(path, header, curve, v, units, notes)]
     if lateral is not None:
         lpath = Path(lateral)
         lcurve = _curve_for(lpath, header)
         lt, lv = _read_channel(lpath, lcurve)
         if lt.size != t.size or not np.allclose(lt, t):
             raise PulseFormatError(lpath, "lateral channel is on another time base")
-        channels.append(lv * unit_scale_to_g(lcurve.units, header.path))
-        names.append("y")
-    fs = 1e6 / curve.interval_us
-    t0 = -curve.first_index
-    if not 0 <= t0 < t.size:
-        raise PulseFormatError(path, "time zero is outside the data")
+        channels.append(_raw(lpath, header, lcurve, lv, units, notes))
     speed = curve.speed_kmh if curve.speed_kmh else header.speed_kmh
     meta = PulseMeta(
         name=f"nhtsa-{header.test_number}-{curve.curve:03d}",
@@ -249,13 +265,56 @@ def load_ev5(path: str | Path, lateral: str | Path | None = None) -> Pulse:
         sensor_location=f"{curve.attachment} {curve.comment}".strip(),
         axis=curve.axis,
         impact_speed_kmh=speed,
-        polarity_inverted=inverted,
         units_in=curve.units,
-        notes=("X negated on import: NHTSA records deceleration as negative X",)
-        if inverted
-        else (),
     )
-    return Pulse(np.vstack(channels), fs, meta, t0_index=t0, channel_names=tuple(names))
+    try:
+        return assemble_pulse(
+            path,
+            channels,
+            fs,
+            t0,
+            meta,
+            file_polarity="j211",
+            polarity=polarity,
+            channel=channel,
+            as_axis=as_axis,
+            units_explicit=units is not None,
+            notes=notes,
+            polarity_note="X negated on import: NHTSA records deceleration as negative X",
+        )
+    except PulseAxisError as e:
+        curves = [
+            c
+            for c in header.curves.values()
+            if c.sensor_type == "AC" and ev5_axis(c.axis) == "x" and c.vehicle == curve.vehicle
+        ]
+        if not curves or "no X channel" not in str(e):
+            raise
+        beside = [f"{path.stem}{path.suffix[0]}{c.curve:03d}" for c in curves]
+        beside = [b for b in beside if (path.parent / b).is_file()]
+        xs = beside or [str(c.curve) for c in curves]
+        where = "beside it" if beside else "in the header (curves)"
+        raise PulseAxisError(
+            path,
+            f"{str(e).split(': ', 1)[1]}; X accelerometers of vehicle {curve.vehicle} "
+            f"{where}: {', '.join(xs[:8])}" + (" ..." if len(xs) > 8 else ""),
+        ) from None
+
+
+def _raw(
+    path: Path, header: Ev5Header, curve: Ev5Curve, v: np.ndarray, units: str | None, notes: list
+) -> RawChannel:
+    scale, unit, note = resolve_units(curve.units, units, header.path, f"curve {curve.curve}")
+    if note:
+        notes.append(note)
+    return RawChannel(
+        label=str(curve.curve),
+        axis=ev5_axis(curve.axis),
+        values_g=v * scale,
+        units=unit,
+        line_of=lambda k: k + 1,
+        aliases=(f"{curve.curve:03d}", path.name, f"{curve.curve} ({curve.axis})"),
+    )
 
 
 def _curve_for(path: Path, header: Ev5Header) -> Ev5Curve:

@@ -1,0 +1,106 @@
+"""Plausibility of an imported X channel as a vehicle crash pulse.
+
+A file that parses cleanly can still be read wrongly: J211 signs taken as decel-positive make a
+57 km/h barrier test a velocity *gain* (no deploy, exit 0); m/s^2 taken as g makes it ten times as
+severe (a negative RTTF). These checks turn such silent wrong answers into an error that names
+the option that fixes it, or, when the user has stated that option explicitly (they know the
+file: a rear impact does speed the vehicle up), into a logged warning.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import PulsePlausibilityError
+from ..kinematics import G0
+from ..pulse import Pulse
+
+log = logging.getLogger(__name__)
+
+# The part of the record the checks look at: a vehicle crash pulse is over within 300 ms, and
+# a long record's bias drift must not integrate into a false delta-V.
+WINDOW_S = 0.300
+# Velocity change that makes a pulse "crash-sized": below it no module fires either way.
+CRASH_DV_KMH = 8.0
+# No vehicle changes speed by more than this within 300 ms (a car-to-car closing speed of 250
+# km/h is beyond every test programme); m/s^2 read as g gives ~10x the true figure.
+MAX_DV_KMH = 250.0
+# The 5 in - 30 ms rule's figures (see ``kinematics.required_time_to_fire``).
+TRAVEL_M = 0.127
+INFLATION_S = 0.030
+
+
+def _bias_free_window(pulse: Pulse) -> np.ndarray:
+    x = pulse.x_g
+    t0, fs = pulse.t0_index, pulse.fs_hz
+    n_pre = min(t0, int(round(0.020 * fs)))
+    bias = float(x[t0 - n_pre : t0].mean()) if n_pre >= 1 else 0.0
+    n = max(2, int(round(WINDOW_S * fs)) + 1)
+    return x[t0 : t0 + n] - bias
+
+
+def check_plausibility(
+    pulse: Pulse,
+    path: Path,
+    *,
+    polarity: str,
+    polarity_explicit: bool,
+    units_explicit: bool,
+) -> list[str]:
+    """Raise ``PulsePlausibilityError`` (or, for a stated option, log a warning) when the X
+    channel cannot be a vehicle crash pulse as read. Returns the warnings logged."""
+    a = _bias_free_window(pulse)
+    if a.size < 2:
+        return []
+    fs = pulse.fs_hz
+    dv = np.concatenate(([0.0], np.cumsum((a[1:] + a[:-1]) * (0.5 * G0 / fs))))  # m/s
+    dv_kmh = dv * 3.6
+    warnings: list[str] = []
+
+    def finding(message: str, explicit: bool) -> None:
+        if not explicit:
+            raise PulsePlausibilityError(path, message)
+        log.warning("%s: %s", path, message)
+        warnings.append(message)
+
+    k_hi, k_lo = int(np.argmax(dv_kmh)), int(np.argmin(dv_kmh))
+    hi, lo = float(dv_kmh[k_hi]), float(dv_kmh[k_lo])
+    units_hint = "are the values in m/s^2 read as g? state the units with --units"
+    if max(hi, -lo) > MAX_DV_KMH:
+        k = k_hi if hi >= -lo else k_lo
+        finding(
+            f"delta-V {dv_kmh[k]:.0f} km/h at {1000.0 * k / fs:.1f} ms is beyond any vehicle "
+            f"crash ({MAX_DV_KMH:g} km/h): {units_hint}",
+            units_explicit,
+        )
+        return warnings
+    # occupant free flight over the first 30 ms: 5 in before 30 ms means a negative RTTF
+    n30 = min(dv.size, int(round(INFLATION_S * fs)) + 1)
+    d = np.concatenate(([0.0], np.cumsum((dv[1:n30] + dv[: n30 - 1]) * (0.5 / fs))))
+    reach = np.flatnonzero(d >= TRAVEL_M)
+    if reach.size:
+        rttf_ms = 1000.0 * (reach[0] / fs - INFLATION_S)
+        finding(
+            f"RTTF {rttf_ms:.1f} ms is negative (the occupant travels 5 in before "
+            f"{1000.0 * reach[0] / fs:.1f} ms): no vehicle crash is that severe; {units_hint}",
+            units_explicit,
+        )
+    if lo < -CRASH_DV_KMH and -lo > max(hi, 0.0):
+        other = "decel-positive" if polarity == "j211" else "j211"
+        read = (
+            "J211 (deceleration negative, negated on import)"
+            if polarity == "j211"
+            else "decel-positive (deceleration positive, as read)"
+        )
+        finding(
+            f"delta-V reaches {lo:.1f} km/h at {1000.0 * k_lo / fs:.1f} ms: the vehicle speeds "
+            f"up, a crash pulse read with the wrong polarity (read as {read}); "
+            f"pass --polarity {other} if the file records deceleration as "
+            f"{'positive' if other == 'decel-positive' else 'negative (SAE J211: NHTSA, DIAdem, asammdf exports)'}"
+            f", or --polarity {polarity} to accept it as it is (e.g. a rear impact)",
+            polarity_explicit,
+        )
+    return warnings
