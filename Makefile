@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: run test test-vcan reliability lint bench clean
+.PHONY: run test test-vcan reliability lint bench mutation clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,9 +19,12 @@ run: $(STAMP)
 	$(VENV)/bin/acu matrix --over-can --out $(OUT); status=$$?; \
 	echo "open $(OUT)/matrix.html in a browser (also matrix.md, matrix.json, junit.xml)"; exit $$status
 
+# the whole suite under coverage, then the gate: >= 95 % line AND branch coverage of each module
+# of firmware_model/paths, firmware_model/engine.py, firmware_model/frontend.py, can_replay/node.py
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --cov=firmware_model --cov=can_replay --cov-branch --cov-report=
+	$(PY) tools/coverage_gate.py --min 95
 
 # the SocketCAN tests against a real vcan0 (a VM where the host kernel has no CAN)
 test-vcan: $(STAMP)
@@ -40,5 +43,14 @@ bench: $(STAMP)
 	$(PY) bench/replay_timing.py
 	$(PY) bench/matrix_scale.py
 
+# mutation testing of firmware_model/paths judged by tests/paths ([tool.mutmut] in pyproject.toml);
+# not in CI. Lists every surviving mutant (`mutmut show NAME` shows one); the explained ones are
+# in tests/paths/MUTANTS.md
+mutation: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,mutation]'
+	rm -rf mutants
+	$(VENV)/bin/mutmut run --max-children 2
+	@echo "surviving mutants:"; $(VENV)/bin/mutmut results
+
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(OUT) .pytest_cache mutants .coverage

@@ -6,7 +6,8 @@ import numpy as np
 
 from sensing.analysis import summarise
 from sensing.calibration import load_calibration
-from sensing.discriminator import PATHS, Decision, discriminate_pulse
+from sensing.discriminator import Decision, discriminate_pulse
+from sensing.paths import path_names
 from sensing.pulse import Pulse
 
 
@@ -21,7 +22,8 @@ def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
         "margin_ms": None if (ttf is None or rttf_ms is None) else rttf_ms - ttf,
         "stages": {k: d.ms_from_t0(v) for k, v in d.stages.items()},
         "paths": {
-            p: {"fired": d.paths[p] is not None, "t_ms": d.ms_from_t0(d.paths[p])} for p in PATHS
+            p: {"fired": d.paths[p] is not None, "t_ms": d.ms_from_t0(d.paths[p])}
+            for p in path_names()
         },
         "safing": {"armed": d.safing_index is not None, "t_ms": d.ms_from_t0(d.safing_index)},
         "wakeup_ms": d.ms_from_t0(d.wake_index),

@@ -4,20 +4,84 @@ Exit status: 0 success, 1 a verdict failed (a matrix case, or data lost in an ED
 2 bad input or environment: a file, key or option that cannot be used, a missing optional
 dependency (the message names the extra to install), a module that does not answer, a file or
 folder that cannot be read or written. Errors are one line on stderr, never a traceback.
+
+Logging: library code says what it has to say through module loggers (``logging.getLogger(
+__name__)``) and never prints; this module decides what is shown. Warnings and errors are
+``acu: warning: ...`` lines on stderr by default; ``-v`` adds INFO, ``-vv`` DEBUG (with the
+traceback of a logged exception). Other libraries' loggers (python-can, udsoncan) stay at
+WARNING.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 from sensing.errors import AcuError
 
 from .commands import COMMANDS
 
+LIBRARY_LOGGERS = ("sensing", "firmware_model", "can_replay", "acu")
+LEVELS = (logging.WARNING, logging.INFO, logging.DEBUG)  # by the number of -v
+
+
+class _StderrHandler(logging.Handler):
+    """``acu: warning: ...`` on the stderr of the moment (a test's capture, a redirected one)."""
+
+    def __init__(self, verbosity: int) -> None:
+        super().__init__()
+        self.verbosity = verbosity
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if getattr(record, "acu_shown", False):  # a command showed it already (its own words)
+            return
+        try:
+            text = f"acu: {record.levelname.lower()}: {record.getMessage()}"
+            if record.exc_info and self.verbosity >= 2:
+                text += "\n" + logging.Formatter().formatException(record.exc_info)
+            sys.stderr.write(text + "\n")
+        except Exception:  # logging must not raise into the library: the standard handling
+            self.handleError(record)
+
+
+_handler: _StderrHandler | None = None
+
+
+def configure_logging(verbosity: int = 0) -> None:
+    """Show the library's log records on stderr: WARNING and above, INFO with ``-v``, DEBUG
+    with ``-vv``. Replaces what a previous call installed (``main`` may run more than once in
+    one process)."""
+    global _handler
+    root = logging.getLogger()
+    if _handler is not None:
+        root.removeHandler(_handler)
+    _handler = _StderrHandler(verbosity)
+    root.addHandler(_handler)
+    level = LEVELS[min(max(verbosity, 0), len(LEVELS) - 1)]
+    for name in LIBRARY_LOGGERS:
+        logging.getLogger(name).setLevel(level)
+
+
+def reset_logging() -> None:
+    """Undo ``configure_logging`` (the end of ``main``)."""
+    global _handler
+    if _handler is not None:
+        logging.getLogger().removeHandler(_handler)
+        _handler = None
+    for name in LIBRARY_LOGGERS:
+        logging.getLogger(name).setLevel(logging.NOTSET)
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acu", description="Air bag control unit emulator")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="say more on stderr: -v what the library does (INFO), -vv everything (DEBUG)",
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in COMMANDS:
         module.register(sub)
@@ -34,6 +98,14 @@ def os_error_message(e: OSError) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging(args.verbose)
+    try:
+        return _run(args)
+    finally:
+        reset_logging()
+
+
+def _run(args) -> int:
     try:
         return int(args.func(args) or 0)
     except AcuError as e:

@@ -24,6 +24,7 @@ from firmware_model.edr.record import (
     NOT_RECORDED,
     EventRecord,
 )
+from firmware_model.edr.recorder import decode_fault_bits
 from firmware_model.edr.storage import (
     ERASED,
     SLOT_STATES,
@@ -77,6 +78,7 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
         "belt_driver_buckled_at_minus_1s": bool(r.belt_driver),
         "belt_passenger_buckled_at_minus_1s": bool(r.belt_passenger),
         "warning_lamp_at_minus_1s": bool(r.warning_lamp),
+        "faults_during_event": decode_fault_bits(r.fault_bits),
         "ignition_cycles_at_crash": r.ignition_at_crash,
         "ignition_cycles_at_download": ignition_at_download,
         "r160_accel_g_500hz": list(r.r160_accel_g),
@@ -274,6 +276,7 @@ def text_report(rep: dict) -> str:
             f"  belt driver at -1 s: {'buckled' if e['belt_driver_buckled_at_minus_1s'] else 'unbuckled'}; "
             f"warning lamp: {'on' if e['warning_lamp_at_minus_1s'] else 'off'}; ignition cycles at crash {e['ignition_cycles_at_crash']}"
         )
+        lines.append(f"  faults during the event: {', '.join(e['faults_during_event']) or 'none'}")
     return "\n".join(lines)
 
 
@@ -342,6 +345,7 @@ def html_report(rep: dict, path: str | Path) -> None:
                     ("time from event 1 (ms)", e["time_from_event_1_ms"]),
                     ("belt driver at -1 s", e["belt_driver_buckled_at_minus_1s"]),
                     ("warning lamp at -1 s", e["warning_lamp_at_minus_1s"]),
+                    ("faults during the event", ", ".join(e["faults_during_event"]) or "none"),
                     ("ignition cycles at crash", e["ignition_cycles_at_crash"]),
                 )
             )

@@ -13,6 +13,7 @@ Last line: a JSON object.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import sys
@@ -34,18 +35,17 @@ from sensing.library import library_pulse  # noqa: E402
 SECONDS = 5.0
 
 
-def _setup(cal, channel):
-    tx = can.Bus(interface="virtual", channel=channel)
-    rx = can.Bus(interface="virtual", channel=channel)
-    node = FirmwareNode(rx, cal, watch_timeouts=True)
-    notifier = can.Notifier(rx, [node], timeout=0.05)
-    return tx, rx, node, notifier
-
-
-def _teardown(tx, rx, notifier):
-    notifier.stop()
-    tx.shutdown()
-    rx.shutdown()
+@contextlib.contextmanager
+def _node_on_bus(cal, channel):
+    """A sender bus and a node on the same virtual channel; the notifier stops first, then the
+    buses shut down."""
+    with (
+        can.Bus(interface="virtual", channel=channel) as tx,
+        can.Bus(interface="virtual", channel=channel) as rx,
+    ):
+        node = FirmwareNode(rx, cal, watch_timeouts=True)
+        with can.Notifier(rx, [node], timeout=0.05):
+            yield tx, node
 
 
 def _frames(cal, fs):
@@ -58,26 +58,21 @@ def _frames(cal, fs):
 
 
 def ours(cal, fs):
-    tx, rx, node, notifier = _setup(cal, f"ours{fs}")
-    try:
+    with _node_on_bus(cal, f"ours{fs}") as (tx, node):
         warm_up(cal)
         time.sleep(0.05)
         st = Replayer(tx, realtime=True).play(_frames(cal, fs))
         time.sleep(0.1)
         return st.lateness.summary(), node.latency.summary(), node.counts["frames_lost"]
-    finally:
-        _teardown(tx, rx, notifier)
 
 
 def sender_alone(cal, fs):
     """Our sender with no node thread in the process: what the pacing itself achieves."""
-    tx = can.Bus(interface="virtual", channel=f"alone{fs}")
-    rx = can.Bus(interface="virtual", channel=f"alone{fs}")
-    try:
+    with (
+        can.Bus(interface="virtual", channel=f"alone{fs}") as tx,
+        can.Bus(interface="virtual", channel=f"alone{fs}"),  # the receiving end, unread
+    ):
         return Replayer(tx, realtime=True).play(_frames(cal, fs)).lateness.summary()
-    finally:
-        tx.shutdown()
-        rx.shutdown()
 
 
 def message_sync(cal, fs):
@@ -87,9 +82,8 @@ def message_sync(cal, fs):
         m = s.msg
         m.timestamp = s.due_s
         msgs.append(m)
-    tx, rx, node, notifier = _setup(cal, f"ms{fs}")
     late = []
-    try:
+    with _node_on_bus(cal, f"ms{fs}") as (tx, _node):
         warm_up(cal)
         time.sleep(0.05)
         gc.disable()  # the same advantage ours has
@@ -101,8 +95,6 @@ def message_sync(cal, fs):
             tx.send(m)
         gc.enable()
         time.sleep(0.1)
-    finally:
-        _teardown(tx, rx, notifier)
     a = np.maximum(np.asarray(late), 0.0)
     return {
         "p50": float(np.percentile(a, 50)),
@@ -112,8 +104,7 @@ def message_sync(cal, fs):
 
 
 def fast_throughput(cal):
-    tx, rx, node, notifier = _setup(cal, "fast")
-    try:
+    with _node_on_bus(cal, "fast") as (tx, node):
         sched = _frames(cal, 2000.0) * 3
         warm_up(cal)
         rep = Replayer(tx, realtime=False, flow=lambda: node.processed)
@@ -122,8 +113,6 @@ def fast_throughput(cal):
         while node.processed < st.frames_sent and time.time() < t_end:
             time.sleep(0.001)
         return st.frames_sent / st.wall_s, node.counts["frames_lost"], st.frames_sent
-    finally:
-        _teardown(tx, rx, notifier)
 
 
 def main() -> None:

@@ -9,12 +9,15 @@ those the embedded default is python-can's in-process ``virtual`` interface on c
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 
 import can
 import can.cli
 
 from .errors import BusConfigError
+
+log = logging.getLogger(__name__)
 
 DEFAULT_INTERFACE = "virtual"
 DEFAULT_CHANNEL = "acu"
@@ -29,7 +32,8 @@ def _configured() -> bool:
         return True
     try:
         cfg = can.util.load_config()
-    except Exception:  # a broken user config is python-can's message to give
+    except Exception as e:  # a broken user config is python-can's message to give
+        log.debug("python-can configuration not read (%s): the virtual bus is the default", e)
         return False
     return bool(cfg.get("interface"))
 

@@ -78,6 +78,7 @@ import can
 
 from firmware_model.engine import ReferenceEngine
 from firmware_model.intcal import IntCalibration, to_int_calibration
+from firmware_model.paths.registry import fault_status_bit
 from sensing.calibration import Calibration
 
 from . import secoc
@@ -194,10 +195,11 @@ class FirmwareNode(can.Listener):
         watch_timeouts: bool = False,
         recorder=None,
         secoc_key: bytes | None = None,
+        trace: bool = False,
     ) -> None:
         self.bus = bus
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
-        self.engine = ReferenceEngine(self.ic)
+        self.engine = ReferenceEngine(self.ic, trace=trace)  # trace: every internal signal
         self.status_every = status_every
         self.log = log
         self.watch_timeouts = watch_timeouts
@@ -675,7 +677,7 @@ class FirmwareNode(can.Listener):
         eng = self.engine
         bits = 0
         fx = eng.fe_x.fault
-        bits |= {"saturation": 1, "stuck": 2, "timeout": 4}.get(fx, 0)
+        bits |= fault_status_bit(fx)  # the one fault table (firmware_model.paths.registry)
         if eng.fe_y.fault:
             bits |= 8
         if self.counts["crc_errors"]:

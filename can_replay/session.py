@@ -3,6 +3,7 @@ replayer alone against a node in another process (``acu node``)."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -173,30 +174,35 @@ def replay_pulse(
     cfg = dict(bus_config)
     if fd:
         cfg["fd"] = True
-    rep_bus = open_bus(**cfg)
-    node_bus = open_bus(**cfg) if opts.node else None
     logger = LockedLogger(opts.log_path) if opts.log_path else None
     node = None
-    notifiers = []
     watcher = RemoteWatcher()
-    try:
-        listeners = [watcher] + ([logger] if logger else [])
-        notifiers.append(can.Notifier(rep_bus, listeners, timeout=0.05))
+    # lifetimes in with blocks, undone in reverse: the notifiers stop first (the node's before
+    # the node, so nothing reaches it after it drained; their listeners, the logger among
+    # them, stop with them), then the node's thread, then the buses
+    with contextlib.ExitStack() as stack:
+        rep_bus = stack.enter_context(open_bus(**cfg))
+        node_bus = stack.enter_context(open_bus(**cfg)) if opts.node else None
         if opts.node:
             recorder = None
             if opts.edr_out:
                 from firmware_model.edr import EdrStore, Recorder
 
                 recorder = Recorder(EdrStore(opts.edr_out), cal)
-            node = FirmwareNode(
-                node_bus,
-                cal,
-                belted,
-                watch_timeouts=opts.realtime,
-                recorder=recorder,
-                secoc_key=opts.secoc_key,
-            ).start()
-            notifiers.append(can.Notifier(node_bus, [node], timeout=0.05))
+            node = stack.enter_context(
+                FirmwareNode(
+                    node_bus,
+                    cal,
+                    belted,
+                    watch_timeouts=opts.realtime,
+                    recorder=recorder,
+                    secoc_key=opts.secoc_key,
+                )
+            )  # started here, stopped (idempotent) when the block ends
+        listeners = [watcher] + ([logger] if logger else [])
+        stack.enter_context(can.Notifier(rep_bus, listeners, timeout=0.05))
+        if node is not None:
+            stack.enter_context(can.Notifier(node_bus, [node], timeout=0.05))
             flow = lambda: node.processed  # noqa: E731
         else:
             flow = lambda: _remote_processed(watcher)  # noqa: E731
@@ -218,14 +224,6 @@ def replay_pulse(
             while _remote_processed(watcher) < len(schedule) - 25 and time.time() < deadline:
                 time.sleep(0.01)
             time.sleep(0.05)
-    finally:
-        for n in notifiers:
-            n.stop()  # also stops their listeners (the logger and the node's thread among them)
-        if node is not None:
-            node.stop()  # idempotent: also when the notifier never started
-        rep_bus.shutdown()
-        if node_bus is not None:
-            node_bus.shutdown()
     if node is not None and node.recorder is not None:
         node.recorder.flush()
     if node is not None:
@@ -294,12 +292,13 @@ def replay_log(
 ) -> dict:
     """Replay a python-can log (BLF, ASC, TRC, candump .log) into a node, with the log's own
     timing (``can.MessageSync``) or as fast as possible."""
-    rep_bus = open_bus(**bus_config)
-    node_bus = open_bus(**bus_config)
-    node = FirmwareNode(node_bus, cal, secoc_key=secoc_key).start()
-    notifier = can.Notifier(node_bus, [node], timeout=0.05)
     sent = 0
-    try:
+    with (
+        open_bus(**bus_config) as rep_bus,
+        open_bus(**bus_config) as node_bus,
+        FirmwareNode(node_bus, cal, secoc_key=secoc_key) as node,  # started, stopped at the end
+        can.Notifier(node_bus, [node], timeout=0.05),  # stopped first, before the node
+    ):
         with can.LogReader(str(path)) as reader:
             msgs = [
                 m
@@ -320,11 +319,6 @@ def replay_log(
         deadline = time.time() + 5
         while node.processed < sent and time.time() < deadline:
             time.sleep(0.001)
-    finally:
-        notifier.stop()
-        node.stop()
-        rep_bus.shutdown()
-        node_bus.shutdown()
     res = node.result(0)
     out = res.to_json(Path(path).name, None, "reference")
     out["can"] = dict(node.can_stats(), frames_sent=sent)

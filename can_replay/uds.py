@@ -379,16 +379,12 @@ def _client(bus: can.BusABC, notifier: can.Notifier) -> Client:
 
 def download_image(bus: can.BusABC, out: str | Path) -> dict:
     """Read the EDR image like a retrieval tool: header and every slot copy, byte for byte."""
-    notifier = can.Notifier(bus, [], timeout=0.05)
-    try:
-        with _client(bus, notifier) as client:
-            ident = client.read_data_by_identifier(DID_IDENT).service_data.values[DID_IDENT]
-            parts = [client.read_data_by_identifier(DID_HEADER).service_data.values[DID_HEADER]]
-            for did in DID_SLOTS:
-                parts.append(client.read_data_by_identifier(did).service_data.values[did])
-            ign = client.read_data_by_identifier(DID_IGNITION).service_data.values[DID_IGNITION]
-    finally:
-        notifier.stop()
+    with can.Notifier(bus, [], timeout=0.05) as notifier, _client(bus, notifier) as client:
+        ident = client.read_data_by_identifier(DID_IDENT).service_data.values[DID_IDENT]
+        parts = [client.read_data_by_identifier(DID_HEADER).service_data.values[DID_HEADER]]
+        for did in DID_SLOTS:
+            parts.append(client.read_data_by_identifier(did).service_data.values[did])
+        ign = client.read_data_by_identifier(DID_IGNITION).service_data.values[DID_IGNITION]
     image = b"".join(parts)
     Path(out).write_bytes(image)
     return {
@@ -400,9 +396,5 @@ def download_image(bus: can.BusABC, out: str | Path) -> dict:
 
 
 def ecu_reset(bus: can.BusABC) -> None:
-    notifier = can.Notifier(bus, [], timeout=0.05)
-    try:
-        with _client(bus, notifier) as client:
-            client.ecu_reset(1)
-    finally:
-        notifier.stop()
+    with can.Notifier(bus, [], timeout=0.05) as notifier, _client(bus, notifier) as client:
+        client.ecu_reset(1)

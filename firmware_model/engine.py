@@ -6,56 +6,38 @@ the same trace, sample for sample (``TRACE_FIELDS``).
 
 Order inside a step (it matters for bit-exactness and mirrors ``sensing.discriminator``):
 front end -> wake-up test (or offset tracking) -> integrators (awake) -> continuous windows
-(MWA, FEW, STS, guard, safing) -> paths (awake) -> fire logic -> stages -> reset test.
+(every path's ``push``, guard, safing) -> paths (awake, in registry order) -> fire logic ->
+stages -> reset test. The crash paths are composed from ``firmware_model.paths.registry``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from sensing.calibration import Calibration
 
 from .fixedpoint import sat32
-from .frontend import FAULT_CODES, FrontEnd
+from .frontend import FrontEnd
 from .intcal import IntCalibration, to_int_calibration
-from .paths import BitPath, CurveLengthGuard, FewPath, MwaPath, RedPath, SafingPath, StsPath
-from .result import PATHS, FirmwareResult
+from .paths import CurveLengthGuard, SafingPath
+from .paths.registry import faults, registered, trace_fields
+from .result import FirmwareResult
 
 MAX_EVENTS = (
     64  # wake-up events kept for the result (the first ones); the fast engine keeps as many
 )
 
-TRACE_FIELDS = (
-    "k",
-    "raw_x",
-    "a",
-    "valid",
-    "awake",
-    "dv",
-    "d",
-    "mwa",
-    "mwa_thr",
-    "red",
-    "prd",
-    "bit",
-    "guard_excess",
-    "guard_limit",
-    "safe_s",
-    "armed",
-    "c_mwa",
-    "c_red",
-    "c_few",
-    "c_bit",
-    "blocked",
-    "first",
-    "second",
-    "pretensioner",
-    "off_q16",
-    "fault_x",
-    "fault_y",
-    "a_y",
-    "sts_plateau",
-    "sts_short",
-    "c_sts",
-)
+# The shipped trace layout (the registry's core columns, then each path's group); an engine
+# built with an extra registered path has its own in ``ReferenceEngine.layout.trace_fields``.
+TRACE_FIELDS = trace_fields()
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What the registry gave this engine at power-up: configuration, not state."""
+
+    trace_fields: tuple[str, ...]
+    fault_codes: dict[str, int]
 
 
 class ReferenceEngine:
@@ -71,14 +53,16 @@ class ReferenceEngine:
         self.k = 0
         self.fe_x = FrontEnd(ic, "x")
         self.fe_y = FrontEnd(ic, "y")
-        self.mwa = MwaPath(ic)
-        self.red = RedPath(ic)
-        self.few = FewPath(ic)
-        self.bit = BitPath(ic)
-        self.sts = StsPath(ic)
+        self.entries = registered()
+        self.layout = Layout(trace_fields(), {f.name: f.code for f in faults()})
+        self.crash_paths = tuple(e.cls(ic) for e in self.entries)
+        for e, p in zip(self.entries, self.crash_paths, strict=True):
+            setattr(self, e.name, p)  # eng.mwa, eng.sts, ...: inspectable by name
+        # bound methods, looked up once: the step is the engine's hot loop
+        self._pushes = tuple(p.push for p in self.crash_paths)
+        self._steps = tuple(p.step for p in self.crash_paths)
         self.guard = CurveLengthGuard(ic)
         self.safing = SafingPath(ic)
-        self.crash_paths = (self.mwa, self.red, self.few, self.bit, self.sts)
         self.awake = False
         self.wake_k = -1
         self.dv = self.d = self.dv_y = 0
@@ -121,28 +105,22 @@ class ReferenceEngine:
             self.dv = sat32(self.dv + a)
             self.d = sat32(self.d + self.dv)
             self.dv_y = sat32(self.dv_y + a_y)
-        self.mwa.push(a)
-        self.few.push(a)
-        self.sts.push(a)
+        for push in self._pushes:
+            push(a)
         self.guard.push(a)
         armed = self.safing.step(a)
         if armed and self.safing_k < 0:
             self.safing_k = k
         fired_now = False
-        conds = (False, False, False, False, False)
+        conds = None
         blocked = False
         awake_here = self.awake
         if awake_here:
             dv, d = self.dv, self.d
-            conds = (
-                self.mwa.step(a, dv, d),
-                self.red.step(a, dv, d),
-                self.few.step(a, dv, d),
-                self.bit.step(a, dv, d),
-                self.sts.step(a, dv, d),
-            )
+            # every path steps (their integrators run whether or not another has fired)
+            conds = [step(a, dv, d) for step in self._steps]
             if any(conds):
-                for i in range(5):
+                for i in range(len(conds)):
                     if conds[i] and self.path_k[i] < 0:
                         self.path_k[i] = k
             blocked = self.guard.blocked(dv)
@@ -161,6 +139,7 @@ class ReferenceEngine:
                 self.pret_k = k
             self.cur_event[1] = k
             if self.fired_k < 0:
+                # the quiet test reads the MWA path's mean: the reset needs the mwa entry
                 self.quiet_run = self.quiet_run + 1 if abs(self.mwa.value) < ic.quiet_au else 0
                 if self.quiet_run >= ic.quiet_n or k - self.wake_k + 1 >= ic.max_awake_n:
                     self.awake = False
@@ -170,41 +149,32 @@ class ReferenceEngine:
         return fired_now
 
     def _record(self, raw_x, a, valid, aw, conds, blocked, a_y) -> None:
-        self.trace.append(
-            (
-                self.k,
-                raw_x,
-                a,
-                int(valid),
-                int(aw),
-                self.dv if aw else 0,
-                self.d if aw else 0,
-                self.mwa.value if aw else 0,
-                self.mwa.threshold if aw else 0,
-                self.red.value if aw else 0,
-                self.few.value if aw else 0,
-                self.bit.value if aw else 0,
-                self.guard.value,
-                self.guard.limit if aw else 0,
-                self.safing.value,
-                int(self.safing.armed),
-                int(conds[0]),
-                int(conds[1]),
-                int(conds[2]),
-                int(conds[3]),
-                int(blocked),
-                int(self.fired_k >= 0),
-                int(self.second_k >= 0),
-                int(self.pret_k >= 0),
-                self.fe_x.off_q16,
-                FAULT_CODES.get(self.fe_x.fault, 0),
-                FAULT_CODES.get(self.fe_y.fault, 0),
-                a_y,
-                self.sts.plateau_level() if aw else 0,
-                self.sts.stiff,
-                int(conds[4]),
-            )
-        )
+        codes = self.layout.fault_codes
+        row = [
+            self.k,
+            raw_x,
+            a,
+            int(valid),
+            int(aw),
+            self.dv if aw else 0,
+            self.d if aw else 0,
+            self.guard.value,
+            self.guard.limit if aw else 0,
+            self.safing.value,
+            int(self.safing.armed),
+            int(blocked),
+            int(self.fired_k >= 0),
+            int(self.second_k >= 0),
+            int(self.pret_k >= 0),
+            self.fe_x.off_q16,
+            codes.get(self.fe_x.fault, 0),
+            codes.get(self.fe_y.fault, 0),
+            a_y,
+        ]
+        for i, (e, p) in enumerate(zip(self.entries, self.crash_paths, strict=True)):
+            row += [c.get(p) if aw or not c.awake_only else 0 for c in e.columns]
+            row.append(int(conds[i]) if conds else 0)
+        self.trace.append(tuple(row))
 
     # ---- a whole stream -------------------------------------------------------------------
     def run(self, counts_x, counts_y=None, present=None, t0_index: int = 0) -> FirmwareResult:
@@ -233,7 +203,7 @@ class ReferenceEngine:
                 "first": _opt(self.fired_k),
                 "second": _opt(self.second_k),
             },
-            paths={name: _opt(v) for name, v in zip(PATHS, self.path_k, strict=True)},
+            paths={e.name: _opt(v) for e, v in zip(self.entries, self.path_k, strict=True)},
             safing_index=_opt(self.safing_k),
             events=[tuple(e) for e in self.events],
             faults=faults,

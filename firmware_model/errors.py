@@ -11,3 +11,9 @@ class FirmwareConfigError(CalibrationError):
 
 class EdrStorageError(AcuError):
     """The EDR memory image is unreadable, corrupt or full."""
+
+
+class FirmwareLayoutError(AcuError):
+    """The path registries disagree with each other, or the fast engine's inlined kernel with
+    the registry (number or order of paths, trace columns, fault codes): a programming error,
+    raised at import with what differs, never an ``assert`` (which ``python -O`` removes)."""

@@ -16,13 +16,86 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .engine import MAX_EVENTS  # one number for both engines
+from .errors import FirmwareLayoutError
 from .frontend import MISS_LIMIT, MISS_UP
 from .intcal import SIN_HALF, IntCalibration
-from .result import PATHS, FirmwareResult
+from .paths.registry import fault_name, faults, registered, trace_fields
+from .result import FirmwareResult
 
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
-N_TRACE = 31
-from .engine import MAX_EVENTS  # noqa: E402  (one number for both engines)
+
+# What the inlined kernel below is written for. Checked against the registry at import
+# (``check_layout``): the kernel cannot read the registry (numba compiles scalars and arrays,
+# and its on-disk cache would not see a change in another module), so it states its layout.
+KERNEL_PATHS = ("mwa", "red", "few", "bit", "sts")  # path_k[i], res[R_P0 + i], c0 .. c4
+KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
+    "k",
+    "raw_x",
+    "a",
+    "valid",
+    "awake",
+    "dv",
+    "d",
+    "guard_excess",
+    "guard_limit",
+    "safe_s",
+    "armed",
+    "blocked",
+    "first",
+    "second",
+    "pretensioner",
+    "off_q16",
+    "fault_x",
+    "fault_y",
+    "a_y",
+    "mwa",
+    "mwa_thr",
+    "c_mwa",
+    "red",
+    "c_red",
+    "prd",
+    "c_few",
+    "bit",
+    "c_bit",
+    "sts_plateau",
+    "sts_short",
+    "c_sts",
+)
+KERNEL_FAULTS = {"saturation": 1, "stuck": 2, "timeout": 3}  # fault[ch] = code in the kernel
+# globals of this module only: numba freezes them at compile time, and its cache is keyed on
+# this file, so an edit here recompiles
+F_SAT, F_STUCK, F_TIMEOUT = (KERNEL_FAULTS[n] for n in ("saturation", "stuck", "timeout"))
+N_PATHS = len(KERNEL_PATHS)
+N_TRACE = len(KERNEL_TRACE)
+
+
+def check_layout() -> None:
+    """Raise ``FirmwareLayoutError`` naming what differs between the kernel and the registry."""
+    paths = tuple(e.name for e in registered())
+    if paths != KERNEL_PATHS:
+        raise FirmwareLayoutError(
+            f"fast kernel written for paths {KERNEL_PATHS}, registry has {paths}: "
+            "add the path's lines to firmware_model/fast.py (run_stream) and KERNEL_PATHS"
+        )
+    fields = trace_fields()
+    if fields != KERNEL_TRACE:
+        diff = next(
+            (i for i, (a, b) in enumerate(zip(fields, KERNEL_TRACE, strict=False)) if a != b),
+            min(len(fields), len(KERNEL_TRACE)),
+        )
+        raise FirmwareLayoutError(
+            f"fast kernel trace columns differ from the registry's at column {diff}: "
+            f"registry {fields[diff : diff + 3]}, kernel {KERNEL_TRACE[diff : diff + 3]}"
+        )
+    table = {f.name: f.code for f in faults()}
+    if table != KERNEL_FAULTS:
+        raise FirmwareLayoutError(
+            f"fast kernel fault codes {KERNEL_FAULTS} differ from the fault table {table}"
+        )
+
+
+check_layout()
 
 # parameter vector layout
 (
@@ -266,7 +339,7 @@ def run_stream(
     fired_k = -1
     second_k = -1
     pret_k = -1
-    path_k = np.full(5, -1, np.int64)
+    path_k = np.full(N_PATHS, -1, np.int64)
     safing_k = -1
     first_wake_k = -1
     nev = 0
@@ -287,7 +360,7 @@ def run_stream(
                 miss[ch] += 1
                 miss_score[ch] += p[P_MISS_UP]
                 if (miss[ch] >= p[P_MISSN] or miss_score[ch] >= p[P_MISS_LIMIT]) and fault[ch] == 0:
-                    fault[ch] = 3
+                    fault[ch] = F_TIMEOUT
                     fault_k[ch] = k
                 raw = last[ch]
             else:
@@ -303,13 +376,13 @@ def run_stream(
                 else:
                     rail[ch] = 0
                 if rail[ch] >= p[P_SATN] and fault[ch] == 0:
-                    fault[ch] = 1
+                    fault[ch] = F_SAT
                     fault_k[ch] = k
             a = (raw << 8) - _round_shift(off[ch], 8)
             if pres and awake and raw == last[ch] and abs(a) >= quiet_au:
                 stuck[ch] += 1
                 if stuck[ch] >= p[P_STUCKN] and fault[ch] == 0:
-                    fault[ch] = 2
+                    fault[ch] = F_STUCK
                     fault_k[ch] = k
             else:
                 stuck[ch] = 0
@@ -479,34 +552,34 @@ def run_stream(
             tr[4] = 1 if aw else 0
             tr[5] = dv if aw else 0
             tr[6] = d if aw else 0
-            tr[7] = mwa_val if aw else 0
-            tr[8] = mwa_thr if aw else 0
-            tr[9] = red_val if aw else 0
-            tr[10] = prd_val if aw else 0
-            tr[11] = bit_val if aw else 0
-            tr[12] = g_sum
-            tr[13] = g_limit if aw else 0
-            tr[14] = safe_s
-            tr[15] = 1 if armed else 0
-            tr[16] = 1 if c0 else 0
-            tr[17] = 1 if c1 else 0
-            tr[18] = 1 if c2 else 0
-            tr[19] = 1 if c3 else 0
-            tr[20] = 1 if blocked else 0
-            tr[21] = 1 if fired_k >= 0 else 0
-            tr[22] = 1 if second_k >= 0 else 0
-            tr[23] = 1 if pret_k >= 0 else 0
-            tr[24] = off[0]
-            tr[25] = fault[0]
-            tr[26] = fault[1]
-            tr[27] = a_y
+            tr[7] = g_sum
+            tr[8] = g_limit if aw else 0
+            tr[9] = safe_s
+            tr[10] = 1 if armed else 0
+            tr[11] = 1 if blocked else 0
+            tr[12] = 1 if fired_k >= 0 else 0
+            tr[13] = 1 if second_k >= 0 else 0
+            tr[14] = 1 if pret_k >= 0 else 0
+            tr[15] = off[0]
+            tr[16] = fault[0]
+            tr[17] = fault[1]
+            tr[18] = a_y
+            tr[19] = mwa_val if aw else 0
+            tr[20] = mwa_thr if aw else 0
+            tr[21] = 1 if c0 else 0
+            tr[22] = red_val if aw else 0
+            tr[23] = 1 if c1 else 0
+            tr[24] = prd_val if aw else 0
+            tr[25] = 1 if c2 else 0
+            tr[26] = bit_val if aw else 0
+            tr[27] = 1 if c3 else 0
             tr[28] = sts_plateau if aw else 0
             tr[29] = sts_stiff
             tr[30] = 1 if c4 else 0
     res[R_FIRED] = fired_k
     res[R_SECOND] = second_k
     res[R_PRET] = pret_k
-    for i in range(5):
+    for i in range(N_PATHS):
         res[R_P0 + i] = path_k[i]
     res[R_SAFE] = safing_k
     res[R_FIRSTWAKE] = first_wake_k
@@ -545,9 +618,6 @@ def run_batch(
         )
 
 
-_FAULT_NAMES = {1: "saturation", 2: "stuck", 3: "timeout"}
-
-
 def _result(
     ic: IntCalibration, res: np.ndarray, events: np.ndarray, n: int, t0_index: int
 ) -> FirmwareResult:
@@ -560,9 +630,7 @@ def _result(
     faults = []
     for ch, fi, ki in (("x", R_FX, R_FXK), ("y", R_FY, R_FYK)):
         if res[fi]:
-            faults.append(
-                {"channel": ch, "fault": _FAULT_NAMES[int(res[fi])], "index": int(res[ki])}
-            )
+            faults.append({"channel": ch, "fault": fault_name(int(res[fi])), "index": int(res[ki])})
     return FirmwareResult(
         fs_hz=ic.fs_hz,
         t0_index=t0_index,
@@ -574,7 +642,7 @@ def _result(
             "first": opt(fired),
             "second": opt(res[R_SECOND]),
         },
-        paths={name: opt(res[R_P0 + i]) for i, name in enumerate(PATHS)},
+        paths={name: opt(res[R_P0 + i]) for i, name in enumerate(KERNEL_PATHS)},
         safing_index=opt(res[R_SAFE]),
         events=[(int(events[i, 0]), int(events[i, 1])) for i in range(nev)],
         faults=faults,

@@ -24,10 +24,31 @@ estimate there is). A missing sample repeats the last one (zero-order hold) and 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from .fixedpoint import round_shift
 from .intcal import IntCalibration
 
-FAULT_CODES = {"saturation": 1, "stuck": 2, "timeout": 3}
+
+@dataclass(frozen=True)
+class Fault:
+    """A latched fault: its name (results, EDR, logs), its code (the trace's ``fault_x`` /
+    ``fault_y`` column and the fast kernel's), its bit in the status frame's ``FaultBits``."""
+
+    name: str
+    code: int
+    status_bit: int
+
+
+# THE fault table (the front end's own faults; a path may declare more in its registry entry:
+# firmware_model.paths.registry.FAULTS is the whole table). Bits 8..128 of FaultBits belong to
+# the node (y channel, CRC, counter, timeout, stream).
+FRONTEND_FAULTS = (
+    Fault("saturation", 1, 1),
+    Fault("stuck", 2, 2),
+    Fault("timeout", 3, 4),
+)
+FAULT_CODES = {f.name: f.code for f in FRONTEND_FAULTS}
 MISS_UP, MISS_LIMIT = 8, 16
 
 

@@ -4,21 +4,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sensing.discriminator import PATHS, STAGES, DecisionIndices
+from sensing.discriminator import STAGES, DecisionIndices
+from sensing.paths import registered
 
-# Bump an entry when that part's arithmetic or logic changes: reports quote these.
-ALGORITHM_VERSIONS = {
+# Bump an entry when that part's arithmetic or logic changes: reports quote these. The crash
+# paths' versions are in their registry entries (sensing.paths).
+_PART_VERSIONS = {
     "frontend": "1.2",
-    "mwa": "1.0",
-    "red": "1.0",
-    "few": "1.0",
-    "bit": "1.0",
-    "sts": "1.0",
     "guard": "1.0",
     "safing": "1.0",
     "fire_logic": "1.1",  # 1.1: the STS path joins the OR
     "edr": "1.0",
 }
+
+
+def algorithm_versions() -> dict[str, str]:
+    """Every part's version, the registered paths after the front end (the reports' order)."""
+    paths = {p.name: p.version for p in registered()}
+    return {"frontend": _PART_VERSIONS["frontend"], **paths, **_PART_VERSIONS}
 
 
 @dataclass
@@ -40,7 +43,7 @@ class FirmwareResult(DecisionIndices):
             "stages": {s: self.ms_from_t0(self.stages[s]) for s in STAGES},
             "paths": {
                 p: {"fired": self.paths[p] is not None, "t_ms": self.ms_from_t0(self.paths[p])}
-                for p in PATHS
+                for p in self.paths  # the registry's order (the engines build it so)
             },
             "safing": {
                 "armed": self.safing_index is not None,

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import summarise
-from .calibration import _RANGES, _THRESHOLD_RANGES, Calibration, Thresholds
+from .calibration import Calibration, Thresholds, key_spec
 from .discriminator import Decision, discriminate_sampled, module_model
 from .library import LIBRARY
 from .sensor import SampledPulse, sample
@@ -234,7 +234,7 @@ def with_belted(cal: Calibration) -> Calibration:
     b = cal.unbelted
     for f in SEARCHED:
         v = get_param(b, f)
-        lo, hi = _THRESHOLD_RANGES[f.split("[")[0]]
+        lo, hi = key_spec(f).range
         raised = v / BELTED_FACTOR if f in _EASIER_WHEN_RAISED else v * BELTED_FACTOR
         b = set_param(b, f, round(min(max(raised, lo), hi), 4))
     return replace(cal, belted=b)
@@ -289,13 +289,13 @@ def _set(cal: Calibration, name: str, value: float) -> Calibration:
     value = float(round(value, 4))
     if "." in name:
         sec, f = name.split(".")
-        lo, hi = SEARCH_BOUNDS.get(name, _RANGES[name])
+        lo, hi = SEARCH_BOUNDS.get(name) or key_spec(name).range
         if name in _SAMPLE_QUANTISED:
             step_ms = 1000.0 / cal.module.fs_hz
             value = max(round(value / step_ms), 2) * step_ms
         return replace(cal, **{sec: replace(getattr(cal, sec), **{f: min(max(value, lo), hi)})})
     base = name.split("[")[0]
-    lo, hi = SEARCH_BOUNDS.get(base, _THRESHOLD_RANGES[base])
+    lo, hi = SEARCH_BOUNDS.get(base) or key_spec(base).range
     if base == "mwa_table_g":
         i, table = int(name[:-1].split("[")[1]), cal.unbelted.mwa_table_g
         hi = min(hi, table[i - 1]) if i > 0 else hi

@@ -1,29 +1,15 @@
 """The calibration: every threshold and window of the discrimination algorithm, in one object.
 
 Read from and written to TOML; validated on load, a bad value names its dotted key
-(``thresholds.unbelted.mwa_base_g``). The firmware model reads the same file and converts it to
+(``thresholds.unbelted.mwa_table_g``). The firmware model reads the same file and converts it to
 integer thresholds once, at load.
 
-Layout (units in the names)::
-
-    [module]      fs_hz, range_g, bits                    the sensor/ADC the algorithm runs on
-    [offset]      gain_shift                              offset tracker while asleep: alpha = 2**-shift
-    [wakeup]      threshold_g, max_awake_ms, quiet_g, quiet_ms
-    [mwa]         enabled, window_ms, dv_breakpoints_kmh (the threshold table's delta-V points)
-    [red]         enabled
-    [few]         enabled, window_ms, n_terms, require_soft_then_stiff
-    [bit]         enabled
-    [sts]         enabled, window_ms, plateau_ms, gap_ms, short_ms (the soft-then-stiff path)
-    [guard]       enabled, window_ms, kappa_g_per_ms
-    [safing]      bias_g, dv_kmh, dwell_ms
-    [stages]      stage2_dv_kmh, stage2_window_ms, pretensioner_dv_kmh
-    [thresholds.unbelted] / [thresholds.belted]   the belt-status-dependent thresholds:
-                  mwa_table_g (g at each breakpoint: a velocity-dependent threshold table),
-                  red_slope_g, red_e0_j_per_kg,
-                  few_prd_kw_per_kg_s, few_min_dv_kmh,
-                  bit_bias_g, bit_dv_kmh,
-                  sts_plateau_g, sts_stiff_g, sts_max_dv_kmh,
-                  guard_base_g, guard_slope_g_per_kmh
+Every field is declared once, below, with its unit, range and doc (``sensing.calschema``); its
+default is the shipped TOML's value (``Calibration() == load_calibration()``). ``acu calibration
+show`` prints the lot. Sections: ``module``, ``offset``, ``wakeup``, one per crash path (the
+registry ``sensing.paths``: ``mwa``, ``red``, ``few``, ``bit``, ``sts``), ``guard``, ``safing``,
+``stages``, and ``thresholds.unbelted`` / ``thresholds.belted`` (the belt-status-dependent
+thresholds, named after their path: ``mwa_table_g``, ``red_e0_j_per_kg``, ...).
 """
 
 from __future__ import annotations
@@ -31,38 +17,51 @@ from __future__ import annotations
 import hashlib
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
-from importlib import resources
 from pathlib import Path
 
 import tomli_w
 
+from .calschema import (
+    SHIPPED,
+    FieldSpec,
+    check_section,
+    coerce,
+    field_specs,
+    flag,
+    param,
+    shipped,
+    shipped_table,
+    typed,
+)
 from .errors import CalibrationError
 
 BELTS = ("unbelted", "belted")
-CRASH_PATHS = ("mwa", "red", "few", "bit", "sts")  # the sections with an ``enabled`` switch
 
 
 @dataclass(frozen=True)
+@shipped("module")
 class Module:
-    fs_hz: float = 2000.0
-    range_g: float = 120.0
-    bits: int = 12
+    fs_hz: float = param("Hz", 500.0, 20_000.0, "module sample rate of the algorithm")
+    range_g: float = param("g", 10.0, 1000.0, "accelerometer full scale (+/-)")
+    bits: int = param("bit", 8, 16, "ADC resolution")
 
 
 @dataclass(frozen=True)
+@shipped("offset")
 class Offset:
-    gain_shift: int = 8  # alpha = 1/256: derived from the Kalman steady state (sensing.kalman)
+    # alpha = 1/256 by default: derived from the Kalman steady state (sensing.kalman)
+    gain_shift: int = param("-", 2, 16, "offset tracker gain while asleep: alpha = 2**-gain_shift")
 
 
 @dataclass(frozen=True)
+@shipped("wakeup")
 class Wakeup:
-    threshold_g: float = 3.0
-    max_awake_ms: float = 150.0
-    quiet_g: float = 1.0
-    quiet_ms: float = 20.0
+    threshold_g: float = param("g", 1.0, 20.0, "corrected sample that wakes the algorithm")
+    max_awake_ms: float = param("ms", 20.0, 1000.0, "awake this long without a fire: reset")
+    quiet_g: float = param("g", 0.0, 20.0, "|MWA| below this counts as quiet")
+    quiet_ms: float = param("ms", 1.0, 500.0, "quiet this long without a fire: reset")
 
 
-MWA_BREAKPOINTS_KMH = (0.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0)
 MWA_MAX_POINTS = 32
 # 1 km/h: Part 563's delta-V resolution, and above the coarsest module's delta-V count (0.55 km/h
 # at 500 Hz, 8 bit, 1000 g)
@@ -70,101 +69,139 @@ MWA_MIN_STEP_KMH = 1.0
 
 
 @dataclass(frozen=True)
+@shipped("mwa")
 class Mwa:
-    enabled: bool = True
-    window_ms: float = 10.0
-    # the delta-V points of the threshold table; the thresholds (g) are per belt status
-    dv_breakpoints_kmh: tuple[float, ...] = MWA_BREAKPOINTS_KMH
+    enabled: bool = flag("the moving-window-average path takes part in the fire decision")
+    window_ms: float = param("ms", 1.0, 50.0, "length of the trailing average")
+    # 0 (at rest) up to 200 km/h, beyond any crash's delta-V
+    dv_breakpoints_kmh: tuple[float, ...] = param(
+        "km/h", 0.0, 200.0, "delta-V points of the threshold table (thresholds are per belt)"
+    )
 
 
 @dataclass(frozen=True)
+@shipped("red")
 class Red:
-    enabled: bool = True
+    enabled: bool = flag("the residual-energy path takes part in the fire decision")
 
 
 @dataclass(frozen=True)
+@shipped("few")
 class Few:
-    enabled: bool = True
-    window_ms: float = 16.0
-    n_terms: int = 4
-    require_soft_then_stiff: bool = False
+    enabled: bool = flag("the Fourier-equivalent-wave path takes part in the fire decision")
+    window_ms: float = param("ms", 2.0, 64.0, "sliding window of the sine-series fit")
+    n_terms: int = param("-", 1, 8, "sine terms of the fit")
+    require_soft_then_stiff: bool = flag("also require the sign pattern a_1 > 0, a_2 < 0")
 
 
 @dataclass(frozen=True)
+@shipped("bit")
 class Bit:
-    enabled: bool = True
+    enabled: bool = flag("the electronic ball-in-tube path takes part in the fire decision")
 
 
 @dataclass(frozen=True)
+@shipped("sts")
 class Sts:
     """Soft-then-stiff (stiffening) path: the ``window_ms`` average has stayed at or above
     ``sts_plateau_g`` for ``plateau_ms``, ending ``gap_ms`` ago, and the ``short_ms`` average
     now reaches ``sts_stiff_g``, while delta-V is still below ``sts_max_dv_kmh``."""
 
-    enabled: bool = True
-    window_ms: float = 4.0
-    plateau_ms: float = 8.0
-    gap_ms: float = 1.0
-    short_ms: float = 0.5
+    enabled: bool = flag("the soft-then-stiff path takes part in the fire decision")
+    window_ms: float = param("ms", 0.5, 50.0, "average whose minimum is the plateau level")
+    plateau_ms: float = param("ms", 0.5, 100.0, "how long the plateau must have lasted")
+    gap_ms: float = param("ms", 0.0, 50.0, "how long ago the plateau window ends")
+    short_ms: float = param("ms", 0.5, 50.0, "short average compared with sts_stiff_g")
 
 
 @dataclass(frozen=True)
+@shipped("guard")
 class Guard:
-    enabled: bool = True
-    window_ms: float = 10.0
-    kappa_g_per_ms: float = 1.0
+    enabled: bool = flag("the curve-length abuse guard may block a fire")
+    window_ms: float = param("ms", 1.0, 100.0, "window of the excess curve length")
+    kappa_g_per_ms: float = param("g/ms", 0.05, 100.0, "slope scale D of a curve segment")
 
 
 @dataclass(frozen=True)
+@shipped("safing")
 class Safing:
-    bias_g: float = 1.0
-    dv_kmh: float = 0.8
-    dwell_ms: float = 50.0
+    bias_g: float = param("g", 0.0, 20.0, "bias of the safing integrator")
+    dv_kmh: float = param("km/h", 0.1, 30.0, "integrator level that arms safing")
+    dwell_ms: float = param("ms", 1.0, 500.0, "safing stays armed this long after")
 
 
 @dataclass(frozen=True)
+@shipped("stages")
 class Stages:
-    stage2_dv_kmh: float = 30.0
-    stage2_window_ms: float = 40.0
-    pretensioner_dv_kmh: float = 5.0
+    stage2_dv_kmh: float = param("km/h", 1.0, 200.0, "delta-V that fires the second stage")
+    stage2_window_ms: float = param("ms", 1.0, 500.0, "second stage only this long after first")
+    pretensioner_dv_kmh: float = param("km/h", 0.5, 100.0, "delta-V that fires the pretensioner")
 
 
+# 40 g: a threshold above what any crash averages over a window is a switch-off, not a threshold
 @dataclass(frozen=True)
+@shipped("thresholds.unbelted")
 class Thresholds:
-    # MWA threshold (g) at each of mwa.dv_breakpoints_kmh, linear in between, constant beyond
-    mwa_table_g: tuple[float, ...] = (14.0, 13.0, 10.5, 7.5, 8.5, 10.0, 11.0)
-    red_slope_g: float = 8.0
-    red_e0_j_per_kg: float = 3.0
-    few_prd_kw_per_kg_s: float = 60.0
-    few_min_dv_kmh: float = 3.0
-    bit_bias_g: float = 5.0
-    bit_dv_kmh: float = 6.0
-    sts_plateau_g: float = 2.0
-    sts_stiff_g: float = 12.0
-    sts_max_dv_kmh: float = 10.0  # the path judges the early part of an event only
-    guard_base_g: float = 60.0
-    guard_slope_g_per_kmh: float = 5.0
+    """The belt-dependent thresholds; each is named after its path (``<path>_...``)."""
+
+    mwa_table_g: tuple[float, ...] = param(
+        "g", 0.5, 40.0, "MWA threshold at each breakpoint, linear in between, constant beyond"
+    )
+    red_slope_g: float = param("g", 0.0, 40.0, "RED line slope k: fires when dv^2/2 - k d >= e0")
+    red_e0_j_per_kg: float = param("J/kg", 0.01, 50.0, "RED line offset e0")
+    few_prd_kw_per_kg_s: float = param("kW/(kg s)", 0.1, 10_000.0, "FEW power-rate threshold")
+    few_min_dv_kmh: float = param("km/h", 0.0, 100.0, "FEW fires only above this delta-V")
+    bit_bias_g: float = param("g", 0.0, 40.0, "eBIT integrator bias")
+    bit_dv_kmh: float = param("km/h", 0.1, 40.0, "eBIT integrator level that fires")
+    sts_plateau_g: float = param("g", 0.0, 40.0, "STS plateau level to reach")
+    sts_stiff_g: float = param("g", 0.5, 40.0, "STS short average to reach")
+    # the path judges the early part of an event only
+    sts_max_dv_kmh: float = param("km/h", 0.1, 200.0, "STS fires only below this delta-V")
+    guard_base_g: float = param("g", 0.0, 10_000.0, "guard limit at zero delta-V")
+    guard_slope_g_per_kmh: float = param("g/(km/h)", 0.0, 1000.0, "guard limit slope")
+
+
+def _shipped_belted() -> Thresholds:
+    table = shipped_table("thresholds.belted")
+    return Thresholds(**{k: typed(a, table[k]) for k, a in Thresholds.__annotations__.items()})
+
+
+def _section(cls):
+    return field(default_factory=cls, metadata={"section": True})
 
 
 @dataclass(frozen=True)
 class Calibration:
-    name: str = "unnamed"
-    module: Module = field(default_factory=Module)
-    offset: Offset = field(default_factory=Offset)
-    wakeup: Wakeup = field(default_factory=Wakeup)
-    mwa: Mwa = field(default_factory=Mwa)
-    red: Red = field(default_factory=Red)
-    few: Few = field(default_factory=Few)
-    bit: Bit = field(default_factory=Bit)
-    sts: Sts = field(default_factory=Sts)
-    guard: Guard = field(default_factory=Guard)
-    safing: Safing = field(default_factory=Safing)
-    stages: Stages = field(default_factory=Stages)
+    name: str = SHIPPED["name"]
+    module: Module = _section(Module)
+    offset: Offset = _section(Offset)
+    wakeup: Wakeup = _section(Wakeup)
+    # the crash paths' sections, in the order of the path registry (sensing.paths)
+    mwa: Mwa = _section(Mwa)
+    red: Red = _section(Red)
+    few: Few = _section(Few)
+    bit: Bit = _section(Bit)
+    sts: Sts = _section(Sts)
+    guard: Guard = _section(Guard)
+    safing: Safing = _section(Safing)
+    stages: Stages = _section(Stages)
     unbelted: Thresholds = field(default_factory=Thresholds)
-    belted: Thresholds = field(default_factory=Thresholds)
+    belted: Thresholds = field(default_factory=_shipped_belted)
+    # sections of registered paths that have no field above ((name, section) pairs): a path
+    # added through the registry alone; empty for the shipped paths (and absent from the TOML)
+    extra_paths: tuple = field(default_factory=lambda: _extra_defaults())
 
     def thresholds(self, belted: bool) -> Thresholds:
         return self.belted if belted else self.unbelted
+
+    def section(self, name: str):
+        """A table by name: a field, or a registered path's section kept in ``extra_paths``."""
+        if name in _FIELD_SECTIONS:
+            return getattr(self, name)
+        for n, sec in self.extra_paths:
+            if n == name:
+                return sec
+        raise KeyError(name)
 
     def samples(self, ms: float) -> int:
         """A duration in ms as a whole number of module samples (at least 1)."""
@@ -177,9 +214,12 @@ class Calibration:
     # ---- TOML -------------------------------------------------------------------------------
     def to_dict(self) -> dict:
         d = asdict(self)
+        d.pop("extra_paths")
         out = {"name": d.pop("name")}
         out["thresholds"] = {"unbelted": d.pop("unbelted"), "belted": d.pop("belted")}
         out.update(d)
+        for n, sec in self.extra_paths:
+            out[n] = asdict(sec)
         return out
 
     def to_toml(self) -> str:
@@ -195,150 +235,91 @@ class Calibration:
     def with_threshold(self, belt: str, **changes) -> Calibration:
         return replace(self, **{belt: replace(getattr(self, belt), **changes)})
 
+    def with_section(self, name: str, sec) -> Calibration:
+        if name in _FIELD_SECTIONS:
+            return replace(self, **{name: sec})
+        extra = tuple((n, sec if n == name else s) for n, s in self.extra_paths)
+        return replace(self, extra_paths=extra)
+
     def only_paths(self, *paths: str) -> Calibration:
         """This calibration with only the named crash paths enabled (to study one path)."""
-        unknown = set(paths) - set(CRASH_PATHS)
+        names = crash_paths()
+        unknown = set(paths) - set(names)
         if unknown:
-            raise ValueError(f"unknown paths {sorted(unknown)} (known: {', '.join(CRASH_PATHS)})")
-        return replace(
-            self, **{p: replace(getattr(self, p), enabled=p in paths) for p in CRASH_PATHS}
-        )
+            raise ValueError(f"unknown paths {sorted(unknown)} (known: {', '.join(names)})")
+        cal = self
+        for p in names:
+            cal = cal.with_section(p, replace(cal.section(p), enabled=p in paths))
+        return cal
 
 
-_SECTIONS = {
-    "module": Module,
-    "offset": Offset,
-    "wakeup": Wakeup,
-    "mwa": Mwa,
-    "red": Red,
-    "few": Few,
-    "bit": Bit,
-    "sts": Sts,
-    "guard": Guard,
-    "safing": Safing,
-    "stages": Stages,
-}
-
-# (minimum, maximum) for numeric fields; a value outside is a CalibrationError naming the key
-_RANGES = {
-    "module.fs_hz": (500.0, 20_000.0),
-    "module.range_g": (10.0, 1000.0),
-    "module.bits": (8, 16),
-    "offset.gain_shift": (2, 16),
-    "wakeup.threshold_g": (1.0, 20.0),
-    "wakeup.max_awake_ms": (20.0, 1000.0),
-    "wakeup.quiet_g": (0.0, 20.0),
-    "wakeup.quiet_ms": (1.0, 500.0),
-    "mwa.window_ms": (1.0, 50.0),
-    # delta-V points of the MWA table: 0 (at rest) up to 200 km/h, beyond any crash's delta-V
-    "mwa.dv_breakpoints_kmh": (0.0, 200.0),
-    "few.window_ms": (2.0, 64.0),
-    "few.n_terms": (1, 8),
-    "sts.window_ms": (0.5, 50.0),
-    "sts.plateau_ms": (0.5, 100.0),
-    "sts.gap_ms": (0.0, 50.0),
-    "sts.short_ms": (0.5, 50.0),
-    "guard.window_ms": (1.0, 100.0),
-    "guard.kappa_g_per_ms": (0.05, 100.0),
-    "safing.bias_g": (0.0, 20.0),
-    "safing.dv_kmh": (0.1, 30.0),
-    "safing.dwell_ms": (1.0, 500.0),
-    "stages.stage2_dv_kmh": (1.0, 200.0),
-    "stages.stage2_window_ms": (1.0, 500.0),
-    "stages.pretensioner_dv_kmh": (0.5, 100.0),
-}
-_THRESHOLD_RANGES = {
-    # 40 g: a threshold above what any crash averages over a window is a switch-off, not a threshold
-    "mwa_table_g": (0.5, 40.0),
-    "red_slope_g": (0.0, 40.0),
-    "red_e0_j_per_kg": (0.01, 50.0),
-    "few_prd_kw_per_kg_s": (0.1, 10_000.0),
-    "few_min_dv_kmh": (0.0, 100.0),
-    "bit_bias_g": (0.0, 40.0),
-    "bit_dv_kmh": (0.1, 40.0),
-    "sts_plateau_g": (0.0, 40.0),
-    "sts_stiff_g": (0.5, 40.0),
-    "sts_max_dv_kmh": (0.1, 200.0),
-    "guard_base_g": (0.0, 10_000.0),
-    "guard_slope_g_per_kmh": (0.0, 1000.0),
+_FIELD_SECTIONS = {
+    f.name: f.default_factory for f in fields(Calibration) if f.metadata.get("section")
 }
 
 
-def _coerce(key: str, value, default):
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise CalibrationError(key, f"must be true or false, got {value!r}")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise CalibrationError(key, f"must be an integer, got {value!r}")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise CalibrationError(key, f"must be a number, got {value!r}")
-        try:
-            v = float(value)
-        except OverflowError:  # an int beyond any float (from a dict; TOML caps at 64 bits)
-            raise CalibrationError(key, f"must be finite, got {value!r}") from None
-        if v != v or v in (float("inf"), float("-inf")):
-            raise CalibrationError(key, "must be finite")
-        return v
-    if isinstance(default, tuple):
-        if not isinstance(value, list | tuple) or not value:
-            raise CalibrationError(key, f"must be a non-empty list of numbers, got {value!r}")
-        return tuple(_coerce(f"{key}[{i}]", v, 0.0) for i, v in enumerate(value))
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise CalibrationError(key, f"must be a string, got {value!r}")
-        return value
-    raise CalibrationError(key, "unsupported type")  # pragma: no cover
+def crash_paths() -> tuple[str, ...]:
+    """The crash paths' names, in registry order (the sections with an ``enabled`` switch)."""
+    from .paths import path_names  # the registry imports this module's section classes
+
+    return path_names()
 
 
-def _numeric(default) -> bool:
-    if isinstance(default, tuple):
-        return True
-    return isinstance(default, int | float) and not isinstance(default, bool)
+def _extra_defaults() -> tuple:
+    from .paths import registered
+
+    return tuple((p.name, p.section()) for p in registered() if p.name not in _FIELD_SECTIONS)
 
 
-def _section(cls, data, prefix: str, ranges: dict):
-    if not isinstance(data, dict):
-        raise CalibrationError(prefix, "must be a table")
-    known = {f.name: f for f in fields(cls)}
-    for k in data:
-        if k not in known:
-            raise CalibrationError(f"{prefix}.{k}", f"unknown key (known: {', '.join(known)})")
-    defaults = cls()
-    values = {}
-    for name in known:
-        key = f"{prefix}.{name}"
-        if name not in data:
-            raise CalibrationError(key, "missing")
-        default = getattr(defaults, name)
-        v = _coerce(key, data[name], default)
-        lo_hi = ranges.get(key) or ranges.get(name)
-        if lo_hi is None and _numeric(default):
-            # every number must have a range: a field without one is never checked (that is how
-            # mwa.dv_breakpoints_kmh went unchecked); fail here rather than accept anything
-            raise CalibrationError(key, "no range defined for this numeric key (a bug)")
-        for item in v if isinstance(v, tuple) else (v,):
-            if lo_hi and not (lo_hi[0] <= item <= lo_hi[1]):
-                raise CalibrationError(key, f"{item} is outside {lo_hi[0]} .. {lo_hi[1]}")
-        values[name] = v
-    return cls(**values)
+def sections() -> dict[str, type]:
+    """Every table but the thresholds, in file order, with its section class."""
+    from .paths import registered
+
+    out = dict(_FIELD_SECTIONS)
+    for p in registered():
+        if p.name in out and out[p.name] is not p.section:
+            raise TypeError(f"path {p.name}: Calibration.{p.name} is not its section class")
+        out.setdefault(p.name, p.section)
+    return out
+
+
+def schema() -> dict[str, FieldSpec]:
+    """Every key of a calibration file, dotted, with its unit, range and doc."""
+    out = {}
+    for name, cls in sections().items():
+        out |= {f"{name}.{k}": s for k, s in field_specs(cls).items()}
+    for belt in BELTS:
+        out |= {f"thresholds.{belt}.{k}": s for k, s in field_specs(Thresholds).items()}
+    return out
+
+
+def key_spec(key: str) -> FieldSpec:
+    """The spec of a dotted key (``mwa.window_ms``, ``thresholds.belted.red_slope_g``) or of a
+    threshold by its bare name (``red_slope_g``, ``mwa_table_g[2]``)."""
+    key = key.split("[")[0]
+    if "." not in key:
+        return field_specs(Thresholds)[key]
+    return schema()[key]
 
 
 def calibration_from_dict(data: dict) -> Calibration:
     if not isinstance(data, dict):
         raise CalibrationError("<root>", "must be a table")
-    allowed = {"name", "thresholds", *_SECTIONS}
+    secs = sections()
+    allowed = {"name", "thresholds", *secs}
     for k in data:
         if k not in allowed:
             raise CalibrationError(k, f"unknown section (known: {', '.join(sorted(allowed))})")
-    kw = {"name": _coerce("name", data.get("name", "unnamed"), "")}
-    for name, cls in _SECTIONS.items():
+    kw = {"name": coerce("name", data.get("name", "unnamed"), "")}
+    extra = []
+    for name, cls in secs.items():
         if name not in data:
             raise CalibrationError(name, "section missing")
-        kw[name] = _section(cls, data[name], name, _RANGES)
+        sec = check_section(cls, data[name], name)
+        if name in _FIELD_SECTIONS:
+            kw[name] = sec
+        else:
+            extra.append((name, sec))
     th = data.get("thresholds")
     if not isinstance(th, dict):
         raise CalibrationError("thresholds", "section missing")
@@ -350,8 +331,14 @@ def calibration_from_dict(data: dict) -> Calibration:
     for belt in BELTS:
         if belt not in th:
             raise CalibrationError(f"thresholds.{belt}", "section missing")
-        kw[belt] = _section(Thresholds, th[belt], f"thresholds.{belt}", _THRESHOLD_RANGES)
-    cal = Calibration(**kw)
+        kw[belt] = check_section(Thresholds, th[belt], f"thresholds.{belt}")
+    cal = Calibration(**kw, extra_paths=tuple(extra))
+    _check_across(cal)
+    return cal
+
+
+def _check_across(cal: Calibration) -> None:
+    """The rules between fields (each field's own range is checked by its section)."""
     bp = cal.mwa.dv_breakpoints_kmh
     if len(bp) > MWA_MAX_POINTS:
         raise CalibrationError(
@@ -371,13 +358,13 @@ def calibration_from_dict(data: dict) -> Calibration:
             )
     if cal.few.window_ms * cal.module.fs_hz / 1000.0 < 2 * cal.few.n_terms:
         raise CalibrationError("few.window_ms", "window holds too few samples for n_terms")
-    if not any(getattr(cal, p).enabled for p in CRASH_PATHS):
+    names = crash_paths()
+    if not any(cal.section(p).enabled for p in names):
         # a module that can never deploy; Calibration.only_paths() still builds one for studies
         raise CalibrationError(
-            ", ".join(f"{p}.enabled" for p in CRASH_PATHS),
+            ", ".join(f"{p}.enabled" for p in names),
             "every crash path is disabled: the module could never deploy; enable at least one",
         )
-    return cal
 
 
 def loads_calibration(text: str, source: str = "<string>") -> Calibration:
@@ -389,10 +376,10 @@ def loads_calibration(text: str, source: str = "<string>") -> Calibration:
 
 
 def load_calibration(path: str | Path | None = None) -> Calibration:
-    """Load a calibration TOML; ``None`` loads the default shipped in the package."""
+    """Load a calibration TOML; ``None`` gives the default shipped in the package (the TOML
+    parsed once at import, ``sensing.calschema.SHIPPED``, validated here)."""
     if path is None:
-        text = resources.files("sensing").joinpath("data/default_calibration.toml").read_text()
-        return loads_calibration(text, "default_calibration.toml")
+        return calibration_from_dict(SHIPPED)
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

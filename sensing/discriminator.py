@@ -37,16 +37,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from .calibration import CRASH_PATHS, Calibration, Thresholds
+from .calibration import Calibration, Thresholds
 from .curve_length import curve_length_segments_g
-from .few import sliding_few, sliding_prd
-from .filters import moving_average, trailing_sum
+from .filters import lindley, moving_average, trailing_sum
 from .kinematics import G0
+from .paths import Awake, path_names, registered
 from .pulse import Pulse
 from .sensor import AccelerometerModel, SampledPulse, sample
-from .stiffening import plateau_level, stiff_level
 
-PATHS = CRASH_PATHS
+__all__ = ["Decision", "DecisionIndices", "discriminate", "lindley", "path_names"]
+
 STAGES = ("pretensioner", "first", "second")
 
 
@@ -93,79 +93,32 @@ def module_model(cal: Calibration, **overrides) -> AccelerometerModel:
     return AccelerometerModel(range_g=m.range_g, bits=m.bits, fs_hz=m.fs_hz, **overrides)
 
 
-def lindley(increments: np.ndarray) -> np.ndarray:
-    """``s[k] = max(0, s[k-1] + inc[k])`` with s[-1] = 0, without a Python loop."""
-    c = np.cumsum(increments)
-    return c - np.minimum(0.0, np.minimum.accumulate(c))
-
-
 def _first(mask: np.ndarray, start: int = 0, stop: int | None = None) -> int | None:
     idx = np.flatnonzero(mask[start:stop])
     return None if idx.size == 0 else int(idx[0]) + start
 
 
-class _Awake:
-    """Metrics of one awake stretch starting at wake index ``w`` (arrays over [w, n))."""
+class _Awake(Awake):
+    """Metrics of one awake stretch starting at wake index ``w`` (arrays over [w, n)): every
+    registered path's condition and traces (``sensing.paths``), the guard and the stages' dv."""
 
     def __init__(
-        self,
-        corr: np.ndarray,
-        w: int,
-        cal: Calibration,
-        th: Thresholds,
-        fs: float,
-        seg_g: np.ndarray,
-        coeffs: np.ndarray | None,
-    ):
-        dt = 1.0 / fs
-        a = corr[w:]
-        self.dv = np.cumsum(a) * G0 * dt
-        self.d = np.cumsum(self.dv) * dt
-        dv_kmh = self.dv * 3.6
-        self.dv_kmh = dv_kmh
-        n_mwa = cal.samples(cal.mwa.window_ms)
-        self.mwa = moving_average(corr, n_mwa, causal=True)[w:]
-        self.mwa_thr = np.interp(dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
-        self.red = 0.5 * self.dv**2 - th.red_slope_g * G0 * self.d
-        self.bit = lindley((a - th.bit_bias_g) * G0 * dt) * 3.6
-        sts = cal.sts
-        self.sts_plateau = plateau_level(
-            corr,
-            cal.samples(sts.window_ms),
-            cal.samples(sts.plateau_ms),
-            cal.delay_samples(sts.gap_ms),
-        )[w:]
-        self.sts_short = stiff_level(corr, cal.samples(sts.short_ms))[w:]
+        self, corr: np.ndarray, w: int, cal: Calibration, th: Thresholds, fs: float, seg_g
+    ) -> None:
+        super().__init__(corr, w, cal, th, fs)
         self.guard_excess = trailing_sum(seg_g, cal.samples(cal.guard.window_ms))[w:]
-        self.guard_limit = th.guard_base_g + th.guard_slope_g_per_kmh * dv_kmh
-        cond = {
-            "mwa": self.mwa >= self.mwa_thr,
-            "red": (self.red >= th.red_e0_j_per_kg) & (self.dv > 0),
-            "bit": self.bit >= th.bit_dv_kmh,
-            "sts": (self.sts_plateau >= th.sts_plateau_g)
-            & (self.sts_short >= th.sts_stiff_g)
-            & (dv_kmh < th.sts_max_dv_kmh),
-        }
-        if coeffs is not None:
-            n_few = cal.samples(cal.few.window_ms)
-            self.prd = sliding_prd(coeffs[w:], self.dv, n_few, fs) / 1000.0
-            c_few = (self.prd >= th.few_prd_kw_per_kg_s) & (dv_kmh >= th.few_min_dv_kmh)
-            if cal.few.require_soft_then_stiff and coeffs.shape[1] >= 2:
-                c_few &= (coeffs[w:, 0] > 0) & (coeffs[w:, 1] < 0)
-            cond["few"] = c_few
-        else:
-            self.prd = np.zeros_like(a)
-            cond["few"] = np.zeros(a.size, dtype=bool)
-        enabled = {
-            "mwa": cal.mwa.enabled,
-            "red": cal.red.enabled,
-            "few": cal.few.enabled,
-            "bit": cal.bit.enabled,
-            "sts": cal.sts.enabled,
-        }
-        self.cond = {p: (c if enabled[p] else np.zeros_like(c)) for p, c in cond.items()}
+        self.guard_limit = th.guard_base_g + th.guard_slope_g_per_kmh * self.dv_kmh
+        self.cond: dict[str, np.ndarray] = {}
+        self.path_traces: dict[str, np.ndarray] = {}
+        for spec in registered():
+            c, tr = spec.reference(self)
+            # a disabled path is still computed (its traces explain why it would have fired)
+            self.cond[spec.name] = c if cal.section(spec.name).enabled else np.zeros_like(c)
+            self.path_traces |= tr
         self.blocked = (
-            (self.guard_excess > self.guard_limit) if cal.guard.enabled else np.zeros(a.size, bool)
+            (self.guard_excess > self.guard_limit)
+            if cal.guard.enabled
+            else np.zeros(self.a.size, bool)
         )
 
 
@@ -193,22 +146,12 @@ def discriminate(
     events: list[tuple[int, int]] = []
     fire = wake_fire = None
     first_wake = None
-    paths: dict[str, int | None] = {p: None for p in PATHS}
+    specs = registered()
+    paths: dict[str, int | None] = {p.name: None for p in specs}
+    path_traces = [t for p in specs for t in p.traces]
     traces = {
         name: np.full(n, np.nan)
-        for name in (
-            "dv_kmh",
-            "d_mm",
-            "mwa_g",
-            "mwa_thr_g",
-            "red_j_per_kg",
-            "prd_kw_per_kg_s",
-            "bit_kmh",
-            "sts_plateau_g",
-            "sts_short_g",
-            "guard_excess_g",
-            "guard_limit_g",
-        )
+        for name in ("dv_kmh", "d_mm", *path_traces, "guard_excess_g", "guard_limit_g")
     }
     off = float(raw[0])  # power-up: the offset starts at the first sample (firmware alike)
     k = 0
@@ -228,13 +171,8 @@ def discriminate(
         corr[w:] = raw[w:] - off  # provisional: the offset stays frozen while awake
         if first_wake is None:
             first_wake = w
-        coeffs = (
-            sliding_few(corr, fs, cal.samples(cal.few.window_ms), cal.few.n_terms)
-            if cal.few.enabled
-            else None
-        )
         seg_g = curve_length_segments_g(corr, fs, cal.guard.kappa_g_per_ms)
-        m = _Awake(corr, w, cal, th, fs, seg_g, coeffs)
+        m = _Awake(corr, w, cal, th, fs, seg_g)
         any_path = np.zeros(n - w, dtype=bool)
         for cnd in m.cond.values():
             any_path |= cnd
@@ -265,16 +203,11 @@ def discriminate(
         ln = end - w
         traces["dv_kmh"][sl] = m.dv_kmh[:ln]
         traces["d_mm"][sl] = m.d[:ln] * 1000.0
-        traces["mwa_g"][sl] = m.mwa[:ln]
-        traces["mwa_thr_g"][sl] = m.mwa_thr[:ln]
-        traces["red_j_per_kg"][sl] = m.red[:ln]
-        traces["prd_kw_per_kg_s"][sl] = m.prd[:ln]
-        traces["bit_kmh"][sl] = m.bit[:ln]
-        traces["sts_plateau_g"][sl] = m.sts_plateau[:ln]
-        traces["sts_short_g"][sl] = m.sts_short[:ln]
+        for name in path_traces:
+            traces[name][sl] = m.path_traces[name][:ln]
         traces["guard_excess_g"][sl] = m.guard_excess[:ln]
         traces["guard_limit_g"][sl] = m.guard_limit[:ln]
-        for p in PATHS:
+        for p in paths:
             hit = _first(m.cond[p], 0, ln)
             if hit is not None and paths[p] is None:
                 paths[p] = w + hit

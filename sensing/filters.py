@@ -144,3 +144,9 @@ def mwa_equivalent_cutoff_hz(n: int, fs_hz: float, level: float = 1.0 / math.sqr
         return fs_hz / 2.0
     first_null = fs_hz / n
     return float(optimize.brentq(lambda f: mwa_gain(f, n, fs_hz) - level, 1e-9, first_null))
+
+
+def lindley(increments: np.ndarray) -> np.ndarray:
+    """``s[k] = max(0, s[k-1] + inc[k])`` with s[-1] = 0, without a Python loop."""
+    c = np.cumsum(increments)
+    return c - np.minimum(0.0, np.minimum.accumulate(c))

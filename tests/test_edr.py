@@ -267,3 +267,24 @@ def test_corrupt_image_is_a_clear_error(tmp_path):
     bad.write_bytes(b"xx")
     with pytest.raises(EdrStorageError):
         EdrStore(bad)
+
+
+def test_edr_records_the_faults_active_during_the_event(cal, tmp_path, capsys):
+    """The record's fault byte comes from the one fault table (ACU_STATUS FaultBits layout)."""
+    from can_replay.inject import parse_inject
+
+    img = tmp_path / "f.img"
+    replay_pulse(
+        library_pulse("frontal-35mph"),
+        cal,
+        {"interface": "virtual", "channel": "edr-faults"},
+        ReplayOptions(realtime=False, edr_out=str(img), inject=parse_inject("crc=10,at=2")),
+    )
+    assert main(["edr", "show", str(img), "--json"]) == 0
+    (e,) = json.loads(capsys.readouterr().out)["events"]
+    assert e["faults_during_event"] == ["x timeout", "y fault"]
+    clean = tmp_path / "c.img"
+    assert main(["run", "frontal-30mph", "--edr-out", str(clean)]) == 0
+    capsys.readouterr()
+    assert main(["edr", "show", str(clean), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["events"][0]["faults_during_event"] == []

@@ -14,6 +14,7 @@ import threading
 import time
 
 import can
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -157,7 +158,9 @@ def test_f01_uds_requests_run_on_the_module_thread_and_a_storm_changes_no_decisi
     bus = can.Bus(interface="virtual", channel="storm", receive_own_messages=False)
     tool = can.Bus(interface="virtual", channel="storm")
     rep = can.Bus(interface="virtual", channel="storm")
-    node = FirmwareNode(bus, cal, recorder=Recorder(EdrStore(img, fsync=False), cal)).start()
+    node = FirmwareNode(
+        bus, cal, recorder=Recorder(EdrStore(img, fsync=False), cal), trace=True
+    ).start()
     seen_threads = set()
     orig = node.call
 
@@ -197,6 +200,9 @@ def test_f01_uds_requests_run_on_the_module_thread_and_a_storm_changes_no_decisi
     res = node.result(s.t0)
     assert answers and res.ttf_ms == ref["frontal-30mph"].ttf_ms
     assert during == {"acu-module"} and node.counts["internal_errors"] == 0
+    # no trace value moved either: every internal signal of every sample, as `acu run` has it
+    clean = run_pulse(library_pulse("frontal-30mph"), cal, engine="reference", trace=True)
+    assert np.array_equal(np.array(node.engine.trace, dtype=np.int64), clean.trace)
 
 
 # ---- finding 2: a forged jump is an outlier, not 32,000 samples of history -------------------
@@ -566,3 +572,24 @@ def test_property_ecu_reset_at_every_millisecond_is_refused_or_changes_nothing(c
             assert answer == bytes([0x51, 0x01])
         assert deploys == clean_deploys and image == clean_image, f"reset at {ms} ms"
     assert refused == 111  # the vehicle moves (48 km/h) or the algorithm is awake throughout
+
+
+def test_exit_codes_log_mf4_without_asammdf_names_the_extra(tmp_path, capsys):
+    pytest.importorskip("can")
+    try:
+        import asammdf  # noqa: F401
+
+        pytest.skip("asammdf is installed: the MF4 writer is available")
+    except ImportError:
+        pass
+    out = tmp_path / "x.mf4"
+    assert main(["replay", "frontal-30mph", "--fast", "--channel", "mf4", "--log", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "acu-emulator[mf4]" in err and err.count("\n") == 1
+
+
+def test_exit_codes_log_with_an_unknown_suffix_is_one_line(tmp_path, capsys):
+    out = tmp_path / "x.unknown"
+    assert main(["replay", "frontal-30mph", "--fast", "--channel", "sfx", "--log", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("acu replay: error: --log") and err.count("\n") == 1

@@ -13,6 +13,7 @@ import json
 import math
 import sys
 import tempfile
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
@@ -135,17 +136,12 @@ def test_f12_every_crash_path_disabled_is_an_error(tmp_path, capsys):
 
 def test_f12_every_numeric_calibration_field_has_a_range():
     """The mechanism: a numeric key without a range would be accepted whatever its value."""
-    from dataclasses import fields
-
     from sensing import calibration as c
 
-    for section, cls in c._SECTIONS.items():
-        for f in fields(cls):
-            default = getattr(cls(), f.name)
-            if c._numeric(default):
-                assert f"{section}.{f.name}" in c._RANGES, f"{section}.{f.name}"
-    for f in fields(c.Thresholds):
-        assert f.name in c._THRESHOLD_RANGES, f.name
+    for section, cls in c.sections().items():
+        for name, spec in c.field_specs(cls).items():
+            assert spec.unit and spec.doc and spec.lo <= spec.hi, f"{section}.{name}"
+    assert set(c.field_specs(c.Thresholds)) == {f.name for f in fields(c.Thresholds)}
 
 
 def test_f12_default_calibration_is_unchanged():

@@ -248,19 +248,18 @@ def _flooded():
     stop = threading.Event()
 
     def flood():
-        b = can.Bus(interface="virtual", channel=ch)
         foreign = can.Message(arbitration_id=0x123, data=b"\x01" * 8, is_extended_id=False)
         err = can.Message(is_error_frame=True)
         bad = can.Message(arbitration_id=codec.ID_VEHICLE, data=b"\x01\x02", is_extended_id=False)
-        i = 0
-        while not stop.is_set():
-            b.send(foreign)
-            if i % 50 == 0:
-                b.send(err)
-                b.send(bad)
-            i += 1
-            time.sleep(0.0002)
-        b.shutdown()
+        with can.Bus(interface="virtual", channel=ch) as b:
+            i = 0
+            while not stop.is_set():
+                b.send(foreign)
+                if i % 50 == 0:
+                    b.send(err)
+                    b.send(bad)
+                i += 1
+                time.sleep(0.0002)
 
     t = threading.Thread(target=flood, daemon=True)
     t.start()
@@ -359,41 +358,41 @@ def soak(seconds: float) -> dict:
     block = np.concatenate([rough, slam, rough, slam])
     ch = "soak"
     threads_before, fds_before = threading.active_count(), len(os.listdir("/proc/self/fd"))
-    tx, rx = can.Bus(interface="virtual", channel=ch), can.Bus(interface="virtual", channel=ch)
-    node = FirmwareNode(rx, CAL, watch_timeouts=True)
-    notifier = can.Notifier(rx, [node], timeout=0.05)
-    # the tester side reads what the module sends (status frames), as a test bench does; an
-    # unread virtual bus keeps every frame sent to it in its queue
-    from can_replay.session import RemoteWatcher
+    # lifetimes in with blocks: the buses shut down last, after both notifiers stopped
+    with (
+        can.Bus(interface="virtual", channel=ch) as tx,
+        can.Bus(interface="virtual", channel=ch) as rx,
+    ):
+        node = FirmwareNode(rx, CAL, watch_timeouts=True)
+        # the tester side reads what the module sends (status frames), as a test bench does; an
+        # unread virtual bus keeps every frame sent to it in its queue
+        from can_replay.session import RemoteWatcher
 
-    watcher = RemoteWatcher()
-    tester = can.Notifier(tx, [watcher], timeout=0.05)
-    rep = Replayer(tx, realtime=True)
-    n_total = int(seconds * 2000)
-    sent = 0
-    chunk = 4000  # 2 s of frames per schedule, counters continue
-    rss0 = None
-    threads_running = 0
-    t_start = time.time()
-    try:
-        while sent < n_total:
-            k = np.arange(sent, sent + chunk)
-            xs = block[k % block.size]
-            sched = sample_schedule(xs, None, 2000.0)
-            for i, s in enumerate(sched):  # continue the counters across chunks
-                c = sent + i
-                s.msg.data = bytearray(codec.encode_sample(c, c, int(xs[i]), 0))
-            rep.play(sched)
-            sent += chunk
-            if rss0 is None and sent >= 2 * chunk:  # after warm-up
-                rss0 = _rss_kb()
-            threads_running = max(threads_running, threading.active_count())
-        time.sleep(0.2)
-    finally:
-        notifier.stop()
-        tester.stop()
-        tx.shutdown()
-        rx.shutdown()
+        watcher = RemoteWatcher()
+        with (
+            can.Notifier(rx, [node], timeout=0.05),
+            can.Notifier(tx, [watcher], timeout=0.05),
+        ):
+            rep = Replayer(tx, realtime=True)
+            n_total = int(seconds * 2000)
+            sent = 0
+            chunk = 4000  # 2 s of frames per schedule, counters continue
+            rss0 = None
+            threads_running = 0
+            t_start = time.time()
+            while sent < n_total:
+                k = np.arange(sent, sent + chunk)
+                xs = block[k % block.size]
+                sched = sample_schedule(xs, None, 2000.0)
+                for i, s in enumerate(sched):  # continue the counters across chunks
+                    c = sent + i
+                    s.msg.data = bytearray(codec.encode_sample(c, c, int(xs[i]), 0))
+                rep.play(sched)
+                sent += chunk
+                if rss0 is None and sent >= 2 * chunk:  # after warm-up
+                    rss0 = _rss_kb()
+                threads_running = max(threads_running, threading.active_count())
+            time.sleep(0.2)
     rss1 = _rss_kb()
     threads_after, fds_after = threading.active_count(), len(os.listdir("/proc/self/fd"))
     out = {

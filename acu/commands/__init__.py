@@ -1,5 +1,18 @@
 """One module per ``acu`` subcommand, each with ``register(subparsers)`` and ``run(args)``."""
 
-from . import audit, dbc, edr, matrix, node, pulses, replay, run, show, summary, sweep
+from . import (
+    audit,
+    calibration,
+    dbc,
+    edr,
+    matrix,
+    node,
+    pulses,
+    replay,
+    run,
+    show,
+    summary,
+    sweep,
+)
 
-COMMANDS = [pulses, show, run, replay, node, edr, matrix, sweep, audit, summary, dbc]
+COMMANDS = [pulses, show, run, replay, node, edr, matrix, sweep, audit, summary, dbc, calibration]

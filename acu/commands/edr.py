@@ -75,10 +75,10 @@ def run_read(args) -> int:
 
     _check_writable(args.out)
     cfg = bus_config(args)
-    bus = open_bus(**cfg)
     where = f"{cfg.get('interface', '?')} channel {cfg.get('channel', '?')}"
     try:
-        info = download_image(bus, args.out)
+        with open_bus(**cfg) as bus:  # shut down when the download ends, however it ends
+            info = download_image(bus, args.out)
     except uds_errors.TimeoutException as e:
         raise EdrDownloadError(
             f"no module answered on {where} ({e}); is the module (acu node) on this bus?"
@@ -92,8 +92,6 @@ def run_read(args) -> int:
         isotp.IsoTpError,
     ) as e:
         raise EdrDownloadError(f"download from {where} failed: {type(e).__name__}: {e}") from None
-    finally:
-        bus.shutdown()
     print(json.dumps(info))
     return 0
 

@@ -57,49 +57,56 @@ def register(sub) -> None:
 def run(args) -> int:
     cal = load_calibration(args.calibration)
     cfg = bus_config(args)
-    bus = open_bus(**cfg)
-    out = open(args.log_json, "a") if args.log_json else sys.stdout
-    recorder = None
-    if args.edr:
-        from firmware_model.edr import Recorder
-        from firmware_model.edr.storage import EdrStore
+    with open_bus(**cfg) as bus:  # shut down last, after the summary
+        out = open(args.log_json, "a") if args.log_json else sys.stdout
+        recorder = None
+        if args.edr:
+            from firmware_model.edr import Recorder
+            from firmware_model.edr.storage import EdrStore
 
-        recorder = Recorder(EdrStore(args.edr), cal, r160=args.r160)
-    key = load_key(args.secoc_key) if args.secoc_key else None
-    secret = load_key(args.security_key) if args.security_key else None
-    node = FirmwareNode(
-        bus, cal, args.belted, log=out, watch_timeouts=True, recorder=recorder, secoc_key=key
-    ).start()
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    notifier = can.Notifier(bus, [node], timeout=0.05)
-    node.uds = UdsServer(bus, notifier, node, secret=secret).start()
+            recorder = Recorder(EdrStore(args.edr), cal, r160=args.r160)
+        key = load_key(args.secoc_key) if args.secoc_key else None
+        secret = load_key(args.security_key) if args.security_key else None
+        node = FirmwareNode(
+            bus, cal, args.belted, log=out, watch_timeouts=True, recorder=recorder, secoc_key=key
+        ).start()
+        stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        try:
+            # the notifier stops when this block ends, and stops the module thread with it:
+            # from there this thread owns the module
+            with can.Notifier(bus, [node], timeout=0.05) as notifier:
+                node.uds = UdsServer(bus, notifier, node, secret=secret).start()
+                try:
+                    _serve(args, cfg, node, out, stop)
+                finally:
+                    node.uds.stop()
+        finally:
+            node.stop()
+            if recorder is not None:
+                recorder.flush()
+            summary = {
+                "event": "summary",
+                "result": node.result().to_json("node", None, "reference"),
+                "can": node.can_stats(),
+            }
+            out.write(json.dumps(summary, default=str) + "\n")
+            out.flush()
+    return 0
+
+
+def _serve(args, cfg: dict, node: FirmwareNode, out, stop: threading.Event) -> None:
+    """Say the node listens, then wait for a signal or ``--idle-exit``."""
     out.write(json.dumps({"event": "listening", "bus": {k: str(v) for k, v in cfg.items()}}) + "\n")
     out.flush()
     if args.ready_file:
         open(args.ready_file, "w").close()
-    try:
-        while not stop.is_set():
-            time.sleep(0.05)
-            if (
-                args.idle_exit
-                and node.last_rx_wall
-                and time.time() - node.last_rx_wall > args.idle_exit
-            ):
-                break
-    finally:
-        node.uds.stop()
-        notifier.stop()  # stops the module thread too: from here this thread owns the module
-        node.stop()
-        if recorder is not None:
-            recorder.flush()
-        summary = {
-            "event": "summary",
-            "result": node.result().to_json("node", None, "reference"),
-            "can": node.can_stats(),
-        }
-        out.write(json.dumps(summary, default=str) + "\n")
-        out.flush()
-        bus.shutdown()
-    return 0
+    while not stop.is_set():
+        time.sleep(0.05)
+        if (
+            args.idle_exit
+            and node.last_rx_wall
+            and time.time() - node.last_rx_wall > args.idle_exit
+        ):
+            break

@@ -14,7 +14,7 @@ from xml.sax.saxutils import escape as _xml_escape
 
 import numpy as np
 
-from firmware_model.result import ALGORITHM_VERSIONS
+from firmware_model.result import algorithm_versions
 from sensing.calibration import Calibration
 
 from .run import FAILURES, case_pulse
@@ -36,7 +36,7 @@ def report_meta(spec: MatrixSpec, cal: Calibration, mode: str) -> dict:
         "mode": mode,
         "calibration": cal.name,
         "calibration_sha256": cal.sha256(),
-        "algorithm_versions": ALGORITHM_VERSIONS,
+        "algorithm_versions": algorithm_versions(),
         "generated_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "skipped": list(spec.skipped),
     }

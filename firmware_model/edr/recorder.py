@@ -34,6 +34,7 @@ from sensing.calibration import Calibration
 
 from ..fixedpoint import c_div, sat32
 from ..intcal import to_int_calibration
+from ..paths.registry import fault_status_bit
 from .record import (
     DV_POINTS,
     FLAG_COMPLETE,
@@ -47,6 +48,24 @@ from .record import (
     EventRecord,
 )
 from .storage import SLOTS, EdrStore
+
+Y_FAULT_BIT = 8  # a fault of the lateral channel, whatever it is (ACU_STATUS FaultBits)
+
+
+def fault_bits(fault_x: str | None, fault_y: str | None) -> int:
+    """The record's fault byte: the status frame's FaultBits layout, from the one fault table
+    (``firmware_model.paths.registry``): the X channel's fault bit, and bit 3 for a Y fault."""
+    return fault_status_bit(fault_x) | (Y_FAULT_BIT if fault_y else 0)
+
+
+def decode_fault_bits(bits: int) -> list[str]:
+    """Names of the faults in a record's fault byte."""
+    from ..paths.registry import faults
+
+    out = [f"x {f.name}" for f in faults() if f.status_bit and bits & f.status_bit]
+    if bits & Y_FAULT_BIT:
+        out.append("y fault")
+    return out
 
 
 def choose_slot(slots, deployment: bool) -> tuple[int | None, bool]:
@@ -139,6 +158,8 @@ class Recorder:
                 return
             cap = self._start(k, eng)
         j = k - cap["t0"]
+        if eng.fe_x.fault or eng.fe_y.fault:  # the diagnostic codes active during the event
+            cap["faults"] |= fault_bits(eng.fe_x.fault, eng.fe_y.fault)
         cap["dv"] = sat32(cap["dv"] + eng.last_a)
         cap["dv_y"] = sat32(cap["dv_y"] + eng.last_a_y)
         hist = cap["hist"]
@@ -220,6 +241,7 @@ class Recorder:
             "rec": rec,
             "slot": None,
             "no_room": False,
+            "faults": 0,
             "hist": deque(maxlen=self.n20 + 1),
         }
         self.cap["hist"].append((0, 0))
@@ -229,7 +251,7 @@ class Recorder:
         rec: EventRecord = cap["rec"]
         rec.max_dv_long_dkmh = self._dv_dkmh(cap["max"])
         rec.max_dv_lat_dkmh = self._dv_dkmh(cap["max_y"])
-        rec.fault_bits = 0
+        rec.fault_bits = cap["faults"]
         if deployed:
             rec.flags |= FLAG_DEPLOYMENT | FLAG_LOCKED
         if complete:

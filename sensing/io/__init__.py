@@ -75,6 +75,7 @@ def reporting_warnings(show: Callable[[str], None]) -> Iterator[list[str]]:
             msg = record.getMessage()
             seen.append(msg)
             show(msg)
+            record.acu_shown = True  # the CLI's own handler (acu.cli) does not say it again
 
     handler = _Show(logging.WARNING)
     logger = logging.getLogger("sensing")

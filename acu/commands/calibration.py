@@ -1,0 +1,87 @@
+"""``acu calibration show [F] | validate F | diff A B``: for calibration engineers.
+
+* ``show``: every key of the file (default: the shipped one) with value, unit, range and doc;
+* ``validate``: exit 0 when valid, 2 with the key named when not (as every command);
+* ``diff``: the changed keys with units, old -> new; then the default matrix run with both (fast
+  engine) and the cases whose verdict or margin changed.
+"""
+
+from __future__ import annotations
+
+import json
+
+from acu.calibration_view import changed_keys, matrix_changes, rows
+from acu.matrix import options
+from sensing.calibration import load_calibration
+
+
+def register(sub) -> None:
+    p = sub.add_parser("calibration", help="show, validate or diff calibration files")
+    cmds = p.add_subparsers(dest="calibration_command", required=True, metavar="ACTION")
+    s = cmds.add_parser("show", help="every key: value, unit, range, doc")
+    s.add_argument("file", nargs="?", help="calibration TOML (default: the shipped one)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=run_show)
+    v = cmds.add_parser("validate", help="exit 0 when valid, 2 naming the bad key")
+    v.add_argument("file")
+    v.set_defaults(func=run_validate)
+    d = cmds.add_parser("diff", help="changed keys, and the matrix cases they change")
+    d.add_argument("a", help="calibration TOML ('default': the shipped one)")
+    d.add_argument("b", help="calibration TOML ('default': the shipped one)")
+    d.add_argument("--no-matrix", action="store_true", help="only the changed keys")
+    d.add_argument("--workers", type=options.workers, default=1, help="matrix worker processes")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=run_diff)
+
+
+def _load(name: str | None):
+    return load_calibration(None if name in (None, "default") else name)
+
+
+def _range(r: list) -> str:
+    return "true/false" if isinstance(r[0], bool) else f"{r[0]:g} .. {r[1]:g}"
+
+
+def run_show(args) -> int:
+    cal = _load(args.file)
+    table = rows(cal)
+    if args.json:
+        print(json.dumps({"name": cal.name, "sha256": cal.sha256(), "keys": table}, indent=1))
+        return 0
+    print(f"calibration {cal.name}  sha256 {cal.sha256()}")
+    w = max(len(r["key"]) for r in table)
+    for r in table:
+        print(
+            f"{r['key']:{w}s}  {json.dumps(r['value']):>24s} {r['unit']:10s} "
+            f"[{_range(r['range'])}]  {r['doc']}"
+        )
+    return 0
+
+
+def run_validate(args) -> int:
+    cal = load_calibration(args.file)  # a CalibrationError names the key; the CLI exits 2
+    print(f"{args.file}: valid ({cal.name}, sha256 {cal.sha256()})")
+    return 0
+
+
+def run_diff(args) -> int:
+    a, b = _load(args.a), _load(args.b)
+    keys = changed_keys(a, b)
+    cases = [] if args.no_matrix or not keys else matrix_changes(a, b, args.workers)
+    if args.json:
+        out = {"a": args.a, "b": args.b, "changed_keys": keys}
+        if not args.no_matrix:
+            out["changed_cases"] = cases
+        print(json.dumps(out, indent=1))
+        return 0
+    print(f"{len(keys)} keys changed ({args.a} -> {args.b})")
+    for k in keys:
+        print(f"  {k['key']} [{k['unit']}]: {json.dumps(k['old'])} -> {json.dumps(k['new'])}")
+    if args.no_matrix or not keys:
+        return 0
+    f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+    print(f"default matrix: {len(cases)} cases changed verdict or margin")
+    for c in cases:
+        (va, vb), (ma, mb) = c["verdict"], c["margin_ms"]
+        print(f"  {c['name']:22s} {va} -> {vb}   margin {f(ma)} -> {f(mb)} ms")
+    return 0

@@ -1,0 +1,134 @@
+"""The crash-path registry, float layer: one entry per path, the one place a path is declared.
+
+An entry gives the path's name (also its calibration section's name and the prefix of its
+belt-dependent thresholds in ``Thresholds``), its section dataclass (fields with unit, range and
+doc: ``sensing.calschema``), its float reference (the condition per awake sample and the traces
+it explains itself with) and its algorithm version. The firmware layer adds the integer class,
+trace columns and fault codes in ``firmware_model.paths.registry``, referring to these entries
+by name (``sensing`` never imports ``firmware_model``).
+
+Everything that lists paths reads ``registered()`` at call time (the discriminator, the
+calibration loader, the engines, results and reports), so a path added here, with its firmware
+entry, is everywhere; a test may add a toy one with ``extra_path``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from .calibration import Bit, Few, Mwa, Red, Sts
+from .few import sliding_few, sliding_prd
+from .filters import lindley, moving_average
+from .kinematics import G0
+from .stiffening import plateau_level, stiff_level
+
+
+class Awake:
+    """What a float reference hook reads: one awake stretch from wake index ``w``. ``corr`` is
+    the whole corrected signal (g), ``a`` its awake part; ``dv`` m/s, ``d`` m, ``dv_kmh``."""
+
+    def __init__(self, corr: np.ndarray, w: int, cal, th, fs: float) -> None:
+        dt = 1.0 / fs
+        self.corr, self.w, self.cal, self.th, self.fs = corr, w, cal, th, fs
+        self.a = corr[w:]
+        self.dv = np.cumsum(self.a) * G0 * dt
+        self.d = np.cumsum(self.dv) * dt
+        self.dv_kmh = self.dv * 3.6
+
+
+# A hook returns the path's condition per awake sample and its float traces (NaN outside).
+Hook = Callable[[Awake], tuple[np.ndarray, dict[str, np.ndarray]]]
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    name: str
+    section: type  # the calibration section (``enabled`` and the path's own fields)
+    reference: Hook
+    traces: tuple[str, ...]  # the float trace names ``reference`` returns
+    version: str  # bump when the path's arithmetic or logic changes: reports quote it
+
+
+def _mwa(m: Awake):
+    cal, th = m.cal, m.th
+    mwa = moving_average(m.corr, cal.samples(cal.mwa.window_ms), causal=True)[m.w :]
+    thr = np.interp(m.dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
+    return mwa >= thr, {"mwa_g": mwa, "mwa_thr_g": thr}
+
+
+def _red(m: Awake):
+    th = m.th
+    red = 0.5 * m.dv**2 - th.red_slope_g * G0 * m.d
+    return (red >= th.red_e0_j_per_kg) & (m.dv > 0), {"red_j_per_kg": red}
+
+
+def _few(m: Awake):
+    cal, th = m.cal, m.th
+    if not cal.few.enabled:  # the sine fit is the costly part: skipped when off
+        return np.zeros(m.a.size, dtype=bool), {"prd_kw_per_kg_s": np.zeros_like(m.a)}
+    n_few = cal.samples(cal.few.window_ms)
+    coeffs = sliding_few(m.corr, m.fs, n_few, cal.few.n_terms)[m.w :]
+    prd = sliding_prd(coeffs, m.dv, n_few, m.fs) / 1000.0
+    cond = (prd >= th.few_prd_kw_per_kg_s) & (m.dv_kmh >= th.few_min_dv_kmh)
+    if cal.few.require_soft_then_stiff and coeffs.shape[1] >= 2:
+        cond &= (coeffs[:, 0] > 0) & (coeffs[:, 1] < 0)
+    return cond, {"prd_kw_per_kg_s": prd}
+
+
+def _bit(m: Awake):
+    th = m.th
+    bit = lindley((m.a - th.bit_bias_g) * G0 * (1.0 / m.fs)) * 3.6
+    return bit >= th.bit_dv_kmh, {"bit_kmh": bit}
+
+
+def _sts(m: Awake):
+    cal, th, sts = m.cal, m.th, m.cal.sts
+    n_avg, n_pl = cal.samples(sts.window_ms), cal.samples(sts.plateau_ms)
+    plateau = plateau_level(m.corr, n_avg, n_pl, cal.delay_samples(sts.gap_ms))[m.w :]
+    short = stiff_level(m.corr, cal.samples(sts.short_ms))[m.w :]
+    cond = (
+        (plateau >= th.sts_plateau_g) & (short >= th.sts_stiff_g) & (m.dv_kmh < th.sts_max_dv_kmh)
+    )
+    return cond, {"sts_plateau_g": plateau, "sts_short_g": short}
+
+
+PATHS: tuple[PathSpec, ...] = (
+    PathSpec("mwa", Mwa, _mwa, ("mwa_g", "mwa_thr_g"), "1.0"),
+    PathSpec("red", Red, _red, ("red_j_per_kg",), "1.0"),
+    PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
+    PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
+    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g"), "1.0"),
+)
+_extra: list[PathSpec] = []
+
+
+def registered() -> tuple[PathSpec, ...]:
+    return PATHS + tuple(_extra)
+
+
+def path_names() -> tuple[str, ...]:
+    return tuple(p.name for p in registered())
+
+
+def path(name: str) -> PathSpec:
+    for p in registered():
+        if p.name == name:
+            return p
+    raise KeyError(f"no crash path {name!r} (known: {', '.join(path_names())})")
+
+
+@contextmanager
+def extra_path(spec: PathSpec) -> Iterator[PathSpec]:
+    """Register ``spec`` after the shipped paths for the duration of a ``with`` block (tests,
+    studies of a candidate path). Not thread-safe: the registry is process state."""
+    if spec.name in path_names():
+        raise ValueError(f"path {spec.name!r} is already registered")
+    _extra.append(spec)
+    try:
+        yield spec
+    finally:
+        _extra.remove(spec)

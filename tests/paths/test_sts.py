@@ -1,0 +1,121 @@
+"""Soft-then-stiff: m = trunc(sum of the last AVG_N samples / AVG_N) every sample; the plateau
+level is the minimum of m over the samples aged GAP_N .. GAP_N + PLATEAU_N - 1 (age 0 = the
+newest); s = trunc(mean of the last SHORT_N samples). Fires at s >= stiff and plateau >=
+plateau level with dv < max_dv (strict)."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from firmware_model.paths import StsPath
+
+from .contract import A_MAX, INT32_MAX, INT32_MIN, PathContract, intcal, trunc_div
+
+AVG_N, PLATEAU_N, GAP_N, SHORT_N = 2, 3, 1, 2
+PLATEAU, STIFF, MAX_DV = 500, 2000, 1000
+
+
+def _ic(**over):
+    return intcal(**{**TestSts.CAL, **over})
+
+
+def window_mean(history: list[int], n: int) -> int:
+    return trunc_div(sum(([0] * n + history)[-n:]), n)
+
+
+def plateau_rule(history: list[int], avg_n: int, plateau_n: int, gap_n: int) -> int:
+    """The rule restated: m after every sample since power-up, zeros before."""
+    ms = [0] * (gap_n + plateau_n) + [
+        window_mean(history[: i + 1], avg_n) for i in range(len(history))
+    ]
+    aged = ms[::-1]  # aged[j] = m of age j
+    return min(aged[gap_n : gap_n + plateau_n])
+
+
+class TestSts(PathContract):
+    PATH = StsPath
+    NAME = "sts"
+    CAL = dict(
+        sts_on=True,
+        sts_avg_n=AVG_N,
+        sts_plateau_n=PLATEAU_N,
+        sts_gap_n=GAP_N,
+        sts_short_n=SHORT_N,
+        sts_plateau_au=PLATEAU,
+        sts_stiff_au=STIFF,
+        sts_max_dv_acc=MAX_DV,
+    )
+    ENABLE = "sts_on"
+    THRESHOLD = STIFF
+    WINDOW_N = SHORT_N
+    WINDOW_SEQ = (3, -3, 7, 2001, 1999, -5, 0, 1, 1, 8)
+
+    def decide_at(self, p, metric: int, plateau: int = 600, dv: int = MAX_DV - 1) -> bool:
+        # m = plateau, plateau, ..., then trunc((plateau + metric) / 2), then metric:
+        # aged 1..3: (plateau + metric) // 2, plateau, plateau -> the plateau level is `plateau`
+        for a in (plateau, plateau, plateau, plateau, metric, metric + 1):
+            p.push(a)
+        assert p.plateau_level() == plateau
+        return p.step(0, dv, 0)
+
+    def window_metric(self, history):
+        return window_mean(history, SHORT_N)
+
+    def saturation_cases(self):
+        p, q = self.make(), self.make()
+        fired_lo = self.decide_at(p, STIFF, dv=INT32_MIN)
+        fired_hi = self.decide_at(q, STIFF, dv=INT32_MAX)
+        r = self.make()
+        for _ in range(GAP_N + PLATEAU_N + AVG_N):
+            r.push(A_MAX)
+        return [
+            ("fires at dv = INT32_MIN", fired_lo, True),
+            ("not at dv = INT32_MAX", fired_hi, False),
+            ("s at full scale", r.value, A_MAX),
+            ("plateau at full scale", r.plateau_level(), A_MAX),
+        ]
+
+
+def test_plateau_one_lsb_below_does_not_fire():
+    assert TestSts().decide_at(StsPath(_ic()), STIFF, plateau=PLATEAU - 1) is False
+    assert TestSts().decide_at(StsPath(_ic()), STIFF, plateau=PLATEAU) is True
+
+
+def test_dv_at_the_limit_does_not_fire():
+    assert TestSts().decide_at(StsPath(_ic()), STIFF, dv=MAX_DV) is False
+    assert TestSts().decide_at(StsPath(_ic()), STIFF, dv=MAX_DV - 1) is True
+
+
+@pytest.mark.parametrize(
+    "avg_n, plateau_n, gap_n",
+    [(2, 3, 1), (1, 1, 0), (3, 2, 0), (2, 4, 2), (1, 3, 3), (8, 22, 2), (1, 1, 1), (2, 2, 5)],
+)
+def test_plateau_level_is_the_minimum_over_the_aged_window(avg_n, plateau_n, gap_n):
+    rng = random.Random(avg_n * 100 + plateau_n * 10 + gap_n)
+    p = StsPath(_ic(sts_avg_n=avg_n, sts_plateau_n=plateau_n, sts_gap_n=gap_n))
+    hist: list[int] = []
+    for _ in range(3 * (avg_n + plateau_n + gap_n) + 5):  # past power-up, wrapping the rings
+        a = rng.randint(-3000, 3000)
+        hist.append(a)
+        p.push(a)
+        assert p.plateau_level() == plateau_rule(hist, avg_n, plateau_n, gap_n), hist
+
+
+def test_means_truncate_toward_zero():
+    p = StsPath(_ic())
+    p.push(-3)  # (0 + -3) / 2 = -1.5
+    assert p.value == -1
+    assert p.hist[p.hist_idx] == -1
+
+
+def test_switched_off_skips_the_plateau():
+    p = StsPath(_ic(sts_on=False))
+    assert TestSts().decide_at(p, STIFF + 1000) is False
+
+
+def test_power_up_state():
+    p = StsPath(_ic())
+    assert (p.avg_sum, p.short_sum, p.stiff, p.hist_idx) == (0, 0, 0, 0)
+    assert p.hist == [0] * (GAP_N + PLATEAU_N) and p.plateau_level() == 0
