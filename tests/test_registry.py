@@ -230,3 +230,26 @@ def test_calibration_diff_lists_keys_with_units_and_changed_cases(tmp_path, caps
         assert (
             case["verdict"][0] != case["verdict"][1] or case["margin_ms"][0] != case["margin_ms"][1]
         )
+
+
+def test_firmware_entry_reads_name_and_version_from_its_float_entry():
+    mwa = registry.registered()[0]
+    assert mwa.spec is paths.path("mwa") and mwa.version == paths.path("mwa").version
+
+
+def test_fault_codes_both_ways_and_an_unknown_code_is_a_layout_error():
+    assert registry.fault_code("timeout") == 3 and registry.fault_code(None) == 0
+    with pytest.raises(FirmwareLayoutError):
+        registry.fault_name(99)
+
+
+def test_a_path_fault_that_reuses_a_code_is_a_layout_error():
+    from firmware_model.frontend import Fault
+
+    spec = paths.PathSpec("toy", Toy, _toy_reference, ("toy_g",), "0.1")
+    clash = registry.FirmwarePath(
+        "toy", ToyPath, (registry.Column("toy", lambda p: p.value),), (Fault("toy", 3, 128),)
+    )
+    with paths.extra_path(spec), registry.extra_path(clash):
+        with pytest.raises(FirmwareLayoutError, match="share a code"):
+            registry.faults()
