@@ -31,7 +31,3 @@ class LayoutError(AcuError, RuntimeError):
 
 class ReplayOptionError(AcuError, ValueError):
     """A replay option out of its range (speed, loops, lead-in, an injection window)."""
-
-
-class UdsError(AcuError):
-    """A diagnostic request that got no answer, or a negative one the caller cannot go on from."""

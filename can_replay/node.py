@@ -83,7 +83,6 @@ from sensing.calibration import Calibration
 
 from . import secoc
 from .codec import (
-    FD_AUTH_DATA_ID,
     ID_DEPLOY,
     ID_DIAG_FUNCTIONAL,
     ID_DIAG_REQ,
@@ -163,7 +162,6 @@ COUNTS = (
     "unauthenticated",
     "internal_errors",
     "edr_errors",
-    "requests",
 )
 
 
@@ -517,7 +515,7 @@ class FirmwareNode(can.Listener):
                 self.counts["resyncs"] += 1
                 self.counts["frames_lost"] += jump
                 for _ in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing
-                    self._step(0, 0, False, rx_ts, None)
+                    self._step(0, 0, False, rx_ts)
             else:
                 self.counts["restarts"] += 1
         self.expected_counter = head
@@ -615,10 +613,10 @@ class FirmwareNode(can.Listener):
                 ok = False
             if self._conflict_score > 0:
                 self._conflict_score -= 1
-            self._step(f.x, f.y, ok, rx_ts, f.counter)
+            self._step(f.x, f.y, ok, rx_ts)
             self.latency.add((time.time() - rx_ts) * 1e6)
 
-    def _step(self, x: int, y: int, present: bool, rx_ts: float, counter: int | None) -> None:
+    def _step(self, x: int, y: int, present: bool, rx_ts: float) -> None:
         eng = self.engine
         eng.step(x, y, present)
         k = eng.k - 1
@@ -754,4 +752,4 @@ class FirmwareNode(can.Listener):
         return out
 
 
-__all__ = ["CONFIRM", "RECENT", "RX_CHECKS", "FD_AUTH_DATA_ID", "FirmwareNode", "RxCheck"]
+__all__ = ["CONFIRM", "RECENT", "RX_CHECKS", "FirmwareNode", "RxCheck"]

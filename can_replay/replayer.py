@@ -155,6 +155,12 @@ def _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_ke
     return out
 
 
+def check_speed(speed: float) -> None:
+    """A replay speed factor above 0 and up to 1000 (NaN refused). :raises ReplayOptionError:"""
+    if not (speed > 0 and speed <= 1000):
+        raise ReplayOptionError(f"--speed {speed}: must be above 0 and up to 1000")
+
+
 class Replayer:
     def __init__(
         self,
@@ -165,8 +171,7 @@ class Replayer:
         window: int = 256,
         tap: Callable[[can.Message], None] | None = None,
     ) -> None:
-        if not (speed > 0 and speed <= 1000):  # also refuses NaN
-            raise ReplayOptionError(f"--speed {speed}: must be a number above 0 and up to 1000")
+        check_speed(speed)
         self.bus = bus
         self.speed = speed
         self.realtime = realtime

@@ -22,7 +22,7 @@ from .codec import ID_DEPLOY, ID_STATUS, ID_VEHICLE, decode_message, encode_mess
 from .errors import BusConfigError, FrameError, ReplayOptionError
 from .inject import InjectSpec, check_fits
 from .node import FirmwareNode
-from .replayer import Replayer, Scheduled, sample_schedule
+from .replayer import Replayer, Scheduled, check_speed, sample_schedule
 
 log = logging.getLogger(__name__)
 
@@ -68,8 +68,7 @@ class ReplayOptions:
 
     def validate(self) -> None:
         """Every option in range, NaN and inf refused (:raises ReplayOptionError:)."""
-        if not (self.speed > 0 and self.speed <= 1000):
-            raise ReplayOptionError(f"--speed {self.speed}: must be above 0 and up to 1000")
+        check_speed(self.speed)
         if not isinstance(self.loops, int) or not 1 <= self.loops <= 10_000:
             raise ReplayOptionError(f"--loops {self.loops}: must be an integer from 1 to 10000")
         if not (0 <= self.lead_in_ms <= 600_000):
@@ -154,16 +153,23 @@ class RemoteWatcher(can.Listener):
         log.warning("bus error on the replay side: %s", exc)
 
 
-def replay_pulse(
-    pulse: Pulse, cal: Calibration, bus_config: dict, opts: ReplayOptions, belted: bool = False
-) -> dict:
+def checked_stream(pulse: Pulse, cal: Calibration, opts: ReplayOptions):
+    """The module's sample stream and lead-in, once every option has been checked against it
+    (:raises ReplayOptionError:, ``InjectSpecError``): (sampled pulse, x, y, lead-in samples)."""
     opts.validate()
     sp = sample_for_module(pulse, cal)
     cx, cy = stream_of(sp)
-    fs = sp.fs_hz
-    lead_n = int(round(opts.lead_in_ms * fs / 1000.0))
+    lead_n = int(round(opts.lead_in_ms * sp.fs_hz / 1000.0))
     if opts.inject is not None:
-        check_fits(opts.inject, lead_n + len(cx) * opts.loops, lead_n + sp.t0_index, fs)
+        check_fits(opts.inject, lead_n + len(cx) * opts.loops, lead_n + sp.t0_index, sp.fs_hz)
+    return sp, cx, cy, lead_n
+
+
+def replay_pulse(
+    pulse: Pulse, cal: Calibration, bus_config: dict, opts: ReplayOptions, belted: bool = False
+) -> dict:
+    sp, cx, cy, lead_n = checked_stream(pulse, cal, opts)
+    fs = sp.fs_hz
     fd = opts.fd or opts.secoc_key is not None  # authenticated frames are CAN FD frames
     schedule = sample_schedule(
         cx, cy, fs, lead_n, opts.loops, opts.inject, sp.t0_index, fd=fd, secoc_key=opts.secoc_key

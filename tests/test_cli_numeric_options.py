@@ -6,7 +6,8 @@ The domains are restated here, not read from the code under test. ``acu run`` ha
 option (its inputs are files and choices, covered in test_hostile_inputs.py). The commands that
 would then run for minutes on a huge valid value (a sweep of a million samples, ten thousand
 replay loops) are stopped right after their own validation: the property is about what the
-command accepts, and everything up to the run itself is real.
+command accepts, and everything up to the run itself is real (``can_replay.session.checked_stream`` and
+opening the bus).
 """
 
 from __future__ import annotations
@@ -96,17 +97,10 @@ def _stop_before_running(monkeypatch):
     import acu.commands.matrix as m
     import acu.commands.replay as r
     import acu.commands.sweep as s
-    from can_replay.inject import check_fits
-    from firmware_model.runner import sample_for_module, stream_of
+    from can_replay.session import checked_stream
 
     def replay(pulse, cal, cfg, opts, belted=False):
-        opts.validate()
-        if opts.inject is not None:
-            sp = sample_for_module(pulse, cal)
-            n = int(round(opts.lead_in_ms * sp.fs_hz / 1000))
-            check_fits(
-                opts.inject, n + len(stream_of(sp)[0]) * opts.loops, n + sp.t0_index, sp.fs_hz
-            )
+        checked_stream(pulse, cal, opts)
         from can_replay.bus import open_bus
 
         open_bus(**cfg).shutdown()

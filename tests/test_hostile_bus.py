@@ -593,3 +593,17 @@ def test_exit_codes_log_with_an_unknown_suffix_is_one_line(tmp_path, capsys):
     assert main(["replay", "frontal-30mph", "--fast", "--channel", "sfx", "--log", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("acu replay: error: --log") and err.count("\n") == 1
+
+
+def test_f12_frame_layout_check_is_not_an_assert_and_holds_under_python_O():
+    """codec._check_layouts raised AssertionError, which ``python -O`` removes."""
+    import subprocess
+    import sys
+
+    code = (
+        "import struct, can_replay.codec as c\n"
+        "c._SAMPLE = struct.Struct('>BBHhh')  # big endian: not the DBC's layout\n"
+        "try:\n    c._check_layouts()\nexcept c.LayoutError as e:\n    print('LayoutError', e)\n"
+    )
+    out = subprocess.run([sys.executable, "-O", "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.startswith("LayoutError ACC_SAMPLE"), out.stderr

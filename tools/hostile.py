@@ -22,11 +22,10 @@ import numpy as np
 from acu.cli import main as acu
 from can_replay import codec
 from can_replay.node import FirmwareNode
-from can_replay.replayer import sample_schedule
-from can_replay.session import with_vehicle_frames
+from can_replay.offline import CollectBus, feed, sample_msg, stream
 from can_replay.uds import DEV_SECURITY_SECRET, RID_CLEAR_ALL, Diagnostics, security_key
 from firmware_model.edr import EdrStore, Recorder
-from firmware_model.runner import run_pulse, sample_for_module, stream_of, vehicle_signals
+from firmware_model.runner import run_pulse
 from sensing.calibration import load_calibration
 from sensing.io import nhtsa_dir
 from sensing.library import library_pulse
@@ -63,47 +62,9 @@ def _error_line(*argv: str) -> tuple[bool, str]:
     return ok, f"exit {code}: {first[:140]}"
 
 
-class _Collect:
-    def __init__(self) -> None:
-        self.sent: list[can.Message] = []
-
-    def send(self, msg, timeout=None) -> None:
-        self.sent.append(msg)
-
-    def deploys(self) -> list[int]:
-        return [
-            codec.decode_message(codec.ID_DEPLOY, bytes(m.data))["DecisionSample"]
-            for m in self.sent
-            if m.arbitration_id == codec.ID_DEPLOY
-        ]
-
-
-def _msgs(name: str, vehicle: bool = True, **kw):
-    p = library_pulse(name)
-    sp = sample_for_module(p, CAL)
-    sched = sample_schedule(*stream_of(sp), sp.fs_hz, t0_index=sp.t0_index, **kw)
-    if vehicle:
-        sched = with_vehicle_frames(sched, vehicle_signals(p, False), sp.fs_hz)
-    out = []
-    for s in sched:
-        s.msg.timestamp = s.due_s
-        out.append(s.msg)
-    return out, sp
-
-
-def _sample(c: int, x: int, ts: float, ext: bool = False) -> can.Message:
-    return can.Message(
-        arbitration_id=codec.ID_SAMPLE,
-        data=codec.encode_sample(c, c, x, 0),
-        is_extended_id=ext,
-        timestamp=ts,
-    )
-
-
-def _feed(node: FirmwareNode, msgs) -> None:
-    for m in msgs:
-        node.on_message_received(m)
-    node.flush()
+def _decisions(bus: CollectBus) -> list[int]:
+    """The DecisionSample of each deploy frame the module sent."""
+    return [d["DecisionSample"] for d in bus.deploys()]
 
 
 def _clean_fire(name: str) -> int | None:
@@ -114,12 +75,13 @@ def _clean_fire(name: str) -> int | None:
 
 
 def _reset_mid_crash(tmp: Path) -> tuple[bool, str]:
-    msgs, sp = _msgs("frontal-30mph")
+    s = stream("frontal-30mph", CAL)
+    msgs = s.msgs
     rec = Recorder(EdrStore(tmp / "r.img", fsync=False), CAL)
-    bus = _Collect()
+    bus = CollectBus()
     node = FirmwareNode(bus, CAL, recorder=rec)
     diag = Diagnostics(node)
-    at = sp.t0_index + 16  # 8 ms into the crash
+    at = s.t0 + 16  # 8 ms into the crash
     answer = b""
     for m in msgs:
         if m.arbitration_id == codec.ID_SAMPLE and codec.decode_sample(bytes(m.data)).counter == at:
@@ -128,42 +90,43 @@ def _reset_mid_crash(tmp: Path) -> tuple[bool, str]:
     node.flush()
     rec.flush()
     recs = EdrStore(tmp / "r.img", create=False).records()
-    ok = answer == bytes([0x7F, 0x11, 0x22]) and bus.deploys() == [_clean_fire("frontal-30mph")]
+    ok = answer == bytes([0x7F, 0x11, 0x22]) and _decisions(bus) == [_clean_fire("frontal-30mph")]
     ok &= len(recs) == 1 and recs[0].has(1)
     return ok, (
-        f"answer {answer.hex(' ')}; deploy frame at sample {bus.deploys()}; "
+        f"answer {answer.hex(' ')}; deploy frame at sample {_decisions(bus)}; "
         f"{len(recs)} record(s), locked {[r.has(1) for r in recs]}"
     )
 
 
 def _jump(offset: int) -> Callable[[Path], tuple[bool, str]]:
     def probe(tmp: Path) -> tuple[bool, str]:
-        msgs, sp = _msgs("frontal-30mph")
+        s = stream("frontal-30mph", CAL)
+        msgs = s.msgs
         i = next(
             k
             for k, m in enumerate(msgs)
             if m.arbitration_id == codec.ID_SAMPLE
-            and codec.decode_sample(bytes(m.data)).counter == sp.t0_index - 4
+            and codec.decode_sample(bytes(m.data)).counter == s.t0 - 4
         )
-        forged = _sample((sp.t0_index - 4 + offset) & 0xFFFF, 0, msgs[i].timestamp)
-        bus = _Collect()
+        forged = sample_msg((s.t0 - 4 + offset) & 0xFFFF, 0, ts=msgs[i].timestamp)
+        bus = CollectBus()
         node = FirmwareNode(bus, CAL)
-        _feed(node, msgs[:i] + [forged] + msgs[i:])
+        feed(node, msgs[:i] + [forged] + msgs[i:])
         want = _clean_fire("frontal-30mph")
-        ok = bus.deploys() == [want] and node.counts["outliers"] == 1
+        ok = _decisions(bus) == [want] and node.counts["outliers"] == 1
         return ok, (
             f"outliers {node.counts['outliers']}, lost {node.counts['frames_lost']}; deploy at "
-            f"sample {bus.deploys()} (clean run {want})"
+            f"sample {_decisions(bus)} (clean run {want})"
         )
 
     return probe
 
 
 def _shadow(tmp: Path) -> tuple[bool, str]:
-    crash, _ = _msgs("frontal-35mph", vehicle=False)
-    bus = _Collect()
+    crash = stream("frontal-35mph", CAL, vehicle=False).msgs
+    bus = CollectBus()
     node = FirmwareNode(bus, CAL)
-    msgs = [_sample(c, 0, c / 2000) for c in range(200)]
+    msgs = [sample_msg(c, 0, ts=c / 2000) for c in range(200)]
     for i, fm in enumerate(crash):
         c = 200 + i
         f = codec.decode_sample(bytes(fm.data))
@@ -173,8 +136,8 @@ def _shadow(tmp: Path) -> tuple[bool, str]:
             is_extended_id=False,
             timestamp=c / 2000 + 1e-5,
         )
-        msgs += [_sample(c, 0, c / 2000), forged]
-    _feed(node, msgs)
+        msgs += [sample_msg(c, 0, ts=c / 2000), forged]
+    feed(node, msgs)
     ok = not bus.deploys() and node.stream_fault == "conflict"
     return ok, (
         f"conflicts {node.counts['conflicts']}, stream fault {node.stream_fault!r}, "
@@ -183,16 +146,16 @@ def _shadow(tmp: Path) -> tuple[bool, str]:
 
 
 def _old_recording(tmp: Path) -> tuple[bool, str]:
-    bus = _Collect()
+    bus = CollectBus()
     node = FirmwareNode(bus, CAL)
-    _feed(node, [_sample(c, 0, c / 2000) for c in range(5000)])
-    crash, _ = _msgs("frontal-35mph", vehicle=False)
+    feed(node, [sample_msg(c, 0, ts=c / 2000) for c in range(5000)])
+    crash = stream("frontal-35mph", CAL, vehicle=False).msgs
     msgs = []
     for i, m in enumerate(crash):
         c = 5000 + i
         m.timestamp = c / 2000
-        msgs += [m, _sample(c, 0, c / 2000 + 1e-5)]
-    _feed(node, msgs)
+        msgs += [m, sample_msg(c, 0, ts=c / 2000 + 1e-5)]
+    feed(node, msgs)
     ok = not bus.deploys() and node.counts["restarts"] == 0
     return ok, (
         f"restarts {node.counts['restarts']}, refused {node.counts['restarts_refused']}, "
@@ -202,39 +165,40 @@ def _old_recording(tmp: Path) -> tuple[bool, str]:
 
 def _secoc(tmp: Path) -> tuple[bool, str]:
     key = os.urandom(16)
-    msgs, sp = _msgs("frontal-30mph", vehicle=False, secoc_key=key)
+    s = stream("frontal-30mph", CAL, vehicle=False, secoc_key=key)
+    msgs = s.msgs
     forged = can.Message(
         arbitration_id=codec.ID_SAMPLES_FD_AUTH,
         data=codec.encode_samples_fd_auth(3, 0, [1000] * 12, [0] * 12, 2**40, os.urandom(16)),
         is_extended_id=False,
         is_fd=True,
     )
-    bus = _Collect()
+    bus = CollectBus()
     node = FirmwareNode(bus, CAL, secoc_key=key)
-    _feed(node, [_sample(5, 2000, 0.0), forged, *msgs, *msgs[:5]])
+    feed(node, [sample_msg(5, 2000, ts=0.0), forged, *msgs, *msgs[:5]])
     c = node.counts
     ok = (
-        bus.deploys() == [_clean_fire("frontal-30mph")]
+        _decisions(bus) == [_clean_fire("frontal-30mph")]
         and c["unauthenticated"] == 1
         and c["mac_errors"] == 1
         and c["freshness_errors"] == 5
     )
     return ok, (
         f"unauthenticated {c['unauthenticated']}, mac_errors {c['mac_errors']}, "
-        f"freshness_errors {c['freshness_errors']}; deploy at {bus.deploys()}"
+        f"freshness_errors {c['freshness_errors']}; deploy at {_decisions(bus)}"
     )
 
 
 def _extended(tmp: Path) -> tuple[bool, str]:
-    node = FirmwareNode(_Collect(), CAL)
-    _feed(node, [_sample(c, 100, c / 2000, ext=True) for c in range(10)])
+    node = FirmwareNode(CollectBus(), CAL)
+    feed(node, [sample_msg(c, 100, ts=c / 2000, extended=True) for c in range(10)])
     ok = node.counts["samples_fed"] == 0 and node.counts["foreign_ids"] == 10
     return ok, f"fed {node.counts['samples_fed']}, foreign {node.counts['foreign_ids']}"
 
 
 def _security(tmp: Path) -> tuple[bool, str]:
     clock = [0.0]
-    diag = Diagnostics(FirmwareNode(_Collect(), CAL), clock=lambda: clock[0])
+    diag = Diagnostics(FirmwareNode(CollectBus(), CAL), clock=lambda: clock[0])
     diag.handle(bytes([0x10, 0x03]))
     got = []
     for _ in range(3):
@@ -251,9 +215,9 @@ def _security(tmp: Path) -> tuple[bool, str]:
 
 def _clear_locked(tmp: Path) -> tuple[bool, str]:
     rec = Recorder(EdrStore(tmp / "c.img", fsync=False), CAL)
-    node = FirmwareNode(_Collect(), CAL, recorder=rec)
-    msgs, _ = _msgs("frontal-30mph", vehicle=False)
-    _feed(node, msgs)
+    node = FirmwareNode(CollectBus(), CAL, recorder=rec)
+    msgs = stream("frontal-30mph", CAL, vehicle=False).msgs
+    feed(node, msgs)
     rec.flush()
     diag = Diagnostics(node)
     diag.handle(bytes([0x10, 0x03]))
@@ -266,7 +230,7 @@ def _clear_locked(tmp: Path) -> tuple[bool, str]:
 
 
 def _suppress(tmp: Path) -> tuple[bool, str]:
-    diag = Diagnostics(FirmwareNode(_Collect(), CAL))
+    diag = Diagnostics(FirmwareNode(CollectBus(), CAL))
     a, b = diag.handle(bytes([0x3E, 0x80])), diag.handle(bytes([0x22, 0xF1, 0x90]), True)
     ok = a is None and b is not None and b[0] == 0x62
     return ok, f"3E 80 -> {a!r}; functional 22 F1 90 -> {b[:3].hex(' ') if b else b!r}"

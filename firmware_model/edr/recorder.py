@@ -158,8 +158,10 @@ class Recorder:
                 return
             cap = self._start(k, eng)
         j = k - cap["t0"]
-        if eng.fe_x.fault or eng.fe_y.fault:  # the diagnostic codes active during the event
-            cap["faults"] |= fault_bits(eng.fe_x.fault, eng.fe_y.fault)
+        faults = (eng.fe_x.fault, eng.fe_y.fault)  # latched: the bits change only with them
+        if faults != cap["fault_src"]:  # the diagnostic codes active during the event
+            cap["fault_src"] = faults
+            cap["faults"] |= fault_bits(*faults)
         cap["dv"] = sat32(cap["dv"] + eng.last_a)
         cap["dv_y"] = sat32(cap["dv_y"] + eng.last_a_y)
         hist = cap["hist"]
@@ -242,6 +244,7 @@ class Recorder:
             "slot": None,
             "no_room": False,
             "faults": 0,
+            "fault_src": (None, None),
             "hist": deque(maxlen=self.n20 + 1),
         }
         self.cap["hist"].append((0, 0))

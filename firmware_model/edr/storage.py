@@ -269,6 +269,18 @@ def _header_state(image: bytes) -> HeaderState:
     )
 
 
+def _slot_states(image: bytes) -> list[SlotState]:
+    """Every slot's state from its two copies."""
+    out = []
+    for s in range(SLOTS):
+        copies = []
+        for c in range(2):
+            o = EdrStore._slot_offset(s, c)
+            copies.append(_record_copy(image[o : o + RECORD_SIZE]))
+        out.append(_slot_state(copies))
+    return out
+
+
 def analyse_image(image: bytes, source: str = "<image>") -> ImageState:
     """The state of every header and slot copy of an image (bytes); never writes anything.
     Raises ``EdrStorageError`` for a wrong size, an unsupported image format, or bytes that are
@@ -281,13 +293,7 @@ def analyse_image(image: bytes, source: str = "<image>") -> ImageState:
         n = f"more than {IMAGE_SIZE}" if len(image) > IMAGE_SIZE else str(len(image))
         raise EdrStorageError(f"{source}: {n} bytes, an EDR image has {IMAGE_SIZE}")
     header = _header_state(image)
-    slots = []
-    for s in range(SLOTS):
-        copies = []
-        for c in range(2):
-            o = EdrStore._slot_offset(s, c)
-            copies.append(_record_copy(image[o : o + RECORD_SIZE]))
-        slots.append(_slot_state(copies))
+    slots = _slot_states(image)
     every = [*header.copies, *(c for s in slots for c in s.copies)]
     if not any(c.state in (VALID, ERASED) for c in every):
         if all(c.state == UNSUPPORTED for c in header.copies):
@@ -393,15 +399,7 @@ class EdrStore:
 
     # ---- slots -------------------------------------------------------------------------------
     def slots(self, image: bytes | None = None) -> list[SlotState]:
-        image = image or self.read_image()
-        out = []
-        for s in range(SLOTS):
-            copies = []
-            for c in range(2):
-                o = self._slot_offset(s, c)
-                copies.append(_record_copy(image[o : o + RECORD_SIZE]))
-            out.append(_slot_state(copies))
-        return out
+        return _slot_states(image or self.read_image())
 
     def analyse(self) -> ImageState:
         return analyse_image(self.read_image(), str(self.path))
