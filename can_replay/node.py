@@ -564,8 +564,10 @@ class FirmwareNode(can.Listener):
         if [(f.x, f.y) for f in held] == [(f.x, f.y) for f in frames]:
             self.counts["repeated"] += 1
         else:
-            # two payloads for one counter before either was fed: feed neither
+            # two payloads for one counter before either was fed: feed neither; and the alive
+            # counter taken from the held one may be the forger's: check the next one afresh
             self._held = (held, self._held[1], True)
+            self.last_alive = None
             self._conflict(mark_next=False)
 
     def _accept(

@@ -38,12 +38,17 @@ J211_CORRIDOR_HZ = {
 }
 
 
+CFC_MIN = 1.0
+
+
 def cfc_coefficients(fs_hz: float, cfc: float, standard: str = "J211") -> tuple[float, ...]:
     """Return (a0, a1, a2, b1, b2) of one pass of the CFC filter at sample rate ``fs_hz``."""
     if standard not in STANDARDS:
         raise ValueError(f"standard must be one of {STANDARDS}, got {standard!r}")
     if not (math.isfinite(cfc) and math.isfinite(fs_hz) and cfc > 0 and fs_hz > 0):
         raise FilterSpecError(f"CFC {cfc} at {fs_hz} Hz: the class and the rate must be positive")
+    if cfc < CFC_MIN:  # below it the filter's start-up solve is singular, and no class is
+        raise FilterSpecError(f"CFC {cfc:g}: below {CFC_MIN:g} (the J211 classes are 60 .. 1000)")
     factor = 2.0775 if standard == "J211" else 1.25 * 5.0 / 3.0
     wd = 2.0 * math.pi * cfc * factor
     if not math.isfinite(wd) or wd / fs_hz >= math.pi:
