@@ -28,6 +28,8 @@ def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
         "safing": {"armed": d.safing_index is not None, "t_ms": d.ms_from_t0(d.safing_index)},
         "wakeup_ms": d.ms_from_t0(d.wake_index),
         "faults": list(d.faults),
+        "upfront": "fitted" if "corr_u_g" in d.traces else "not fitted",
+        "sensing": "central + upfront" if "corr_u_g" in d.traces else "central-only (no upfront channel)",
     }
 
 
@@ -84,9 +86,19 @@ def plot_algorithms(d: Decision, out: dict, cal, name: str, path: str) -> None:
                 ("stiff threshold", np.full_like(t, th.sts_stiff_g)),
             ],
         ),
+        (
+            "UFS / central dV [km/h]"
+            + ("" if "corr_u_g" in tr else " (no upfront channel)"),
+            [
+                ("satellite window delta-V", tr["ufs_dv_kmh"]),
+                ("UFS threshold", np.full_like(t, th.ufs_dv_kmh)),
+                ("central delta-V", tr["dv_kmh"]),
+                ("central gate", np.full_like(t, th.ufs_min_dv_kmh)),
+            ],
+        ),
         ("guard excess [g]", [("excess", tr["guard_excess_g"]), ("limit", tr["guard_limit_g"])]),
     ]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 13), sharex=True)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 15), sharex=True)
     for ax, (label, series) in zip(axes, panels, strict=True):
         for lab, y in series:
             ax.plot(t, y, lw=1.0, label=lab)

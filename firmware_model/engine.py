@@ -1,7 +1,8 @@
 """The reference engine: the firmware's per-sample step in plain integer Python.
 
-Time is the sample counter ``k`` (never the wall clock). One ``step(raw_x, raw_y, present)`` per
-ADC sample; ``run`` feeds a whole stream. The fast engine (``firmware_model.fast``) must produce
+Time is the sample counter ``k`` (never the wall clock). One ``step(raw_x, raw_y, present,
+raw_u, u_present)`` per ADC sample (``raw_u``: the upfront satellite's, when one is fitted);
+``run`` feeds a whole stream. The fast engine (``firmware_model.fast``) must produce
 the same trace, sample for sample (``TRACE_FIELDS``).
 
 Order inside a step (it matters for bit-exactness and mirrors ``sensing.discriminator``):
@@ -42,10 +43,17 @@ class Layout:
 
 class ReferenceEngine:
     def __init__(
-        self, cal: Calibration | IntCalibration, belted: bool = False, trace: bool = False
+        self,
+        cal: Calibration | IntCalibration,
+        belted: bool = False,
+        trace: bool = False,
+        upfront: bool = False,
     ) -> None:
+        """``upfront``: an upfront satellite is fitted (the module's variant coding); without
+        one the module decides central-only and reports no satellite fault."""
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
         self.tracing = trace
+        self.upfront_fitted = upfront
         self.power_up()
 
     def power_up(self) -> None:
@@ -53,14 +61,25 @@ class ReferenceEngine:
         self.k = 0
         self.fe_x = FrontEnd(ic, "x")
         self.fe_y = FrontEnd(ic, "y")
+        self.fe_u = FrontEnd(ic, "u")
         self.entries = registered()
         self.layout = Layout(trace_fields(), {f.name: f.code for f in faults()})
         self.crash_paths = tuple(e.cls(ic) for e in self.entries)
         for e, p in zip(self.entries, self.crash_paths, strict=True):
             setattr(self, e.name, p)  # eng.mwa, eng.sts, ...: inspectable by name
         # bound methods, looked up once: the step is the engine's hot loop
-        self._pushes = tuple(p.push for p in self.crash_paths)
+        self._pushes = tuple(
+            p.push
+            for e, p in zip(self.entries, self.crash_paths, strict=True)
+            if e.sensor != "upfront"
+        )
+        self._u_pushes = tuple(
+            p.push
+            for e, p in zip(self.entries, self.crash_paths, strict=True)
+            if e.sensor == "upfront"
+        )
         self._steps = tuple(p.step for p in self.crash_paths)
+        self._on_u = tuple(e.sensor == "upfront" for e in self.entries)
         self.guard = CurveLengthGuard(ic)
         self.safing = SafingPath(ic)
         self.awake = False
@@ -75,16 +94,29 @@ class ReferenceEngine:
         self.first_wake_k = -1
         self.events: list[list[int]] = []
         self.trace: list[tuple] = []
-        self.last_a = self.last_a_y = 0
+        self.last_a = self.last_a_y = self.last_a_u = 0
         self.cur_event = [0, 0]
 
     # ---- one sample -----------------------------------------------------------------------
-    def step(self, raw_x: int, raw_y: int = 0, present: bool = True) -> bool:
-        """Process one sample; True when the first stage fires at this sample."""
+    def step(
+        self,
+        raw_x: int,
+        raw_y: int = 0,
+        present: bool = True,
+        raw_u: int = 0,
+        u_present: bool = True,
+    ) -> bool:
+        """Process one sample; True when the first stage fires at this sample. ``raw_u`` and
+        ``u_present`` are read only when a satellite is fitted."""
         ic, k = self.ic, self.k
         a, valid = self.fe_x.measure(raw_x, present, self.awake, k)
         a_y, _ = self.fe_y.measure(raw_y, present, self.awake, k)
-        self.last_a, self.last_a_y = a, a_y  # for the EDR, which records the same samples
+        if self.upfront_fitted:
+            a_u, u_ok = self.fe_u.measure(raw_u, u_present, self.awake, k)
+        else:
+            raw_u, a_u, u_ok = 0, 0, False
+        # for the EDR, which records the same samples
+        self.last_a, self.last_a_y, self.last_a_u = a, a_y, a_u
         if not self.awake:
             if a >= ic.wake_au:
                 self.awake = True
@@ -101,12 +133,16 @@ class ReferenceEngine:
             else:
                 self.fe_x.track()
                 self.fe_y.track()
+                if self.upfront_fitted:
+                    self.fe_u.track()
         if self.awake:
             self.dv = sat32(self.dv + a)
             self.d = sat32(self.d + self.dv)
             self.dv_y = sat32(self.dv_y + a_y)
         for push in self._pushes:
             push(a)
+        for push in self._u_pushes:
+            push(a_u)
         self.guard.push(a)
         armed = self.safing.step(a)
         if armed and self.safing_k < 0:
@@ -118,7 +154,10 @@ class ReferenceEngine:
         if awake_here:
             dv, d = self.dv, self.d
             # every path steps (their integrators run whether or not another has fired)
-            conds = [step(a, dv, d) for step in self._steps]
+            conds = [
+                (step(a_u, dv, d) and u_ok) if on_u else step(a, dv, d)
+                for step, on_u in zip(self._steps, self._on_u, strict=True)
+            ]
             if any(conds):
                 for i in range(len(conds)):
                     if conds[i] and self.path_k[i] < 0:
@@ -144,11 +183,11 @@ class ReferenceEngine:
                 if self.quiet_run >= ic.quiet_n or k - self.wake_k + 1 >= ic.max_awake_n:
                     self.awake = False
         if self.tracing:
-            self._record(raw_x, a, valid, awake_here, conds, blocked, a_y)
+            self._record(raw_x, a, valid, awake_here, conds, blocked, a_y, raw_u, a_u, u_ok)
         self.k = k + 1
         return fired_now
 
-    def _record(self, raw_x, a, valid, aw, conds, blocked, a_y) -> None:
+    def _record(self, raw_x, a, valid, aw, conds, blocked, a_y, raw_u, a_u, u_ok) -> None:
         codes = self.layout.fault_codes
         row = [
             self.k,
@@ -170,6 +209,10 @@ class ReferenceEngine:
             codes.get(self.fe_x.fault, 0),
             codes.get(self.fe_y.fault, 0),
             a_y,
+            raw_u,
+            a_u,
+            int(u_ok),
+            codes.get(self.fe_u.fault, 0),
         ]
         for i, (e, p) in enumerate(zip(self.entries, self.crash_paths, strict=True)):
             row += [c.get(p) if aw or not c.awake_only else 0 for c in e.columns]
@@ -177,19 +220,33 @@ class ReferenceEngine:
         self.trace.append(tuple(row))
 
     # ---- a whole stream -------------------------------------------------------------------
-    def run(self, counts_x, counts_y=None, present=None, t0_index: int = 0) -> FirmwareResult:
+    def run(
+        self,
+        counts_x,
+        counts_y=None,
+        present=None,
+        t0_index: int = 0,
+        counts_u=None,
+        u_present=None,
+    ) -> FirmwareResult:
+        """A whole stream from power-up; ``counts_u`` given: a satellite is fitted."""
+        if self.k:
+            raise RuntimeError("run() feeds a stream from power-up: call power_up() first")
+        self.upfront_fitted = counts_u is not None
         xs = [int(v) for v in counts_x]
         ys = [0] * len(xs) if counts_y is None else [int(v) for v in counts_y]
         pr = [True] * len(xs) if present is None else [bool(v) for v in present]
+        us = [0] * len(xs) if counts_u is None else [int(v) for v in counts_u]
+        upr = [True] * len(xs) if u_present is None else [bool(v) for v in u_present]
         step = self.step
-        for x, y, p in zip(xs, ys, pr, strict=True):
-            step(x, y, p)
+        for x, y, p, u, up in zip(xs, ys, pr, us, upr, strict=True):
+            step(x, y, p, u, up)
         return self.result(t0_index)
 
     def result(self, t0_index: int = 0) -> FirmwareResult:
         wake = self.wake_k if self.fired_k >= 0 else self.first_wake_k
         faults = []
-        for fe in (self.fe_x, self.fe_y):
+        for fe in (self.fe_x, self.fe_y, self.fe_u):
             if fe.fault:
                 faults.append({"channel": fe.channel, "fault": fe.fault, "index": fe.fault_index})
         return FirmwareResult(
@@ -208,7 +265,14 @@ class ReferenceEngine:
             events=[tuple(e) for e in self.events],
             faults=faults,
             n_samples=self.k,
+            upfront=upfront_status(self.upfront_fitted, self.fe_u.fault),
         )
+
+
+def upfront_status(fitted: bool, fault: str | None) -> str:
+    if not fitted:
+        return "not fitted"
+    return "healthy" if fault is None else "faulted"
 
 
 def _opt(v: int) -> int | None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .engine import MAX_EVENTS  # one number for both engines
+from .engine import MAX_EVENTS, upfront_status  # one number, one status rule for both engines
 from .errors import FirmwareLayoutError
 from .frontend import MISS_LIMIT, MISS_UP
 from .intcal import SIN_HALF, IntCalibration
@@ -28,7 +28,7 @@ I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 # What the inlined kernel below is written for. Checked against the registry at import
 # (``check_layout``): the kernel cannot read the registry (numba compiles scalars and arrays,
 # and its on-disk cache would not see a change in another module), so it states its layout.
-KERNEL_PATHS = ("mwa", "red", "few", "bit", "sts")  # path_k[i], res[R_P0 + i], c0 .. c4
+KERNEL_PATHS = ("mwa", "red", "few", "bit", "sts", "ufs")  # path_k[i], res[R_P0 + i], c0 .. c5
 KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "k",
     "raw_x",
@@ -49,6 +49,10 @@ KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "fault_x",
     "fault_y",
     "a_y",
+    "raw_u",
+    "a_u",
+    "u_valid",
+    "fault_u",
     "mwa",
     "mwa_thr",
     "c_mwa",
@@ -61,6 +65,8 @@ KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "sts_plateau",
     "sts_short",
     "c_sts",
+    "ufs",
+    "c_ufs",
 )
 KERNEL_FAULTS = {"saturation": 1, "stuck": 2, "timeout": 3}  # fault[ch] = code in the kernel
 # globals of this module only: numba freezes them at compile time, and its cache is keyed on
@@ -146,8 +152,15 @@ check_layout()
     P_STS_MAXDV,
     P_MISS_UP,
     P_MISS_LIMIT,
+    P_UFS_ON,
+    P_UFS_N,
+    P_UFS_THR,
+    P_UFS_MINDV,
+    P_UCMIN,
+    P_UCMAX,
+    P_UQUIET,
     P_COUNT,
-) = range(48)
+) = range(55)
 
 # result vector layout
 (
@@ -159,6 +172,7 @@ check_layout()
     R_P2,
     R_P3,
     R_P4,
+    R_P5,
     R_SAFE,
     R_FIRSTWAKE,
     R_WAKE,
@@ -166,9 +180,11 @@ check_layout()
     R_FXK,
     R_FY,
     R_FYK,
+    R_FU,
+    R_FUK,
     R_NEV,
     R_COUNT,
-) = range(17)
+) = range(20)
 
 
 def pack(ic: IntCalibration):
@@ -223,6 +239,13 @@ def pack(ic: IntCalibration):
         # other modules at compile time and would not see a change in frontend.py
         P_MISS_UP: MISS_UP,
         P_MISS_LIMIT: MISS_LIMIT,
+        P_UFS_ON: ic.ufs_on,
+        P_UFS_N: ic.ufs_n,
+        P_UFS_THR: ic.ufs_dv_thr,
+        P_UFS_MINDV: ic.ufs_min_dv_acc,
+        P_UCMIN: ic.u_counts_min,
+        P_UCMAX: ic.u_counts_max,
+        P_UQUIET: ic.u_quiet_au,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -280,24 +303,48 @@ def _isqrt(x):
 
 @njit(cache=True)
 def run_stream(
-    cx, cy, present, p, bp, thr, slope, table, sinh, wj, wv, trace, do_trace, res, events
+    cx,
+    cy,
+    present,
+    cu,
+    upresent,
+    fitted,
+    p,
+    bp,
+    thr,
+    slope,
+    table,
+    sinh,
+    wj,
+    wv,
+    trace,
+    do_trace,
+    res,
+    events,
 ):
     n = cx.shape[0]
-    cmin, cmax = p[P_CMIN], p[P_CMAX]
     shift = p[P_OFFSHIFT]
     quiet_au = p[P_QUIETAU]
     mwa_n, few_n, few_k, guard_n = p[P_MWA_N], p[P_FEW_N], p[P_FEW_K], p[P_GUARD_N]
     nbp = bp.shape[0]
-    # front ends: x and y
-    off = np.zeros(2, np.int64)
-    last = np.zeros(2, np.int64)
-    rail = np.zeros(2, np.int64)
-    stuck = np.zeros(2, np.int64)
-    miss = np.zeros(2, np.int64)
-    miss_score = np.zeros(2, np.int64)
-    fault = np.zeros(2, np.int64)
-    fault_k = np.full(2, -1, np.int64)
-    powered = np.zeros(2, np.bool_)
+    # front ends: x, y and (when fitted) the upfront satellite u, with its own rails and quiet
+    nch = 3 if fitted else 2
+    cmin_ch = np.array([p[P_CMIN], p[P_CMIN], p[P_UCMIN]], np.int64)
+    cmax_ch = np.array([p[P_CMAX], p[P_CMAX], p[P_UCMAX]], np.int64)
+    quiet_ch = np.array([quiet_au, quiet_au, p[P_UQUIET]], np.int64)
+    off = np.zeros(3, np.int64)
+    last = np.zeros(3, np.int64)
+    rail = np.zeros(3, np.int64)
+    stuck = np.zeros(3, np.int64)
+    miss = np.zeros(3, np.int64)
+    miss_score = np.zeros(3, np.int64)
+    fault = np.zeros(3, np.int64)
+    fault_k = np.full(3, -1, np.int64)
+    powered = np.zeros(3, np.bool_)
+    ufs_n = p[P_UFS_N]
+    ufs_ring = np.zeros(ufs_n, np.int64)
+    ufs_idx = 0
+    ufs_sum = np.int64(0)
     mwa_ring = np.zeros(mwa_n, np.int64)
     mwa_idx = 0
     mwa_sum = np.int64(0)
@@ -349,12 +396,21 @@ def run_stream(
     prd_val = np.int64(0)
     bit_val = np.int64(0)
     g_limit = np.int64(0)
-    a_ch = np.zeros(2, np.int64)
+    a_ch = np.zeros(3, np.int64)
     for k in range(n):
-        pres = present[k]
         valid = False
-        for ch in range(2):
-            raw = np.int64(cx[k]) if ch == 0 else np.int64(cy[k])
+        u_ok = False
+        for ch in range(nch):
+            if ch == 0:
+                raw = np.int64(cx[k])
+                pres = present[k]
+            elif ch == 1:
+                raw = np.int64(cy[k])
+                pres = present[k]
+            else:
+                raw = np.int64(cu[k])
+                pres = upresent[k]
+            cmin, cmax = cmin_ch[ch], cmax_ch[ch]
             clipped = False
             if not pres:
                 miss[ch] += 1
@@ -379,7 +435,7 @@ def run_stream(
                     fault[ch] = F_SAT
                     fault_k[ch] = k
             a = (raw << 8) - _round_shift(off[ch], 8)
-            if pres and awake and raw == last[ch] and abs(a) >= quiet_au:
+            if pres and awake and raw == last[ch] and abs(a) >= quiet_ch[ch]:
                 stuck[ch] += 1
                 if stuck[ch] >= p[P_STUCKN] and fault[ch] == 0:
                     fault[ch] = F_STUCK
@@ -390,8 +446,12 @@ def run_stream(
             a_ch[ch] = a
             if ch == 0:
                 valid = pres and (not clipped) and fault[0] == 0
+            elif ch == 2:
+                u_ok = pres and (not clipped) and fault[2] == 0
         a = a_ch[0]
         a_y = a_ch[1]
+        a_u = a_ch[2]
+        raw_u = np.int64(cu[k]) if fitted else np.int64(0)
         if not awake:
             if a >= p[P_WAKE]:
                 awake = True
@@ -409,13 +469,16 @@ def run_stream(
                     events[nev, 1] = k
                 nev += 1
             else:
-                for ch in range(2):
+                for ch in range(nch):
                     off[ch] += _round_shift((last[ch] << 16) - off[ch], shift)
         if awake:
             dv = _sat32(dv + a)
             d = _sat32(d + dv)
             dv_y = _sat32(dv_y + a_y)
         # continuous windows
+        ufs_sum = _sat32(ufs_sum + a_u - ufs_ring[ufs_idx])
+        ufs_ring[ufs_idx] = a_u
+        ufs_idx = ufs_idx + 1 if ufs_idx + 1 < ufs_n else 0
         mwa_sum += a - mwa_ring[mwa_idx]
         mwa_ring[mwa_idx] = a
         mwa_idx = mwa_idx + 1 if mwa_idx + 1 < mwa_n else 0
@@ -451,7 +514,7 @@ def run_stream(
         if armed and safing_k < 0:
             safing_k = k
         fired_now = False
-        c0 = c1 = c2 = c3 = c4 = False
+        c0 = c1 = c2 = c3 = c4 = c5 = False
         blocked = False
         awake_here = awake
         if awake_here:
@@ -513,6 +576,8 @@ def run_stream(
                 and sts_stiff >= p[P_STS_STTHR]
                 and dv < p[P_STS_MAXDV]
             )
+            # UFS: the satellite's window sum, the central dv gate, the satellite's health
+            c5 = p[P_UFS_ON] != 0 and ufs_sum >= p[P_UFS_THR] and dv >= p[P_UFS_MINDV] and u_ok
             if c0 and path_k[0] < 0:
                 path_k[0] = k
             if c1 and path_k[1] < 0:
@@ -523,10 +588,12 @@ def run_stream(
                 path_k[3] = k
             if c4 and path_k[4] < 0:
                 path_k[4] = k
+            if c5 and path_k[5] < 0:
+                path_k[5] = k
             g_limit = _sat32(p[P_GUARD_BASE] + ((dv * p[P_GUARD_SLOPE]) >> 16))
             blocked = p[P_GUARD_ON] != 0 and g_sum > g_limit
             ok = armed and (not blocked) and valid
-            if fired_k < 0 and ok and (c0 or c1 or c2 or c3 or c4):
+            if fired_k < 0 and ok and (c0 or c1 or c2 or c3 or c4 or c5):
                 fired_k = k
                 fired_now = True
             if fired_k >= 0 and second_k < 0 and k - fired_k <= p[P_S2_WIN] and dv >= p[P_S2_DV]:
@@ -564,18 +631,24 @@ def run_stream(
             tr[16] = fault[0]
             tr[17] = fault[1]
             tr[18] = a_y
-            tr[19] = mwa_val if aw else 0
-            tr[20] = mwa_thr if aw else 0
-            tr[21] = 1 if c0 else 0
-            tr[22] = red_val if aw else 0
-            tr[23] = 1 if c1 else 0
-            tr[24] = prd_val if aw else 0
-            tr[25] = 1 if c2 else 0
-            tr[26] = bit_val if aw else 0
-            tr[27] = 1 if c3 else 0
-            tr[28] = sts_plateau if aw else 0
-            tr[29] = sts_stiff
-            tr[30] = 1 if c4 else 0
+            tr[19] = raw_u
+            tr[20] = a_u
+            tr[21] = 1 if u_ok else 0
+            tr[22] = fault[2]
+            tr[23] = mwa_val if aw else 0
+            tr[24] = mwa_thr if aw else 0
+            tr[25] = 1 if c0 else 0
+            tr[26] = red_val if aw else 0
+            tr[27] = 1 if c1 else 0
+            tr[28] = prd_val if aw else 0
+            tr[29] = 1 if c2 else 0
+            tr[30] = bit_val if aw else 0
+            tr[31] = 1 if c3 else 0
+            tr[32] = sts_plateau if aw else 0
+            tr[33] = sts_stiff
+            tr[34] = 1 if c4 else 0
+            tr[35] = ufs_sum if aw else 0
+            tr[36] = 1 if c5 else 0
     res[R_FIRED] = fired_k
     res[R_SECOND] = second_k
     res[R_PRET] = pret_k
@@ -588,12 +661,30 @@ def run_stream(
     res[R_FXK] = fault_k[0]
     res[R_FY] = fault[1]
     res[R_FYK] = fault_k[1]
+    res[R_FU] = fault[2]
+    res[R_FUK] = fault_k[2]
     res[R_NEV] = nev
 
 
 @njit(cache=True)
 def run_batch(
-    cx_all, cy_all, pr_all, starts, p, bp, thr, slope, table, sinh, wj, wv, res_all, events_all
+    cx_all,
+    cy_all,
+    pr_all,
+    cu_all,
+    upr_all,
+    fitted_all,
+    starts,
+    p,
+    bp,
+    thr,
+    slope,
+    table,
+    sinh,
+    wj,
+    wv,
+    res_all,
+    events_all,
 ):
     """Many streams, one after another (one core); ``starts`` has len(streams) + 1 offsets."""
     dummy = np.zeros((1, N_TRACE), np.int64)
@@ -603,6 +694,9 @@ def run_batch(
             cx_all[a:b],
             cy_all[a:b],
             pr_all[a:b],
+            cu_all[a:b],
+            upr_all[a:b],
+            fitted_all[s],
             p,
             bp,
             thr,
@@ -619,7 +713,7 @@ def run_batch(
 
 
 def _result(
-    ic: IntCalibration, res: np.ndarray, events: np.ndarray, n: int, t0_index: int
+    ic: IntCalibration, res: np.ndarray, events: np.ndarray, n: int, t0_index: int, fitted: bool
 ) -> FirmwareResult:
     def opt(v):
         return None if v < 0 else int(v)
@@ -628,7 +722,7 @@ def _result(
     wake = int(res[R_WAKE]) if fired >= 0 else int(res[R_FIRSTWAKE])
     nev = min(int(res[R_NEV]), events.shape[0])
     faults = []
-    for ch, fi, ki in (("x", R_FX, R_FXK), ("y", R_FY, R_FYK)):
+    for ch, fi, ki in (("x", R_FX, R_FXK), ("y", R_FY, R_FYK), ("u", R_FU, R_FUK)):
         if res[fi]:
             faults.append({"channel": ch, "fault": fault_name(int(res[fi])), "index": int(res[ki])})
     return FirmwareResult(
@@ -647,6 +741,7 @@ def _result(
         events=[(int(events[i, 0]), int(events[i, 1])) for i in range(nev)],
         faults=faults,
         n_samples=n,
+        upfront=upfront_status(fitted, fault_name(int(res[R_FU])) if res[R_FU] else None),
     )
 
 
@@ -657,43 +752,56 @@ class FastEngine:
         self.ic = ic
         self.params, self.tables = pack(ic)
 
-    def run(self, counts_x, counts_y=None, present=None, t0_index: int = 0, trace: bool = False):
+    def run(
+        self,
+        counts_x,
+        counts_y=None,
+        present=None,
+        t0_index: int = 0,
+        trace: bool = False,
+        counts_u=None,
+        u_present=None,
+    ):
+        """``counts_u`` given: an upfront satellite is fitted (``u_present``: its samples)."""
         cx = np.ascontiguousarray(counts_x, dtype=np.int64)
         n = cx.size
-        cy = (
-            np.zeros(n, np.int64)
-            if counts_y is None
-            else np.ascontiguousarray(counts_y, dtype=np.int64)
-        )
-        pr = (
-            np.ones(n, np.bool_)
-            if present is None
-            else np.ascontiguousarray(present, dtype=np.bool_)
-        )
+        cy = _ints(counts_y, n)
+        pr = _flags(present, n)
+        cu = _ints(counts_u, n)
+        upr = _flags(u_present, n)
         tr = np.zeros((n if trace else 1, N_TRACE), np.int64)
         res = np.zeros(R_COUNT, np.int64)
         events = np.zeros((MAX_EVENTS, 2), np.int64)
-        run_stream(cx, cy, pr, self.params, *self.tables, tr, trace, res, events)
-        result = _result(self.ic, res, events, n, t0_index)
+        fitted = counts_u is not None
+        run_stream(cx, cy, pr, cu, upr, fitted, self.params, *self.tables, tr, trace, res, events)
+        result = _result(self.ic, res, events, n, t0_index, fitted)
         return (result, tr) if trace else result
 
     def run_many(self, streams, t0_indices=None):
-        """``streams``: list of (counts_x, counts_y or None). Returns a list of FirmwareResult."""
+        """``streams``: list of (counts_x, counts_y or None[, counts_u or None]). Returns a list
+        of FirmwareResult."""
         lengths = [len(s[0]) for s in streams]
         starts = np.zeros(len(streams) + 1, np.int64)
         starts[1:] = np.cumsum(lengths)
         cx = np.concatenate([np.asarray(s[0], np.int64) for s in streams])
-        cy = np.concatenate(
-            [
-                np.zeros(n, np.int64) if s[1] is None else np.asarray(s[1], np.int64)
-                for s, n in zip(streams, lengths, strict=True)
-            ]
-        )
+        cy = np.concatenate([_ints(s[1], n) for s, n in zip(streams, lengths, strict=True)])
+        ups = [s[2] if len(s) > 2 else None for s in streams]
+        cu = np.concatenate([_ints(u, n) for u, n in zip(ups, lengths, strict=True)])
+        fitted = np.array([u is not None for u in ups], np.bool_)
         pr = np.ones(cx.size, np.bool_)
         res = np.zeros((len(streams), R_COUNT), np.int64)
         events = np.zeros((len(streams), MAX_EVENTS, 2), np.int64)
-        run_batch(cx, cy, pr, starts, self.params, *self.tables, res, events)
+        run_batch(cx, cy, pr, cu, pr, fitted, starts, self.params, *self.tables, res, events)
         t0s = t0_indices or [0] * len(streams)
         return [
-            _result(self.ic, res[i], events[i], lengths[i], t0s[i]) for i in range(len(streams))
+            _result(self.ic, res[i], events[i], lengths[i], t0s[i], bool(fitted[i]))
+            for i in range(len(streams))
         ]
+
+
+def _ints(v, n: int) -> np.ndarray:
+    return np.zeros(n, np.int64) if v is None else np.ascontiguousarray(v, dtype=np.int64)
+
+
+def _flags(v, n: int) -> np.ndarray:
+    return np.ones(n, np.bool_) if v is None else np.ascontiguousarray(v, dtype=np.bool_)

@@ -53,12 +53,19 @@ MISS_UP, MISS_LIMIT = 8, 16
 
 
 class FrontEnd:
+    """One channel's front end; ``channel`` "u" is the upfront satellite (its own ADC range
+    and quiet level in its own AU; the same offset tracker and fault tests)."""
+
     def __init__(self, ic: IntCalibration, channel: str) -> None:
         self.channel = channel
-        self.cmin, self.cmax = ic.counts_min, ic.counts_max
+        if channel == "u":
+            self.cmin, self.cmax = ic.u_counts_min, ic.u_counts_max
+            self.quiet_au = ic.u_quiet_au
+        else:
+            self.cmin, self.cmax = ic.counts_min, ic.counts_max
+            self.quiet_au = ic.quiet_au
         self.shift = ic.off_shift
         self.sat_n, self.stuck_n, self.missing_n = ic.sat_n, ic.stuck_n, ic.missing_n
-        self.quiet_au = ic.quiet_au
         self.off_q16 = 0
         self.last_raw = 0
         self.powered = False  # the offset starts at the first sample after power-up

@@ -18,6 +18,9 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     bit_s, safe_s       32     U_dv, floored at 0 (Lindley recursion)
     sts m, plateau, s   32     AU: C division of window sums; plateau = min of m over a window
     guard seg, excess   32     AU: isqrt(D**2 + da**2) - D, D = kappa dt / AU
+    raw_u               16     upfront satellite counts, signed 10-bit code   -512 .. 511
+    a_u                 32     AU_u = counts_u * 2**8 - off_u_q16 >> 8 (its own LSB / 256)
+    ufs_sum             32     AU_u, sum over the window (no division: the threshold is a sum)
     counters            32     samples
 
 Thresholds are rounded to the nearest integer of their unit; ``IntCalibration.rounding`` lists
@@ -31,6 +34,7 @@ from dataclasses import dataclass, field
 
 from sensing.calibration import Calibration
 from sensing.kinematics import G0
+from sensing.sensor import UPFRONT_SENSOR
 
 from .errors import FirmwareConfigError
 from .fixedpoint import INT32_MAX, INT64_MAX
@@ -104,6 +108,14 @@ class IntCalibration:
     s2_dv_acc: int
     s2_win_n: int
     pt_dv_acc: int
+    u_lsb_g: float  # the upfront satellite's LSB (sensing.sensor.UPFRONT_SENSOR)
+    u_counts_min: int
+    u_counts_max: int
+    u_quiet_au: int  # the quiet level in the satellite's AU (its stuck test)
+    ufs_on: bool
+    ufs_n: int
+    ufs_dv_thr: int  # the window sum that fires, AU_u samples
+    ufs_min_dv_acc: int
     sat_n: int = 4  # consecutive samples on a rail: saturation fault
     stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
     missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
@@ -112,6 +124,16 @@ class IntCalibration:
     @property
     def au_g(self) -> float:
         return self.lsb_g / 256.0
+
+    @property
+    def u_au_g(self) -> float:
+        """The upfront satellite's acceleration unit, g."""
+        return self.u_lsb_g / 256.0
+
+    @property
+    def kmh_per_ufs_sum(self) -> float:
+        """The UFS window sum (AU_u samples) in km/h."""
+        return self.u_au_g * G0 / self.fs_hz * 3.6
 
     @property
     def u_dv_mps(self) -> float:
@@ -206,6 +228,8 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
     guard_slope = th.guard_slope_g_per_kmh * 3.6 * G0 / fs  # AU per dv_acc count (AU cancels)
     guard_slope_q16 = int(round(guard_slope * (1 << Q16)))
     guard_d_g = cal.guard.kappa_g_per_ms * 1000.0 / fs
+    u_lsb = UPFRONT_SENSOR.lsb_g
+    u_au = u_lsb / 256.0
     ic = IntCalibration(
         belted=belted,
         fs_hz=fs,
@@ -262,6 +286,14 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         s2_dv_acc=kmh("stages.stage2_dv_kmh", cal.stages.stage2_dv_kmh),
         s2_win_n=cal.samples(cal.stages.stage2_window_ms),
         pt_dv_acc=kmh("stages.pretensioner_dv_kmh", cal.stages.pretensioner_dv_kmh),
+        u_lsb_g=u_lsb,
+        u_counts_min=UPFRONT_SENSOR.counts_min,
+        u_counts_max=UPFRONT_SENSOR.counts_max,
+        u_quiet_au=q("wakeup.quiet_g (satellite)", cal.wakeup.quiet_g, u_au),
+        ufs_on=cal.ufs.enabled,
+        ufs_n=cal.samples(cal.ufs.window_ms),
+        ufs_dv_thr=q(f"thresholds.{belt}.ufs_dv_kmh", th.ufs_dv_kmh, u_au * G0 / fs * 3.6),
+        ufs_min_dv_acc=kmh(f"thresholds.{belt}.ufs_min_dv_kmh", th.ufs_min_dv_kmh),
         rounding=tuple(rounding),
     )
     return ic

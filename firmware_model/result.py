@@ -28,6 +28,16 @@ def algorithm_versions() -> dict[str, str]:
 class FirmwareResult(DecisionIndices):
     faults: list[dict] = field(default_factory=list)
     n_samples: int = 0
+    # the upfront satellite: "not fitted" (the input had none), "healthy", or "faulted" (its
+    # fault is in ``faults``, channel "u"); anything but healthy decides central-only
+    upfront: str = "not fitted"
+
+    @property
+    def sensing(self) -> str:
+        """What decided: "central + upfront" or "central-only (<why>)"."""
+        if self.upfront == "healthy":
+            return "central + upfront"
+        return f"central-only (upfront {self.upfront})"
 
     def to_json(self, pulse: str, rttf_ms: float | None, engine: str) -> dict:
         """The object ``acu run --json`` prints (same for both engines)."""
@@ -53,4 +63,6 @@ class FirmwareResult(DecisionIndices):
             "events": [[self.ms_from_t0(a), self.ms_from_t0(b)] for a, b in self.events],
             "faults": [dict(f, t_ms=self.ms_from_t0(f["index"])) for f in self.faults],
             "samples": self.n_samples,
+            "upfront": self.upfront,
+            "sensing": self.sensing,
         }

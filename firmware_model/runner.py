@@ -51,6 +51,11 @@ def stream_of(sp: SampledPulse) -> tuple[np.ndarray, np.ndarray | None]:
     return cx, cy
 
 
+def upfront_of(sp: SampledPulse) -> np.ndarray | None:
+    """The upfront satellite's counts, None when the input has none (central-only)."""
+    return None if sp.upfront is None else sp.upfront.counts[0]
+
+
 def run_pulse(
     pulse: Pulse,
     cal: Calibration,
@@ -64,14 +69,15 @@ def run_pulse(
     ic = to_int_calibration(cal, belted)
     sp = sampled or sample_for_module(pulse, cal)
     cx, cy = stream_of(sp)
+    cu = upfront_of(sp)
     tr = None
     if engine == "reference":
         eng = ReferenceEngine(ic, trace=trace)
-        res = eng.run(cx, cy, t0_index=sp.t0_index)
+        res = eng.run(cx, cy, t0_index=sp.t0_index, counts_u=cu)
         if trace:
             tr = np.array(eng.trace, dtype=np.int64)
     else:
-        out = FastEngine(ic).run(cx, cy, t0_index=sp.t0_index, trace=trace)
+        out = FastEngine(ic).run(cx, cy, t0_index=sp.t0_index, trace=trace, counts_u=cu)
         res, tr = out if trace else (out, None)
     rttf = summarise(pulse)["rttf_ms"]
     return Run(pulse, sp, res, rttf, tr, ic)

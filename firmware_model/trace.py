@@ -45,6 +45,10 @@ _CORE: dict[str, tuple[str, Callable[[IntCalibration], float] | None]] = {
     "fault_x": ("code", None),
     "fault_y": ("code", None),
     "a_y": ("g", lambda ic: ic.au_g),
+    "raw_u": ("g", lambda ic: ic.u_lsb_g),  # the satellite's code, offset included
+    "a_u": ("g", lambda ic: ic.u_au_g),
+    "u_valid": ("", None),
+    "fault_u": ("code", None),
 }
 assert tuple(_CORE) == CORE_COLUMNS, "a core trace column without its unit"
 

@@ -7,7 +7,7 @@ integer thresholds once, at load.
 Every field is declared once, below, with its unit, range and doc (``sensing.calschema``); its
 default is the shipped TOML's value (``Calibration() == load_calibration()``). ``acu calibration
 show`` prints the lot. Sections: ``module``, ``offset``, ``wakeup``, one per crash path (the
-registry ``sensing.paths``: ``mwa``, ``red``, ``few``, ``bit``, ``sts``), ``guard``, ``safing``,
+registry ``sensing.paths``: ``mwa``, ``red``, ``few``, ``bit``, ``sts``, ``ufs``), ``guard``, ``safing``,
 ``stages``, and ``thresholds.unbelted`` / ``thresholds.belted`` (the belt-status-dependent
 thresholds, named after their path: ``mwa_table_g``, ``red_e0_j_per_kg``, ...).
 """
@@ -115,6 +115,19 @@ class Sts:
 
 
 @dataclass(frozen=True)
+@shipped("ufs")
+class Ufs:
+    """Upfront-satellite path: the satellite's delta-V over the trailing ``window_ms`` (the
+    crush zone's velocity change: large and early when the front meets a stiff obstacle at
+    speed) reaches ``ufs_dv_kmh`` while the central delta-V has reached ``ufs_min_dv_kmh`` (the
+    body itself is slowing: a deer or a curb hitting the front end alone is not a crash). Runs
+    only with a fitted, healthy satellite; the other paths are the central-only calibration."""
+
+    enabled: bool = flag("the upfront-satellite path takes part in the fire decision")
+    window_ms: float = param("ms", 0.5, 50.0, "window of the satellite's delta-V")
+
+
+@dataclass(frozen=True)
 @shipped("guard")
 class Guard:
     enabled: bool = flag("the curve-length abuse guard may block a fire")
@@ -157,6 +170,8 @@ class Thresholds:
     sts_stiff_g: float = param("g", 0.5, 40.0, "STS short average to reach")
     # the path judges the early part of an event only
     sts_max_dv_kmh: float = param("km/h", 0.1, 200.0, "STS fires only below this delta-V")
+    ufs_dv_kmh: float = param("km/h", 0.5, 200.0, "upfront satellite's window delta-V to reach")
+    ufs_min_dv_kmh: float = param("km/h", 0.0, 100.0, "UFS fires only above this central delta-V")
     guard_base_g: float = param("g", 0.0, 10_000.0, "guard limit at zero delta-V")
     guard_slope_g_per_kmh: float = param("g/(km/h)", 0.0, 1000.0, "guard limit slope")
 
@@ -182,6 +197,7 @@ class Calibration:
     few: Few = _section(Few)
     bit: Bit = _section(Bit)
     sts: Sts = _section(Sts)
+    ufs: Ufs = _section(Ufs)
     guard: Guard = _section(Guard)
     safing: Safing = _section(Safing)
     stages: Stages = _section(Stages)

@@ -103,9 +103,17 @@ class _Awake(Awake):
     registered path's condition and traces (``sensing.paths``), the guard and the stages' dv."""
 
     def __init__(
-        self, corr: np.ndarray, w: int, cal: Calibration, th: Thresholds, fs: float, seg_g
+        self,
+        corr: np.ndarray,
+        w: int,
+        cal: Calibration,
+        th: Thresholds,
+        fs: float,
+        seg_g,
+        corr_u: np.ndarray | None = None,
+        u_valid: np.ndarray | None = None,
     ) -> None:
-        super().__init__(corr, w, cal, th, fs)
+        super().__init__(corr, w, cal, th, fs, corr_u, u_valid)
         self.guard_excess = trailing_sum(seg_g, cal.samples(cal.guard.window_ms))[w:]
         self.guard_limit = th.guard_base_g + th.guard_slope_g_per_kmh * self.dv_kmh
         self.cond: dict[str, np.ndarray] = {}
@@ -129,11 +137,28 @@ def discriminate(
     belted: bool = False,
     t0_index: int = 0,
     valid: np.ndarray | None = None,
+    upfront_g: np.ndarray | None = None,
+    upfront_valid: np.ndarray | None = None,
 ) -> Decision:
     """Run the reference decision on module-rate samples ``accel_g`` (g; (n,) or (channels, n),
-    channel 0 longitudinal). ``valid`` (bool per sample) marks data the front end trusts."""
+    channel 0 longitudinal). ``valid`` (bool per sample) marks data the front end trusts.
+    ``upfront_g``: the upfront satellite's samples (g, same time base), None when none is
+    fitted (the central-only calibration); ``upfront_valid`` marks the ones it trusts.
+
+    The satellite's offset is tracked like the central one, asleep only (the algorithm's
+    state, which the central channel decides)."""
     raw = np.atleast_2d(np.asarray(accel_g, dtype=float))[0]
     n = raw.size
+    raw_u = None if upfront_g is None else np.asarray(upfront_g, dtype=float).reshape(-1)
+    if raw_u is not None and raw_u.size != n:
+        raise ValueError(f"upfront samples ({raw_u.size}) and central samples ({n}) differ")
+    u_valid = (
+        None
+        if raw_u is None
+        else (np.ones(n, bool) if upfront_valid is None else np.asarray(upfront_valid, bool))
+    )
+    corr_u = None if raw_u is None else np.empty(n)
+    off_u = 0.0 if raw_u is None else float(raw_u[0])
     fs = fs_hz
     th = cal.thresholds(belted)
     alpha = 2.0**-cal.offset.gain_shift
@@ -162,17 +187,29 @@ def discriminate(
         prev = np.concatenate([[off], y[:-1]])
         c = raw[k:] - prev
         j = _first(c >= cal.wakeup.threshold_g)
+        if raw_u is not None:
+            yu, _ = signal.lfilter(
+                [alpha], [1.0, -(1.0 - alpha)], raw_u[k:], zi=[(1.0 - alpha) * off_u]
+            )
+            prev_u = np.concatenate([[off_u], yu[:-1]])
+            cu = raw_u[k:] - prev_u
         if j is None:
             corr[k:] = c
+            if corr_u is not None:
+                corr_u[k:] = cu
             break
         w = k + j
         corr[k : w + 1] = c[: j + 1]
         off = prev[j]
         corr[w:] = raw[w:] - off  # provisional: the offset stays frozen while awake
+        if corr_u is not None:
+            corr_u[k : w + 1] = cu[: j + 1]
+            off_u = prev_u[j]
+            corr_u[w:] = raw_u[w:] - off_u
         if first_wake is None:
             first_wake = w
         seg_g = curve_length_segments_g(corr, fs, cal.guard.kappa_g_per_ms)
-        m = _Awake(corr, w, cal, th, fs, seg_g)
+        m = _Awake(corr, w, cal, th, fs, seg_g, corr_u, u_valid)
         any_path = np.zeros(n - w, dtype=bool)
         for cnd in m.cond.values():
             any_path |= cnd
@@ -233,6 +270,8 @@ def discriminate(
                 stages["pretensioner"] = min(cand)
                 break
     traces["corr_g"] = corr
+    if corr_u is not None:
+        traces["corr_u_g"] = corr_u
     traces["armed"] = armed.astype(float)
     traces["awake"] = awake.astype(float)
     return Decision(
@@ -255,8 +294,22 @@ def _safing(corr: np.ndarray, fs: float, cal: Calibration) -> np.ndarray:
     return trailing_sum(hit, cal.samples(cal.safing.dwell_ms)) > 0
 
 
-def discriminate_sampled(sp: SampledPulse, cal: Calibration, belted: bool = False) -> Decision:
-    return discriminate(sp.accel_g, sp.fs_hz, cal, belted, sp.t0_index, valid=~sp.clipped[0])
+def discriminate_sampled(
+    sp: SampledPulse, cal: Calibration, belted: bool = False, upfront: bool = True
+) -> Decision:
+    """The decision on what the module sampled; ``upfront=False`` ignores a fitted satellite
+    (the central-only fallback, as when it is faulted)."""
+    up = sp.upfront if upfront else None
+    return discriminate(
+        sp.accel_g,
+        sp.fs_hz,
+        cal,
+        belted,
+        sp.t0_index,
+        valid=~sp.clipped[0],
+        upfront_g=None if up is None else up.accel_g[0],
+        upfront_valid=None if up is None else ~up.clipped[0],
+    )
 
 
 def discriminate_pulse(

@@ -11,6 +11,18 @@ stiffens; ringing is zero-mean, so it barely changes delta-V.
 
 Abuse events are modelled directly as the short, high-g, low-delta-V shapes they are.
 
+Every pulse also has an upfront-satellite channel (``ufs``: the radiator support, at the front of
+the crush zone). The satellite rides on the body's structure (the body's load, ringing 1.5x
+stronger at the front end) until the crush reaches its depth behind the bumper face
+(``FrontModel.ufs_depth_m``); there the obstacle stops it: a 6 ms half-sine carrying
+``ufs_coupling`` times the body's velocity at that moment (a struck partner: its share of the
+closing velocity), and it moves with the obstacle after that (zero). In an underride the trailer
+bed passes over the bumper and radiator support: the depth is never reached, and the satellite
+sees what the body does (why underride is the upfront sensor's classic blind spot). Misuse: a
+hammer or door slam at the tunnel or door never reaches the radiator support (zero); road and
+curb loads shake it with the body; a deer hits it directly (a sharp local pulse while the body
+barely slows).
+
 Every pulse starts ``lead_in_ms`` before first contact (zeros: the module is at rest), has an
 ``expected`` class by the domain primer's matrix (see ``expected_class``) and is reproducible for
 a given ``seed``.
@@ -20,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -41,6 +53,8 @@ POLE_MUST_FIRE_KMH = 20 * MPH * 3.6  # centre pole: must fire at >= 20 mph
 
 # How much of the impact speed a kind turns into barrier-equivalent velocity (convention):
 # a deformable barrier absorbs part of the energy itself; a struck car of equal mass takes half.
+DEER_UFS_DV_KMH = 20.0  # the deer's local velocity change at the radiator support
+
 BEV_FACTOR = {
     "frontal": 1.0,
     "angular30": 1.0,
@@ -65,6 +79,22 @@ def expected_class(kind: str, speed_kmh: float) -> str:
     return "may-fire"
 
 
+def expected_class_belted(kind: str, speed_kmh: float) -> str:
+    """The matrix for a belted occupant: <= 8 mph BEV must-not-fire (the belt changes nothing
+    there), >= 16 mph must-fire (the primer's belted deployment threshold), may-fire in between.
+    A kind whose unbelted must-fire speed is above 16 mph (pole: 20 mph) keeps it: a belted
+    occupant never needs the bag at a lower speed than an unbelted one."""
+    if kind not in BEV_FACTOR:
+        return "must-not-fire"
+    bev = speed_kmh * BEV_FACTOR[kind]
+    fire_at = max(16 * MPH * 3.6, POLE_MUST_FIRE_KMH if kind == "pole" else MUST_FIRE_BEV_KMH)
+    if bev <= MUST_NOT_FIRE_BEV_KMH + 0.01:
+        return "must-not-fire"
+    if bev >= fire_at - 0.01:
+        return "must-fire"
+    return "may-fire"
+
+
 @dataclass(frozen=True)
 class CrushZone:
     """A zone of the force-crush law: ``stiffness_n_per_m`` applies up to ``end_m`` of crush."""
@@ -81,15 +111,14 @@ class FrontModel:
     ring_hz: tuple[float, ...] = (140.0, 260.0, 420.0)
     ring_rel: float = 0.35  # ringing amplitude relative to the load
     burst_g_per_mps: float = 0.6  # burst amplitude at a stiffening, g per m/s of closing speed
+    ufs_depth_m: float = 0.10  # crush at which the obstacle reaches the upfront satellite
+    ufs_coupling: float = 1.0  # share of the body's velocity the satellite loses there
 
     def scaled(self, stiffness: float) -> FrontModel:
-        return FrontModel(
-            tuple(CrushZone(z.end_m, z.stiffness_n_per_m * stiffness) for z in self.zones),
-            self.damping_n_s_per_m * math.sqrt(stiffness),
-            self.restitution,
-            self.ring_hz,
-            self.ring_rel,
-            self.burst_g_per_mps,
+        return replace(
+            self,
+            zones=tuple(CrushZone(z.end_m, z.stiffness_n_per_m * stiffness) for z in self.zones),
+            damping_n_s_per_m=self.damping_n_s_per_m * math.sqrt(stiffness),
         )
 
 
@@ -119,6 +148,8 @@ FRONT_ANGULAR = FrontModel(  # one side loads first: softer and longer
     ),
     damping_n_s_per_m=1500.0,
     ring_rel=0.3,
+    ufs_depth_m=0.14,  # the corner loads first; the radiator support is reached obliquely
+    ufs_coupling=0.85,
 )
 FRONT_ODB = FrontModel(  # one rail into honeycomb: soft, long
     (
@@ -130,11 +161,14 @@ FRONT_ODB = FrontModel(  # one rail into honeycomb: soft, long
     ),
     damping_n_s_per_m=1500.0,
     ring_rel=0.3,
+    ufs_depth_m=0.22,  # the barrier face covers 40 %: the centre meets it late, obliquely
+    ufs_coupling=0.6,
 )
 FRONT_POLE = FrontModel(  # soft then stiff: fascia and bumper wrap the pole, then the engine
     (CrushZone(0.02, 1.0e6), CrushZone(0.30, 0.6e5), CrushZone(0.42, 0.5e6), CrushZone(9.0, 2.2e6)),
     damping_n_s_per_m=1500.0,
     burst_g_per_mps=0.9,
+    ufs_depth_m=0.10,  # a centre pole meets the radiator support head-on
 )
 FRONT_UNDERRIDE = (
     FrontModel(  # bumper overrides the trailer's guard, then hood and engine engage it
@@ -142,6 +176,7 @@ FRONT_UNDERRIDE = (
         damping_n_s_per_m=1500.0,
         ring_rel=0.25,
         burst_g_per_mps=1.0,
+        ufs_depth_m=math.inf,  # the bed passes over the radiator support
     )
 )
 
@@ -245,13 +280,52 @@ def _ringing(
     return ring
 
 
-def _frame(core_g: np.ndarray, fs_hz: float, lead_in_ms: float, lateral: np.ndarray | None = None):
+UFS_PULSE_S = 0.006  # the satellite's stop against the obstacle
+UFS_RING_GAIN = 1.5  # the front end shakes more than the tunnel
+
+
+def upfront_crash(
+    body_g: np.ndarray,
+    load_g: np.ndarray,
+    fs_hz: float,
+    v0_mps: float,
+    front: FrontModel,
+    share: float = 1.0,
+) -> np.ndarray:
+    """The upfront satellite's pulse (g) of a crash: ``body_g`` the body's deceleration with its
+    ringing, ``load_g`` the smooth crush load in the crush coordinate (the relative one of a
+    two-car crash, whose ``share`` of the closing velocity is this car's)."""
+    v_rel = v0_mps - np.cumsum(load_g) * G0 / fs_hz
+    crush = np.cumsum(v_rel) / fs_hz
+    u = UFS_RING_GAIN * body_g
+    hit = np.flatnonzero(crush >= front.ufs_depth_m)
+    if hit.size == 0:
+        return u
+    i = int(hit[0])
+    dv = front.ufs_coupling * share * max(float(v_rel[i]), 0.0)
+    t = (np.arange(u.size) - i) / fs_hz
+    u[i:] = 0.0
+    u += _half_sine(t, 0.0, UFS_PULSE_S, math.pi * dv / (2 * UFS_PULSE_S) / G0)
+    return u
+
+
+def _frame(
+    core_g: np.ndarray,
+    fs_hz: float,
+    lead_in_ms: float,
+    lateral: np.ndarray | None = None,
+    upfront: np.ndarray | None = None,
+):
     n_lead = int(round(lead_in_ms * fs_hz / 1000.0))
-    x = np.concatenate([np.zeros(n_lead), core_g])
-    if lateral is None:
-        return np.atleast_2d(x), n_lead, ("x",)
-    y = np.concatenate([np.zeros(n_lead), lateral])
-    return np.vstack([x, y]), n_lead, ("x", "y")
+    chans, names = [core_g], ["x"]
+    if lateral is not None:
+        chans.append(lateral)
+        names.append("y")
+    if upfront is not None:
+        chans.append(upfront)
+        names.append("ufs")
+    accel = np.vstack([np.concatenate([np.zeros(n_lead), c]) for c in chans])
+    return accel, n_lead, tuple(names)
 
 
 def crash_pulse(
@@ -292,13 +366,18 @@ def crash_pulse(
         )
         a_rel, zt = _simulate_crush(v0, model, mass_kg * closing_share, n, fs_hz)
         a_g = a_rel * closing_share
+        load, share = a_rel, closing_share
     else:
         a_g, zt = _simulate_crush(v0, model, mass_kg, n, fs_hz)
+        load, share = a_g, 1.0
     a_g = a_g + _ringing(a_g, fs_hz, model, v0 * closing_share, zt, rng)
     lateral = None
     if lateral_ratio:
         lateral = lateral_ratio * a_g + _ringing(a_g, fs_hz, model, 0.3 * v0, [], rng) * 0.5
-    accel, t0, names = _frame(a_g, fs_hz, lead_in_ms, lateral)
+    # two fronts in series: the relative crush reaches the satellites at twice the depth
+    ufs_front = replace(model, ufs_depth_m=model.ufs_depth_m * (2 if closing_share < 1 else 1))
+    upfront = upfront_crash(a_g, load, fs_hz, v0, ufs_front, share)
+    accel, t0, names = _frame(a_g, fs_hz, lead_in_ms, lateral, upfront)
     meta = PulseMeta(
         name=name or f"{kind}-{speed_kmh:g}kmh",
         source=f"library:{kind}",
@@ -354,6 +433,8 @@ def abuse_pulse(
     rng = np.random.default_rng(seed)
     n = int(round(duration_ms * fs_hz / 1000.0))
     t = np.arange(n) / fs_hz
+    u_gain = 0.0  # the upfront satellite's share of the body's load (module and door blows: 0)
+    u_local = None  # a load on the front end alone
     if kind == "hammer":
         a = np.zeros(n)
         for k in range(3):
@@ -372,15 +453,19 @@ def abuse_pulse(
         sos = signal.butter(2, [5.0, 150.0], btype="band", fs=fs_hz, output="sos")
         a = signal.sosfilt(sos, rng.normal(size=n))
         a *= 4.0 / np.std(a)
+        u_gain = UFS_RING_GAIN
     elif kind == "pothole":
         a = _half_sine(t, 0.005, 0.015, 10.0) + _half_sine(t, 0.022, 0.020, -5.0)
         a += _damped(t, 0.005, 180.0, 0.01, 4.0)
+        u_gain = 1.2
     elif kind == "curb-strike":
         a = _half_sine(t, 0.005, 0.010, 15.0) + _damped(t, 0.005, 220.0, 0.008, 6.0)
+        u_gain = 1.2
     elif kind == "door-slam":
         a = _damped(t, 0.005, 300.0, 0.006, 40.0) + _damped(t, 0.005, 520.0, 0.004, 10.0)
     elif kind == "undercarriage":
         a = _half_sine(t, 0.005, 0.010, 15.0) + _damped(t, 0.005, 160.0, 0.012, 8.0)
+        u_gain = 1.2
     elif kind == "deer":
         v = (speed_kmh or 90.0) / 3.6
         dv = v * 100.0 / (100.0 + VEHICLE_MASS_KG)
@@ -388,10 +473,13 @@ def abuse_pulse(
         peak = math.pi * dv / (2 * width) / G0
         a = _half_sine(t, 0.002, width, peak) + _damped(t, 0.002, 250.0, 0.01, 3.0)
         speed_kmh = speed_kmh or 90.0
+        # the animal loads the fascia and radiator support locally: DEER_UFS_DV_KMH in 8 ms
+        u_local = _half_sine(t, 0.002, 0.008, math.pi * DEER_UFS_DV_KMH / 3.6 / 0.016 / G0)
     else:
         raise UnknownPulseError(f"unknown abuse kind {kind!r}")
     a = a * severity
-    accel, t0, names = _frame(a, fs_hz, lead_in_ms)
+    u = u_gain * a if u_local is None else u_local * severity
+    accel, t0, names = _frame(a, fs_hz, lead_in_ms, upfront=u)
     meta = PulseMeta(
         name=name or kind,
         source=f"library:abuse/{kind}",

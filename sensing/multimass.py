@@ -409,8 +409,9 @@ def barrier_pulse(
     lead_in_ms: float = 20.0,
     name: str | None = None,
 ) -> Pulse:
-    """``vehicle`` into a rigid barrier at ``speed_kmh``: the tunnel sensor's pulse (channel x),
-    with every sensor's pulse in ``extra["sensors_g"]`` (e.g. ``upfront``)."""
+    """``vehicle`` into a rigid barrier at ``speed_kmh``: the tunnel sensor's pulse (channel x)
+    and the upfront satellite's (channel ufs, when the vehicle has one), with every sensor's
+    pulse in ``extra["sensors_g"]``."""
     sim = simulate([(vehicle, speed_kmh, 1, "")], duration_ms=duration_ms, fs_hz=fs_hz)
     return _as_pulse(
         sim,
@@ -500,7 +501,11 @@ def _as_pulse(sim, vehicle, prefix, speed_kmh, fs_hz, lead_in_ms, name, test) ->
         notes=(f"{test}", f"mass {vehicle.mass_kg:.0f} kg"),
     )
     extra = {"sensors_g": sensors, "max_crush_m": sim.max_crush_m}
-    return Pulse(sensors["tunnel"], fs_hz, meta, t0_index=n_lead, extra=extra)
+    if "upfront" in sensors:  # the radiator support's satellite: the pulse's ufs channel
+        accel, names = np.vstack([sensors["tunnel"], sensors["upfront"]]), ("x", "ufs")
+    else:
+        accel, names = sensors["tunnel"], ("x",)
+    return Pulse(accel, fs_hz, meta, t0_index=n_lead, channel_names=names, extra=extra)
 
 
 def momentum_ratio(sim: Simulation, masses: dict[str, float]) -> float:

@@ -20,20 +20,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .calibration import Bit, Few, Mwa, Red, Sts
+from .calibration import Bit, Few, Mwa, Red, Sts, Ufs
 from .few import sliding_few, sliding_prd
-from .filters import lindley, moving_average
+from .filters import lindley, moving_average, trailing_sum
 from .kinematics import G0
 from .stiffening import plateau_level, stiff_level
 
 
 class Awake:
     """What a float reference hook reads: one awake stretch from wake index ``w``. ``corr`` is
-    the whole corrected signal (g), ``a`` its awake part; ``dv`` m/s, ``d`` m, ``dv_kmh``."""
+    the whole corrected signal (g), ``a`` its awake part; ``dv`` m/s, ``d`` m, ``dv_kmh``.
+    ``corr_u``: the upfront satellite's corrected signal (g), None when none is fitted;
+    ``u_valid``: where its samples are trusted."""
 
-    def __init__(self, corr: np.ndarray, w: int, cal, th, fs: float) -> None:
+    def __init__(
+        self,
+        corr: np.ndarray,
+        w: int,
+        cal,
+        th,
+        fs: float,
+        corr_u: np.ndarray | None = None,
+        u_valid: np.ndarray | None = None,
+    ) -> None:
         dt = 1.0 / fs
         self.corr, self.w, self.cal, self.th, self.fs = corr, w, cal, th, fs
+        self.corr_u, self.u_valid = corr_u, u_valid
         self.a = corr[w:]
         self.dv = np.cumsum(self.a) * G0 * dt
         self.d = np.cumsum(self.dv) * dt
@@ -51,6 +63,7 @@ class PathSpec:
     reference: Hook
     traces: tuple[str, ...]  # the float trace names ``reference`` returns
     version: str  # bump when the path's arithmetic or logic changes: reports quote it
+    sensor: str = "central"  # what it reads: "central" (tunnel X) or "upfront" (satellite)
 
 
 def _mwa(m: Awake):
@@ -96,12 +109,24 @@ def _sts(m: Awake):
     return cond, {"sts_plateau_g": plateau, "sts_short_g": short}
 
 
+def _ufs(m: Awake):
+    cal, th = m.cal, m.th
+    if m.corr_u is None:  # no satellite fitted: the path has nothing to judge
+        nan = np.full(m.a.size, np.nan)
+        return np.zeros(m.a.size, dtype=bool), {"ufs_dv_kmh": nan}
+    # the window runs continuously, asleep too (as the firmware's ring buffer)
+    wdv = trailing_sum(m.corr_u, cal.samples(cal.ufs.window_ms))[m.w :] * G0 / m.fs * 3.6
+    cond = (wdv >= th.ufs_dv_kmh) & (m.dv_kmh >= th.ufs_min_dv_kmh) & m.u_valid[m.w :]
+    return cond, {"ufs_dv_kmh": wdv}
+
+
 PATHS: tuple[PathSpec, ...] = (
     PathSpec("mwa", Mwa, _mwa, ("mwa_g", "mwa_thr_g"), "1.0"),
     PathSpec("red", Red, _red, ("red_j_per_kg",), "1.0"),
     PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
     PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g"), "1.0"),
+    PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh",), "1.0", sensor="upfront"),
 )
 _extra: list[PathSpec] = []
 

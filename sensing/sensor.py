@@ -12,12 +12,19 @@ The chain, in order (domain primer, "Resampling"):
    samples that hit the rails are flagged.
 
 Counts are signed: ``counts * lsb_g`` is the acceleration in g, deceleration positive.
+
+A pulse's ``ufs`` channel (the upfront satellite on the radiator support) goes through the
+satellite's own model, ``UPFRONT_SENSOR`` (+/-480 g, 10 bit, 400 Hz: the primer's PSI5 satellite
+figures; a crush-zone sensor sees several hundred g where the tunnel sees tens), at the module's
+rate and with the central model's gain, offset and noise (a robustness corner varies both
+alike). It is fixed hardware, not calibration: the firmware's integer thresholds are converted
+with its LSB. The result is ``SampledPulse.upfront``; a pulse without it runs central-only.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import signal
@@ -57,9 +64,15 @@ class AccelerometerModel:
         return (1 << (self.bits - 1)) - 1
 
 
+# The upfront satellite's part: range, resolution and filter (the rate is the module's).
+UPFRONT_SENSOR = AccelerometerModel(range_g=480.0, bits=10)
+UPFRONT_CHANNEL = "ufs"  # the pulse channel the upfront satellite reads
+
+
 @dataclass(frozen=True)
 class SampledPulse:
-    """A pulse as the module sees it: integer counts at the module rate."""
+    """A pulse as the module sees it: integer counts at the module rate. ``upfront``: the
+    upfront satellite's samples on the same time base (its own LSB), None when not fitted."""
 
     counts: np.ndarray  # (channels, n) int32
     clipped: np.ndarray  # (channels, n) bool
@@ -68,6 +81,7 @@ class SampledPulse:
     lsb_g: float
     channel_names: tuple[str, ...]
     name: str
+    upfront: SampledPulse | None = None
 
     @property
     def accel_g(self) -> np.ndarray:
@@ -91,18 +105,50 @@ def antialias(x_g: np.ndarray, fs_in_hz: float, model: AccelerometerModel) -> np
     return out if np.ndim(x_g) > 1 else out[0]
 
 
+def upfront_model(central: AccelerometerModel) -> AccelerometerModel:
+    """The satellite's model at the central model's rate, gain, offset and noise."""
+    return replace(
+        UPFRONT_SENSOR,
+        fs_hz=central.fs_hz,
+        gain=central.gain,
+        offset_g=central.offset_g,
+        noise_g_rms=central.noise_g_rms,
+    )
+
+
 def sample(
     pulse: Pulse,
     model: AccelerometerModel | None = None,
     rng: np.random.Generator | None = None,
 ) -> SampledPulse:
-    """Run ``pulse`` through the accelerometer model; return module-rate counts."""
+    """Run ``pulse`` through the accelerometer model; return module-rate counts (the ``ufs``
+    channel, if any, through the upfront satellite's model, in ``upfront``)."""
     model = model or AccelerometerModel()
     if pulse.fs_hz < model.fs_hz:
         raise PulseDataError(
             f"{pulse.meta.name}: input rate {pulse.fs_hz} Hz is below the module rate {model.fs_hz}"
         )
-    filtered = np.atleast_2d(antialias(pulse.accel_g, pulse.fs_hz, model))
+    names = pulse.channel_names
+    central = [i for i, n in enumerate(names) if n != UPFRONT_CHANNEL]
+    if not central:
+        raise PulseDataError(f"{pulse.meta.name}: an upfront channel alone, no central channel")
+    rng = rng or np.random.default_rng(0)
+    out = _sample(pulse, pulse.accel_g[central], tuple(names[i] for i in central), model, rng)
+    if UPFRONT_CHANNEL in names:
+        u = pulse.accel_g[[names.index(UPFRONT_CHANNEL)]]
+        up = _sample(pulse, u, (UPFRONT_CHANNEL,), upfront_model(model), rng)
+        out = replace(out, upfront=up)
+    return out
+
+
+def _sample(
+    pulse: Pulse,
+    accel_g: np.ndarray,
+    names: tuple[str, ...],
+    model: AccelerometerModel,
+    rng: np.random.Generator,
+) -> SampledPulse:
+    filtered = np.atleast_2d(antialias(accel_g, pulse.fs_hz, model))
     t_in = pulse.time_s
     t_first, t_last = t_in[0], t_in[-1]
     k_first = math.ceil(t_first * model.fs_hz - 1e-9)
@@ -111,7 +157,6 @@ def sample(
     resampled = np.vstack([np.interp(t_out, t_in, ch) for ch in filtered])
     v = resampled * model.gain + model.offset_g
     if model.noise_g_rms > 0:
-        rng = rng or np.random.default_rng(0)
         v = v + rng.normal(0.0, model.noise_g_rms, size=v.shape)
     raw = v / model.lsb_g
     q = np.sign(raw) * np.floor(np.abs(raw) + 0.5)
@@ -123,6 +168,6 @@ def sample(
         fs_hz=model.fs_hz,
         t0_index=int(-k_first),
         lsb_g=model.lsb_g,
-        channel_names=pulse.channel_names,
+        channel_names=names,
         name=pulse.meta.name,
     )

@@ -106,6 +106,7 @@ def test_one_threshold_changes_the_decision(cal):
     """A test that cannot pass by construction: raising the stiff threshold of the path that
     fires frontal-30mph (soft then stiff) moves its TTF; the result depends on the calibration."""
     p = library_pulse("frontal-30mph")
+    p = p.with_accel(p.accel_g[:1], channel_names=("x",))  # central-only: STS fires it
     d0 = discriminate_pulse(p, cal)
     assert d0.paths["sts"] == d0.fire_index
     stiff = min(cal.unbelted.sts_stiff_g * 3, 40.0)

@@ -12,7 +12,7 @@ from acu.cli import main
 from firmware_model.engine import TRACE_FIELDS, ReferenceEngine
 from firmware_model.fast import FastEngine
 from firmware_model.intcal import to_int_calibration
-from firmware_model.runner import run_pulse, sample_for_module
+from firmware_model.runner import run_pulse, sample_for_module, upfront_of
 from sensing import library_pulse, load_pulse
 from sensing.calibration import load_calibration
 from sensing.discriminator import discriminate_sampled
@@ -131,6 +131,7 @@ BOUNDS = {
     "red_j_per_kg": 0.05,
     "sts_plateau_g": 0.001,
     "sts_short_g": 0.001,
+    "ufs_dv_kmh": 0.01,
 }
 
 
@@ -146,17 +147,19 @@ def _metric_errors(d, trace, ic):
         "red_j_per_kg": ("red", (ic.u_dv_mps * 1024) ** 2),
         "sts_plateau_g": ("sts_plateau", ic.au_g),
         "sts_short_g": ("sts_short", ic.au_g),
+        "ufs_dv_kmh": ("ufs", ic.kmh_per_ufs_sum),
     }
-    return {
-        k: float(np.max(np.abs(col[c][aw] * s - d.traces[k][aw]), initial=0.0))
-        for k, (c, s) in scale.items()
-    }
+    out = {}
+    for k, (c, s) in scale.items():
+        m = aw & np.isfinite(d.traces[k])  # no upfront channel: its trace is NaN, not compared
+        out[k] = float(np.max(np.abs(col[c][m] * s - d.traces[k][m]), initial=0.0))
+    return out
 
 
 def _equivalent(cal, sp, name):
     d = discriminate_sampled(sp, cal)
     eng = ReferenceEngine(cal, trace=True)
-    r = eng.run(*_streams(sp), t0_index=sp.t0_index)
+    r = eng.run(*_streams(sp), t0_index=sp.t0_index, counts_u=upfront_of(sp))
     assert d.deployed == r.deployed, name
     for st_name in d.stages:
         a, b = d.stages[st_name], r.stages[st_name]
@@ -181,10 +184,10 @@ def test_equivalence_on_nhtsa_channels(cal, nhtsa_dir):
 # ---- bit-identical fast engine ---------------------------------------------------------------
 
 
-def _same(ic, cx, cy=None, present=None):
+def _same(ic, cx, cy=None, present=None, cu=None, u_present=None):
     ref = ReferenceEngine(ic, trace=True)
-    r1 = ref.run(cx, cy, present)
-    r2, tr = FastEngine(ic).run(cx, cy, present, trace=True)
+    r1 = ref.run(cx, cy, present, counts_u=cu, u_present=u_present)
+    r2, tr = FastEngine(ic).run(cx, cy, present, trace=True, counts_u=cu, u_present=u_present)
     t1 = np.array(ref.trace, dtype=np.int64).reshape(-1, len(TRACE_FIELDS))
     return r1 == r2 and np.array_equal(t1, tr), t1, tr
 
@@ -193,8 +196,10 @@ def test_fast_engine_bit_identical_on_the_library(cal, sampled):
     for belted in (False, True):
         ic = to_int_calibration(cal, belted)
         for name, sp in sampled.items():
-            ok, _, _ = _same(ic, *_streams(sp))
+            ok, _, _ = _same(ic, *_streams(sp), cu=upfront_of(sp))
             assert ok, (name, belted)
+            ok, _, _ = _same(ic, *_streams(sp))  # the central-only fallback
+            assert ok, (name, belted, "central-only")
 
 
 def test_one_lsb_of_one_threshold_is_detected(cal, sampled):
@@ -236,7 +241,19 @@ def pulses(draw):
     if draw(st.booleans()):
         k = draw(st.integers(0, n - 1))
         counts[k : k + draw(st.integers(1, 100))] = counts[k]  # stuck
-    return counts, y, present
+    # the upfront satellite (10 bit, 0.9375 g LSB) or none: scaled central plus its own blow,
+    # stuck, on a rail, or with its own gaps
+    u = u_present = None
+    if draw(st.booleans()):
+        u = x * draw(st.floats(0.5, 3.0))
+        k0 = draw(st.integers(0, n - 1))
+        u[k0 : k0 + 12] += draw(st.floats(-100, 600))
+        u = np.clip(np.round(u / 0.9375), -512, 511).astype(np.int64)
+        if draw(st.booleans()):
+            k = draw(st.integers(0, n - 1))
+            u[k : k + draw(st.integers(1, 100))] = draw(st.sampled_from([u[k], 511, -512]))
+        u_present = rng.random(n) > draw(st.sampled_from([0.0, 0.0, 0.05, 0.3]))
+    return counts, y, present, u, u_present
 
 
 @st.composite
@@ -257,6 +274,8 @@ def calibrations(draw, base):
         sts_plateau_g=min(40.0, th.sts_plateau_g * f()),
         sts_stiff_g=min(40.0, max(0.5, th.sts_stiff_g * f())),
         sts_max_dv_kmh=th.sts_max_dv_kmh * f(),
+        ufs_dv_kmh=min(200.0, th.ufs_dv_kmh * f()),
+        ufs_min_dv_kmh=th.ufs_min_dv_kmh * f(),
     )
     cal = replace(
         base,
@@ -277,6 +296,7 @@ def calibrations(draw, base):
             gap_ms=draw(st.sampled_from([0.0, 1.0, 3.0])),
             short_ms=draw(st.sampled_from([0.5, 1.5])),
         ),
+        ufs=replace(base.ufs, window_ms=draw(st.sampled_from([0.5, 3.0, 5.0, 12.0]))),
     )
     return to_int_calibration(cal, draw(st.booleans()))
 
@@ -290,8 +310,8 @@ def calibrations(draw, base):
 def test_property_fast_equals_reference(data):
     base = load_calibration()
     ic = data.draw(calibrations(base))
-    cx, cy, present = data.draw(pulses())
-    ok, t1, t2 = _same(ic, cx, cy, present)
+    cx, cy, present, cu, u_present = data.draw(pulses())
+    ok, t1, t2 = _same(ic, cx, cy, present, cu, u_present)
     if not ok:
         diff = np.argwhere(t1 != t2)
         raise AssertionError(

@@ -193,8 +193,16 @@ def run(args) -> int:
     print("  stages: " + ", ".join(f"{k} {f(v)}" for k, v in out["stages"].items()))
     print("  paths:  " + ", ".join(f"{k} {f(v['t_ms'])}" for k, v in out["paths"].items()))
     print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")
+    if "sensing" in out:
+        print(f"  sensing: {out['sensing']}")
     for fl in out["faults"]:
-        print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms (never fired on)")
+        if fl["channel"] == "u":
+            print(
+                f"  FAULT u (upfront satellite): {fl['fault']} at {f(fl['t_ms'])} ms "
+                "(the UFS path never fired on it: central-only from there)"
+            )
+        else:
+            print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms (never fired on)")
     if args.trace:
         print(f"  trace written to {args.trace}")
     if args.plot:

@@ -130,6 +130,8 @@ def format_algorithms(a: dict) -> str:
         lines.append(f"    abuse guard blocked {a['abuse_blocked_ms']:.1f} ms in all")
     for st, t in a["stages"].items():
         lines.append(f"    stage {st:13s} {_f(t)} ms")
+    if "sensing" in a:
+        lines.append(f"    sensing             {a['sensing']}")
     return "\n".join(lines)
 
 

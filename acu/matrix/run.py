@@ -98,7 +98,7 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
     """One task: many cases through the fast engine. Picklable in and out (processes, Dask)."""
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
-    from firmware_model.runner import sample_for_module, stream_of
+    from firmware_model.runner import sample_for_module, stream_of, upfront_of
     from sensing.analysis import summarise
     from sensing.calibration import calibration_from_dict
 
@@ -112,7 +112,7 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
         p = case_pulse(case)
         sp = sample_for_module(p, cal)
         cx, cy = stream_of(sp)
-        r = engines[case.belt].run(cx, cy, t0_index=sp.t0_index)
+        r = engines[case.belt].run(cx, cy, t0_index=sp.t0_index, counts_u=upfront_of(sp))
         rttf = summarise(p)["rttf_ms"]
         out.append(
             case_result(case, r.to_json(case.name, rttf, "fast"), rttf, p.meta.impact_speed_kmh)

@@ -70,7 +70,7 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
     """Items: (case dict, case index, sample index, threshold scale). One picklable task."""
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
-    from firmware_model.runner import stream_of
+    from firmware_model.runner import stream_of, upfront_of
     from sensing.analysis import summarise
     from sensing.calibration import calibration_from_dict
     from sensing.discriminator import module_model
@@ -108,7 +108,7 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
         model = module_model(base, gain=d["gain"], offset_g=d["offset_g"], noise_g_rms=d["noise_g"])
         sp = sample(p, model, rng=np.random.default_rng(d["seed"]))
         cx, cy = stream_of(sp)
-        r = engines[key].run(cx, cy, t0_index=sp.t0_index)
+        r = engines[key].run(cx, cy, t0_index=sp.t0_index, counts_u=upfront_of(sp))
         rttf = summarise(p)["rttf_ms"]
         req = case.required_ms if case.required_ms is not None else rttf
         ttf = r.ttf_ms

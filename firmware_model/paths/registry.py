@@ -24,6 +24,7 @@ from .few import FewPath
 from .mwa import MwaPath
 from .red import RedPath
 from .sts import StsPath
+from .ufs import UfsPath
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,11 @@ class FirmwarePath:
     @property
     def version(self) -> str:
         return self.spec.version
+
+    @property
+    def sensor(self) -> str:
+        """ "central" or "upfront": which front end's sample the path is fed."""
+        return self.spec.sensor
 
     @property
     def trace_columns(self) -> tuple[str, ...]:
@@ -102,6 +108,11 @@ PATHS: tuple[FirmwarePath, ...] = (
             Column("sts_short", lambda p: p.stiff, awake_only=False, unit="g", scale=_g),
         ),
     ),
+    FirmwarePath(
+        "ufs",
+        UfsPath,
+        (Column("ufs", _value, unit="km/h", scale=lambda ic: ic.kmh_per_ufs_sum),),
+    ),
 )
 _extra: list[FirmwarePath] = []
 
@@ -126,6 +137,10 @@ CORE_COLUMNS = (
     "fault_x",
     "fault_y",
     "a_y",
+    "raw_u",
+    "a_u",
+    "u_valid",
+    "fault_u",
 )
 
 

@@ -1,0 +1,39 @@
+"""Upfront-satellite path: the satellite's window delta-V, gated by the central delta-V.
+
+It reads the upfront satellite's corrected samples (``a_u``, AU_u: its own LSB / 256) where the
+other paths read the tunnel's; the window sum runs every sample, asleep too, and is compared as
+a sum (the threshold is converted to AU_u samples once, at load: no division per sample).
+The engine ANDs the condition with the satellite's health: a missing, clipped or faulted
+satellite sample never fires this path, and the other paths decide alone (central-only).
+"""
+
+from __future__ import annotations
+
+from ..fixedpoint import sat32
+from ..intcal import IntCalibration
+
+
+class UfsPath:
+    name = "ufs"
+
+    def __init__(self, ic: IntCalibration) -> None:
+        self.n = ic.ufs_n
+        self.thr = ic.ufs_dv_thr
+        self.min_dv = ic.ufs_min_dv_acc
+        self.enabled = ic.ufs_on
+        self.ring = [0] * self.n
+        self.idx = 0
+        self.sum = 0
+        self.value = 0
+
+    def reset(self) -> None:  # the window runs continuously; nothing event-bound
+        pass
+
+    def push(self, a_u: int) -> None:
+        self.sum = sat32(self.sum + a_u - self.ring[self.idx])
+        self.ring[self.idx] = a_u
+        self.idx = self.idx + 1 if self.idx + 1 < self.n else 0
+
+    def step(self, a_u: int, dv: int, d: int) -> bool:
+        self.value = self.sum
+        return self.enabled and self.value >= self.thr and dv >= self.min_dv
