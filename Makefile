@@ -13,11 +13,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# the main job: the default must-fire / must-not-fire matrix over the virtual CAN bus; the exit
-# status is the matrix's (non-zero when a case failed), the report is written either way
+# the main job: the default must-fire / must-not-fire matrix over the virtual CAN bus, then the
+# belted matrix beside it; the exit status is non-zero when a case of either failed, the reports
+# are written either way
 run: $(STAMP)
 	$(VENV)/bin/acu matrix --over-can --out $(OUT); status=$$?; \
-	echo "open $(OUT)/matrix.html in a browser (also matrix.md, matrix.json, junit.xml)"; exit $$status
+	$(VENV)/bin/acu matrix acu/data/belted_matrix.toml --over-can --out $(OUT)/belted || status=1; \
+	echo "open $(OUT)/matrix.html and $(OUT)/belted/matrix.html in a browser (also matrix.md, matrix.json, junit.xml)"; exit $$status
 
 # the whole suite under coverage, then the gate: >= 95 % line AND branch coverage of each module
 # of firmware_model/paths, firmware_model/engine.py, firmware_model/frontend.py, can_replay/node.py

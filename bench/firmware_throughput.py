@@ -1,8 +1,10 @@
 """Benchmark: firmware engines on the pulse library, one core.
 
-* ``reference_us_per_sample``: the integer reference engine (pure Python), all paths on, over
-  every library pulse (target <= 10 us, i.e. >= 50x real time at 2 kHz);
-* ``fast_samples_per_s``: the numba engine on one long stream (target >= 5,000,000);
+* ``reference_us_per_sample``: the integer reference engine (pure Python), all paths on and
+  the upfront satellite fitted, over every library pulse (target <= 10 us, i.e. >= 50x real
+  time at 2 kHz);
+* ``fast_samples_per_s``: the numba engine on one long stream with the satellite (target >=
+  5,000,000); ``fast_central_only_samples_per_s``: the same stream without it;
 * ``batch_1000_s``: 1,000 library pulses of 300 ms through the fast engine (target < 1 s);
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
@@ -23,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from firmware_model.engine import ReferenceEngine  # noqa: E402
 from firmware_model.fast import FastEngine  # noqa: E402
 from firmware_model.intcal import to_int_calibration  # noqa: E402
-from firmware_model.runner import sample_for_module, stream_of  # noqa: E402
+from firmware_model.runner import sample_for_module, stream_of, upfront_of  # noqa: E402
 from sensing.calibration import load_calibration  # noqa: E402
 from sensing.discriminator import discriminate_sampled  # noqa: E402
 from sensing.library import LIBRARY  # noqa: E402
@@ -39,7 +41,7 @@ def main() -> None:
 
     t = time.perf_counter()
     for sp in sampled:
-        ReferenceEngine(ic).run(*stream_of(sp))
+        ReferenceEngine(ic).run(*stream_of(sp), counts_u=upfront_of(sp))
     ref_us = (time.perf_counter() - t) / n_total * 1e6
 
     t = time.perf_counter()
@@ -50,12 +52,18 @@ def main() -> None:
     fast = FastEngine(ic)
     fast.run(sampled[0].counts[0][:10])  # compile / load the cache
     long_x = np.concatenate([sp.counts[0] for sp in sampled] * 20)
-    best = min(_time(lambda: fast.run(long_x)) for _ in range(5))
+    long_u = np.concatenate([upfront_of(sp) for sp in sampled] * 20)
+    best = min(_time(lambda: fast.run(long_x, counts_u=long_u)) for _ in range(5))
     fast_sps = long_x.size / best
+    best_c = min(_time(lambda: fast.run(long_x)) for _ in range(5))
+    fast_central_sps = long_x.size / best_c
 
     n300 = int(0.3 * FS)
     pool = [stream_of(sp) for sp in sampled]
-    streams = [(pool[i % len(pool)][0][:n300], None) for i in range(1000)]
+    ups = [upfront_of(sp) for sp in sampled]
+    streams = [
+        (pool[i % len(pool)][0][:n300], None, ups[i % len(pool)][:n300]) for i in range(1000)
+    ]
     fast.run_many(streams[:2])
     batch_s = min(_time(lambda: fast.run_many(streams)) for _ in range(3))
 
@@ -64,6 +72,7 @@ def main() -> None:
         "reference_realtime_factor_2khz": round(1e6 / FS / ref_us, 1),
         "fast_samples_per_s": round(fast_sps),
         "fast_realtime_factor_2khz": round(fast_sps / FS),
+        "fast_central_only_samples_per_s": round(fast_central_sps),
         "batch_1000_s": round(batch_s, 4),
         "batch_1000_realtime_factor_2khz": round(1000 * 0.3 / batch_s),
         "float_reference_us_per_sample": round(float_us, 3),
@@ -76,6 +85,7 @@ def main() -> None:
     print(
         f"fast engine      : {fast_sps / 1e6:.2f} M samples/s ({out['fast_realtime_factor_2khz']}x real time; target >= 5 M)"
     )
+    print(f"  central-only   : {fast_central_sps / 1e6:.2f} M samples/s")
     print(f"1000 x 300 ms    : {batch_s:.3f} s (target < 1 s)")
     print(json.dumps(out))
 

@@ -98,6 +98,7 @@ class Entry:
     speed_kmh: float
     expected: str
     make: Callable[[], Pulse]
+    bev_kmh: float = 0.0  # barrier-equivalent velocity: its delta-V share of the closing speed
 
 
 def _kmh(mph: float) -> float:
@@ -111,8 +112,10 @@ def _named(p: Pulse, name: str, expected: str) -> Pulse:
 def _build() -> dict[str, Entry]:
     lib: dict[str, Entry] = {}
 
-    def add(name, kind, kmh, expected, make):
-        lib[name] = Entry(name, kind, kmh, expected, lambda: _named(make(), name, expected))
+    def add(name, kind, kmh, expected, make, bev=None):
+        lib[name] = Entry(
+            name, kind, kmh, expected, lambda: _named(make(), name, expected), bev or kmh
+        )
 
     for fam, veh in FAMILIES.items():
         for mph in BARRIER_MPH:
@@ -156,6 +159,7 @@ def _build() -> dict[str, Entry]:
                     kmh,
                     exp,
                     make,
+                    round(kmh * share, 2),
                 )
     add(
         "mm-fit-10146",

@@ -1,6 +1,7 @@
 """Matrices: the spec, verdicts, local / process / Dask runs, over CAN, reports, sweep, audit."""
 
 import json
+import tomllib
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -200,7 +201,9 @@ def test_reports(tmp_path, capsys):
     suite = ET.parse(o / "junit.xml").getroot()
     assert suite.get("tests") == "2" and suite.get("failures") == "0"
     page = (o / "matrix.html").read_text()
-    assert page.count("data:image/png;base64") == 4  # a figure per case (2), margins, DBC and meta["calibration_sha256"] in page
+    assert (
+        page.count("data:image/png;base64") == 4
+    )  # a figure per case (2), margins, DBC and meta["calibration_sha256"] in page
     assert "| f |" in (o / "matrix.md").read_text()
     assert "report written to" in capsys.readouterr().out
 
@@ -246,3 +249,50 @@ def test_acu_audit_over_can_latency_budget(tmp_path, capsys):
         lat["deciding_frame_to_deploy_frame"] is not None
         and lat["sample_to_decision_p99"] is not None
     )
+
+
+def test_shipped_belted_matrix_is_the_generated_one():
+    """Beside the default matrix: the same crashes, belted classes (>= 16 mph BEV must-fire),
+    the margin required from 30 mph BEV only."""
+    from importlib import resources
+
+    text = resources.files("acu").joinpath("data/belted_matrix.toml").read_text()
+    assert text == default_spec_toml(belted=True)
+    belted = spec_from_dict(tomllib.loads(text))
+    default = load_spec()
+    assert [c.name for c in belted.cases] == [c.name for c in default.cases]
+    by_name = {c.name: c for c in belted.cases}
+    assert all(c.belt == "belted" for c in belted.cases)
+    assert by_name["frontal-14mph"].expected == "may-fire"  # unbelted must-fire, belted not yet
+    assert by_name["frontal-16mph"].expected == "must-fire" and not by_name["frontal-16mph"].margin
+    assert by_name["frontal-30mph"].margin and by_name["frontal-35mph"].margin
+    assert by_name["frontal-8mph"].expected == "must-not-fire"
+    # unbelted: every must-fire case carries the margin
+    assert all(c.margin for c in default.cases if c.expected == "must-fire")
+
+
+@pytest.mark.parametrize(
+    ("ttf", "required", "expected_verdict"),
+    [(10.0, 20.0, "pass"), (18.5, 20.0, "thin"), (17.9, 20.0, "pass"), (20.5, 20.0, "late")],
+)
+def test_margin_verdict_is_max_2ms_or_10_percent(ttf, required, expected_verdict):
+    """RTTF 20 ms: the margin needed is max(2, 2.0) = 2 ms; at RTTF 40 ms it would be 4 ms."""
+    from acu.matrix.run import verdict
+    from acu.matrix.spec import required_margin_ms
+
+    assert required_margin_ms(20.0) == 2.0 and required_margin_ms(40.0) == 4.0
+    assert required_margin_ms(5.0) == 2.0
+    need = required_margin_ms(required)
+    assert verdict("must-fire", True, ttf, required, need) == expected_verdict
+
+
+def test_margin_key_is_checked():
+    base = {"name": "a", "pulse": "frontal-30mph", "expected": "must-fire"}
+    with pytest.raises(MatrixSpecError, match="margin"):
+        spec_from_dict({"case": [dict(base, margin="yes")]})
+    with pytest.raises(MatrixSpecError, match="must-fire cases only"):
+        spec_from_dict({"case": [dict(base, expected="must-not-fire", margin=True)]})
+    with pytest.raises(MatrixSpecError, match="matrix.margin"):
+        spec_from_dict({"matrix": {"margin": 1}, "case": [base]})
+    s = spec_from_dict({"matrix": {"margin": True}, "case": [base]})
+    assert s.cases[0].margin

@@ -1,6 +1,7 @@
 """``acu matrix [SPEC]``: a must-fire / must-not-fire matrix with a verdict per case.
 
-Exit status: 0 nothing failed; 1 a verdict failed (late, missed, inadvertent); 2 bad input or
+Exit status: 0 nothing failed; 1 a verdict failed (late, thin: fired by the required time with less than the matrix's
+margin, missed, inadvertent); 2 bad input or
 environment (a spec or calibration error naming the key, a bad option, Dask missing or the
 scheduler unreachable, an ``--out`` folder that cannot be written)."""
 
@@ -89,11 +90,14 @@ def run(args) -> int:
         )
     else:
         f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-        print(f"{'case':22s} {'expected':14s} {'TTF':>6s} {'req.':>6s} {'margin':>7s}  verdict")
+        print(
+            f"{'case':22s} {'expected':14s} {'TTF':>6s} {'req.':>6s} {'margin':>7s} "
+            f"{'needed':>6s}  verdict"
+        )
         for r in results:
             print(
                 f"{r['name']:22s} {r['expected']:14s} {f(r['ttf_ms']):>6s} {f(r['required_ms']):>6s} "
-                f"{f(r['margin_ms']):>7s}  {r['verdict']}"
+                f"{f(r['margin_ms']):>7s} {f(r.get('required_margin_ms')):>6s}  {r['verdict']}"
             )
         v = summ["verdicts"]
         print(

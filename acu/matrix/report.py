@@ -147,6 +147,7 @@ def table_rows(results: list[dict], details: list[dict]) -> list[dict]:
                 "required_ms": r["required_ms"],
                 "required_is_rttf": r["required_ms"] == r.get("rttf_ms"),
                 "margin_ms": r["margin_ms"],
+                "required_margin_ms": r.get("required_margin_ms"),
                 "verdict": r["verdict"],
                 "failed": r["verdict"] in FAILURES,
                 # how close it came only means something where it did not fire
@@ -214,15 +215,16 @@ def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
         "Verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(summ["verdicts"].items())),
         "",
         "| case | kind | expected | km/h | mph | belt | deployed | first path | TTF ms | TTF from wake-up ms "
-        "| RTTF ms | required ms | margin ms | closest (not fired) | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| RTTF ms | required ms | margin ms | margin needed ms | closest (not fired) | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['kind']} | {r['expected']} | {_fmt(r['speed_kmh'])} | {_fmt(r['speed_mph'])} | "
             f"{r['belt']} | {'yes' if r['deployed'] else 'no'} | {r['first_path'] or '-'} | {_fmt(r['ttf_ms'])} | "
             f"{_fmt(r['ttf_wakeup_ms'])} | {_fmt(r['rttf_ms'])} | {_fmt(r['required_ms'])} | "
-            f"{_fmt(r['margin_ms'])} | {_closeness_text(r['closeness'])} | {r['verdict']} |"
+            f"{_fmt(r['margin_ms'])} | {_fmt(r['required_margin_ms'])} | "
+            f"{_closeness_text(r['closeness'])} | {r['verdict']} |"
         )
     if meta["skipped"]:
         lines += ["", "Skipped: " + "; ".join(meta["skipped"])]

@@ -15,9 +15,9 @@ from dataclasses import replace
 from sensing.calibration import Calibration, load_calibration
 from sensing.errors import AcuError
 
-from .spec import Case, MatrixSpec
+from .spec import Case, MatrixSpec, required_margin_ms
 
-FAILURES = ("late", "missed", "inadvertent")
+FAILURES = ("late", "thin", "missed", "inadvertent")
 DASK_EXTRA = "pip install acu-emulator[dask]"
 
 
@@ -60,7 +60,15 @@ def case_pulse(case: Case):
     return p.with_accel(p.accel_g, meta=meta)
 
 
-def verdict(expected: str, deployed: bool, ttf_ms: float | None, required_ms: float | None) -> str:
+def verdict(
+    expected: str,
+    deployed: bool,
+    ttf_ms: float | None,
+    required_ms: float | None,
+    margin_ms_min: float | None = None,
+) -> str:
+    """``thin``: fired by the required time but with less than ``margin_ms_min`` to spare (a
+    failure where the matrix asks for a margin)."""
     if expected == "may-fire":
         return "may-fire"
     if expected == "must-not-fire":
@@ -69,12 +77,19 @@ def verdict(expected: str, deployed: bool, ttf_ms: float | None, required_ms: fl
         return "missed"
     if required_ms is not None and ttf_ms > required_ms:
         return "late"
+    if (
+        margin_ms_min is not None
+        and required_ms is not None
+        and required_ms - ttf_ms < margin_ms_min - 1e-9
+    ):
+        return "thin"
     return "pass"
 
 
 def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) -> dict:
     required = case.required_ms if case.required_ms is not None else rttf_ms
     ttf = decision["ttf_ms"]
+    need = required_margin_ms(required) if case.margin else None
     return {
         "name": case.name,
         "kind": case.kind,
@@ -86,7 +101,9 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         "rttf_ms": rttf_ms,
         "required_ms": required,
         "margin_ms": None if ttf is None or required is None else round(required - ttf, 3),
-        "verdict": verdict(case.expected, decision["deployed"], ttf, required),
+        "required_margin_ms": None if need is None else round(need, 3),
+        "verdict": verdict(case.expected, decision["deployed"], ttf, required, need),
+        "sensing": decision.get("sensing"),
         "stages": decision["stages"],
         "paths": decision["paths"],
         "ttf_wakeup_ms": decision.get("ttf_wakeup_ms"),

@@ -4,6 +4,7 @@
 name = "default"
 calibration = "default"        # or a path to a calibration TOML
 belt = "unbelted"              # default for the cases
+margin = true                  # optional: must-fire cases need margin >= max(2 ms, 10 % of RTTF)
 
 [[case]]
 name = "frontal-30mph"
@@ -12,6 +13,7 @@ params = { speed_kmh = 48.3, stiffness = 1.0, seed = 3 }   # ... with generator 
 expected = "must-fire"         # must-fire | must-not-fire | may-fire
 belt = "unbelted"              # optional
 required_ms = 20.0             # optional: overrides the 5 in - 30 ms rule
+margin = false                 # optional: this case need only fire by its required time
 
 [[case]]
 name = "nhtsa-10146-093"
@@ -51,6 +53,7 @@ CASE_KEYS = {
     "belt",
     "required_ms",
     "optional",
+    "margin",
 }
 # Keys that were once accepted and then ignored: rejected with a reason, not a bare "unknown key".
 # (A case runs the pulse's longitudinal channel as the module's X input; choosing another channel
@@ -93,6 +96,7 @@ class Case:
     polarity: str = "file"
     required_ms: float | None = None
     optional: bool = False
+    margin: bool = False  # held to MARGIN_MIN_MS / MARGIN_FRACTION (must-fire only)
 
     @property
     def kind(self) -> str:
@@ -212,7 +216,24 @@ def _params(where: str, params: object, pulse: str) -> dict:
     return out
 
 
-def _case(i: int, raw: dict, default_belt: str) -> Case:
+# The margin a must-fire case needs when its matrix asks for one (issue 15): a fire only just
+# by the RTTF is not robust to the next vehicle, sensor or temperature.
+MARGIN_MIN_MS = 2.0
+MARGIN_FRACTION = 0.10
+
+
+def required_margin_ms(required_ms: float | None) -> float:
+    """max(2 ms, 10 % of the required time)."""
+    return max(MARGIN_MIN_MS, MARGIN_FRACTION * (required_ms or 0.0))
+
+
+def _flag(where: str, v: object) -> bool:
+    if not isinstance(v, bool):
+        raise MatrixSpecError(where, f"must be true or false, got {v!r}")
+    return v
+
+
+def _case(i: int, raw: dict, default_belt: str, default_margin: bool = False) -> Case:
     where = f"case {i + 1}" + (
         f" ({raw['name']})"
         if isinstance(raw.get("name"), str) and raw["name"].isprintable()
@@ -253,7 +274,11 @@ def _case(i: int, raw: dict, default_belt: str) -> Case:
         raise MatrixSpecError(f"{where}.polarity", "applies to crash-test files only")
     if pulse is not None and "optional" in raw:
         raise MatrixSpecError(f"{where}.optional", "applies to crash-test files only")
-    return Case(name, expected, belt, pulse, params, file, polarity, req, optional)
+    margin = _flag(f"{where}.margin", raw.get("margin", default_margin))
+    if "margin" in raw and expected != "must-fire":
+        raise MatrixSpecError(f"{where}.margin", "applies to must-fire cases only")
+    margin = margin and expected == "must-fire"
+    return Case(name, expected, belt, pulse, params, file, polarity, req, optional, margin)
 
 
 def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
@@ -266,9 +291,12 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
     if not isinstance(m, dict):
         raise MatrixSpecError("matrix", "must be a table")
     for k in m:
-        if k not in ("name", "calibration", "belt"):
-            raise MatrixSpecError(f"matrix.{k}", "unknown key (known: name, calibration, belt)")
+        if k not in ("name", "calibration", "belt", "margin"):
+            raise MatrixSpecError(
+                f"matrix.{k}", "unknown key (known: name, calibration, belt, margin)"
+            )
     belt = _choice("matrix.belt", m.get("belt", "unbelted"), BELTS)
+    margin = _flag("matrix.margin", m.get("margin", False))
     name = _text("matrix.name", m.get("name", "unnamed"))
     calibration = _text(
         "matrix.calibration", m.get("calibration", "default"), '"default" or a calibration path'
@@ -280,7 +308,7 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
     for i, raw in enumerate(raw_cases):
         if not isinstance(raw, dict):
             raise MatrixSpecError(f"case {i + 1}", "must be a table")
-        c = _case(i, raw, belt)
+        c = _case(i, raw, belt, margin)
         if c.name in seen:
             raise MatrixSpecError(f"case {i + 1} ({c.name}).name", "duplicate case name")
         seen.add(c.name)
@@ -340,28 +368,63 @@ NHTSA_CASES = (
 )
 
 
-def default_spec_toml() -> str:
-    """The text of ``acu/data/default_matrix.toml`` (a test checks that the shipped file equals it)."""
+BELTED_MARGIN_FROM_MPH = 30  # belted: US NCAP is a belted 35 mph test; lower cases need the RTTF
+
+
+def default_spec_toml(belted: bool = False) -> str:
+    """The text of ``acu/data/default_matrix.toml`` (``belted``: ``belted_matrix.toml``; a test
+    checks that the shipped files equal it). The same crashes in both: the single-mass library
+    with graded speeds, the multi-mass families, loadings and vehicle-to-vehicle crashes, the
+    NHTSA tests; classes by ``expected_class`` / ``expected_class_belted`` on the barrier-
+    equivalent velocity. Unbelted, every must-fire case needs the margin; belted, those of 30 mph
+    BEV and more."""
     import tomli_w
 
     from sensing.kinematics import MPH
-    from sensing.library import expected_class
+    from sensing.library import BEV_FACTOR, expected_class, expected_class_belted
+    from sensing.multimass_library import MULTIMASS
 
-    cases = [{"name": e.name, "pulse": e.name, "expected": e.expected} for e in LIBRARY.values()]
+    rule = expected_class_belted if belted else expected_class
+    margin_from = BELTED_MARGIN_FROM_MPH * MPH * 3.6 - 0.01 if belted else 0.0
+    cases = []
+
+    def add(case: dict, bev_kmh: float | None) -> None:
+        if case["expected"] == "must-fire":
+            case["margin"] = bev_kmh is not None and bev_kmh >= margin_from
+        cases.append(case)
+
+    for e in LIBRARY.values():
+        crash = not e.kind.startswith("abuse")
+        exp = rule(e.kind, e.speed_kmh) if crash else "must-not-fire"
+        add(
+            {"name": e.name, "pulse": e.name, "expected": exp},
+            e.speed_kmh * BEV_FACTOR[e.kind] if crash else None,
+        )
     for kind, speeds in EXTRA_SPEEDS_MPH.items():
         base = next(e.name for e in LIBRARY.values() if e.kind == kind)
         for mph in speeds:
             kmh = round(mph * MPH * 3.6, 2)
-            cases.append(
+            add(
                 {
                     "name": f"{kind}-{mph}mph",
                     "pulse": base,
                     "params": {"speed_kmh": kmh},
-                    "expected": expected_class(kind, kmh),
-                }
+                    "expected": rule(kind, kmh),
+                },
+                kmh * BEV_FACTOR[kind],
             )
+    for e in MULTIMASS.values():
+        fit_may = e.kind == "multimass/fit" and e.expected == "may-fire"  # 7292: no ground truth
+        add(
+            {
+                "name": e.name,
+                "pulse": e.name,
+                "expected": e.expected if fit_may else rule("frontal", e.bev_kmh),
+            },
+            e.bev_kmh,
+        )
     for name, f, exp, _note in NHTSA_CASES:
-        cases.append({"name": name, "file": f, "expected": exp, "optional": True})
-    return tomli_w.dumps(
-        {"matrix": {"name": "default", "calibration": "default", "belt": "unbelted"}, "case": cases}
-    )
+        add({"name": name, "file": f, "expected": exp, "optional": True}, 57.09)
+    matrix = {"name": "belted" if belted else "default", "calibration": "default"}
+    matrix["belt"] = "belted" if belted else "unbelted"
+    return tomli_w.dumps({"matrix": matrix, "case": cases})
