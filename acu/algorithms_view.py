@@ -29,7 +29,9 @@ def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
         "wakeup_ms": d.ms_from_t0(d.wake_index),
         "faults": list(d.faults),
         "upfront": "fitted" if "corr_u_g" in d.traces else "not fitted",
-        "sensing": "central + upfront" if "corr_u_g" in d.traces else "central-only (no upfront channel)",
+        "sensing": "central + upfront"
+        if "corr_u_g" in d.traces
+        else "central-only (no upfront channel)",
     }
 
 
@@ -87,8 +89,7 @@ def plot_algorithms(d: Decision, out: dict, cal, name: str, path: str) -> None:
             ],
         ),
         (
-            "UFS / central dV [km/h]"
-            + ("" if "corr_u_g" in tr else " (no upfront channel)"),
+            "UFS / central dV [km/h]" + ("" if "corr_u_g" in tr else " (no upfront channel)"),
             [
                 ("satellite window delta-V", tr["ufs_dv_kmh"]),
                 ("UFS threshold", np.full_like(t, th.ufs_dv_kmh)),

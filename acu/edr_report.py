@@ -109,6 +109,10 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
         "time_to_pretensioner_ms": _ms(r.t_pretensioner, fs),
         "time_to_first_stage_ms": _ms(r.t_first, fs),
         "time_to_second_stage_ms": _ms(r.t_second, fs),
+        # the sensing: the upfront satellite during the event and its path's time
+        "upfront_satellite": r.upfront_status,
+        "sensing": r.sensing,
+        "time_to_ufs_path_ms": _ms(r.t_ufs, fs),
         "precrash": {
             "period_ms": r.precrash_period_ms,
             "t_s": [
@@ -122,7 +126,8 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
         "belt_driver_buckled_at_minus_1s": bool(r.belt_driver),
         "belt_passenger_buckled_at_minus_1s": bool(r.belt_passenger),
         "warning_lamp_at_minus_1s": bool(r.warning_lamp),
-        "faults_during_event": decode_fault_bits(r.fault_bits),
+        "faults_during_event": decode_fault_bits(r.fault_bits)
+        + ([f"u {r.upfront_status.removeprefix('faulted: ')}"] if r.upfront == 2 else []),
         "ignition_cycles_at_crash": r.ignition_at_crash,
         "ignition_cycles_at_download": ignition_at_download,
         "r160_recorded": r.has(FLAG_R160),
@@ -413,6 +418,10 @@ def text_report(rep: dict) -> str:
             f"warning lamp: {'on' if e['warning_lamp_at_minus_1s'] else 'off'}; ignition cycles at crash {e['ignition_cycles_at_crash']}, "
             f"at download {_fmt_count(e['ignition_cycles_at_download'])}"
         )
+        lines.append(
+            f"  sensing: {e['sensing']}; upfront satellite: {e['upfront_satellite']}; UFS path "
+            + _ms_text(e["time_to_ufs_path_ms"], "not met")
+        )
         lines.append(f"  faults during the event: {', '.join(e['faults_during_event']) or 'none'}")
     return "\n".join(lines)
 
@@ -572,6 +581,12 @@ def _event_view(e: dict, rep: dict) -> dict:
             "Diagnostic faults active during the event",
             ", ".join(e["faults_during_event"]) or "none",
         ),
+        ("Sensing", e["sensing"]),
+        ("Upfront satellite during the event", e["upfront_satellite"]),
+        (
+            "UFS path (upfront) condition met",
+            _ms_text(e["time_to_ufs_path_ms"], "not met (or no satellite)"),
+        ),
         ("EDR time zero (module sample)", f"sample {e['wake_sample']}"),
     ]
     so_far = "" if e["complete"] else " (so far: record incomplete)"
@@ -625,6 +640,7 @@ def _event_view(e: dict, rep: dict) -> dict:
         "title": f"Event {e['event_number']} (event id {e['event_id']}, slot {e['slot']}, copy {e['copy']})",
         "anchor": f"event-{e['event_id']}",
         "badges": badges,
+        "sensing": e["sensing"],
         "older_copy": not e["newest_copy"],
         "glance": glance,
         "not_by_module": NOT_BY_MODULE,

@@ -32,11 +32,15 @@ ID_DEPLOY, ID_SAMPLE, ID_SAMPLES_FD, ID_VEHICLE, ID_STATUS, ID_DIAG_REQ, ID_DIAG
 ID_SAMPLES_FD_AUTH = 0x082  # SecOC-style authenticated CAN FD samples (``secoc``)
 ID_DIAG_FUNCTIONAL = 0x7DF  # OBD/UDS functional request address (every module listens)
 ID_TEST_EVENT = 0x310  # the replay tool's time-zero marker (the module ignores it)
+# The upfront satellite's samples: right above the central sample frames (0x080-0x082), so the
+# central stream wins arbitration when both are queued and both beat every low-rate frame
+ID_UFS_SAMPLE = 0x083
 EVENT_TIME_ZERO = 1
 FD_SAMPLES_PER_FRAME = 14
 FD_AUTH_SAMPLES_PER_FRAME = 12
 
 _SAMPLE = struct.Struct("<BBHhh")  # CRC, counter nibble, SampleCounter, AccelX, AccelY
+_UFS = struct.Struct("<BBHh")  # CRC, counter nibble, SampleCounter, AccelU (6 bytes)
 _FD_HEAD = struct.Struct("<HBHB")  # CRC16, AliveCounter, SampleCounter, NSamples
 _FD_BODY = struct.Struct("<" + "hh" * FD_SAMPLES_PER_FRAME)
 
@@ -57,6 +61,7 @@ def _data_id_base(frame_id: int) -> int:
 
 SAMPLE_IDS = data_id_list(_data_id_base(ID_SAMPLE))
 FD_DATA_ID = _data_id_base(ID_SAMPLES_FD)
+UFS_IDS = data_id_list(_data_id_base(ID_UFS_SAMPLE))  # disjoint from SAMPLE_IDS (masquerade)
 FD_AUTH_DATA_ID = _data_id_base(ID_SAMPLES_FD_AUTH)
 
 
@@ -82,6 +87,31 @@ def decode_sample(data: bytes) -> SampleFrame:
     if crc != crc8_profile2(data, SAMPLE_IDS[alive]):
         raise FrameError("crc", f"ACC_SAMPLE counter {counter}: CRC mismatch")
     return SampleFrame(counter, alive, x, y)
+
+
+@dataclass(frozen=True, slots=True)
+class UfsFrame:
+    counter: int  # 16-bit sample counter of the central stream
+    alive: int  # 4-bit E2E counter
+    u: int  # the satellite's counts
+
+
+def encode_ufs_sample(counter: int, alive: int, u: int) -> bytes:
+    """UFS_SAMPLE: one upfront satellite sample (by struct: it is a 2 kHz frame)."""
+    buf = bytearray(_UFS.pack(0, alive & 0xF, counter & 0xFFFF, u))
+    buf[0] = crc8_profile2(buf, UFS_IDS[alive & 0xF])
+    return bytes(buf)
+
+
+def decode_ufs_sample(data: bytes) -> UfsFrame:
+    """:raises FrameError: a length other than the DBC's, or a CRC that fails."""
+    if len(data) != _UFS.size:
+        raise FrameError("dlc", f"UFS_SAMPLE has {len(data)} bytes, {_UFS.size} expected")
+    crc, alive, counter, u = _UFS.unpack(data)
+    alive &= 0xF
+    if crc != crc8_profile2(data, UFS_IDS[alive]):
+        raise FrameError("crc", f"UFS_SAMPLE counter {counter}: CRC mismatch")
+    return UfsFrame(counter, alive, u)
 
 
 def encode_samples_fd(counter: int, alive: int, xs, ys) -> bytes:
@@ -148,12 +178,18 @@ def decode_samples_fd_auth(data: bytes) -> list[SampleFrame]:
 
 _STATUS = struct.Struct(
     "<BBBBHH"
-)  # CRC, alive | state << 4, FaultBits, WarningLamp, LastSample, FramesLost
+)  # CRC, alive | state << 4, FaultBits, WarningLamp | UpfrontFault << 1, LastSample, FramesLost
 STATUS_IDS = data_id_list(_data_id_base(ID_STATUS))
 
 
 def encode_status(
-    alive: int, state: int, fault_bits: int, lamp: int, last_sample: int, frames_lost: int
+    alive: int,
+    state: int,
+    fault_bits: int,
+    lamp: int,
+    last_sample: int,
+    frames_lost: int,
+    upfront_fault: int = 0,
 ) -> bytes:
     """ACU_STATUS by struct: it goes out every 20 samples from the node's receive thread."""
     buf = bytearray(
@@ -161,7 +197,7 @@ def encode_status(
             0,
             (alive & 0xF) | (state & 0xF) << 4,
             fault_bits & 0xFF,
-            lamp & 1,
+            (lamp & 1) | (upfront_fault & 1) << 1,
             last_sample & 0xFFFF,
             min(frames_lost, 0xFFFF),
         )
@@ -223,6 +259,18 @@ def _check_layouts() -> None:
     # an explicit error, not ``assert``: ``python -O`` removes asserts
     if bytes(ref) != _SAMPLE.pack(0xA5, 9, 0xBEEF, -1234, 567):
         raise LayoutError("ACC_SAMPLE: the struct layout in codec.py differs from acu.dbc")
+    ufs = db.get_message_by_frame_id(ID_UFS_SAMPLE)
+    lsb_u = ufs.get_signal_by_name("AccelU").scale
+    ref = ufs.encode(
+        {"CRC": 0x5A, "AliveCounter": 6, "SampleCounter": 0xBEEF, "AccelU": -345 * lsb_u},
+        scaling=True,
+    )
+    if bytes(ref) != _UFS.pack(0x5A, 6, 0xBEEF, -345) or ufs.length != _UFS.size:
+        raise LayoutError("UFS_SAMPLE: the struct layout in codec.py differs from acu.dbc")
+    if set(UFS_IDS) & set(SAMPLE_IDS):
+        raise LayoutError(
+            "UFS_SAMPLE and ACC_SAMPLE share E2E data IDs: one could pass as the other"
+        )
     fd = db.get_message_by_frame_id(ID_SAMPLES_FD)
     sig = {"CRC": 0x1234, "AliveCounter": 7, "SampleCounter": 0xCAFE, "NSamples": 14}
     for i in range(FD_SAMPLES_PER_FRAME):
@@ -257,11 +305,12 @@ def _check_layouts() -> None:
             "State": 2,
             "FaultBits": 0x41,
             "WarningLamp": 1,
+            "UpfrontFault": 1,
             "LastSample": 4321,
             "FramesLost": 17,
         }
     )
-    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17))
+    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17, 1))
     mine[0] = 0
     if bytes(st) != bytes(mine):
         raise LayoutError("ACU_STATUS: the struct layout in codec.py differs from acu.dbc")
@@ -281,8 +330,13 @@ def frame_bits(dlc: int, extended: bool = False) -> tuple[int, int]:
 
 
 def bus_load_percent(
-    frames_per_s: float, dlc: int = 8, bitrate: int = 500_000
+    frames_per_s: float, dlc: int = 8, bitrate: int = 500_000, ufs_frames_per_s: float = 0.0
 ) -> tuple[float, float]:
-    """Bus load of a periodic frame: (best case, worst-case stuffing) in percent."""
+    """Bus load of a periodic frame, plus ``ufs_frames_per_s`` UFS_SAMPLE frames (the upfront
+    satellite's, at their own length): (best case, worst-case stuffing) in percent."""
     lo, hi = frame_bits(dlc)
-    return 100.0 * frames_per_s * lo / bitrate, 100.0 * frames_per_s * hi / bitrate
+    ulo, uhi = frame_bits(_UFS.size)
+    return (
+        100.0 * (frames_per_s * lo + ufs_frames_per_s * ulo) / bitrate,
+        100.0 * (frames_per_s * hi + ufs_frames_per_s * uhi) / bitrate,
+    )

@@ -9,6 +9,10 @@ frame and gives the same fire time as the replay that wrote it; a log without it
 recorded elsewhere) has its times measured from its first sample frame, and says so
 (``time_reference``). The RTTF is computed from the samples the log holds (decoded with the DBC
 into g) from the same reference.
+
+The upfront satellite's UFS_SAMPLE frames are replayed with the rest; whether the module uses
+them is the variant coding the log's VEHICLE_STATE frames carry (``UpfrontFitted``), as on the
+vehicle: a log with satellite frames but no such coding runs central-only, and says so.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from .codec import (
     ID_SAMPLES_FD_AUTH,
     ID_STATUS,
     ID_TEST_EVENT,
+    ID_UFS_SAMPLE,
     ID_VEHICLE,
     database,
     decode_message,
@@ -61,6 +66,7 @@ class LogContent:
     first_counter: int | None  # of the first sample frame
     samples: dict[int, int] = field(default_factory=dict)  # unwrapped counter -> x counts
     skipped: int = 0  # error frames, the module's own frames and diagnostics
+    ufs_frames: int = 0  # the upfront satellite's UFS_SAMPLE frames
 
 
 def _copy(m: can.Message) -> can.Message:
@@ -110,6 +116,8 @@ def read_log(path: str | Path) -> LogContent:
             if int(ev["EventCode"]) == EVENT_TIME_ZERO:
                 out.t0_counter = int(ev["SampleCounter"])
                 out.fs_hz = float(ev["SampleRate"]) or None
+        elif aid == ID_UFS_SAMPLE:
+            out.ufs_frames += 1
         elif aid in SAMPLE_IDS and not m.is_remote_frame:
             frames = _decode(aid, bytes(m.data))
             for f in frames:
@@ -157,11 +165,21 @@ def log_pulse(content: LogContent, fs_hz: float, name: str, t0_index: int) -> Pu
 def log_belt(content: LogContent) -> bool | None:
     """The driver's belt as the log's first readable VEHICLE_STATE frame says (None: no
     such frame)."""
+    return _first_vehicle_signal(content, "BeltDriver")
+
+
+def log_upfront(content: LogContent) -> bool | None:
+    """Whether the log's first readable VEHICLE_STATE frame codes an upfront satellite (None:
+    no such frame): what the module will take as its variant."""
+    return _first_vehicle_signal(content, "UpfrontFitted")
+
+
+def _first_vehicle_signal(content: LogContent, name: str) -> bool | None:
     for item in content.schedule:
         m = item.msg
         if not m.is_extended_id and m.arbitration_id == ID_VEHICLE:
             try:
-                return bool(int(decode_message(ID_VEHICLE, bytes(m.data))["BeltDriver"]))
+                return bool(int(decode_message(ID_VEHICLE, bytes(m.data)).get(name, 0)))
             except FrameError:
                 continue
     return None
@@ -239,6 +257,19 @@ def replay_log(
     out["time_reference"] = reference
     out["belt"] = "belted" if belt else "unbelted"
     out["belt_source"] = belt_source
+    coded = bool(log_upfront(content))
+    if content.ufs_frames and not coded:
+        log.warning(
+            "%s holds %d upfront satellite frames but no VEHICLE_STATE frame codes a satellite: "
+            "the module runs central-only",
+            path,
+            content.ufs_frames,
+        )
+    out["upfront_source"] = (
+        f"the log's VEHICLE_STATE frames code a satellite; {content.ufs_frames} UFS frames"
+        if coded
+        else f"not coded in the log's VEHICLE_STATE frames ({content.ufs_frames} UFS frames)"
+    )
     out["rttf_source"] = (
         "the log's samples, in g by the DBC"
         if pulse is not None

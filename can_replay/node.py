@@ -20,7 +20,8 @@ so a replay from a file, the virtual bus or vcan gives the same decision):
   and only then fed: a second frame with the same counter and a different payload that arrives
   meanwhile is a *conflict*, and the sample is fed as invalid rather than on either payload.
   This costs one frame of wall-clock latency (0.5 ms classic, 7 ms FD at 14 samples a frame),
-  never a sample of decision time. Authenticated frames (SecOC, ``secoc``) are fed at once.
+  never a sample of decision time. With a satellite fitted, a quiet bus does not feed a held
+  frame whose satellite samples have not arrived: the next central frame does. Authenticated frames (SecOC, ``secoc``) are fed at once.
 * *Repeat*: a counter already fed (up to ``RECENT`` back) with the same payload: counted
   (``repeated``), dropped. With a different payload: a *conflict* (``conflicts``): the next
   sample is fed as invalid, and a leaky bucket (+8 per conflict, -1 per sample fed, fault at 16)
@@ -51,6 +52,22 @@ so a replay from a file, the virtual bus or vcan gives the same decision):
 * E2E alive counter: a repeat marks the sample stale (fed as invalid); a jump that the sample
   counter does not explain is a ``counter_errors``.
 
+**The upfront satellite** (``UFS_SAMPLE``, its own node) is variant coding first: the
+``UpfrontFitted`` bit of VEHICLE_STATE, taken while no sample has been fed since power-up
+(later changes are counted, ``variant_refused``, and ignored: the coding cannot change under
+a running algorithm). Not coded: central-only, UFS frames counted (``ufs_unexpected``) and
+ignored, no satellite fault. Coded: each satellite frame is checked (length, CRC, its own alive
+counter against its sample counter) and kept by sample counter, from the next central sample
+to be fed up to ``UFS_AHEAD`` ahead (``ufs_late`` behind it, ``ufs_outliers`` beyond). When
+the central sample of counter c is fed, the satellite's sample of counter c goes with it; none
+there (lost, corrupt, late, forged with a wrong counter), or two payloads for c
+(``ufs_conflicts``), or out of the satellite's range: the satellite sample is fed as missing
+(the front end's timeout fault after two in a row, then central-only). The one-frame hold of
+the central stream is what gives the satellite frame, sent right after its central frame, time
+to arrive. The satellite's frames are E2E-protected only, also with SecOC: what a forger can
+do with them is bounded by the central (authenticated) safing and guard, which every path
+needs to fire.
+
 E2E profiles 2 and 5 detect faults, not attackers: their data IDs are in the DBC. Against a
 forger, use authenticated sample frames (``secoc_key``): with a key the node takes only
 ``ACC_SAMPLES_FD_AUTH`` frames whose MAC and freshness check (``mac_errors``,
@@ -76,7 +93,7 @@ from typing import IO, Any
 
 import can
 
-from firmware_model.engine import ReferenceEngine
+from firmware_model.engine import ReferenceEngine, upfront_status
 from firmware_model.intcal import IntCalibration, to_int_calibration
 from firmware_model.paths.registry import fault_status_bit
 from sensing.calibration import Calibration
@@ -92,9 +109,11 @@ from .codec import (
     ID_SAMPLES_FD_AUTH,
     ID_STATUS,
     ID_TEST_EVENT,
+    ID_UFS_SAMPLE,
     ID_VEHICLE,
     decode_message,
     decode_sample_frame,
+    decode_ufs_sample,
     encode_message,
 )
 from .errors import FrameError
@@ -111,6 +130,9 @@ RESTART_MAX = 64  # a sender restart starts again below this counter
 CONFLICT_UP, CONFLICT_LIMIT = 8, 16
 IDLE_FLUSH_S = 0.005
 FAULT_BIT_STREAM = 128
+# satellite samples kept ahead of the next central sample to feed: a held CAN FD frame (14
+# samples) and the next frame's satellite samples arriving before it, with margin (< RECENT)
+UFS_AHEAD = 48
 
 
 @dataclass(frozen=True)
@@ -128,6 +150,7 @@ RX_CHECKS: dict[int, RxCheck] = {
     ID_SAMPLE: RxCheck("ACC_SAMPLE", 8, False, "_on_samples"),
     ID_SAMPLES_FD: RxCheck("ACC_SAMPLES_FD", 64, True, "_on_samples"),
     ID_SAMPLES_FD_AUTH: RxCheck("ACC_SAMPLES_FD_AUTH", 64, True, "_on_samples"),
+    ID_UFS_SAMPLE: RxCheck("UFS_SAMPLE", 6, False, "_on_ufs"),
     ID_VEHICLE: RxCheck("VEHICLE_STATE", 8, False, "_on_vehicle"),
 }
 # our own kinds of frames from another node, and diagnostics (the ISO-TP stacks have their own
@@ -164,6 +187,17 @@ COUNTS = (
     "unauthenticated",
     "internal_errors",
     "edr_errors",
+    "ufs_frames",
+    "ufs_crc_errors",
+    "ufs_counter_errors",
+    "ufs_range_errors",
+    "ufs_late",
+    "ufs_outliers",
+    "ufs_repeated",
+    "ufs_conflicts",
+    "ufs_missing",
+    "ufs_unexpected",
+    "variant_refused",
 )
 
 
@@ -199,7 +233,8 @@ class FirmwareNode(can.Listener):
     ) -> None:
         self.bus = bus
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
-        self.engine = ReferenceEngine(self.ic, trace=trace)  # trace: every internal signal
+        # trace: every internal signal; the satellite is fitted once VEHICLE_STATE codes it
+        self.engine = ReferenceEngine(self.ic, trace=trace, upfront=False)
         self.status_every = status_every
         self.log = log
         self.watch_timeouts = watch_timeouts
@@ -224,6 +259,7 @@ class FirmwareNode(can.Listener):
         self._thread: threading.Thread | None = None
         self._stopping = False
         self.uds = None
+        self._variant_locked = False  # a sample was fed: the variant coding is fixed
         self._reset_stream()
 
     def _reset_stream(self) -> None:
@@ -241,6 +277,9 @@ class FirmwareNode(can.Listener):
         self._conflict_score = 0
         self.stream_fault: str | None = None
         self._stages_sent: set[str] = set()
+        # counter & 63 -> (counter, u, ok, alive) of a satellite sample not yet fed
+        self._ufs: list[tuple | None] = [None] * RECENT
+        self._ufs_last: tuple[int, int] | None = None  # (counter, alive) of the last one fed
 
     # ---- ownership -------------------------------------------------------------------------
     def start(self) -> FirmwareNode:
@@ -289,7 +328,7 @@ class FirmwareNode(can.Listener):
             try:
                 item = get(timeout=IDLE_FLUSH_S) if self._held is not None else get()
             except queue.Empty:  # the bus went quiet: feed the held frame
-                self._guarded(self.flush)
+                self._guarded(self._idle_flush)
                 continue
             if item is None:
                 if self._stopping:
@@ -367,11 +406,92 @@ class FirmwareNode(can.Listener):
     def _on_vehicle(self, msg: can.Message) -> None:
         try:
             self.vehicle = decode_message(ID_VEHICLE, bytes(msg.data))
+            self._variant(bool(int(self.vehicle.get("UpfrontFitted", 0))))
             if self.recorder is not None:
                 self.recorder.vehicle_frame(self.engine.k, self.vehicle)
         except FrameError as e:
             self._count_frame_error(e)
         self.processed += 1
+
+    def _variant(self, fitted: bool) -> None:
+        """The coding from VEHICLE_STATE: taken before the first sample, fixed afterwards."""
+        eng = self.engine
+        if fitted == eng.upfront_fitted:
+            return
+        if self._variant_locked:
+            self.counts["variant_refused"] += 1
+            n = self.counts["variant_refused"]
+            (log.warning if n & (n - 1) == 0 else log.debug)(
+                "VEHICLE_STATE codes the upfront satellite %s while the algorithm runs: "
+                "ignored until power-up (%d such frames)",
+                "fitted" if fitted else "not fitted",
+                n,
+            )
+            return
+        # no sample stepped yet: the same as building the engine with ``upfront=fitted``
+        eng.upfront_fitted = fitted
+        log.info("variant coding: upfront satellite %s", "fitted" if fitted else "not fitted")
+
+    # ---- the upfront satellite ---------------------------------------------------------------
+    def _on_ufs(self, msg: can.Message) -> None:
+        self.processed += 1
+        self.counts["ufs_frames"] += 1
+        try:
+            f = decode_ufs_sample(bytes(msg.data))
+        except FrameError as e:
+            key = "ufs_crc_errors" if e.kind == "crc" else "dlc_errors"
+            self.counts[key] += 1
+            return
+        if not self.engine.upfront_fitted:
+            self.counts["ufs_unexpected"] += 1
+            return
+        c = f.counter
+        ref = self._held[0][0].counter if self._held is not None else self.expected_counter
+        if ref is not None:
+            d = _signed16(c - ref)
+            if d < 0:  # its central sample was fed already (a late or replayed frame)
+                self.counts["ufs_late"] += 1
+                return
+            if d >= UFS_AHEAD:
+                self.counts["ufs_outliers"] += 1
+                return
+        last = self._ufs_last
+        if last is not None:
+            # the alive counter must move as the sample counter does since the last satellite
+            # sample fed (a reference no frame still waiting, a forged one say, can move)
+            dc = _signed16(c - last[0])
+            if 0 < dc < 16 and (f.alive - last[1]) & 0xF != dc:
+                self.counts["ufs_counter_errors"] += 1
+                return
+        i = c & (RECENT - 1)
+        slot = self._ufs[i]
+        if slot is not None and slot[0] == c:
+            if slot[1] == f.u:
+                self.counts["ufs_repeated"] += 1
+            else:  # two payloads for one sample: neither is used
+                self.counts["ufs_conflicts"] += 1
+                self._ufs[i] = (c, slot[1], False, slot[3])
+            return
+        ok = self.ic.u_counts_min <= f.u <= self.ic.u_counts_max
+        if not ok:
+            self.counts["ufs_range_errors"] += 1
+        self._ufs[i] = (c, f.u, ok, f.alive)
+
+    def _take_ufs(self, counter: int) -> tuple[int, bool]:
+        """The satellite's sample for central sample ``counter``: (counts, present)."""
+        if not self.engine.upfront_fitted:
+            return 0, False
+        i = counter & (RECENT - 1)
+        slot = self._ufs[i]
+        if slot is None or slot[0] != counter:
+            self.counts["ufs_missing"] += 1
+            return 0, False
+        self._ufs[i] = None
+        if not slot[2]:
+            self.counts["ufs_missing"] += 1
+        else:
+            self._ufs_last = (counter, slot[3])
+        return slot[1], slot[2]
 
     # ---- requests (run on the module thread through ``call``) ------------------------------
     def reset_refusal(self) -> str | None:
@@ -396,6 +516,7 @@ class FirmwareNode(can.Listener):
         if self.recorder is not None:
             self.recorder.power_cycle()
         self.engine.power_up()
+        self._variant_locked = False
         self._reset_stream()
         self.internal_fault = None
         self.deploy_events = []
@@ -517,8 +638,9 @@ class FirmwareNode(can.Listener):
             if 0 < jump <= 0x7FFF - RECENT:
                 self.counts["resyncs"] += 1
                 self.counts["frames_lost"] += jump
-                for _ in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing
-                    self._step(0, 0, False, rx_ts)
+                for j in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing
+                    u, u_ok = self._take_ufs((E + j) & 0xFFFF)
+                    self._step(0, 0, False, rx_ts, u, u_ok)
             else:
                 self.counts["restarts"] += 1
         self.expected_counter = head
@@ -606,6 +728,19 @@ class FirmwareNode(can.Listener):
         """Feed a held frame now (the bus went quiet, or the node stops)."""
         self._feed_held()
 
+    def _idle_flush(self) -> None:
+        """The bus went quiet: feed the held frame, unless a fitted satellite's sample for it
+        is still on its way (it is sent after the central frame: a host stall between the two
+        must not turn it into a missing sample). The next central frame, or the end of the
+        data, feeds it regardless."""
+        held = self._held
+        if held is not None and self.engine.upfront_fitted:
+            for f in held[0]:
+                slot = self._ufs[f.counter & (RECENT - 1)]
+                if slot is None or slot[0] != f.counter:
+                    return
+        self.flush()
+
     def _feed(self, frames: list, rx_ts: float, invalid: bool) -> None:
         ic = self.ic
         lo, hi = ic.counts_min, ic.counts_max
@@ -618,12 +753,16 @@ class FirmwareNode(can.Listener):
                 ok = False
             if self._conflict_score > 0:
                 self._conflict_score -= 1
-            self._step(f.x, f.y, ok, rx_ts)
+            u, u_ok = self._take_ufs(f.counter)
+            self._step(f.x, f.y, ok, rx_ts, u, u_ok)
             self.latency.add((time.time() - rx_ts) * 1e6)
 
-    def _step(self, x: int, y: int, present: bool, rx_ts: float) -> None:
+    def _step(
+        self, x: int, y: int, present: bool, rx_ts: float, u: int = 0, u_present: bool = False
+    ) -> None:
         eng = self.engine
-        eng.step(x, y, present)
+        self._variant_locked = True
+        eng.step(x, y, present, u, u_present)
         k = eng.k - 1
         self.counts["samples_fed"] += 1
         # the deploy frame first: nothing after it (recording, status) may delay or stop it
@@ -671,6 +810,7 @@ class FirmwareNode(can.Listener):
             "wake_sample": eng.wake_k,
             "delta_v_kmh": round(self.ic.dv_kmh(eng.dv), 3),
             "latency_us": round(lat, 1),
+            "upfront": upfront_status(eng.upfront_fitted, eng.fe_u.fault),
         }
         self.deploy_events.append(ev)
         self.counts["deploy_sent"] += 1
@@ -683,9 +823,9 @@ class FirmwareNode(can.Listener):
         bits |= fault_status_bit(fx)  # the one fault table (firmware_model.paths.registry)
         if eng.fe_y.fault:
             bits |= 8
-        if self.counts["crc_errors"]:
+        if self.counts["crc_errors"] or self.counts["ufs_crc_errors"]:
             bits |= 16
-        if self.counts["counter_errors"]:
+        if self.counts["counter_errors"] or self.counts["ufs_counter_errors"]:
             bits |= 32
         if self.counts["timeouts"]:
             bits |= 64
@@ -701,13 +841,11 @@ class FirmwareNode(can.Listener):
 
     def _send_status(self, k: int) -> None:
         st, bits = self.state()
+        eng = self.engine
+        ufs_fault = int(bool(eng.upfront_fitted and eng.fe_u.fault))
         lamp = int(
-            bool(
-                self.engine.fe_x.fault
-                or self.engine.fe_y.fault
-                or self.stream_fault
-                or self.internal_fault
-            )
+            bool(eng.fe_x.fault or eng.fe_y.fault or ufs_fault)
+            or bool(self.stream_fault or self.internal_fault)
         )
         data = encode_message(
             ID_STATUS,
@@ -715,6 +853,7 @@ class FirmwareNode(can.Listener):
             State=st,
             FaultBits=bits,
             WarningLamp=lamp,
+            UpfrontFault=ufs_fault,
             LastSample=k & 0xFFFF,
             FramesLost=min(self.counts["frames_lost"], 0xFFFF),
         )
@@ -757,4 +896,4 @@ class FirmwareNode(can.Listener):
         return out
 
 
-__all__ = ["CONFIRM", "RECENT", "RX_CHECKS", "FirmwareNode", "RxCheck"]
+__all__ = ["CONFIRM", "RECENT", "RX_CHECKS", "UFS_AHEAD", "FirmwareNode", "RxCheck"]

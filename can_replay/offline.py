@@ -9,13 +9,14 @@ from dataclasses import dataclass
 
 import can
 
-from firmware_model.runner import sample_for_module, stream_of, vehicle_signals
+from firmware_model.runner import sample_for_module, stream_of, upfront_of
 from sensing.library import library_pulse
+from sensing.pulse import Pulse
 
 from . import codec
 from .node import FirmwareNode
 from .replayer import sample_schedule
-from .session import with_vehicle_frames
+from .session import coded_vehicle_signals, with_vehicle_frames
 
 
 class CollectBus:
@@ -46,15 +47,29 @@ class Stream:
     n_samples: int
 
 
-def stream(name: str, cal, lead_in_ms: float = 0.0, vehicle: bool = True, **kw) -> Stream:
-    """A library pulse's frames as the replayer would send them, stamped with their due time."""
-    p = library_pulse(name)
+def stream(
+    name: str,
+    cal,
+    lead_in_ms: float = 0.0,
+    vehicle: bool = True,
+    upfront: bool = True,
+    pulse: Pulse | None = None,
+    **kw,
+) -> Stream:
+    """A library pulse's frames (or ``pulse``'s) as the replayer would send them, stamped with
+    their due time. ``upfront``: with its satellite's UFS frames, when the pulse has a
+    satellite channel and ``vehicle`` (the coding that fits it rides on the VEHICLE_STATE
+    frames: a stream without them is central frames only, and runs central-only)."""
+    p = pulse or library_pulse(name)
     sp = sample_for_module(p, cal)
     cx, cy = stream_of(sp)
+    cu = upfront_of(sp) if upfront and vehicle else None
     lead = int(round(lead_in_ms * sp.fs_hz / 1000))
-    sched = sample_schedule(cx, cy, sp.fs_hz, lead, 1, None, sp.t0_index, **kw)
+    sched = sample_schedule(cx, cy, sp.fs_hz, lead, 1, None, sp.t0_index, cu=cu, **kw)
     if vehicle:
-        sched = with_vehicle_frames(sched, vehicle_signals(p, False), sp.fs_hz)
+        sched = with_vehicle_frames(
+            sched, coded_vehicle_signals(p, False, cu is not None), sp.fs_hz
+        )
     msgs = []
     for s in sched:
         m = s.msg

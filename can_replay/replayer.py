@@ -25,9 +25,11 @@ from .codec import (
     ID_SAMPLE,
     ID_SAMPLES_FD,
     ID_SAMPLES_FD_AUTH,
+    ID_UFS_SAMPLE,
     encode_sample,
     encode_samples_fd,
     encode_samples_fd_auth,
+    encode_ufs_sample,
 )
 from .errors import BusConfigError, ReplayOptionError
 from .inject import InjectSpec
@@ -106,10 +108,14 @@ def sample_schedule(
     t0_index: int = 0,
     fd: bool = False,
     secoc_key: bytes | None = None,
+    cu=None,
 ) -> list[Scheduled]:
     """Frames for the sample stream (lead-in of repeated first samples, then ``loops`` copies),
     with the faults of ``inject`` applied. Sample counters run on across loops (16-bit wrap).
-    ``fd``: CAN FD frames of 14 samples; ``secoc_key``: authenticated CAN FD frames of 12."""
+    ``fd``: CAN FD frames of 14 samples; ``secoc_key``: authenticated CAN FD frames of 12.
+    ``cu``: the upfront satellite's counts, one classic UFS_SAMPLE per sample (in every mode:
+    the satellite is its own node), the central injections not applied to them but
+    ``ufs_drop``."""
     cx = np.asarray(cx, dtype=np.int64)
     cy = np.zeros_like(cx) if cy is None else np.asarray(cy, dtype=np.int64)
     xs = np.concatenate([np.full(lead_in_n, cx[0]), np.tile(cx, loops)]).tolist()
@@ -142,10 +148,28 @@ def sample_schedule(
                 xs[i], ys[i] = xs[s], ys[s]
     out: list[Scheduled] = []
     period = 1.0 / fs_hz
+    ufs = None
+    if cu is not None:
+        cu = np.asarray(cu, dtype=np.int64)
+        us = np.concatenate([np.full(lead_in_n, cu[0]), np.tile(cu, loops)]).tolist()
+        ufs_dropped = set()
+        for s in starts:
+            ufs_dropped.update(range(s, min(n, s + inj.ufs_drop)))
+        ufs = [
+            None if i in ufs_dropped else _ufs_msg(i, int(us[i])) for i in range(n)
+        ]  # the satellite's E2E counter follows the sample counter, as the central one's does
     if fd or secoc_key is not None:
-        return _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key)
+        out = _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key)
+        if ufs is None:
+            return out
+        # at its sample's time; before a CAN FD frame due at the same moment, so a frame fed
+        # at once (authenticated) finds its last sample's satellite value already there
+        sat = [Scheduled(i * period, m) for i, m in enumerate(ufs) if m is not None]
+        return sorted(sat + out, key=lambda s: s.due_s)
     for i in range(n):
         if i in dropped:
+            if ufs is not None and ufs[i] is not None:
+                out.append(Scheduled(i * period, ufs[i]))
             continue
         data = bytearray(encode_sample(i, alive[i], int(xs[i]), int(ys[i])))
         if i in crc_bad:
@@ -160,9 +184,21 @@ def sample_schedule(
                     can.Message(arbitration_id=ID_SAMPLE, data=bytes(data), is_extended_id=False),
                 )
             )
+        if ufs is not None and ufs[i] is not None:
+            # after the central frame of the same counter: the node holds that one until the
+            # next frame arrives, by which time the satellite's sample is there
+            out.append(Scheduled(i * period, ufs[i]))
     if delayed:
         out.sort(key=lambda s: s.due_s)
     return out
+
+
+def _ufs_msg(counter: int, u: int) -> can.Message:
+    return can.Message(
+        arbitration_id=ID_UFS_SAMPLE,
+        data=encode_ufs_sample(counter, counter, u),
+        is_extended_id=False,
+    )
 
 
 def _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key):

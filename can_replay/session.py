@@ -11,7 +11,7 @@ from pathlib import Path
 
 import can
 
-from firmware_model.runner import sample_for_module, stream_of, vehicle_signals
+from firmware_model.runner import sample_for_module, stream_of, upfront_of, vehicle_signals
 from sensing.analysis import summarise
 from sensing.calibration import Calibration
 from sensing.pulse import Pulse
@@ -20,8 +20,12 @@ from .bus import open_bus
 from .codec import (
     EVENT_TIME_ZERO,
     ID_DEPLOY,
+    ID_SAMPLE,
+    ID_SAMPLES_FD,
+    ID_SAMPLES_FD_AUTH,
     ID_STATUS,
     ID_TEST_EVENT,
+    ID_UFS_SAMPLE,
     ID_VEHICLE,
     decode_message,
     encode_message,
@@ -34,6 +38,13 @@ from .replayer import Replayer, ReplayStats, Scheduled, check_speed, sample_sche
 log = logging.getLogger(__name__)
 
 VEHICLE_PERIOD_S = 0.1
+
+
+def coded_vehicle_signals(pulse: Pulse, belted: bool, upfront: bool) -> dict:
+    """The pulse's vehicle signals with the module's variant coding: ``UpfrontFitted`` when the
+    replay carries a satellite (the node fits it from the first VEHICLE_STATE, which goes out
+    before the first sample)."""
+    return dict(vehicle_signals(pulse, belted), UpfrontFitted=int(upfront))
 
 
 def with_vehicle_frames(schedule: list[Scheduled], signals: dict, fs_hz: float) -> list[Scheduled]:
@@ -110,10 +121,13 @@ class DirectedLogger(can.Listener):
     def __init__(self, logger: can.Listener, schedule: list[Scheduled]) -> None:
         self.logger = logger
         self.sent = {_key(s.msg) for s in schedule}
+        self.own_logged = 0  # our frames written so far: the log is complete when all are
 
     def on_message_received(self, msg: can.Message) -> None:
         msg.is_rx = _key(msg) not in self.sent
         self.logger(msg)
+        if not msg.is_rx:
+            self.own_logged += 1
 
     def stop(self) -> None:
         self.logger.stop()
@@ -186,7 +200,8 @@ class RemoteWatcher(can.Listener):
 
 def checked_stream(pulse: Pulse, cal: Calibration, opts: ReplayOptions):
     """The module's sample stream and lead-in, once every option has been checked against it
-    (:raises ReplayOptionError:, ``InjectSpecError``): (sampled pulse, x, y, lead-in samples)."""
+    (:raises ReplayOptionError:, ``InjectSpecError``): (sampled pulse, x, y, lead-in samples);
+    the satellite's counts are ``upfront_of(sp)``."""
     opts.validate()
     sp = sample_for_module(pulse, cal)
     cx, cy = stream_of(sp)
@@ -200,12 +215,24 @@ def replay_pulse(
     pulse: Pulse, cal: Calibration, bus_config: dict, opts: ReplayOptions, belted: bool = False
 ) -> dict:
     sp, cx, cy, lead_n = checked_stream(pulse, cal, opts)
+    cu = upfront_of(sp)
     fs = sp.fs_hz
     fd = opts.fd or opts.secoc_key is not None  # authenticated frames are CAN FD frames
     schedule = sample_schedule(
-        cx, cy, fs, lead_n, opts.loops, opts.inject, sp.t0_index, fd=fd, secoc_key=opts.secoc_key
+        cx,
+        cy,
+        fs,
+        lead_n,
+        opts.loops,
+        opts.inject,
+        sp.t0_index,
+        fd=fd,
+        secoc_key=opts.secoc_key,
+        cu=cu,
     )
-    schedule = with_vehicle_frames(schedule, vehicle_signals(pulse, belted), fs)
+    schedule = with_vehicle_frames(
+        schedule, coded_vehicle_signals(pulse, belted, cu is not None), fs
+    )
     t0 = lead_n + sp.t0_index
     schedule = with_time_zero_marker(schedule, t0, fs)
     rttf = summarise(pulse)["rttf_ms"]
@@ -271,13 +298,18 @@ def play_into_module(
                     secoc_key=opts.secoc_key,
                 )
             )  # started here, stopped (idempotent) when the block ends
-        listeners = [watcher] + ([DirectedLogger(logger, schedule)] if logger else [])
+        directed = DirectedLogger(logger, schedule) if logger else None
+        listeners = [watcher] + ([directed] if directed else [])
         stack.enter_context(can.Notifier(rep_bus, listeners, timeout=0.05))
+        n_samples = stream_samples(schedule)
         if node is not None:
             stack.enter_context(can.Notifier(node_bus, [node], timeout=0.05))
             flow = lambda: node.processed  # noqa: E731
         else:
-            flow = lambda: remote_processed(watcher)  # noqa: E731
+            # the remote module says how many samples it stepped; the schedule counts frames
+            # (satellite, CAN FD and vehicle frames too): scale one to the other
+            per = len(schedule) / max(1, n_samples)
+            flow = lambda: int(remote_processed(watcher) * per)  # noqa: E731
         rep = Replayer(rep_bus, speed=opts.speed, realtime=opts.realtime, flow=flow)
         time.sleep(0.05)  # let the notifier threads reach their blocking recv
         stats = rep.play(schedule)
@@ -288,9 +320,15 @@ def play_into_module(
             while node.processed < stats.frames_sent and time.time() < deadline:
                 time.sleep(0.001)
         else:
-            while remote_processed(watcher) < len(schedule) - 25 and time.time() < deadline:
+            while remote_processed(watcher) < n_samples - 25 and time.time() < deadline:
                 time.sleep(0.01)
             time.sleep(0.05)
+        if directed is not None:
+            # a slow writer (MF4) lags behind the bus: stopping its notifier now would leave
+            # the frames still queued on the bus out of the log
+            log_deadline = time.time() + opts.settle_s + 0.001 * stats.frames_sent
+            while directed.own_logged < stats.frames_sent and time.time() < log_deadline:
+                time.sleep(0.005)
     if node is not None and node.recorder is not None:
         node.recorder.flush()
     if node is not None:
@@ -336,11 +374,33 @@ def can_summary(bus_config: dict, opts: ReplayOptions, fd: bool, stats, can_out:
         "stalls": stats.stalls_summary(),
         "decision_latency_us": (can_out.get("decision_latency_us") or {}),
         "deploy_latency_us": can_out.get("deploy_latency_us"),
+        "ufs_frames_received": can_out.get("ufs_frames"),
+        "ufs_missing": can_out.get("ufs_missing"),
         "wall_s": round(stats.wall_s, 4),
         "inject": opts.inject.text if opts.inject else "",
         "node": {k: v for k, v in can_out.items() if k not in ("decision_latency_us",)},
         "log": opts.log_path,
     }
+
+
+def stream_samples(schedule: list[Scheduled]) -> int:
+    """Central samples the schedule carries (classic frames 1, CAN FD frames NSamples)."""
+    n = 0
+    for s in schedule:
+        m = s.msg
+        if m.is_extended_id:
+            continue
+        if m.arbitration_id == ID_SAMPLE:
+            n += 1
+        elif m.arbitration_id in (ID_SAMPLES_FD, ID_SAMPLES_FD_AUTH) and len(m.data) > 5:
+            n += m.data[5]
+    return n
+
+
+def ufs_frames(schedule: list[Scheduled]) -> int:
+    return sum(
+        1 for s in schedule if s.msg.arbitration_id == ID_UFS_SAMPLE and not s.msg.is_extended_id
+    )
 
 
 def remote_processed(w: RemoteWatcher) -> int:

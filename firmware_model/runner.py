@@ -143,8 +143,10 @@ def record_pulse(
 
     sp = sample_for_module(pulse, cal)
     cx, cy = stream_of(sp)
+    cu = upfront_of(sp)
     ic = to_int_calibration(cal, belted)
-    eng = engine or ReferenceEngine(ic)
+    eng = engine or ReferenceEngine(ic, upfront=cu is not None)
+    us = cu if cu is not None else np.zeros(len(cx), dtype=np.int64)
     rec = recorder or Recorder(store, cal, r160=r160, precrash=precrash)
     rec.vehicle_frame(eng.k, vehicle_signals(pulse, belted))
     if lead_in_s is None:
@@ -153,15 +155,15 @@ def record_pulse(
     y0 = 0 if cy is None else int(cy[0])
     t0 = eng.k + lead + sp.t0_index
     for _ in range(lead):
-        eng.step(int(cx[0]), y0, True)
+        eng.step(int(cx[0]), y0, True, int(us[0]), True)
         rec.sample(eng)
     ys = cy if cy is not None else np.zeros(len(cx), dtype=np.int64)
-    for x, y in zip(cx.tolist(), ys.tolist(), strict=True):
-        eng.step(x, y, True)
+    for x, y, u in zip(cx.tolist(), ys.tolist(), us.tolist(), strict=True):
+        eng.step(x, y, True, u, True)
         rec.sample(eng)
     for _ in range(
         int(EDR_TAIL_S * ic.fs_hz)
     ):  # the module keeps sampling after the pulse data end
-        eng.step(int(cx[-1]), int(ys[-1]), True)
+        eng.step(int(cx[-1]), int(ys[-1]), True, int(us[-1]), True)
         rec.sample(eng)
     return rec, eng, t0

@@ -22,7 +22,7 @@ from can_replay.codec import ID_DEPLOY, ID_SAMPLE, ID_TEST_EVENT, dbc_path
 from can_replay.errors import ReplayOptionError
 from can_replay.logreplay import read_log, replay_log
 from can_replay.session import ReplayOptions, replay_pulse
-from firmware_model.runner import sample_for_module, stream_of
+from firmware_model.runner import run_pulse, sample_for_module, stream_of
 from sensing.calibration import load_calibration
 from sensing.library import library_pulse
 
@@ -46,6 +46,14 @@ def _bus(name: str) -> dict:
 
 
 @pytest.fixture(scope="module")
+def acu_run_ttf(cal, crash):
+    """``acu run``'s fire time of the crash (central + upfront: the library pulse has a
+    satellite channel, and the replay carries it)."""
+    res = run_pulse(crash, cal).result
+    return res.ms_from_t0(res.fire_index)
+
+
+@pytest.fixture(scope="module")
 def logs(tmp_path_factory, cal, crash):
     """Each format written once by a paced replay: (path, the replay's result)."""
     out = {}
@@ -58,14 +66,17 @@ def logs(tmp_path_factory, cal, crash):
 
 
 @pytest.mark.parametrize("suffix", FORMATS)
-def test_round_trip_same_decision_and_fire_time(logs, cal, suffix):
+def test_round_trip_same_decision_and_fire_time(logs, cal, suffix, acu_run_ttf):
     path, original = logs[suffix]
-    assert original["deployed"] and original["ttf_ms"] == 14.0
+    assert original["deployed"] and original["ttf_ms"] == acu_run_ttf
+    assert original["upfront"] == "healthy"
     for realtime in (False, True):
         back = replay_log(path, _bus(f"back{suffix[1:]}{realtime}"), cal, realtime=realtime)
         assert back["deployed"] == original["deployed"]
         assert back["ttf_ms"] == original["ttf_ms"]
         assert back["stages"] == original["stages"]
+        assert back["paths"] == original["paths"]
+        assert back["upfront"] == "healthy"
         assert back["time_reference"] == "time zero (TEST_EVENT frame)"
         assert back["can"]["frames_lost"] == 0
     # the RTTF from the log's samples (the ADC stream, not the float pulse): within a sample
@@ -130,16 +141,17 @@ def test_log_without_time_zero_frame_is_timed_from_its_first_sample(tmp_path, lo
     assert back["ttf_ms"] == pytest.approx(original["ttf_ms"] + pre_ms)
 
 
-def test_cli_replays_a_log_and_prints_its_timing(logs, capsys):
+def test_cli_replays_a_log_and_prints_its_timing(logs, capsys, acu_run_ttf):
     path, _ = logs[".asc"]
     assert main(["replay", str(path), "-c", "cli-asc"]) == 0
     out = capsys.readouterr().out
-    assert "DEPLOY; first stage 14.0 ms" in out and "time zero (TEST_EVENT frame)" in out
+    assert f"DEPLOY; first stage {acu_run_ttf:.1f} ms" in out
+    assert "time zero (TEST_EVENT frame)" in out and "sensing: central + upfront" in out
     assert main(["replay", str(path), "-c", "cli-asc2", "--ignore-timestamps", "--json"]) == 0
     import json
 
     res = json.loads(capsys.readouterr().out)
-    assert res["can"]["mode"] == "fast" and res["ttf_ms"] == 14.0
+    assert res["can"]["mode"] == "fast" and res["ttf_ms"] == acu_run_ttf
     assert set(res["can"]["lateness_us"]) >= {"p50", "p99", "max"}
 
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from acu.matrix.spec import MatrixSpecError, spec_from_dict
 from can_replay import codec
 from can_replay.errors import FrameError
-from firmware_model.edr.record import RECORD_SIZE
+from firmware_model.edr.record import MAGIC, RECORD_SIZE
 from firmware_model.edr.storage import IMAGE_SIZE, EdrStore
 from firmware_model.errors import EdrStorageError
 from sensing.calibration import Calibration, calibration_from_dict, loads_calibration
@@ -181,7 +181,7 @@ def test_fuzz_edr_image_parser(tmp_path, blob, offset, fix_crc):
     image = bytearray(b"\xff" * IMAGE_SIZE)
     if fix_crc:  # a CRC-valid but arbitrary record: the parser must still cope
         b = bytearray(blob)
-        b[:6] = b"EDRv1\0"
+        b[:6] = MAGIC
         struct.pack_into("<I", b, RECORD_SIZE - 4, zlib.crc32(bytes(b[: RECORD_SIZE - 4])))
         blob = bytes(b)
     image[offset : offset + RECORD_SIZE] = blob

@@ -290,9 +290,12 @@ def _key(tmp_path):
     return k, load_key(k)
 
 
-def test_f03_secoc_rejects_spoofed_forged_and_replayed_frames(cal, tmp_path, ref):
+def test_f03_secoc_rejects_spoofed_forged_and_replayed_frames(cal, tmp_path):
     _, key = _key(tmp_path)
+    # no VEHICLE_STATE frames: no coding, no satellite frames, central-only
     s = stream("frontal-30mph", cal, vehicle=False, secoc_key=key)
+    p = library_pulse("frontal-30mph")
+    central = run_pulse(p.with_accel(p.accel_g[:1], channel_names=("x",)), cal).result
     node, bus = _node(cal, secoc_key=key)
     spoof = sample_msg(5, 20000 // 8)  # plain frames: not taken with a key
     forged_key = os.urandom(16)
@@ -304,7 +307,7 @@ def test_f03_secoc_rejects_spoofed_forged_and_replayed_frames(cal, tmp_path, ref
     )
     feed(node, [spoof, forged] + s.msgs + s.msgs[:5])  # and a replay of the first five
     res = node.result(s.t0)
-    assert res.fire_index == ref["frontal-30mph"].fire_index
+    assert res.fire_index == central.fire_index and res.upfront == "not fitted"
     assert node.counts["unauthenticated"] == 1 and node.counts["mac_errors"] == 1
     assert node.counts["freshness_errors"] == 5
 

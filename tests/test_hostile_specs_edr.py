@@ -24,7 +24,7 @@ from acu.cli import main
 from acu.edr_report import exit_status, html_report, image_report, text_report
 from acu.matrix.spec import PARAM_RANGES, MatrixSpecError, spec_from_dict
 from firmware_model.edr import EdrStore
-from firmware_model.edr.record import RECORD_SIZE
+from firmware_model.edr.record import MAGIC, RECORD_SIZE
 from firmware_model.edr.storage import HEADER_SIZE, IMAGE_SIZE, SLOT_STATES
 from firmware_model.errors import EdrStorageError
 from firmware_model.runner import record_pulse
@@ -256,12 +256,12 @@ def test_f14_unknown_version_magic_is_unsupported_version(images, tmp_path, caps
 
     b = bytearray(images["one"])
     o = _copy_offset(0, 1)
-    b[o : o + 6] = b"EDRv2\0"  # a record of a newer format, with its own valid CRC
+    b[o : o + 6] = b"EDRv9\0"  # a record of a newer format, with its own valid CRC
     b[o + RECORD_SIZE - 4 : o + RECORD_SIZE] = zlib.crc32(
         bytes(b[o : o + RECORD_SIZE - 4])
     ).to_bytes(4, "little")
     code, text, _ = _show(tmp_path, capsys, bytes(b))
-    assert code == 1 and "unsupported version" in text and "EDRv2" in text
+    assert code == 1 and "unsupported version" in text and "EDRv9" in text
     # both copies of the newer format: nothing readable in the slot
     o0 = _copy_offset(0, 0)
     b[o0 : o0 + RECORD_SIZE] = b[o : o + RECORD_SIZE]
@@ -277,13 +277,13 @@ def test_f14_unknown_image_version_is_unsupported(images, tmp_path, capsys):
         o = c * HEADER_SIZE
         if b[o : o + HEADER_SIZE] == b"\xff" * HEADER_SIZE:
             continue
-        b[o : o + 8] = b"ACUEDR2\0"
+        b[o : o + 8] = b"ACUEDR9\0"
         b[o + 22 : o + 26] = zlib.crc32(bytes(b[o : o + 22])).to_bytes(4, "little")
     for s in range(3):  # records of that format too
         for c in range(2):
             o = _copy_offset(s, c)
-            if b[o : o + 6] == b"EDRv1\0":
-                b[o : o + 6] = b"EDRv2\0"
+            if b[o : o + 6] == MAGIC:
+                b[o : o + 6] = b"EDRv9\0"
                 b[o + RECORD_SIZE - 4 : o + RECORD_SIZE] = zlib.crc32(
                     bytes(b[o : o + RECORD_SIZE - 4])
                 ).to_bytes(4, "little")

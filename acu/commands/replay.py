@@ -188,10 +188,23 @@ def run(args) -> int:
                 f"  host stalls over 1 ms: {stalls['count']}, longest "
                 f"{stalls['longest_us'] / 1000:.1f} ms (the schedule resumed on time after each)"
             )
+    if out.get("sensing"):  # an in-process node's result (a remote one reports no sensing)
+        print(f"  sensing: {out['sensing']}")
+    if c.get("ufs_missing"):
+        print(
+            f"  upfront satellite: {c.get('ufs_frames_received')} frame(s) received, "
+            f"{c['ufs_missing']} sample(s) without a usable satellite value"
+        )
     if out.get("time_reference"):
         print(f"  times from the log's {out['time_reference']}")
     for fl in out.get("faults", []):
-        print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms: never fired on")
+        if fl["channel"] == "u":
+            print(
+                f"  FAULT u (upfront satellite): {fl['fault']} at {f(fl['t_ms'])} ms "
+                "(the UFS path never fired on it: central-only from there)"
+            )
+        else:
+            print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms: never fired on")
     if c.get("log"):
         print(f"  bus log written to {c['log']}")
     return 0

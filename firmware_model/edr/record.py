@@ -4,6 +4,12 @@ Integers only, little endian. Units: delta-V in 0.1 km/h (Part 563 asks 1 km/h r
 times in module samples (0.5 ms at 2 kHz) from the EDR's time zero, speed 0.01 km/h,
 accelerator 0.5 %, R160 acceleration 1 g. ``NOT_RECORDED`` marks a value past the end of the
 recording (end of event + 30 ms) or a stage that did not fire.
+
+Format 2 (``EDRv2``) adds the sensing at the end of the body: the upfront satellite's status
+during the event (``UPFRONT_STATES``: not fitted, healthy, faulted), its fault (the fault
+table's code, ``firmware_model.paths.registry``) and the time the UFS path's condition was first
+met (samples from the EDR time zero, ``NO_TIME`` if not). Format 1 records are "unsupported
+version" to this reader, as any other format.
 """
 
 from __future__ import annotations
@@ -12,12 +18,16 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 
+from ..errors import FirmwareLayoutError
+from ..paths.registry import fault_name
+
 DV_POINTS = 26  # 0, 10, ... 250 ms
 PRECRASH_MAX = 201  # 20 s at 10 Hz (the 2024 amendment); 11 used for 5 s at 2 Hz
 R160_POINTS = 126  # 0 .. 250 ms at 500 Hz
 NOT_RECORDED = -32768
 NO_TIME = 0xFFFF
-MAGIC = b"EDRv1\0"
+MAGIC = b"EDRv2\0"
+UPFRONT_STATES = ("not fitted", "healthy", "faulted")  # stored as the index
 
 FLAG_LOCKED, FLAG_DEPLOYMENT, FLAG_COMPLETE, FLAG_MEMORY_FULL, FLAG_MULTI, FLAG_R160 = (
     1,
@@ -39,7 +49,17 @@ _MISC = struct.Struct(
     "<HHBBBBH"
 )  # ignition at crash, precrash period ms, belt drv, belt pass, lamp, r160 n, fs
 _R160 = struct.Struct(f"<{R160_POINTS}b")
-BODY_SIZE = _HEAD.size + _DV.size + _MAX.size + _STAGES.size + _PRE.size + _MISC.size + _R160.size
+_SENSING = struct.Struct("<BBH")  # upfront status, upfront fault code, UFS path time (samples)
+BODY_SIZE = (
+    _HEAD.size
+    + _DV.size
+    + _MAX.size
+    + _STAGES.size
+    + _PRE.size
+    + _MISC.size
+    + _R160.size
+    + _SENSING.size
+)
 RECORD_SIZE = BODY_SIZE + 4  # + CRC-32
 
 
@@ -71,9 +91,32 @@ class EventRecord:
     warning_lamp: int = 0
     r160_accel_g: list[int] = field(default_factory=list)
     fs_hz: int = 2000
+    upfront: int = 0  # index into UPFRONT_STATES
+    upfront_fault: int = 0  # the fault table's code of the satellite's fault (0: none)
+    t_ufs: int = NO_TIME  # the UFS path's condition first met, samples from time zero
 
     def has(self, flag: int) -> bool:
         return bool(self.flags & flag)
+
+    @property
+    def upfront_status(self) -> str:
+        """ "not fitted", "healthy" or "faulted: <fault>" (as ``acu edr show`` prints it)."""
+        if not 0 <= self.upfront < len(UPFRONT_STATES):
+            return f"unknown ({self.upfront})"
+        state = UPFRONT_STATES[self.upfront]
+        if state != "faulted":
+            return state
+        try:
+            return f"faulted: {fault_name(self.upfront_fault)}"
+        except FirmwareLayoutError:
+            return f"faulted: fault code {self.upfront_fault}"
+
+    @property
+    def sensing(self) -> str:
+        """What decided, as ``FirmwareResult.sensing`` says it."""
+        if self.upfront == UPFRONT_STATES.index("healthy"):
+            return "central + upfront"
+        return f"central-only (upfront {self.upfront_status})"
 
     def pack(self) -> bytes:
         """The stored bytes. :raises ValueError: a field outside its stored range (a bug in
@@ -127,6 +170,7 @@ class EventRecord:
                     self.fs_hz,
                 ),
                 _R160.pack(*r),
+                _SENSING.pack(self.upfront, self.upfront_fault, self.t_ufs),
             ]
         )
         return body + struct.pack("<I", zlib.crc32(body))
@@ -157,6 +201,8 @@ def unpack(blob: bytes) -> EventRecord:
     ign, period, bd, bp, lamp, rn, fs = _MISC.unpack_from(blob, off)
     off += _MISC.size
     r = _R160.unpack_from(blob, off)
+    off += _R160.size
+    upfront, upfront_fault, t_ufs = _SENSING.unpack_from(blob, off)
     n = min(n, PRECRASH_MAX)
     return EventRecord(
         event_number=ev,
@@ -185,4 +231,7 @@ def unpack(blob: bytes) -> EventRecord:
         warning_lamp=lamp,
         r160_accel_g=list(r[: min(rn, R160_POINTS)]),
         fs_hz=fs,
+        upfront=upfront,
+        upfront_fault=upfront_fault,
+        t_ufs=t_ufs,
     )

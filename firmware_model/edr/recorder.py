@@ -15,7 +15,10 @@
 * pre-crash: vehicle speed, accelerator, service brake every 500 ms from -5.0 to 0 s (11
   points) or, ``precrash="2024"``, every 100 ms over 20 s (201 points); belt status and warning
   lamp at -1.0 s; ignition cycles at the crash (and at download, added by the reader);
-* UN R160 option: longitudinal acceleration at 500 Hz over 0-250 ms, +/-50 g, 1 g resolution.
+* UN R160 option: longitudinal acceleration at 500 Hz over 0-250 ms, +/-50 g, 1 g resolution;
+* sensing: the upfront satellite's status during the event (not fitted, healthy, or faulted with
+  its fault: a fault latched at any sample of the capture makes it faulted) and the time the
+  UFS path's condition was first met, from time zero, beside the stage times.
 
 Capture rules (``choose_slot``): three slots; a deployment event is locked and never overwritten;
 at most two non-deployment events are kept, a newer one overwriting the oldest unlocked record;
@@ -32,9 +35,10 @@ from math import isqrt
 
 from sensing.calibration import Calibration
 
+from ..engine import upfront_status
 from ..fixedpoint import c_div, sat32
 from ..intcal import to_int_calibration
-from ..paths.registry import fault_status_bit
+from ..paths.registry import fault_code, fault_status_bit
 from .record import (
     DV_POINTS,
     FLAG_COMPLETE,
@@ -45,6 +49,7 @@ from .record import (
     FLAG_R160,
     NO_TIME,
     R160_POINTS,
+    UPFRONT_STATES,
     EventRecord,
 )
 from .storage import SLOTS, EdrStore
@@ -137,7 +142,9 @@ class Recorder:
         self.k = k
         if k % self.pre_period == 0:
             v = self.vehicle
-            lamp = int(bool(eng.fe_x.fault or eng.fe_y.fault))
+            lamp = int(
+                bool(eng.fe_x.fault or eng.fe_y.fault or (eng.upfront_fitted and eng.fe_u.fault))
+            )
             self.ring.append(
                 (
                     int(round(v["VehicleSpeed"] * 100)),
@@ -162,6 +169,12 @@ class Recorder:
         if faults != cap["fault_src"]:  # the diagnostic codes active during the event
             cap["fault_src"] = faults
             cap["faults"] |= fault_bits(*faults)
+        rec = cap["rec"]
+        u_fault = eng.fe_u.fault if eng.upfront_fitted else None
+        if u_fault is not None and rec.upfront_fault == 0:  # latched: the first one stays
+            rec.upfront_fault = fault_code(u_fault)
+        state = UPFRONT_STATES.index(upfront_status(eng.upfront_fitted, u_fault))
+        rec.upfront = max(rec.upfront, state)  # faulted once during the event: faulted
         cap["dv"] = sat32(cap["dv"] + eng.last_a)
         cap["dv_y"] = sat32(cap["dv_y"] + eng.last_a_y)
         hist = cap["hist"]
@@ -171,7 +184,6 @@ class Recorder:
             dy = cap["dv_y"] - hist[0][1]
             if isqrt(dx * dx + dy * dy) <= self.end_acc:
                 cap["end"] = j
-        rec = cap["rec"]
         if j % self.n10 == 0 and j // self.n10 < DV_POINTS:
             i = j // self.n10
             if cap["end"] is None or j <= cap["end"] + self.n30:
@@ -190,6 +202,7 @@ class Recorder:
             ("t_first", eng.fired_k),
             ("t_second", eng.second_k),
             ("t_pretensioner", eng.pret_k),
+            ("t_ufs", self._ufs_k(eng)),
         ):
             if idx >= cap["t0"] and getattr(rec, attr) == NO_TIME:
                 setattr(rec, attr, idx - cap["t0"])
@@ -203,6 +216,14 @@ class Recorder:
             if cap["triggered"]:
                 self._commit(cap, deployed, complete=True)
             self.cap = None
+
+    @staticmethod
+    def _ufs_k(eng) -> int:
+        """The sample at which the UFS path's condition was first met (-1: not, or no path)."""
+        for e, k in zip(eng.entries, eng.path_k, strict=True):
+            if e.name == "ufs":
+                return k
+        return -1
 
     # ---- event life ------------------------------------------------------------------------------
     def _start(self, k: int, eng) -> dict:

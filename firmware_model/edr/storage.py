@@ -44,7 +44,7 @@ from .record import (
 SLOTS = 3
 HEADER_SIZE = 64
 _HDR = struct.Struct("<8sHIII")  # magic, slots, seq, events_seen, events_not_recorded_full
-HDR_MAGIC = b"ACUEDR1\0"
+HDR_MAGIC = b"ACUEDR2\0"  # 2: the records are format 2 (``record.MAGIC``), a size of their own
 IMAGE_SIZE = 2 * HEADER_SIZE + SLOTS * 2 * RECORD_SIZE
 
 
@@ -133,8 +133,8 @@ def _record_copy(blob: bytes) -> tuple[CopyState, EventRecord | None]:
     magic = blob[: len(MAGIC)]
     if magic != MAGIC:
         if magic[:4] == MAGIC[:4]:
-            # another version's magic; but if our magic makes the CRC good, it is a v1 record with
-            # a flipped version byte, i.e. corrupt, not a newer format
+            # another version's magic; but if our magic makes the CRC good, it is one of our
+            # records with a flipped version byte, i.e. corrupt, not another format
             fixed = MAGIC + blob[len(MAGIC) :]
             ver = magic.rstrip(b"\0").decode("ascii", "replace")
             if crc_ok(fixed):

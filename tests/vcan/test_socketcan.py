@@ -248,3 +248,20 @@ def test_bus_log_round_trip_on_socketcan(cal, tmp_path):
     back = replay_log(log, BUS, cal)
     assert back["ttf_ms"] == out["ttf_ms"] == 14.0
     assert back["time_reference"] == "time zero (TEST_EVENT frame)"
+
+
+def test_in_process_node_on_socketcan_with_the_upfront_satellite(cal):
+    """tests/test_upfront_can.py's virtual-bus replay on vcan0: the UFS frames beside the
+    central ones, the same decision, stage and path times as ``acu run``, with and without
+    the satellite."""
+    p = library_pulse("frontal-35mph")
+    for pulse in (p, p.with_accel(p.accel_g[:1], channel_names=("x",))):
+        out = replay_pulse(pulse, cal, BUS, ReplayOptions(realtime=False))
+        ref = run_pulse(pulse, cal, engine="reference").result.to_json("x", None, "reference")
+        assert (out["ttf_ms"], out["stages"], out["paths"]) == (
+            ref["ttf_ms"],
+            ref["stages"],
+            ref["paths"],
+        )
+        assert out["upfront"] == ref["upfront"] and out["can"]["frames_lost"] == 0
+        assert out["can"]["ufs_missing"] in (0, None)
