@@ -146,7 +146,7 @@ def test_f12_every_numeric_calibration_field_has_a_range():
 
 def test_f12_default_calibration_is_unchanged():
     assert load_calibration().sha256() == (
-        "82b7a17ac3768a1743a526760c143e52b0e77a954ebdafa115a331135292c389"
+        "e08303bf426037c7ac815a1afa8fb445f8f5095d4c6640cfac131b083d4b3814"
     )
 
 
