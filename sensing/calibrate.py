@@ -446,7 +446,13 @@ SEARCH_BOUNDS = {
 # threshold: high where only abuse lives, lower as the event proves itself); an unconstrained
 # search cut single-breakpoint notches into it, which made the decision fragile in the sweep.
 # windows move in whole module samples (0.5 ms at 2 kHz)
-_SAMPLE_QUANTISED = {"ufs.window_ms", "mwa.window_ms", "few.window_ms", "sts.plateau_ms", "sts.window_ms"}
+_SAMPLE_QUANTISED = {
+    "ufs.window_ms",
+    "mwa.window_ms",
+    "few.window_ms",
+    "sts.plateau_ms",
+    "sts.window_ms",
+}
 
 
 def _path_of(threshold: str) -> str | None:
@@ -833,6 +839,9 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(f"unbelted: {_fmt(score(cal, cases))}")
     print(f"belted:   {_fmt(score(cal, belted_cases, True))}")
+    if not args.evaluate:  # before LOFO: a long LOFO run that dies must not lose the search
+        cal.save(args.out)
+        print(f"written {args.out}")
     lofo = None
     if args.lofo:
         t1 = time.perf_counter()
@@ -841,9 +850,6 @@ def main(argv: list[str] | None = None) -> int:
             f"LOFO: {len(lofo)} families, {LOFO_ROUNDS} rounds, {LOFO_RESTARTS} restarts: "
             f"{time.perf_counter() - t1:.0f} s."
         )
-    if not args.evaluate:
-        cal.save(args.out)
-        print(f"written {args.out}")
     if args.report:
         Path(args.report).write_text(margin_report(cal, cases, belted_cases, lofo, notes))
         print(f"written {args.report}")
