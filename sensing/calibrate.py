@@ -321,7 +321,22 @@ def library_cases(
         cases += multimass_cases(cal, corners, belted)
     if with_nhtsa:
         cases += nhtsa_cases(cal, corners=corners, belted=belted)
-    return cases
+    return cases + central_only_cases(cases)
+
+
+def central_only_cases(cases: list[Case]) -> list[Case]:
+    """The central-only fallback (issue 15): every nominal must-fire case with a satellite,
+    again without it (``<name>@central``), required to fire by its RTTF (no margin). The
+    must-not-fire cases need no such copy: the UFS path only adds fires, so a case that does
+    not fire with the satellite does not fire without it."""
+    out = []
+    for c in cases:
+        if c.expected == "must-fire" and not c.corner and c.sampled.upfront is not None:
+            sp = replace(c.sampled, upfront=None)
+            out.append(
+                Case(f"{c.name}@central", c.expected, sp, c.rttf_ms, c.family, 0.0, False, c.name)
+            )
+    return out
 
 
 def closeness(d: Decision, th: Thresholds, cal: Calibration) -> float:
@@ -347,6 +362,9 @@ def closeness(d: Decision, th: Thresholds, cal: Calibration) -> float:
     if cal.few.enabled:
         gate = np.clip(dvk / max(th.few_min_dv_kmh, 1e-6), 0, 1)
         ratios.append(np.max(t["prd_kw_per_kg_s"][ok] * gate) / th.few_prd_kw_per_kg_s)
+    if cal.ufs.enabled and np.isfinite(t["ufs_dv_kmh"][ok]).any():
+        gate = np.clip(dvk / max(th.ufs_min_dv_kmh, 1e-6), 0, 1)
+        ratios.append(np.nanmax(t["ufs_dv_kmh"][ok] * gate) / th.ufs_dv_kmh)
     if cal.sts.enabled:
         r_stiff = t["sts_short_g"][ok] / th.sts_stiff_g
         r_pl = t["sts_plateau_g"][ok] / th.sts_plateau_g if th.sts_plateau_g > 0 else np.inf
@@ -378,15 +396,21 @@ def margins(
     return out
 
 
-Score = tuple[int, int, float, float, float]
+Score = tuple[int, int, int, int, float, float, float]
 
 
-def score_margins(ms: np.ndarray, corner: np.ndarray) -> Score:
-    """(-nominal shortfalls, -corner shortfalls, total shortfall, smallest, mean margin):
-    compared as a tuple, so no corner is ever bought with a nominal case."""
+def score_margins(ms: np.ndarray, corner: np.ndarray, hard: np.ndarray | None = None) -> Score:
+    """(-nominal hard failures, -corner hard failures, -nominal shortfalls, -corner shortfalls,
+    total shortfall, smallest, mean margin), compared as a tuple: a hard failure (a must-not-fire
+    case that fires, a must-fire case late or missed) is never bought with margins (a first
+    search that counted them alike made rough-road and pothole fire to gain thin margins), and
+    no corner is bought with a nominal case."""
     ms = np.asarray(ms, dtype=float)
     corner = np.asarray(corner, dtype=bool)
+    hard = np.zeros(ms.size, bool) if hard is None else np.asarray(hard, dtype=bool)
     return (
+        -int(np.sum(hard & ~corner)),
+        -int(np.sum(hard & corner)),
         -int(np.sum((ms < 0) & ~corner)),
         -int(np.sum((ms < 0) & corner)),
         float(np.sum(np.minimum(ms, 0.0))),
@@ -395,10 +419,23 @@ def score_margins(ms: np.ndarray, corner: np.ndarray) -> Score:
     )
 
 
+def hard_failure(c: Case, d: Decision) -> bool:
+    """A verdict failure, margins aside: fired when it must not, or late / missed."""
+    if c.expected == "must-not-fire":
+        return d.deployed
+    if c.expected == "must-fire":
+        return not d.deployed or (c.rttf_ms is not None and d.ttf_ms > c.rttf_ms)
+    return False
+
+
 def score(cal: Calibration, cases: list[Case], belted: bool = False) -> Score:
     """The search's objective on ``cases`` (see ``score_margins``)."""
     res = margins(cal, cases, belted)
-    return score_margins(np.array([m for _, m, _ in res]), np.array([c.corner for c in cases]))
+    return score_margins(
+        np.array([m for _, m, _ in res]),
+        np.array([c.corner for c in cases]),
+        np.array([hard_failure(c, d) for c, (_, _, d) in zip(cases, res, strict=True)]),
+    )
 
 
 def with_belted(cal: Calibration) -> Calibration:
@@ -525,7 +562,8 @@ def _descend(best: Calibration, best_score, cases, max_rounds: int, belt: str = 
 
 def _fmt(s: Score) -> str:
     return (
-        f"short {-s[0]} nominal, {-s[1]} corner, total {s[2]:.3f}, min {s[3]:.3f}, mean {s[4]:.3f}"
+        f"failed {-s[0]} nominal, {-s[1]} corner; short {-s[2]} nominal, {-s[3]} corner, "
+        f"total {s[4]:.3f}, min {s[5]:.3f}, mean {s[6]:.3f}"
     )
 
 

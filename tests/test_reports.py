@@ -59,7 +59,7 @@ belt = "belted"
 name = "f30-tight"
 pulse = "frontal-30mph"
 expected = "must-fire"
-required_ms = 12.0
+required_ms = 5.0
 [[case]]
 name = "gone"
 file = "no/such/file.csv"
@@ -106,7 +106,7 @@ def parse(page: str) -> Tables:
 def out(tmp_path_factory):
     d = tmp_path_factory.mktemp("reports")
     (d / "s.toml").write_text(SPEC)
-    # f30-tight is late against its 12 ms: one failed verdict, exit status 1
+    # f30-tight is late against its 5 ms: one failed verdict, exit status 1
     assert main(["matrix", str(d / "s.toml"), "--out", str(d / "o")]) == 1
     return d
 
@@ -148,8 +148,8 @@ def test_new_columns_match_the_run_results(data, name, mph, belt):
     assert row["closeness"] is None and row["trace_agrees"]  # it fired: no "how close"
 
 
-def test_frontal_30mph_is_decided_by_the_soft_then_stiff_path_first(data):
-    assert _row(data, "f30")["first_path"] == "sts"
+def test_frontal_30mph_is_decided_by_the_upfront_satellite_first(data):
+    assert _row(data, "f30")["first_path"] == "ufs"  # the satellite decides a rigid frontal
 
 
 def test_html_row_shows_the_columns(data, page):
@@ -161,13 +161,13 @@ def test_html_row_shows_the_columns(data, page):
     r = _result(data, "f30")
     assert cells["speed km/h"] == f"{r['speed_kmh']:.1f}"
     assert cells["mph"] == f"{r['speed_kmh'] / 1.609344:.1f}"
-    assert cells["belt"] == "unbelted" and cells["first path"] == "sts"
+    assert cells["belt"] == "unbelted" and cells["first path"] == _row(data, "f30")["first_path"]
     assert cells["TTF ms"] == f"{r['ttf_ms']:.1f}"
     assert cells["TTF from wake-up ms"] == f"{r['ttf_wakeup_ms']:.1f}"
     assert cells["RTTF ms"] == f"{r['rttf_ms']:.1f}"
     assert cells["margin ms"] == f"{r['margin_ms']:.1f}"
     tight = dict(zip(head, next(t for t in table[1:] if t[1] == "f30-tight"), strict=True))
-    assert tight["required ms"] == "12.0 (matrix)" and tight["verdict"] == "late"
+    assert tight["required ms"] == "5.0 (matrix)" and tight["verdict"] == "late"
 
 
 def test_must_not_fire_closeness_is_the_firmware_ratio(data, page):
@@ -393,7 +393,7 @@ def test_junit_from_the_matrix_run(out, data):
     cases = {c.name: c for c in suite}
     (failure,) = cases["f30-tight"].result
     assert isinstance(failure, junitparser.Failure) and failure.type == "late"
-    assert "late" in failure.message and "required 12.0 ms" in failure.message
+    assert "late" in failure.message and "required 5.0 ms" in failure.message
     (skip,) = cases["gone"].result
     assert isinstance(skip, junitparser.Skipped) and "not found" in skip.message
     assert cases["f30"].is_passed and "TTF" in cases["f30"].system_out
@@ -517,7 +517,7 @@ def test_audit_writes_html(small_spec, tmp_path):
     t = _self_contained(page, a["meta"])
     assert sum(x.startswith("data:") for x in t.links) == 1
     rows = {r[0]: r for r in t.tables[0][1:]}
-    assert set(rows) == {"f30"} and rows["f30"][9] == "sts"  # f8 did not deploy
+    assert set(rows) == {"f30"} and rows["f30"][9] == "ufs"  # f8 did not deploy
 
 
 def test_sweep_writes_html(small_spec, tmp_path):

@@ -63,12 +63,18 @@ def _error_line(*argv: str) -> tuple[bool, str]:
 
 
 def _decisions(bus: CollectBus) -> list[int]:
-    """The DecisionSample of each deploy frame the module sent."""
-    return [d["DecisionSample"] for d in bus.deploys()]
+    """The DecisionSample of each first-stage deploy frame the module sent (a later frame that
+    adds the second stage is the same deployment)."""
+    return [d["DecisionSample"] for d in bus.deploys() if not d.get("Stage2")]
 
 
-def _clean_fire(name: str) -> int | None:
-    return run_pulse(library_pulse(name), CAL).result.fire_index
+def _clean_fire(name: str, central_only: bool = False) -> int | None:
+    """The clean run's first-stage sample; ``central_only``: a stream without the variant
+    coding (no vehicle frames), which the module decides without its upfront satellite."""
+    p = library_pulse(name)
+    if central_only:
+        p = p.with_accel(p.accel_g[:1], channel_names=("x",))
+    return run_pulse(p, CAL).result.fire_index
 
 
 # ---- the module on the bus -------------------------------------------------------------------
@@ -178,7 +184,7 @@ def _secoc(tmp: Path) -> tuple[bool, str]:
     feed(node, [sample_msg(5, 2000, ts=0.0), forged, *msgs, *msgs[:5]])
     c = node.counts
     ok = (
-        _decisions(bus) == [_clean_fire("frontal-30mph")]
+        _decisions(bus) == [_clean_fire("frontal-30mph", central_only=True)]
         and c["unauthenticated"] == 1
         and c["mac_errors"] == 1
         and c["freshness_errors"] == 5

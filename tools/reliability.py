@@ -157,7 +157,10 @@ def bus_faults(repeat: int) -> None:
             repeat,
             ok,
         )
-    # counter wrap: the 16-bit sample counter runs through 65535 during a crash
+    # counter wrap: the 16-bit sample counter runs through 65535 during a crash (central sample
+    # frames only, no variant coding: the module decides central-only, so compare with that)
+    p35 = library_pulse("frontal-35mph")
+    ref_central = run_pulse(p35.with_accel(p35.accel_g[:1], channel_names=("x",)), CAL).result
     ok = 0
     for _ in range(repeat):
         node = FirmwareNode(_NullBus(), CAL)
@@ -174,7 +177,7 @@ def bus_faults(repeat: int) -> None:
                 )
             )
         r = node.result(start + sp.t0_index)  # the firmware's index is the sample counter
-        ok += r.ttf_ms == ref.ttf_ms and node.counts["frames_lost"] == 0
+        ok += r.ttf_ms == ref_central.ttf_ms and node.counts["frames_lost"] == 0
     row("bus", "sample and alive counters wrap mid-crash: decision unchanged", repeat, ok)
     # wrong DLC, bus error frames, foreign-ID flood
     ok = lost = 0
