@@ -122,12 +122,19 @@ def _ratio_sts(c, ic):
     return np.where(c("dv") < ic.sts_max_dv_acc, r, 0.0)
 
 
+def _ratio_ufs(c, ic):
+    # below the central gate: scaled by it (as FEW's); an untrusted satellite sample: 0
+    gate = np.clip(c("dv") / max(ic.ufs_min_dv_acc, 1), 0.0, 1.0)
+    return np.where(c("u_valid") > 0, c("ufs") * gate / max(ic.ufs_dv_thr, 1), 0.0)
+
+
 RATIOS: dict[str, Callable] = {
     "mwa": _ratio_mwa,
     "red": _ratio_red,
     "few": _ratio_few,
     "bit": _ratio_bit,
     "sts": _ratio_sts,
+    "ufs": _ratio_ufs,
 }
 
 

@@ -127,6 +127,7 @@ class Case:
     required_ms: float = 0.0
     corner: bool = False
     base: str = ""  # the nominal case's name (a corner's ``name`` ends in ``@corner``)
+    fallback: bool = False  # the central-only copy of a must-fire case (``<name>@central``)
 
     def __post_init__(self) -> None:
         self.base = self.base or self.name.removesuffix("@corner")
@@ -334,7 +335,17 @@ def central_only_cases(cases: list[Case]) -> list[Case]:
         if c.expected == "must-fire" and not c.corner and c.sampled.upfront is not None:
             sp = replace(c.sampled, upfront=None)
             out.append(
-                Case(f"{c.name}@central", c.expected, sp, c.rttf_ms, c.family, 0.0, False, c.name)
+                Case(
+                    f"{c.name}@central",
+                    c.expected,
+                    sp,
+                    c.rttf_ms,
+                    c.family,
+                    0.0,
+                    False,
+                    c.name,
+                    True,
+                )
             )
     return out
 
@@ -396,26 +407,37 @@ def margins(
     return out
 
 
-Score = tuple[int, int, int, int, float, float, float]
+Score = tuple[int, int, int, int, int, float, float, float]
 
 
-def score_margins(ms: np.ndarray, corner: np.ndarray, hard: np.ndarray | None = None) -> Score:
-    """(-nominal hard failures, -corner hard failures, -nominal shortfalls, -corner shortfalls,
-    total shortfall, smallest, mean margin), compared as a tuple: a hard failure (a must-not-fire
-    case that fires, a must-fire case late or missed) is never bought with margins (a first
-    search that counted them alike made rough-road and pothole fire to gain thin margins), and
-    no corner is bought with a nominal case."""
+def score_margins(
+    ms: np.ndarray,
+    corner: np.ndarray,
+    hard: np.ndarray | None = None,
+    fallback: np.ndarray | None = None,
+) -> Score:
+    """(-nominal hard failures, -corner hard failures, -central-only fallback failures,
+    -nominal shortfalls, -corner shortfalls, total shortfall, smallest, mean margin), compared
+    as a tuple: a hard failure (a must-not-fire case that fires, a must-fire case late or
+    missed) is never bought with margins (a first search that counted them alike made
+    rough-road and pothole fire to gain thin margins); the module with its satellite comes
+    before its central-only fallback (a fallback fire is not bought with a misuse fire in
+    normal operation); no corner is bought with a nominal case. The fallback cases count only
+    in their own tier."""
     ms = np.asarray(ms, dtype=float)
     corner = np.asarray(corner, dtype=bool)
     hard = np.zeros(ms.size, bool) if hard is None else np.asarray(hard, dtype=bool)
+    fb = np.zeros(ms.size, bool) if fallback is None else np.asarray(fallback, dtype=bool)
+    main = ~fb
     return (
-        -int(np.sum(hard & ~corner)),
-        -int(np.sum(hard & corner)),
-        -int(np.sum((ms < 0) & ~corner)),
-        -int(np.sum((ms < 0) & corner)),
-        float(np.sum(np.minimum(ms, 0.0))),
-        float(ms.min()),
-        float(ms.mean()),
+        -int(np.sum(hard & ~corner & main)),
+        -int(np.sum(hard & corner & main)),
+        -int(np.sum(hard & fb)),
+        -int(np.sum((ms < 0) & ~corner & main)),
+        -int(np.sum((ms < 0) & corner & main)),
+        float(np.sum(np.minimum(ms[main], 0.0))),
+        float(ms[main].min(initial=np.inf)),
+        float(ms[main].mean()) if main.any() else 0.0,
     )
 
 
@@ -435,6 +457,7 @@ def score(cal: Calibration, cases: list[Case], belted: bool = False) -> Score:
         np.array([m for _, m, _ in res]),
         np.array([c.corner for c in cases]),
         np.array([hard_failure(c, d) for c, (_, _, d) in zip(cases, res, strict=True)]),
+        np.array([c.fallback for c in cases]),
     )
 
 
@@ -562,8 +585,8 @@ def _descend(best: Calibration, best_score, cases, max_rounds: int, belt: str = 
 
 def _fmt(s: Score) -> str:
     return (
-        f"failed {-s[0]} nominal, {-s[1]} corner; short {-s[2]} nominal, {-s[3]} corner, "
-        f"total {s[4]:.3f}, min {s[5]:.3f}, mean {s[6]:.3f}"
+        f"failed {-s[0]} nominal, {-s[1]} corner, {-s[2]} central-only; short {-s[3]} nominal, "
+        f"{-s[4]} corner, total {s[5]:.3f}, min {s[6]:.3f}, mean {s[7]:.3f}"
     )
 
 

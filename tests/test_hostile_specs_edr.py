@@ -146,7 +146,7 @@ def test_f12_every_numeric_calibration_field_has_a_range():
 
 def test_f12_default_calibration_is_unchanged():
     assert load_calibration().sha256() == (
-        "e08303bf426037c7ac815a1afa8fb445f8f5095d4c6640cfac131b083d4b3814"
+        "db03675cdd55c8bc86184f7c693bee5225d4825649005c4a0d7d8d6f171e3a07"
     )
 
 

@@ -115,29 +115,23 @@ def test_optional_missing_file_is_skipped_with_a_message():
 
 
 # What the shipped calibration does NOT yet achieve on the default matrix (issue 15 open): the
-# multi-mass families' 8 mph barriers and a 20 mph SUV/small-car pair fire, the front-loaded and
-# SUV pulses are late or thin, underride and NHTSA 10146 are below the margin. Restated here so
+# multi-mass families' 8 mph barriers and a 20 mph SUV/small-car pair fire (the soft-then-stiff
+# path), the front-loaded 16 mph and large-SUV pulses and underride fire by their RTTF but below
+# the margin. Restated here so
 # that a change in either direction is seen (and the README's known limits kept true).
 KNOWN_FAILURES = {
     "underride-30mph": "thin",
     "underride-35mph": "thin",
     "mm-small-car-8mph": "inadvertent",
-    "mm-small-car-front-loaded-16mph": "late",
-    "mm-small-car-front-loaded-30mph": "thin",
+    "mm-small-car-front-loaded-16mph": "thin",
     "mm-midsize-8mph": "inadvertent",
-    "mm-midsize-front-loaded-16mph": "late",
-    "mm-midsize-front-loaded-30mph": "thin",
+    "mm-midsize-front-loaded-16mph": "thin",
     "mm-large-suv-8mph": "inadvertent",
     "mm-large-suv-16mph": "thin",
-    "mm-large-suv-20mph": "late",
-    "mm-large-suv-25mph": "late",
-    "mm-large-suv-30mph": "thin",
-    "mm-large-suv-35mph": "late",
+    "mm-large-suv-20mph": "thin",
+    "mm-large-suv-25mph": "thin",
     "mm-small-car-into-large-suv-20mph-struck": "inadvertent",
-    "mm-small-car-into-large-suv-50mph-struck": "thin",
     "mm-large-suv-into-small-car-20mph-striking": "inadvertent",
-    "mm-large-suv-into-small-car-50mph-striking": "thin",
-    "nhtsa-10146-093": "thin",
 }
 
 
@@ -250,10 +244,11 @@ def test_sweep_is_reproducible_and_finds_the_fragile(cal):
     a = run_sweep(s, cal, 6, threshold_scale=(1.0, 1.3))
     assert a == run_sweep(s, cal, 6, threshold_scale=(1.0, 1.3))
     summ = {(x["case"], x["threshold_scale"]): x for x in sweep_summary(s, a)}
-    # 8 mph is the must-not-fire boundary: a faster or stiffer sample fires (README: Known
-    # limits); scaled thresholds make it robust and make the soft-then-stiff case late
-    assert summ[("e", 1.0)]["fragile"] and not summ[("e", 1.3)]["fragile"]
-    assert summ[("u", 1.3)]["fragile"] and not summ[("u", 1.0)]["fragile"]
+    # thresholds 30 % higher make the soft-then-stiff underride late in some samples; the 8 mph
+    # barrier (the must-not-fire boundary) holds in both
+    assert not summ[("e", 1.0)]["fragile"] and not summ[("e", 1.3)]["fragile"]
+    assert summ[("u", 1.3)]["fragile"]
+    assert summ[("u", 1.3)]["failures"] >= summ[("u", 1.0)]["failures"]
     assert summ[("e", 1.3)]["fire_probability"] <= summ[("e", 1.0)]["fire_probability"]
     assert {r["gain"] for r in a} != {1.0}
 

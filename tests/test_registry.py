@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "e08303bf426037c7ac815a1afa8fb445f8f5095d4c6640cfac131b083d4b3814"
+        "db03675cdd55c8bc86184f7c693bee5225d4825649005c4a0d7d8d6f171e3a07"
     )
 
 
@@ -191,7 +191,7 @@ def test_calibration_show_lists_every_key(capsys):
     row = next(r for r in out["keys"] if r["key"] == "mwa.window_ms")
     assert row == {
         "key": "mwa.window_ms",
-        "value": 15.0,
+        "value": 6.0,
         "unit": "ms",
         "range": [1.0, 50.0],
         "doc": row["doc"],

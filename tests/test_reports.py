@@ -171,9 +171,10 @@ def test_html_row_shows_the_columns(data, page):
 
 
 def test_must_not_fire_closeness_is_the_firmware_ratio(data, page):
-    """frontal-8mph comes to 97 % of the MWA threshold (README, Known limits)."""
+    """frontal-8mph stays below 80 % of every threshold (the calibration's must-not-fire
+    requirement), its closest path the MWA."""
     c = _row(data, "f8")["closeness"]
-    assert c["path"] == "mwa" and 0.95 < c["peak"] < 1.0
+    assert c["path"] == "mwa" and 0.5 < c["peak"] < 0.8
     assert c["peak"] == max(v for v in c["paths"].values() if v is not None)
     ham = _row(data, "ham")["closeness"]
     assert ham["peak"] < 0.5  # a hammer blow is nowhere near

@@ -117,12 +117,12 @@ def test_ufs_path_fires_a_rigid_frontal_early_and_float_and_integer_agree(cal):
 
 def test_ufs_window_trace_is_the_satellites_delta_v(cal):
     """A second computation: the trace's window sum in km/h equals the satellite's corrected
-    samples summed over the window (ufs.window_ms = 5 ms: 10 samples) times LSB g0 / fs."""
+    samples summed over the window (ufs.window_ms at 2 kHz) times LSB g0 / fs."""
     p = library_pulse("frontal-35mph")
     r = run_pulse(p, cal, engine="reference", trace=True)
     col = {f: r.trace[:, i] for i, f in enumerate(TRACE_FIELDS)}
     n = cal.samples(cal.ufs.window_ms)
-    assert n == 10
+    assert n == round(cal.ufs.window_ms * 2)
     a_u = col["a_u"]
     k = int(np.argmax(col["ufs"]))
     assert col["ufs"][k] == int(np.sum(a_u[k - n + 1 : k + 1]))
@@ -138,7 +138,11 @@ def test_central_gate_stops_a_deer_on_the_front_end(cal):
     p = library_pulse("deer")
     r = run_pulse(p, cal, engine="reference", trace=True)
     col = {f: r.trace[:, i] for i, f in enumerate(TRACE_FIELDS)}
-    assert col["ufs"].max() * r.int_calibration.kmh_per_ufs_sum > 10.0
+    # the satellite's own window delta-V (the a_u column is recorded asleep too: the deer's
+    # blow at the front end is over before the tunnel wakes the algorithm)
+    n = cal.samples(cal.ufs.window_ms)
+    window = np.convolve(col["a_u"], np.ones(n, dtype=np.int64))[: col["a_u"].size]
+    assert window.max() * r.int_calibration.kmh_per_ufs_sum > 8.0
     assert r.result.paths["ufs"] is None and not r.result.deployed
 
 
