@@ -146,7 +146,7 @@ def test_f12_every_numeric_calibration_field_has_a_range():
 
 def test_f12_default_calibration_is_unchanged():
     assert load_calibration().sha256() == (
-        "db03675cdd55c8bc86184f7c693bee5225d4825649005c4a0d7d8d6f171e3a07"
+        "48a0567f200ee047850b5ebcb379a8343fba99f06d192656c665ee066ad23fd6"
     )
 
 

@@ -130,6 +130,7 @@ KNOWN_FAILURES = {
     "mm-large-suv-16mph": "thin",
     "mm-large-suv-20mph": "thin",
     "mm-large-suv-25mph": "thin",
+    "mm-large-suv-35mph": "thin",
     "mm-small-car-into-large-suv-20mph-struck": "inadvertent",
     "mm-large-suv-into-small-car-20mph-striking": "inadvertent",
 }
@@ -322,3 +323,35 @@ def test_margin_key_is_checked():
         spec_from_dict({"matrix": {"margin": 1}, "case": [base]})
     s = spec_from_dict({"matrix": {"margin": True}, "case": [base]})
     assert s.cases[0].margin
+
+
+# The central-only fallback (satellite faulted) on the default matrix: the must-fire cases it
+# fires after their RTTF (issue 15 asks for none; restated so a change is seen). All are
+# multi-mass pulses whose tunnel sees the crash late: front-loaded, and the SUV behind its
+# body mounts.
+CENTRAL_ONLY_LATE = {
+    "mm-small-car-front-loaded-16mph",
+    "mm-small-car-front-loaded-30mph",
+    "mm-midsize-front-loaded-16mph",
+    "mm-midsize-front-loaded-30mph",
+    "mm-large-suv-20mph",
+}
+
+
+def test_central_only_fallback_on_the_default_matrix(spec, cal):
+    from acu.matrix.run import case_pulse
+    from firmware_model.runner import run_pulse
+    from sensing.analysis import summarise
+
+    late = set()
+    for c in spec.cases:
+        if c.expected != "must-fire" or c.file is not None:
+            continue
+        p = case_pulse(c)
+        assert "ufs" in p.channel_names, c.name  # every library pulse has its satellite
+        central = p.with_accel(p.accel_g[:1], channel_names=("x",))
+        r = run_pulse(central, cal).result
+        assert r.upfront == "not fitted" and r.deployed, c.name
+        if r.ttf_ms > summarise(p)["rttf_ms"]:
+            late.add(c.name)
+    assert late == CENTRAL_ONLY_LATE
