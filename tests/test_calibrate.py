@@ -38,7 +38,7 @@ from sensing.multimass_library import MULTIMASS
 
 # what the shipped calibration does not do in time on the single-mass and NHTSA cases, corners
 # included (README: Known limits): a fire, a late fire or a miss
-KNOWN_CORNER_FAILURES = {"frontal-8mph@corner"}
+KNOWN_CORNER_FAILURES: set[str] = set()  # the previous calibration fired frontal-8mph@corner
 SINGLE_MASS_FAMILIES = {
     "frontal",
     "angular30",
