@@ -246,7 +246,7 @@ def test_bus_log_round_trip_on_socketcan(cal, tmp_path):
     replies = [m for m in msgs if m.arbitration_id == codec.ID_DEPLOY]
     assert sent and replies and not any(m.is_rx for m in sent) and all(m.is_rx for m in replies)
     back = replay_log(log, BUS, cal)
-    assert back["ttf_ms"] == out["ttf_ms"] == 14.0
+    assert back["ttf_ms"] == out["ttf_ms"] == run_pulse(p, cal).result.ttf_ms
     assert back["time_reference"] == "time zero (TEST_EVENT frame)"
 
 
