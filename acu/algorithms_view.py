@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from firmware_model.result import sensing_mode
 from sensing.analysis import summarise
 from sensing.calibration import load_calibration
 from sensing.discriminator import Decision, discriminate_pulse
@@ -28,10 +29,9 @@ def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
         "safing": {"armed": d.safing_index is not None, "t_ms": d.ms_from_t0(d.safing_index)},
         "wakeup_ms": d.ms_from_t0(d.wake_index),
         "faults": list(d.faults),
-        "upfront": "fitted" if "corr_u_g" in d.traces else "not fitted",
-        "sensing": "central + upfront"
-        if "corr_u_g" in d.traces
-        else "central-only (no upfront channel)",
+        # the float reference models no satellite faults: a satellite channel is a healthy one
+        "upfront": (up := "healthy" if "corr_u_g" in d.traces else "not fitted"),
+        "sensing": sensing_mode(up),
     }
 
 

@@ -451,7 +451,6 @@ def run_stream(
         a = a_ch[0]
         a_y = a_ch[1]
         a_u = a_ch[2]
-        raw_u = np.int64(cu[k]) if fitted else np.int64(0)
         if not awake:
             if a >= p[P_WAKE]:
                 awake = True
@@ -631,7 +630,7 @@ def run_stream(
             tr[16] = fault[0]
             tr[17] = fault[1]
             tr[18] = a_y
-            tr[19] = raw_u
+            tr[19] = cu[k] if fitted else 0
             tr[20] = a_u
             tr[21] = 1 if u_ok else 0
             tr[22] = fault[2]

@@ -24,6 +24,14 @@ def algorithm_versions() -> dict[str, str]:
     return {"frontend": _PART_VERSIONS["frontend"], **paths, **_PART_VERSIONS}
 
 
+def sensing_mode(upfront: str) -> str:
+    """What decided, from the satellite's status ("not fitted", "healthy", "faulted"):
+    "central + upfront" or "central-only (upfront <status>)"."""
+    if upfront == "healthy":
+        return "central + upfront"
+    return f"central-only (upfront {upfront})"
+
+
 @dataclass
 class FirmwareResult(DecisionIndices):
     faults: list[dict] = field(default_factory=list)
@@ -34,10 +42,7 @@ class FirmwareResult(DecisionIndices):
 
     @property
     def sensing(self) -> str:
-        """What decided: "central + upfront" or "central-only (<why>)"."""
-        if self.upfront == "healthy":
-            return "central + upfront"
-        return f"central-only (upfront {self.upfront})"
+        return sensing_mode(self.upfront)
 
     def to_json(self, pulse: str, rttf_ms: float | None, engine: str) -> dict:
         """The object ``acu run --json`` prints (same for both engines)."""

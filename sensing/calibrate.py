@@ -28,7 +28,6 @@ writes the calibration (and the report as Markdown, ``docs/calibration.md``).
 
 from __future__ import annotations
 
-import re
 import sys
 import time
 import typing
@@ -227,22 +226,6 @@ def nhtsa_cases(
     return out
 
 
-_V2V = re.compile(r"^mm-(?P<a>.+)-into-(?P<b>.+)-\d+mph-(?P<role>striking|struck)$")
-
-
-def multimass_bev_kmh(name: str, kind: str, speed_kmh: float) -> float:
-    """A multi-mass entry's barrier-equivalent velocity, as ``multimass_library`` classes it:
-    the impact speed into a rigid barrier; in a two-car crash the vehicle's own share of the
-    closing speed (``closing * m_other / (m_a + m_b)``, its delta-V by momentum)."""
-    from .multimass_library import FAMILIES
-
-    m = _V2V.match(name) if kind == "multimass/vehicle-to-vehicle" else None
-    if m is None:
-        return speed_kmh
-    ma, mb = FAMILIES[m["a"]].mass_kg, FAMILIES[m["b"]].mass_kg
-    return speed_kmh * (mb if m["role"] == "striking" else ma) / (ma + mb)
-
-
 def multimass_cases(
     cal: Calibration, corners: bool = True, belted: bool = False, names=None
 ) -> list[Case]:
@@ -254,7 +237,7 @@ def multimass_cases(
     for e in MULTIMASS.values():
         if names is not None and e.name not in names:
             continue
-        bev = multimass_bev_kmh(e.name, e.kind, e.speed_kmh)
+        bev = e.bev_kmh  # its own share of the closing speed in a two-car crash
         exp, held = _requirement("frontal", bev, belted)
         if expected_class("frontal", bev) != e.expected:
             # the library judged this entry itself (the 7292 fits): that holds belted too

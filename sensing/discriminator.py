@@ -294,12 +294,9 @@ def _safing(corr: np.ndarray, fs: float, cal: Calibration) -> np.ndarray:
     return trailing_sum(hit, cal.samples(cal.safing.dwell_ms)) > 0
 
 
-def discriminate_sampled(
-    sp: SampledPulse, cal: Calibration, belted: bool = False, upfront: bool = True
-) -> Decision:
-    """The decision on what the module sampled; ``upfront=False`` ignores a fitted satellite
-    (the central-only fallback, as when it is faulted)."""
-    up = sp.upfront if upfront else None
+def discriminate_sampled(sp: SampledPulse, cal: Calibration, belted: bool = False) -> Decision:
+    """The decision on what the module sampled (with its upfront satellite, if it has one)."""
+    up = sp.upfront
     return discriminate(
         sp.accel_g,
         sp.fs_hz,

@@ -122,3 +122,12 @@ class Pulse:
 
     def with_accel(self, accel_g: np.ndarray, **changes) -> Pulse:
         return replace(self, accel_g=accel_g, **changes)
+
+    def without_channel(self, name: str) -> Pulse:
+        """This pulse without channel ``name`` (itself when it has none)."""
+        if name not in self.channel_names:
+            return self
+        keep = [i for i, n in enumerate(self.channel_names) if n != name]
+        return self.with_accel(
+            self.accel_g[keep], channel_names=tuple(self.channel_names[i] for i in keep)
+        )

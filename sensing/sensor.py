@@ -105,6 +105,11 @@ def antialias(x_g: np.ndarray, fs_in_hz: float, model: AccelerometerModel) -> np
     return out if np.ndim(x_g) > 1 else out[0]
 
 
+def central_only(pulse: Pulse) -> Pulse:
+    """``pulse`` as a module without an upfront satellite sees it (its other channels kept)."""
+    return pulse.without_channel(UPFRONT_CHANNEL)
+
+
 def upfront_model(central: AccelerometerModel) -> AccelerometerModel:
     """The satellite's model at the central model's rate, gain, offset and noise."""
     return replace(

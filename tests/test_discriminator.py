@@ -14,6 +14,7 @@ from sensing.calibration import (
 from sensing.discriminator import discriminate, discriminate_pulse, lindley
 from sensing.errors import CalibrationError
 from sensing.library import LIBRARY
+from sensing.sensor import central_only
 
 # The default calibration's stated claims (README, closing note): every must-fire library event
 # fires no later than its RTTF and no must-not-fire event fires.
@@ -106,7 +107,7 @@ def test_one_threshold_changes_the_decision(cal):
     """A test that cannot pass by construction: raising the stiff threshold of the path that
     fires frontal-30mph (soft then stiff) moves its TTF; the result depends on the calibration."""
     p = library_pulse("frontal-30mph")
-    p = p.with_accel(p.accel_g[:1], channel_names=("x",))  # central-only: STS fires it
+    p = central_only(p)  # STS fires it
     d0 = discriminate_pulse(p, cal)
     assert d0.paths["sts"] == d0.fire_index
     stiff = min(cal.unbelted.sts_stiff_g * 3, 40.0)

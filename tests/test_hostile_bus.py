@@ -37,6 +37,7 @@ from firmware_model.edr import EdrStore, Recorder
 from firmware_model.runner import run_pulse
 from sensing.calibration import load_calibration
 from sensing.library import library_pulse
+from sensing.sensor import central_only
 from tests.bus_harness import CollectBus, feed, sample_msg, stream
 
 CONFIRM = 3  # restated, not imported: a changed rule must fail here
@@ -295,7 +296,7 @@ def test_f03_secoc_rejects_spoofed_forged_and_replayed_frames(cal, tmp_path):
     # no VEHICLE_STATE frames: no coding, no satellite frames, central-only
     s = stream("frontal-30mph", cal, vehicle=False, secoc_key=key)
     p = library_pulse("frontal-30mph")
-    central = run_pulse(p.with_accel(p.accel_g[:1], channel_names=("x",)), cal).result
+    central = run_pulse(central_only(p), cal).result
     node, bus = _node(cal, secoc_key=key)
     spoof = sample_msg(5, 20000 // 8)  # plain frames: not taken with a key
     forged_key = os.urandom(16)

@@ -342,6 +342,7 @@ def test_central_only_fallback_on_the_default_matrix(spec, cal):
     from acu.matrix.run import case_pulse
     from firmware_model.runner import run_pulse
     from sensing.analysis import summarise
+    from sensing.sensor import central_only
 
     late = set()
     for c in spec.cases:
@@ -349,7 +350,7 @@ def test_central_only_fallback_on_the_default_matrix(spec, cal):
             continue
         p = case_pulse(c)
         assert "ufs" in p.channel_names, c.name  # every library pulse has its satellite
-        central = p.with_accel(p.accel_g[:1], channel_names=("x",))
+        central = central_only(p)
         r = run_pulse(central, cal).result
         assert r.upfront == "not fitted" and r.deployed, c.name
         if r.ttf_ms > summarise(p)["rttf_ms"]:

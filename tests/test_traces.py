@@ -110,7 +110,13 @@ def test_run_plot_writes_a_figure(tmp_path, suffix, capsys):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" if suffix == ".png" else b"<svg" in data[:2000]
     if suffix == ".svg":
         text = data.decode()
-        for label in ("127 mm", "RTTF 22.3 ms", "fire (first stage) 10.0 ms", "wake-up", "fires 10.0 ms"):
+        for label in (
+            "127 mm",
+            "RTTF 22.3 ms",
+            "fire (first stage) 10.0 ms",
+            "wake-up",
+            "fires 10.0 ms",
+        ):
             assert label in text, label
 
 

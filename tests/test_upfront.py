@@ -26,7 +26,7 @@ from sensing.discriminator import discriminate_sampled
 from sensing.kinematics import G0
 from sensing.library import FRONT_RIGID, LIBRARY, library_pulse
 from sensing.multimass_library import multimass_pulse
-from sensing.sensor import UPFRONT_SENSOR, AccelerometerModel, sample
+from sensing.sensor import UPFRONT_SENSOR, AccelerometerModel, central_only, sample
 
 SAT_LSB_G = 0.9375  # 2 * 480 g / 1024
 FS_HZ = 2000.0
@@ -35,10 +35,6 @@ FS_HZ = 2000.0
 @pytest.fixture(scope="module")
 def cal():
     return load_calibration()
-
-
-def _central_only(p):
-    return p.with_accel(p.accel_g[:1], channel_names=("x",))
 
 
 def test_satellite_model_figures():
@@ -147,7 +143,7 @@ def test_central_gate_stops_a_deer_on_the_front_end(cal):
 
 
 def test_a_file_without_the_satellite_runs_central_only_and_says_so(cal):
-    p = _central_only(library_pulse("frontal-35mph"))
+    p = central_only(library_pulse("frontal-35mph"))
     r = run_pulse(p, cal)
     assert r.result.upfront == "not fitted" and r.result.paths["ufs"] is None
     assert r.result.sensing == "central-only (upfront not fitted)"
@@ -168,7 +164,7 @@ def _run_both(ic, cx, cy, cu, upr):
 
 
 @pytest.mark.parametrize("fault", ["timeout", "stuck", "saturation"])
-def test_satellite_fault_falls_back_to_central_only(cal, fault):
+def test_satellite_fault_falls_back_tocentral_only(cal, fault):
     p = library_pulse("frontal-35mph")
     sp = sample_for_module(p, cal)
     cx, cy = stream_of(sp)
@@ -234,16 +230,16 @@ def test_central_only_fallback_fires_every_library_must_fire_by_rttf(cal):
         if e.expected != "must-fire":
             continue
         p = e.pulse()
-        r = run_pulse(_central_only(p), cal)
+        r = run_pulse(central_only(p), cal)
         rttf = summarise(p)["rttf_ms"]
         if r.result.ttf_ms is None or r.result.ttf_ms > rttf:
             late.append((name, r.result.ttf_ms, rttf))
     assert not late, late
 
 
-def test_ufs_disabled_in_the_calibration_is_central_only(cal):
+def test_ufs_disabled_in_the_calibration_iscentral_only(cal):
     off = replace(cal, ufs=replace(cal.ufs, enabled=False))
     p = library_pulse("frontal-35mph")
     a = run_pulse(p, off).result
-    b = run_pulse(_central_only(p), cal).result
+    b = run_pulse(central_only(p), cal).result
     assert a.paths["ufs"] is None and a.fire_index == b.fire_index

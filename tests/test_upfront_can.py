@@ -25,7 +25,7 @@ from firmware_model.edr.record import NO_TIME, EventRecord, unpack
 from firmware_model.runner import run_pulse
 from sensing.calibration import load_calibration
 from sensing.library import library_pulse
-from sensing.sensor import UPFRONT_SENSOR
+from sensing.sensor import UPFRONT_SENSOR, central_only
 
 LSB_U = 0.9375  # AccelU factor in acu.dbc, restated: the satellite's 480 g / 512 counts
 CRASHES = ("frontal-35mph", "pole-20mph")
@@ -38,11 +38,6 @@ def cal():
 
 def vbus(name: str) -> dict:
     return {"interface": "virtual", "channel": f"ufs-{name}"}
-
-
-def central_only(p):
-    """The pulse without its satellite channel: what a vehicle without one sees."""
-    return p.with_accel(p.accel_g[:1], channel_names=("x",))
 
 
 @pytest.fixture(scope="module")

@@ -26,6 +26,7 @@ from can_replay.offline import CollectBus, feed, sample_msg, stream
 from can_replay.uds import DEV_SECURITY_SECRET, RID_CLEAR_ALL, Diagnostics, security_key
 from firmware_model.edr import EdrStore, Recorder
 from firmware_model.runner import run_pulse
+from sensing import sensor
 from sensing.calibration import load_calibration
 from sensing.io import nhtsa_dir
 from sensing.library import library_pulse
@@ -72,9 +73,7 @@ def _clean_fire(name: str, central_only: bool = False) -> int | None:
     """The clean run's first-stage sample; ``central_only``: a stream without the variant
     coding (no vehicle frames), which the module decides without its upfront satellite."""
     p = library_pulse(name)
-    if central_only:
-        p = p.with_accel(p.accel_g[:1], channel_names=("x",))
-    return run_pulse(p, CAL).result.fire_index
+    return run_pulse(sensor.central_only(p) if central_only else p, CAL).result.fire_index
 
 
 # ---- the module on the bus -------------------------------------------------------------------

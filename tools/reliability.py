@@ -43,6 +43,7 @@ from firmware_model.runner import run_pulse, sample_for_module, stream_of  # noq
 from sensing import library_pulse  # noqa: E402
 from sensing.calibration import load_calibration  # noqa: E402
 from sensing.errors import PulseDataError, PulseFormatError  # noqa: E402
+from sensing.sensor import central_only  # noqa: E402
 
 CAL = load_calibration()
 ROWS: list[dict] = []
@@ -160,7 +161,7 @@ def bus_faults(repeat: int) -> None:
     # counter wrap: the 16-bit sample counter runs through 65535 during a crash (central sample
     # frames only, no variant coding: the module decides central-only, so compare with that)
     p35 = library_pulse("frontal-35mph")
-    ref_central = run_pulse(p35.with_accel(p35.accel_g[:1], channel_names=("x",)), CAL).result
+    ref_central = run_pulse(central_only(p35), CAL).result
     ok = 0
     for _ in range(repeat):
         node = FirmwareNode(_NullBus(), CAL)

@@ -96,7 +96,7 @@ class Case:
     polarity: str = "file"
     required_ms: float | None = None
     optional: bool = False
-    margin: bool = False  # held to MARGIN_MIN_MS / MARGIN_FRACTION (must-fire only)
+    margin: bool = False  # held to ``required_margin_ms`` (must-fire only)
 
     @property
     def kind(self) -> str:
@@ -216,15 +216,12 @@ def _params(where: str, params: object, pulse: str) -> dict:
     return out
 
 
-# The margin a must-fire case needs when its matrix asks for one (issue 15): a fire only just
-# by the RTTF is not robust to the next vehicle, sensor or temperature.
-MARGIN_MIN_MS = 2.0
-MARGIN_FRACTION = 0.10
-
-
 def required_margin_ms(required_ms: float | None) -> float:
-    """max(2 ms, 10 % of the required time)."""
-    return max(MARGIN_MIN_MS, MARGIN_FRACTION * (required_ms or 0.0))
+    """max(2 ms, 10 % of the required time): the calibration's requirement
+    (``sensing.calibrate.required_margin_ms``), so a matrix and the search judge alike."""
+    from sensing.calibrate import required_margin_ms as requirement
+
+    return requirement(required_ms or 0.0)
 
 
 def _flag(where: str, v: object) -> bool:
@@ -265,9 +262,7 @@ def _case(i: int, raw: dict, default_belt: str, default_margin: bool = False) ->
     if req is not None:
         req = float(_number(f"{where}.required_ms", req, 0.0, REQUIRED_MS_MAX, False))
     polarity = _choice(f"{where}.polarity", raw.get("polarity", "file"), ("file", "inverted"))
-    optional = raw.get("optional", False)
-    if not isinstance(optional, bool):
-        raise MatrixSpecError(f"{where}.optional", f"must be true or false, got {optional!r}")
+    optional = _flag(f"{where}.optional", raw.get("optional", False))
     # options that only mean something for a file: refuse them on a library pulse rather than
     # accept and ignore them
     if pulse is not None and "polarity" in raw:
@@ -349,7 +344,6 @@ def load_spec(path: str | Path | None = None) -> MatrixSpec:
 
 # ---- the default matrix -------------------------------------------------------------------------
 
-EXTRA_SPEEDS_MPH = {"frontal": (18, 22, 28), "pole": (35,), "odb40": (30,), "angular30": (25,)}
 NHTSA_CASES = (
     (
         "nhtsa-10146-093",
@@ -368,9 +362,6 @@ NHTSA_CASES = (
 )
 
 
-BELTED_MARGIN_FROM_MPH = 30  # belted: US NCAP is a belted 35 mph test; lower cases need the RTTF
-
-
 def default_spec_toml(belted: bool = False) -> str:
     """The text of ``acu/data/default_matrix.toml`` (``belted``: ``belted_matrix.toml``; a test
     checks that the shipped files equal it). The same crashes in both: the single-mass library
@@ -380,12 +371,13 @@ def default_spec_toml(belted: bool = False) -> str:
     BEV and more."""
     import tomli_w
 
+    from sensing.calibrate import BELTED_MARGIN_BEV_KMH, GRADED_SPEEDS_MPH
     from sensing.kinematics import MPH
     from sensing.library import BEV_FACTOR, expected_class, expected_class_belted
     from sensing.multimass_library import MULTIMASS
 
     rule = expected_class_belted if belted else expected_class
-    margin_from = BELTED_MARGIN_FROM_MPH * MPH * 3.6 - 0.01 if belted else 0.0
+    margin_from = BELTED_MARGIN_BEV_KMH - 0.01 if belted else 0.0
     cases = []
 
     def add(case: dict, bev_kmh: float | None) -> None:
@@ -400,7 +392,7 @@ def default_spec_toml(belted: bool = False) -> str:
             {"name": e.name, "pulse": e.name, "expected": exp},
             e.speed_kmh * BEV_FACTOR[e.kind] if crash else None,
         )
-    for kind, speeds in EXTRA_SPEEDS_MPH.items():
+    for kind, speeds in GRADED_SPEEDS_MPH.items():
         base = next(e.name for e in LIBRARY.values() if e.kind == kind)
         for mph in speeds:
             kmh = round(mph * MPH * 3.6, 2)

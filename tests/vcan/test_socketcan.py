@@ -20,6 +20,7 @@ from can_replay.session import ReplayOptions, replay_pulse
 from firmware_model.runner import run_pulse, sample_for_module, stream_of
 from sensing import library_pulse, load_pulse
 from sensing.calibration import load_calibration
+from sensing.sensor import central_only
 
 CHANNEL = os.environ.get("ACU_VCAN_CHANNEL", "vcan0")
 
@@ -255,7 +256,7 @@ def test_in_process_node_on_socketcan_with_the_upfront_satellite(cal):
     central ones, the same decision, stage and path times as ``acu run``, with and without
     the satellite."""
     p = library_pulse("frontal-35mph")
-    for pulse in (p, p.with_accel(p.accel_g[:1], channel_names=("x",))):
+    for pulse in (p, central_only(p)):
         out = replay_pulse(pulse, cal, BUS, ReplayOptions(realtime=False))
         ref = run_pulse(pulse, cal, engine="reference").result.to_json("x", None, "reference")
         assert (out["ttf_ms"], out["stages"], out["paths"]) == (
