@@ -313,3 +313,20 @@ def test_shipped_calibration_fires_in_time_on_the_single_mass_cases(cal, nhtsa_d
         if outcome(c, d, cal).verdict in ("late", "missed", "FIRED")
     }
     assert failed == KNOWN_CORNER_FAILURES
+
+
+def test_a_hard_failure_is_never_bought_with_margins():
+    """A misuse fire (or a late must-fire) ranks below any number of thin margins; with the
+    satellite before its central-only fallback; the fallback tier counts apart (its late case
+    is not also a shortfall of the main set)."""
+    nominal = np.array([False, False, False, False])
+    one_fire = score_margins(np.array([-5.0, 1.0, 1.0, 1.0]), nominal, np.array([1, 0, 0, 0]))
+    three_thin = score_margins(np.array([-0.1, -0.1, -0.1, 1.0]), nominal)
+    assert three_thin > one_fire
+    fb = np.array([False, False, False, True])
+    fallback_late = score_margins(
+        np.array([1.0, 1.0, 1.0, -1.0]), nominal, np.array([0, 0, 0, 1]), fb
+    )
+    assert fallback_late > one_fire  # the module with its satellite comes first
+    assert fallback_late < score_margins(np.array([1.0, 1.0, 1.0, 1.0]), nominal, None, fb)
+    assert fallback_late[3] == 0 and fallback_late[5] == 0.0  # not a main-set shortfall
