@@ -29,7 +29,7 @@ FUZZ = settings(
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
-TIME_BOUND_S = 2.0
+TIME_BOUND_S = 15.0  # a hang detector, not a speed test (the host stalls under coverage)
 PULSE_ERRORS = (PulseFormatError, PulseDataError)
 
 

@@ -101,8 +101,11 @@ def test_a_stall_is_reported_with_its_length_and_the_schedule_catches_up(caplog)
     # stalls of its own elsewhere: the one we made must be among them)
     ours = [s for s in st_.stalls if s.first_frame == 101]
     assert ours and ours[0].length_us >= 7000 and ours[0].frames >= 10
-    # absolute deadlines: the replay as a whole still took about 400 periods, not 400 + 16
-    assert st_.wall_s < 400 * 0.0005 + 0.008 + 0.05
+    # absolute deadlines: the frames that fell due go out at once and the schedule resumes on
+    # time, so our stall ends within a few dozen frames (relative sleeps would leave all 299
+    # later frames 8 ms late). Counted in frames, not wall time: a timed bound on this shared
+    # host failed when the host stalled on its own.
+    assert ours[0].frames < 150
     summary = st_.stalls_summary()
     assert summary["count"] == st_.stall_count and summary["over_us"] == STALL_US
     with caplog.at_level(logging.WARNING, logger="can_replay"):

@@ -551,15 +551,18 @@ def test_every_option_says_its_default(command):
             assert str(a.default) in text
 
 
-def test_matrix_report_figures_are_quick(tmp_path):
-    """47 cases must render in a few seconds: one case figure, drawn again, costs a fraction
-    of a second."""
-    import time
+def test_matrix_report_draws_one_png_per_case(tmp_path):
+    """One figure per case, in order, each a PNG data URI (the drawing time is measured in
+    bench/report_render.py, not asserted here: a timed test fails on a stalled host)."""
+    import base64
 
     spec = load_spec()
     cal = resolve_calibration(spec, None)
     results = run_matrix(spec, cal)[:6]
     details = report.case_details(spec, cal, results)
-    t = time.perf_counter()
-    report.matrix_figures(spec, cal, results, details)
-    assert (time.perf_counter() - t) / len(results) < 1.0
+    figs = report.matrix_figures(spec, cal, results, details)
+    assert len(figs["cases"]) == len(results)
+    for uri in figs["cases"]:
+        head, _, b64 = uri.partition(",")
+        assert head == "data:image/png;base64"
+        assert base64.b64decode(b64)[:8] == b"\x89PNG\r\n\x1a\n"
