@@ -92,9 +92,70 @@ def kinematics(pulse: Pulse, cfc: float | None = 60, pre_ms: float = 10.0) -> di
     }
 
 
+def lateral_kinematics(pulse: Pulse, pre_ms: float = 10.0) -> dict:
+    """A side or rollover pulse as the case figures show it (the keys of ``kinematics``, and
+    the labels of its panels). Side: the struck side's satellite, inboard-positive, its
+    delta-V, and the door's intrusion towards the occupant against the 120 mm gap. Rollover:
+    the lateral acceleration, the roll rate (deg/s) and the roll angle against theta_c."""
+    fs = pulse.fs_hz
+    t0 = pulse.t0_index
+    pre = min(t0, int(round(pre_ms * fs / 1000.0)))
+    n = pulse.n_samples - t0
+    zeros = np.zeros(pre)
+    t_ms = np.arange(-pre, n) * (1000.0 / fs)
+    if "struck_side" in pulse.extra:
+        side = pulse.extra["struck_side"]
+        sign = -1.0 if side == "left" else 1.0
+        a = sign * np.asarray(pulse.channel(f"sat_{side}"))[t0 - pre :]
+        dv = np.concatenate([zeros, np.cumsum(a[pre:]) / fs * G0 * 3.6])
+        intr = np.asarray(pulse.extra["intrusion_m"]) * 1000.0
+        d = np.concatenate([zeros, np.resize(intr, n) if intr.size < n else intr[:n]])
+        if intr.size < n:
+            d[pre + intr.size :] = intr[-1]
+        labels = {
+            "a_label": f"{side} B-pillar satellite, inboard",
+            "a_unit": "accel. [g]",
+            "v_label": "satellite delta-V",
+            "v_unit": "delta-V [km/h]",
+            "d_label": "door intrusion",
+            "d_unit": "intrusion\n[mm]",
+            "d_line": 120.0,
+            "d_line_label": "120 mm gap",
+        }
+    else:
+        a = np.asarray(pulse.channel("y"))[t0 - pre :]
+        dv = np.asarray(pulse.channel("roll_rate_dps"))[t0 - pre :]
+        roll = np.abs(np.asarray(pulse.extra["roll_angle_deg"], dtype=float))
+        if roll.size == pulse.n_samples:
+            roll = roll[t0:]
+        d = np.concatenate([zeros, np.resize(roll, n)])
+        if roll.size < n:
+            d[pre + roll.size :] = roll[-1]
+        labels = {
+            "a_label": "lateral acceleration (Y)",
+            "a_unit": "accel. [g]",
+            "v_label": "roll rate",
+            "v_unit": "roll rate\n[deg/s]",
+            "d_label": "roll angle",
+            "d_unit": "|roll|\n[deg]",
+            "d_line": float(pulse.extra["stability_angle_deg"]),
+            "d_line_label": "stability angle",
+        }
+    k = int(np.argmax(dv))
+    return {
+        "t_ms": t_ms,
+        "a_g": a,
+        "dv_kmh": dv,
+        "d_mm": d,
+        "delta_v_max_kmh": float(dv[k]),
+        "t_delta_v_max_ms": float(t_ms[k]),
+        **labels,
+    }
+
+
 def _events_window(kin: dict, marks: list[float | None]) -> float:
     """Right edge of a case figure [ms]: past every marker and the 127 mm point, 60 ms at least."""
-    hit = np.flatnonzero(kin["d_mm"] >= TRAVEL_MM)
+    hit = np.flatnonzero(kin["d_mm"] >= kin.get("d_line", TRAVEL_MM))
     t127 = float(kin["t_ms"][hit[0]]) if hit.size else None
     last = max([m for m in [*marks, t127] if m is not None] + [0.0])
     return float(min(kin["t_ms"][-1], 300.0, max(60.0, 1.15 * last + 5.0)))
@@ -115,7 +176,7 @@ class CaseFigure:
         (self.la,) = ax_a.plot([], [], color="tab:blue", lw=1.0, label="deceleration, CFC60")
         (self.lv,) = ax_v.plot([], [], color="tab:orange", lw=1.2, label="delta-V")
         (self.ld,) = ax_d.plot([], [], color="tab:brown", lw=1.2, label="occupant travel")
-        ax_d.axhline(TRAVEL_MM, color="k", ls="-.", lw=0.8, label="127 mm (5 in)")
+        self.l127 = ax_d.axhline(TRAVEL_MM, color="k", ls="-.", lw=0.8, label="127 mm (5 in)")
         (self.p127,) = ax_d.plot([], [], "o", color="k", ms=4)
         ax_a.axhline(0, color="0.6", lw=0.6)
         ax_a.set_ylabel("decel. [g]", fontsize=8)
@@ -158,6 +219,11 @@ class CaseFigure:
         ``required_is_rttf``: the required time is the pulse's RTTF (else one the matrix gives);
         the dot on the 127 mm line is where the occupant reaches it (RTTF + 30 ms)."""
         t, ax_a, ax_v, ax_d = kin["t_ms"], *self.axes
+        line_at = kin.get("d_line", TRAVEL_MM)  # a lateral case's gap or stability angle
+        self.l127.set_ydata([line_at, line_at])
+        ax_a.set_ylabel(kin.get("a_unit", "decel. [g]"), fontsize=8)
+        ax_v.set_ylabel(kin.get("v_unit", "delta-V [km/h]"), fontsize=8)
+        ax_d.set_ylabel(kin.get("d_unit", "occupant\ntravel [mm]"), fontsize=8)
         x1 = _events_window(kin, [wake_ms, ttf_ms, required_ms])
         keep = t <= x1
         for line, y in ((self.la, kin["a_g"]), (self.lv, kin["dv_kmh"]), (self.ld, kin["d_mm"])):
@@ -166,21 +232,27 @@ class CaseFigure:
             lo, hi = min(floor, float(y[keep].min())), float(y[keep].max())
             ax.set_ylim(lo - 0.05 * (hi - lo + 1), hi + 0.15 * (hi - lo + 1))
         d_top = float(kin["d_mm"][keep].max())
-        ax_d.set_ylim(0, min(max(1.6 * TRAVEL_MM, 1.08 * d_top), 3.2 * TRAVEL_MM))
+        ax_d.set_ylim(0, min(max(1.6 * line_at, 1.08 * d_top), 3.2 * line_at))
         ax_a.set_xlim(float(t[0]), x1)
-        hit = np.flatnonzero(kin["d_mm"] >= TRAVEL_MM)
+        hit = np.flatnonzero(kin["d_mm"] >= line_at)
         self.p127.set_data(t[hit[:1]], kin["d_mm"][hit[:1]])
-        req_label = "required (RTTF)" if required_is_rttf else "required (matrix)"
+        lateral = "d_line" in kin
+        if lateral:
+            req_label = "required (model)" if required_is_rttf else "required (matrix)"
+        else:
+            req_label = "required (RTTF)" if required_is_rttf else "required (matrix)"
         texts = [
-            "deceleration, CFC60",
-            "delta-V",
-            "occupant travel",
+            kin.get("a_label", "deceleration, CFC60"),
+            kin.get("v_label", "delta-V"),
+            kin.get("d_label", "occupant travel"),
             "no wake-up" if wake_ms is None else f"wake-up {wake_ms:.1f} ms",
-            "no fire" if ttf_ms is None else f"fire (1st stage) {ttf_ms:.1f} ms",
-            "no required time (never 127 mm)"
+            ("no fire" if ttf_ms is None else f"fire {ttf_ms:.1f} ms")
+            if lateral
+            else ("no fire" if ttf_ms is None else f"fire (1st stage) {ttf_ms:.1f} ms"),
+            ("no required time" if lateral else "no required time (never 127 mm)")
             if required_ms is None
             else f"{req_label} {required_ms:.1f} ms",
-            "127 mm (5 in)",
+            kin.get("d_line_label", "127 mm (5 in)"),
         ]
         for text, label in zip(self.legend.get_texts(), texts, strict=True):
             text.set_text(label)

@@ -6,6 +6,9 @@
 * ``fast_samples_per_s``: the numba engine on one long stream with the satellite (target >=
   5,000,000); ``fast_central_only_samples_per_s``: the same stream without it;
 * ``batch_1000_s``: 1,000 library pulses of 300 ms through the fast engine (target < 1 s);
+* ``all_paths_*``: every path on, the frontal engine and the lateral module (side and
+  rollover, all five lateral channels fitted) on the side and rollover libraries: the reference
+  (target <= 10 us per sample) and the fast engines (target >= 2,000,000 samples/s);
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
 Last line: a JSON object.
@@ -67,7 +70,9 @@ def main() -> None:
     fast.run_many(streams[:2])
     batch_s = min(_time(lambda: fast.run_many(streams)) for _ in range(3))
 
+    lat = _lateral(cal, ic, ref_us, fast_sps)
     out = {
+        **lat,
         "reference_us_per_sample": round(ref_us, 3),
         "reference_realtime_factor_2khz": round(1e6 / FS / ref_us, 1),
         "fast_samples_per_s": round(fast_sps),
@@ -87,7 +92,76 @@ def main() -> None:
     )
     print(f"  central-only   : {fast_central_sps / 1e6:.2f} M samples/s")
     print(f"1000 x 300 ms    : {batch_s:.3f} s (target < 1 s)")
+    print(
+        f"all paths (frontal + side + rollover, every lateral channel fitted), "
+        f"{lat['lateral_samples']} samples of the side and rollover libraries:"
+    )
+    print(
+        f"  reference      : {lat['all_paths_reference_us_per_sample']:.2f} us/sample "
+        f"(frontal, awake, {ref_us:.2f} + lateral {lat['all_paths_lateral_us']:.2f}; "
+        "target <= 10 us)"
+    )
+    print(
+        f"  fast           : {lat['all_paths_fast_samples_per_s'] / 1e6:.2f} M samples/s "
+        f"(frontal {fast_sps / 1e6:.2f} M then lateral {lat['lateral_fast_samples_per_s'] / 1e6:.2f} M; "
+        "target >= 2 M)"
+    )
     print(json.dumps(out))
+
+
+def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float) -> dict:
+    """Every path on. The reference figure is the worst case of a module running both: the
+    frontal engine's cost per sample on the frontal library (awake, satellite fitted:
+    ``frontal_ref_us``) plus the lateral module's with all five lateral channels fitted on the
+    side and rollover libraries (a channel a pulse lacks is fed as zeros, still computed). The
+    fast figure likewise: the frontal kernel on the frontal library (``frontal_fast_sps``) and
+    the lateral kernel on a long stream of the lateral libraries, one after the other."""
+    from firmware_model.lateral import (
+        FastLateralEngine,
+        LateralEngine,
+        to_lateral_int_calibration,
+    )
+    from firmware_model.lateral.engine import CHANNELS
+    from firmware_model.runner import lateral_streams
+    from sensing.analysis import get_pulse, lateral_library_names
+
+    lic = to_lateral_int_calibration(cal)
+    fitted = {c: True for c in CHANNELS}
+    runs = []
+    for name in lateral_library_names():
+        sp = sample_for_module(get_pulse(name), cal)
+        streams, _ = lateral_streams(sp)
+        n = sp.n_samples
+        full = {c: np.asarray(streams.get(c, np.zeros(n)), np.int64) for c in CHANNELS}
+        runs.append((stream_of(sp), full, n))
+    n_total = sum(r[2] for r in runs)
+    t = time.perf_counter()
+    for (cx, cy), _, _ in runs:
+        ReferenceEngine(ic).run(cx, cy)
+    frontal_us = (time.perf_counter() - t) / n_total * 1e6
+    t = time.perf_counter()
+    for _, full, _ in runs:
+        LateralEngine(lic, fitted).run(full)
+    lateral_us = (time.perf_counter() - t) / n_total * 1e6
+    long = {c: np.concatenate([r[1][c] for r in runs] * 10) for c in CHANNELS}
+    long_x = np.concatenate([r[0][0] for r in runs] * 10)
+    long_y = long["y"]
+    fast_lat = FastLateralEngine(lic, fitted)
+    fast_lat.run({c: v[:10] for c, v in long.items()})  # compile / load the cache
+    fast = FastEngine(ic)
+    fast.run(long_x[:10], long_y[:10])
+    lat_s = min(_time(lambda: fast_lat.run(long)) for _ in range(5))
+    front_s = min(_time(lambda: fast.run(long_x, long_y)) for _ in range(5))
+    m = long_x.size
+    return {
+        "all_paths_reference_us_per_sample": round(frontal_ref_us + lateral_us, 3),
+        "frontal_on_lateral_pulses_us": round(frontal_us, 3),
+        "all_paths_lateral_us": round(lateral_us, 3),
+        "all_paths_fast_samples_per_s": round(1.0 / (1.0 / frontal_fast_sps + lat_s / m)),
+        "fast_on_lateral_pulses_samples_per_s": round(m / (lat_s + front_s)),
+        "lateral_fast_samples_per_s": round(m / lat_s),
+        "lateral_samples": n_total,
+    }
 
 
 def _time(fn) -> float:

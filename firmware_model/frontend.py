@@ -56,9 +56,13 @@ class FrontEnd:
     """One channel's front end; ``channel`` "u" is the upfront satellite (its own ADC range
     and quiet level in its own AU; the same offset tracker and fault tests)."""
 
-    def __init__(self, ic: IntCalibration, channel: str) -> None:
+    def __init__(
+        self, ic: IntCalibration, channel: str, limits: tuple[int, int, int] | None = None
+    ) -> None:
         self.channel = channel
-        if channel == "u":
+        if limits is not None:  # another sensor (the lateral module's): (cmin, cmax, quiet_au)
+            self.cmin, self.cmax, self.quiet_au = limits
+        elif channel == "u":
             self.cmin, self.cmax = ic.u_counts_min, ic.u_counts_max
             self.quiet_au = ic.u_quiet_au
         else:

@@ -17,6 +17,7 @@ from sensing.sensor import SampledPulse, sample
 from .engine import ReferenceEngine
 from .fast import FastEngine
 from .intcal import IntCalibration, to_int_calibration
+from .lateral import FastLateralEngine, LateralEngine, LateralResult, to_lateral_int_calibration
 from .result import FirmwareResult
 
 ENGINES = ("reference", "fast")
@@ -30,12 +31,56 @@ class Run:
     rttf_ms: float | None
     trace: np.ndarray | None
     int_calibration: IntCalibration
+    # the lateral module's decision (side and rollover), None when the input has no side
+    # satellite and no gyro
+    lateral: LateralResult | None = None
+    lateral_trace: np.ndarray | None = None
 
     def to_json(self, engine: str) -> dict:
         out = self.result.to_json(self.pulse.meta.name, self.rttf_ms, engine)
         out["expected"] = self.pulse.meta.expected
         out["source"] = self.pulse.meta.source
+        out["x_input"] = (
+            "the pulse's x channel"
+            if "x" in self.pulse.channel_names
+            else "no x channel in the pulse: X held at 0 g"
+        )
+        out["lateral"] = None if self.lateral is None else self.lateral.to_json()
+        if self.lateral is not None:
+            out["lateral"]["required_ms"] = lateral_required_ms(self.pulse)
         return out
+
+
+def frontal_rttf_ms(pulse: Pulse) -> float | None:
+    """The 5 in - 30 ms RTTF of the pulse's X channel; None without one (a side or rollover
+    pulse: its required time is its own, ``lateral_required_ms``)."""
+    if "x" not in pulse.channel_names:
+        return None
+    return summarise(pulse)["rttf_ms"]
+
+
+def lateral_required_ms(pulse: Pulse) -> float | None:
+    """A side or rollover pulse's required time from its model (``extra["required_time_ms"]``:
+    the door closing the gap minus the bag's fill time; the roll angle reaching theta_c)."""
+    v = pulse.extra.get("required_time_ms")
+    return None if v is None else float(v)
+
+
+def run_lateral(
+    sp: SampledPulse, cal: Calibration, engine: str = "fast", trace: bool = False
+) -> tuple[LateralResult, np.ndarray | None] | None:
+    """The lateral module on ``sp``; None when it has no side satellite and no gyro."""
+    got = lateral_streams(sp)
+    if got is None:
+        return None
+    streams, fitted = got
+    lic = to_lateral_int_calibration(cal)
+    if engine == "reference":
+        eng = LateralEngine(lic, fitted, trace=trace)
+        res = eng.run(streams, sp.t0_index)
+        return res, (np.array(eng.trace, dtype=np.int64) if trace else None)
+    out = FastLateralEngine(lic, fitted).run(streams, sp.t0_index, trace=trace)
+    return out if trace else (out, None)
 
 
 def sample_for_module(pulse: Pulse, cal: Calibration) -> SampledPulse:
@@ -46,9 +91,27 @@ def sample_for_module(pulse: Pulse, cal: Calibration) -> SampledPulse:
 
 
 def stream_of(sp: SampledPulse) -> tuple[np.ndarray, np.ndarray | None]:
-    cx = sp.counts[0]
-    cy = sp.counts[sp.channel_names.index("y")] if "y" in sp.channel_names else None
+    """The frontal engine's X and Y counts. A pulse without an X channel (a side or rollover
+    pulse) holds X at its rest code, 0 g: never another axis on the X input."""
+    names = sp.channel_names
+    cx = sp.counts[names.index("x")] if "x" in names else np.zeros(sp.n_samples, np.int32)
+    cy = sp.counts[names.index("y")] if "y" in names else None
     return cx, cy
+
+
+def lateral_streams(sp: SampledPulse) -> tuple[dict, dict[str, bool]] | None:
+    """The lateral module's streams and what is fitted, None when the input has no side
+    satellite and no gyro (a frontal pulse: the lateral paths have nothing to decide on)."""
+    if sp.side is None and sp.gyro is None:
+        return None
+    names = sp.channel_names
+    streams = {c: sp.counts[names.index(c)] for c in ("y", "z") if c in names}
+    if sp.side is not None:
+        for c in sp.side.channel_names:
+            streams[c] = sp.side.counts[sp.side.channel_names.index(c)]
+    if sp.gyro is not None:
+        streams["gyro"] = sp.gyro.counts[0]
+    return streams, {c: True for c in streams}
 
 
 def upfront_of(sp: SampledPulse) -> np.ndarray | None:
@@ -79,8 +142,17 @@ def run_pulse(
     else:
         out = FastEngine(ic).run(cx, cy, t0_index=sp.t0_index, trace=trace, counts_u=cu)
         res, tr = out if trace else (out, None)
-    rttf = summarise(pulse)["rttf_ms"]
-    return Run(pulse, sp, res, rttf, tr, ic)
+    lat = run_lateral(sp, cal, engine, trace)
+    return Run(
+        pulse,
+        sp,
+        res,
+        frontal_rttf_ms(pulse),
+        tr,
+        ic,
+        None if lat is None else lat[0],
+        None if lat is None else lat[1],
+    )
 
 
 TRACE_SUFFIXES = (".csv", ".mf4")

@@ -55,6 +55,11 @@ def get_pulse(
             opts = ", ".join("--" + k.replace("_", "-") for k in {**given, **options})
             raise InputOptionError(f"{opts}: only for a crash-test file, not the pulse {s!r}")
         return multimass_pulse(s)
+    if s.startswith(("side-", "roll-")):  # the lateral module's library (side, rollover)
+        if given or options:
+            opts = ", ".join("--" + k.replace("_", "-") for k in {**given, **options})
+            raise InputOptionError(f"{opts}: only for a crash-test file, not the pulse {s!r}")
+        return lateral_library_pulse(s)
     options.update(given)
     p = Path(s)
     if p.exists():
@@ -62,6 +67,26 @@ def get_pulse(
     if p.suffix or "/" in s:
         raise PulseFormatError(p, "no such file")
     raise UnknownPulseError(f"{s!r} is neither a library pulse nor a file; see `acu pulses`")
+
+
+def lateral_library_pulse(name: str) -> Pulse:
+    """A side pulse (``side-...``, in the module's vehicle frame) or a rollover pulse
+    (``roll-...``)."""
+    if name.startswith("side-"):
+        from .lateral_pulses import vehicle_frame
+        from .side_impact import side_pulse
+
+        return vehicle_frame(side_pulse(name))
+    from .rollover_library import rollover_pulse
+
+    return rollover_pulse(name)
+
+
+def lateral_library_names() -> list[str]:
+    from .rollover_library import ROLLOVER_LIBRARY
+    from .side_impact import SIDE_LIBRARY
+
+    return [*SIDE_LIBRARY, *ROLLOVER_LIBRARY]
 
 
 def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:

@@ -8,13 +8,15 @@ Every field is declared once, below, with its unit, range and doc (``sensing.cal
 default is the shipped TOML's value (``Calibration() == load_calibration()``). ``acu calibration
 show`` prints the lot. Sections: ``module``, ``offset``, ``wakeup``, one per crash path (the
 registry ``sensing.paths``: ``mwa``, ``red``, ``few``, ``bit``, ``sts``, ``ufs``), ``guard``, ``safing``,
-``stages``, and ``thresholds.unbelted`` / ``thresholds.belted`` (the belt-status-dependent
+``stages``, ``side`` and ``rollover`` (the lateral module: side impact and rollover,
+``firmware_model.lateral``), and ``thresholds.unbelted`` / ``thresholds.belted`` (the belt-status-dependent
 thresholds, named after their path: ``mwa_table_g``, ``red_e0_j_per_kg``, ...).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -151,6 +153,57 @@ class Stages:
     pretensioner_dv_kmh: float = param("km/h", 0.5, 100.0, "delta-V that fires the pretensioner")
 
 
+@dataclass(frozen=True)
+@shipped("side")
+class Side:
+    """Side-impact path, per side: the struck side's B-pillar satellite, read inboard-positive
+    (the left one's -Y, the right one's +Y), reaches ``dv_kmh`` of delta-V over the trailing
+    ``window_ms``, while safing is armed: the central Y sensor has read at least ``safing_g``
+    inboard for that side within ``safing_dwell_ms``. Fires that side's thorax bag and curtain.
+    The satellites' offsets track while the path is asleep (no satellite at ``wake_g`` for
+    ``awake_ms``)."""
+
+    enabled: bool = flag("the side-impact path may fire the side bags and curtains")
+    window_ms: float = param("ms", 0.5, 50.0, "window of the satellite's delta-V")
+    dv_kmh: float = param("km/h", 0.5, 100.0, "satellite window delta-V that fires its side")
+    safing_g: float = param("g", 0.2, 40.0, "central Y inboard level that arms the side's safing")
+    safing_dwell_ms: float = param("ms", 1.0, 500.0, "safing stays armed this long after")
+    wake_g: float = param("g", 0.5, 100.0, "satellite level that wakes the side path")
+    awake_ms: float = param("ms", 5.0, 1000.0, "the side path stays awake this long after")
+
+
+@dataclass(frozen=True)
+@shipped("rollover")
+class Rollover:
+    """Rollover path: the roll angle integrated from the roll rate (its offset tracked at rest,
+    the angle leaking away with ``angle_leak_s``: a gyro drifts) against the energy criterion of
+    the rigid vehicle (the primer: critical roll rate p_c(phi) from track, CG height and roll
+    gyration, times ``rate_margin``, at least ``rate_floor_dps``), or the angle reaching
+    ``angle_fire_deg`` while still rolling; safing: lateral or vertical acceleration off rest
+    within ``safing_dwell_ms``. Fires both curtains and the rollover pretensioners."""
+
+    enabled: bool = flag("the rollover path may fire the curtains and pretensioners")
+    track_m: float = param("m", 0.8, 3.0, "track width T of the vehicle")
+    cg_height_m: float = param("m", 0.2, 2.0, "CG height H of the vehicle")
+    roll_gyration_m: float = param("m", 0.1, 2.0, "roll radius of gyration K about the CG")
+    rate_margin: float = param("-", 0.5, 3.0, "fire above rate_margin * p_c(phi)")
+    rate_floor_dps: float = param("deg/s", 0.0, 300.0, "never fire below this roll rate")
+    min_angle_deg: float = param(
+        "deg", 0.0, 30.0, "never fire below this roll angle (a fall-back's landing, gyro drift)"
+    )
+    angle_fire_deg: float = param("deg", 10.0, 80.0, "roll angle that fires while rolling on")
+    angle_leak_s: float = param("s", 0.5, 60.0, "time constant of the roll angle's leak")
+    leak_below_dps: float = param(
+        "deg/s", 0.5, 100.0, "the angle leaks only while the roll rate is below this"
+    )
+    rest_dps: float = param("deg/s", 0.1, 50.0, "roll rate below which the vehicle may be at rest")
+    rest_g: float = param("g", 0.01, 2.0, "Y and Z off their offsets below this at rest")
+    rest_ms: float = param("ms", 1.0, 5000.0, "at rest this long: the gyro's offset tracks")
+    safing_y_g: float = param("g", 0.05, 20.0, "lateral level that arms rollover safing")
+    safing_z_g: float = param("g", 0.05, 20.0, "vertical change that arms rollover safing")
+    safing_dwell_ms: float = param("ms", 10.0, 10_000.0, "rollover safing stays armed this long")
+
+
 # 40 g: a threshold above what any crash averages over a window is a switch-off, not a threshold
 @dataclass(frozen=True)
 @shipped("thresholds.unbelted")
@@ -201,6 +254,8 @@ class Calibration:
     guard: Guard = _section(Guard)
     safing: Safing = _section(Safing)
     stages: Stages = _section(Stages)
+    side: Side = _section(Side)
+    rollover: Rollover = _section(Rollover)
     unbelted: Thresholds = field(default_factory=Thresholds)
     belted: Thresholds = field(default_factory=_shipped_belted)
     # sections of registered paths that have no field above ((name, section) pairs): a path
@@ -374,6 +429,15 @@ def _check_across(cal: Calibration) -> None:
             )
     if cal.few.window_ms * cal.module.fs_hz / 1000.0 < 2 * cal.few.n_terms:
         raise CalibrationError("few.window_ms", "window holds too few samples for n_terms")
+    ro = cal.rollover
+    theta_c_deg = math.degrees(math.atan(ro.track_m / (2.0 * ro.cg_height_m)))
+    if ro.angle_fire_deg >= theta_c_deg:
+        # at the stability angle it is too late: the primer's required time
+        raise CalibrationError(
+            "rollover.angle_fire_deg",
+            f"{ro.angle_fire_deg} deg is not below the vehicle's static stability angle "
+            f"{theta_c_deg:.2f} deg (atan(T / 2H))",
+        )
     names = crash_paths()
     if not any(cal.section(p).enabled for p in names):
         # a module that can never deploy; Calibration.only_paths() still builds one for studies

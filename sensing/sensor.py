@@ -67,6 +67,19 @@ class AccelerometerModel:
 # The upfront satellite's part: range, resolution and filter (the rate is the module's).
 UPFRONT_SENSOR = AccelerometerModel(range_g=480.0, bits=10)
 UPFRONT_CHANNEL = "ufs"  # the pulse channel the upfront satellite reads
+# The side satellites (B-pillar, lateral): the primer's +/-120 to +/-250 g, 10 bit (LSB
+# 0.46875 g), 400 Hz like the other satellites. Each reads vehicle Y (positive to the left).
+SIDE_SENSOR = AccelerometerModel(range_g=240.0, bits=10)
+SIDE_CHANNELS = ("sat_left", "sat_right")
+# The roll-rate gyro: +/-300 deg/s (primer), 12 bit (LSB 0.146484375 deg/s), 100 Hz band (a
+# gyro's bandwidth is far below an accelerometer's; a roll takes hundreds of ms). The model's
+# ``range_g`` and ``lsb_g`` are deg/s for it: the same ADC chain, another physical unit.
+GYRO_SENSOR = AccelerometerModel(range_g=300.0, bits=12, antialias_hz=100.0)
+GYRO_CHANNEL = "roll_rate_dps"  # deg/s, positive rolling to the right (right side down)
+# The central module's accelerometers: X (deceleration positive), Y (positive to the left),
+# Z (specific force, positive up: +1 g at rest, level)
+CENTRAL_CHANNELS = ("x", "y", "z")
+KNOWN_CHANNELS = (*CENTRAL_CHANNELS, UPFRONT_CHANNEL, *SIDE_CHANNELS, GYRO_CHANNEL)
 
 
 @dataclass(frozen=True)
@@ -82,6 +95,8 @@ class SampledPulse:
     channel_names: tuple[str, ...]
     name: str
     upfront: SampledPulse | None = None
+    side: SampledPulse | None = None  # the side satellites fitted (sat_left / sat_right)
+    gyro: SampledPulse | None = None  # the roll-rate sensor (counts of GYRO_SENSOR.lsb_g deg/s)
 
     @property
     def accel_g(self) -> np.ndarray:
@@ -112,8 +127,14 @@ def central_only(pulse: Pulse) -> Pulse:
 
 def upfront_model(central: AccelerometerModel) -> AccelerometerModel:
     """The satellite's model at the central model's rate, gain, offset and noise."""
+    return satellite_model(UPFRONT_SENSOR, central)
+
+
+def satellite_model(part: AccelerometerModel, central: AccelerometerModel) -> AccelerometerModel:
+    """A satellite ``part`` at the central model's rate, gain, offset and noise (a robustness
+    corner varies every accelerometer alike)."""
     return replace(
-        UPFRONT_SENSOR,
+        part,
         fs_hz=central.fs_hz,
         gain=central.gain,
         offset_g=central.offset_g,
@@ -134,15 +155,30 @@ def sample(
             f"{pulse.meta.name}: input rate {pulse.fs_hz} Hz is below the module rate {model.fs_hz}"
         )
     names = pulse.channel_names
-    central = [i for i, n in enumerate(names) if n != UPFRONT_CHANNEL]
+    unknown = [n for n in names if n not in KNOWN_CHANNELS]
+    if unknown:
+        # a channel the module has no sensor for must not reach one it has
+        raise PulseDataError(
+            f"{pulse.meta.name}: no sensor reads channel(s) {unknown} "
+            f"(the module's channels: {', '.join(KNOWN_CHANNELS)})"
+        )
+    central = [i for i, n in enumerate(names) if n in CENTRAL_CHANNELS]
     if not central:
-        raise PulseDataError(f"{pulse.meta.name}: an upfront channel alone, no central channel")
+        raise PulseDataError(f"{pulse.meta.name}: no central channel (x, y or z)")
     rng = rng or np.random.default_rng(0)
     out = _sample(pulse, pulse.accel_g[central], tuple(names[i] for i in central), model, rng)
     if UPFRONT_CHANNEL in names:
         u = pulse.accel_g[[names.index(UPFRONT_CHANNEL)]]
         up = _sample(pulse, u, (UPFRONT_CHANNEL,), upfront_model(model), rng)
         out = replace(out, upfront=up)
+    sats = tuple(n for n in SIDE_CHANNELS if n in names)
+    if sats:
+        a = pulse.accel_g[[names.index(n) for n in sats]]
+        out = replace(out, side=_sample(pulse, a, sats, satellite_model(SIDE_SENSOR, model), rng))
+    if GYRO_CHANNEL in names:
+        a = pulse.accel_g[[names.index(GYRO_CHANNEL)]]
+        gm = replace(GYRO_SENSOR, fs_hz=model.fs_hz)  # a gyro's offset is its own: not the g one
+        out = replace(out, gyro=_sample(pulse, a, (GYRO_CHANNEL,), gm, rng))
     return out
 
 

@@ -24,6 +24,7 @@ PER_SAMPLE_MODULES = [
     "frontend.py",
     "fixedpoint.py",
     *(f"paths/{p.name}" for p in (ROOT / "firmware_model/paths").glob("*.py")),
+    "lateral/engine.py",
 ]
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from acu.cli import main
 from acu.matrix.audit import audit
+from acu.matrix.lateral import is_lateral
 from acu.matrix.run import FAILURES, resolve_calibration, run_matrix, verdict
 from acu.matrix.spec import MatrixSpecError, default_spec_toml, load_spec, spec_from_dict
 from acu.matrix.sweep import run_sweep, sweep_summary
@@ -133,6 +134,12 @@ KNOWN_FAILURES = {
     "mm-large-suv-35mph": "thin",
     "mm-small-car-into-large-suv-20mph-struck": "inadvertent",
     "mm-large-suv-into-small-car-20mph-striking": "inadvertent",
+    # side crashes out of reach with the lumped model and the primer's conventions (the
+    # required time 1.8 ms at IIHS 60 km/h; the pole reaches the pillar's satellite 6 ms after
+    # the door, past the 5.8 ms that leave 2 ms; IIHS 50 km/h fires at 2.0 ms for 3.6 ms)
+    "side-pole-32kmh": "late",
+    "side-iihs-50kmh": "thin",
+    "side-iihs-60kmh": "late",
 }
 
 
@@ -287,15 +294,21 @@ def test_shipped_belted_matrix_is_the_generated_one():
     assert text == default_spec_toml(belted=True)
     belted = spec_from_dict(tomllib.loads(text))
     default = load_spec()
-    assert [c.name for c in belted.cases] == [c.name for c in default.cases]
+    # the same crashes but the lateral ones (the belt changes nothing in them)
+    assert [c.name for c in belted.cases] == [
+        c.name for c in default.cases if not is_lateral(c.pulse)
+    ]
     by_name = {c.name: c for c in belted.cases}
     assert all(c.belt == "belted" for c in belted.cases)
     assert by_name["frontal-14mph"].expected == "may-fire"  # unbelted must-fire, belted not yet
     assert by_name["frontal-16mph"].expected == "must-fire" and not by_name["frontal-16mph"].margin
     assert by_name["frontal-30mph"].margin and by_name["frontal-35mph"].margin
     assert by_name["frontal-8mph"].expected == "must-not-fire"
-    # unbelted: every must-fire case carries the margin
-    assert all(c.margin for c in default.cases if c.expected == "must-fire")
+    # unbelted: every must-fire case carries the margin but a rollover's (its requirement is
+    # to fire before the static stability angle)
+    for c in default.cases:
+        if c.expected == "must-fire":
+            assert c.margin == (not c.pulse or not c.pulse.startswith("roll-")), c.name
 
 
 @pytest.mark.parametrize(
@@ -346,8 +359,8 @@ def test_central_only_fallback_on_the_default_matrix(spec, cal):
 
     late = set()
     for c in spec.cases:
-        if c.expected != "must-fire" or c.file is not None:
-            continue
+        if c.expected != "must-fire" or c.file is not None or is_lateral(c.pulse):
+            continue  # a lateral case has no upfront satellite to lose
         p = case_pulse(c)
         assert "ufs" in p.channel_names, c.name  # every library pulse has its satellite
         central = central_only(p)
@@ -356,3 +369,39 @@ def test_central_only_fallback_on_the_default_matrix(spec, cal):
         if r.ttf_ms > summarise(p)["rttf_ms"]:
             late.add(c.name)
     assert late == CENTRAL_ONLY_LATE
+
+
+def test_default_matrix_has_side_and_rollover_cases_of_every_class(spec, local):
+    lateral = [c for c in spec.cases if is_lateral(c.pulse)]
+    for prefix in ("side-", "roll-"):
+        got = {c.expected for c in lateral if c.pulse.startswith(prefix)}
+        assert got == {"must-fire", "may-fire", "must-not-fire"}, prefix
+    by = {r["name"]: r for r in local}
+    for c in lateral:
+        r = by[c.name]
+        assert r["lateral"] is not None and r["rttf_ms"] is None  # no 5 in - 30 ms rule
+        if c.name.startswith("roll-") and c.expected == "must-fire":
+            # before the roll angle reaches the static stability angle
+            assert r["verdict"] == "pass" and r["ttf_ms"] < r["required_ms"], c.name
+        if c.expected == "must-not-fire":
+            assert r["verdict"] == "pass", c.name
+
+
+def test_a_lateral_case_fails_on_the_far_side_or_a_frontal_fire():
+    """A side crash that fires the far side's bags, or the frontal bags, is inadvertent
+    whatever its class; a rollover case's time is the rollover path's."""
+    from acu.matrix.run import case_result
+    from acu.matrix.spec import Case
+
+    case = Case("side-mdb-54kmh", "must-fire", pulse="side-mdb-54kmh", margin=True)
+    base = {"deployed": False, "ttf_ms": None, "stages": {}, "paths": {}}
+    ok = {"deployed": True, "ttf_ms": 2.5, "required_ms": 6.3, "wrong_side": False}
+    r = case_result(case, {**base, "lateral_decision": {**ok, "frontal_deployed": False}}, None, 54)
+    assert r["verdict"] == "pass" and r["required_ms"] == 6.3 and r["margin_ms"] == 3.8
+    for bad in ({"wrong_side": True}, {"frontal_deployed": True}):
+        d = {**ok, "frontal_deployed": False, **bad}
+        assert case_result(case, {**base, "lateral_decision": d}, None, 54)["verdict"] == (
+            "inadvertent"
+        )
+    missed = {**ok, "ttf_ms": None, "frontal_deployed": False}  # fired only another output
+    assert case_result(case, {**base, "lateral_decision": missed}, None, 54)["verdict"] == "missed"

@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "48a0567f200ee047850b5ebcb379a8343fba99f06d192656c665ee066ad23fd6"
+        "c0c969d5d5461d4db26b3cd9b7e975c53e179fbf6ea0b7d81e6cc672f2208d21"
     )
 
 

@@ -16,10 +16,16 @@ def register(sub) -> None:
         help="also the multi-mass model's pulses (vehicle families, front/rear-loaded, "
         "vehicle-to-vehicle, the NHTSA fits): names mm-...",
     )
+    p.add_argument(
+        "--lateral",
+        action="store_true",
+        help="also the side-impact and rollover pulses of the lateral module: names side-... "
+        "and roll-...",
+    )
     p.set_defaults(func=run)
 
 
-def rows(multimass: bool = False) -> list[dict]:
+def rows(multimass: bool = False, lateral: bool = False) -> list[dict]:
     out = [
         {
             "name": e.name,
@@ -43,11 +49,26 @@ def rows(multimass: bool = False) -> list[dict]:
             }
             for e in MULTIMASS.values()
         ]
+    if lateral:
+        from sensing.rollover_library import ROLLOVER_LIBRARY
+        from sensing.side_impact import SIDE_LIBRARY
+
+        for src, lib in (("side", SIDE_LIBRARY), ("rollover", ROLLOVER_LIBRARY)):
+            out += [
+                {
+                    "name": e.name,
+                    "kind": e.kind,
+                    "speed_kmh": e.speed_kmh,
+                    "expected": e.expected,
+                    "source": src,
+                }
+                for e in lib.values()
+            ]
     return out
 
 
 def run(args) -> int:
-    data = rows(args.multimass)
+    data = rows(args.multimass, args.lateral)
     if args.json:
         print(json.dumps(data, indent=1))
         return 0

@@ -181,9 +181,14 @@ def run(args) -> int:
         print(json.dumps(out, indent=1))
         return 0
     f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+    lat = out.get("lateral")
+    deployed = out["deployed"] or bool(lat and lat["deployed"])
     print(
-        f"{out['pulse']}: {'DEPLOY' if out['deployed'] else 'no deploy'} ({out['belt']}, {args.engine} engine)"
+        f"{out['pulse']}: {'DEPLOY' if deployed else 'no deploy'} ({out['belt']}, {args.engine} engine)"
     )
+    if lat is not None:
+        print_lateral(lat, f)
+        print(f"  frontal ({out['x_input']}): {'DEPLOY' if out['deployed'] else 'no deploy'}")
     print(
         f"  first stage {f(out['ttf_ms'])} ms from time zero, {f(out['ttf_wakeup_ms'])} ms from wake-up"
         f"; RTTF {f(out['rttf_ms'])} ms; margin {f(out['margin_ms'])} ms"
@@ -210,3 +215,27 @@ def run(args) -> int:
     if args.edr_out:
         print(f"  {out['edr']['message']}")
     return 0
+
+
+def print_lateral(lat: dict, f) -> None:
+    """The lateral module's lines of ``acu run``: side path per side, rollover, outputs."""
+    req = lat.get("required_ms")
+    fitted = ", ".join(c for c, v in lat["fitted"].items() if v) or "none"
+    print(f"  lateral module (channels: {fitted}):")
+    for side in ("left", "right"):
+        t = lat["side"][side]
+        line = f"    side path {side}: {'fired at ' + f(t) + ' ms' if t is not None else 'no fire'}"
+        print(line)
+    t = lat["rollover_ms"]
+    roll = f"fired at {f(t)} ms, rolling {lat['roll_direction']}" if t is not None else "no fire"
+    print(f"    rollover path: {roll}; largest roll angle {lat['max_roll_deg']:.1f} deg")
+    first = [v for v in (*lat["side"].values(), t) if v is not None]
+    if req is not None:
+        margin = None if not first else req - min(first)
+        print(f"    required time {f(req)} ms (the pulse's model); margin {f(margin)} ms")
+    fired = [
+        f"{o} {f(v)} ({lat['fired_by'][o]})" for o, v in lat["outputs"].items() if v is not None
+    ]
+    print("    outputs: " + (", ".join(fired) if fired else "none"))
+    for fl in lat["faults"]:
+        print(f"    FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms (never fired on)")

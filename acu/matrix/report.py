@@ -109,6 +109,9 @@ def case_details(spec: MatrixSpec, cal: Calibration, results: list[dict]) -> lis
         pulse = case_pulse(case)
         run = run_pulse(pulse, cal, belted=case.belt == "belted", engine="fast", trace=True)
         res = run.result
+        if r.get("lateral") is not None:
+            out.append(lateral_details(pulse, run, r, cal))
+            continue
         same_ttf = (res.ttf_ms is None) == (r["ttf_ms"] is None) and (
             res.ttf_ms is None or math.isclose(res.ttf_ms, r["ttf_ms"], abs_tol=1e-6)
         )
@@ -121,6 +124,49 @@ def case_details(spec: MatrixSpec, cal: Calibration, results: list[dict]) -> lis
             }
         )
     return out
+
+
+def lateral_details(pulse, run, r: dict, cal: Calibration) -> dict:
+    """A side or rollover case's figure data and closeness (from the lateral trace): the side
+    paths' window delta-V over its threshold, the rollover's roll rate over its critical rate,
+    over the samples where safing allowed a fire."""
+    from acu.plots import lateral_kinematics
+    from firmware_model.lateral.engine import TRACE_COLUMNS
+    from firmware_model.lateral.intcal import to_lateral_int_calibration
+
+    lic = to_lateral_int_calibration(cal)
+    tr = run.lateral_trace
+    col = {n: i for i, n in enumerate(TRACE_COLUMNS)}
+    ratios: dict[str, tuple[float, int] | None] = {}
+    for side, s_col, safe_col in (("left", "sum_l", "safe_l"), ("right", "sum_r", "safe_r")):
+        ok = tr[:, col[safe_col]] > 0
+        ratios[f"side_{side}"] = _peak(tr[ok, col[s_col]] / lic.side_thr, tr[ok, col["k"]])
+    ok = (tr[:, col["roll_safe"]] > 0) & (tr[:, col["roll_thr"]] > 0)
+    rate = np.abs(tr[ok, col["p"]]) / np.maximum(tr[ok, col["roll_thr"]], 1)
+    ratios["rollover"] = _peak(rate, tr[ok, col["k"]])
+    best = max((v for v in ratios.values() if v is not None), default=None, key=lambda v: v[0])
+    best_name = next((n for n, v in ratios.items() if v is best), None) if best else None
+    lat = run.lateral
+    same = (lat.deployed or run.result.deployed) == r["deployed"]
+    return {
+        "kinematics": lateral_kinematics(pulse),
+        "wakeup_ms": None,
+        "closeness": {
+            "peak": None if best is None else round(best[0], 4),
+            "path": best_name,
+            "t_ms": None if best is None else lat.ms_from_t0(best[1]),
+            "paths": {n: None if v is None else round(v[0], 4) for n, v in ratios.items()},
+            "possible_samples": int(ok.sum()),
+        },
+        "agrees": same,
+    }
+
+
+def _peak(values: np.ndarray, ks: np.ndarray) -> tuple[float, int] | None:
+    if values.size == 0:
+        return None
+    i = int(np.argmax(values))
+    return float(values[i]), int(ks[i])
 
 
 def table_rows(results: list[dict], details: list[dict]) -> list[dict]:

@@ -73,7 +73,7 @@ def verdict(
         return "may-fire"
     if expected == "must-not-fire":
         return "inadvertent" if deployed else "pass"
-    if not deployed:
+    if not deployed or ttf_ms is None:  # a lateral case that fired only another output
         return "missed"
     if required_ms is not None and ttf_ms > required_ms:
         return "late"
@@ -88,21 +88,29 @@ def verdict(
 
 def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) -> dict:
     required = case.required_ms if case.required_ms is not None else rttf_ms
-    ttf = decision["ttf_ms"]
+    lat = decision.get("lateral_decision")
+    if lat is not None and case.required_ms is None:
+        required = lat["required_ms"]  # the side or rollover model's, not the 5 in - 30 ms rule
+    ttf = decision["ttf_ms"] if lat is None else lat["ttf_ms"]
+    deployed = decision["deployed"] if lat is None else lat["deployed"]
     need = required_margin_ms(required) if case.margin else None
+    v = verdict(case.expected, deployed, ttf, required, need)
+    if lat is not None and (lat["wrong_side"] or lat["frontal_deployed"]):
+        v = "inadvertent"  # the far side's bags or the frontal bags: never right in a side case
     return {
         "name": case.name,
         "kind": case.kind,
         "expected": case.expected,
         "belt": case.belt,
         "speed_kmh": speed_kmh,
-        "deployed": decision["deployed"],
+        "deployed": deployed,
         "ttf_ms": ttf,
         "rttf_ms": rttf_ms,
         "required_ms": required,
         "margin_ms": None if ttf is None or required is None else round(required - ttf, 3),
         "required_margin_ms": None if need is None else round(need, 3),
-        "verdict": verdict(case.expected, decision["deployed"], ttf, required, need),
+        "verdict": v,
+        "lateral": decision.get("lateral"),
         "sensing": decision.get("sensing"),
         "stages": decision["stages"],
         "paths": decision["paths"],
@@ -115,14 +123,17 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
     """One task: many cases through the fast engine. Picklable in and out (processes, Dask)."""
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
-    from firmware_model.runner import sample_for_module, stream_of, upfront_of
-    from sensing.analysis import summarise
+    from firmware_model.lateral import to_lateral_int_calibration
+    from firmware_model.runner import frontal_rttf_ms, sample_for_module, stream_of, upfront_of
     from sensing.calibration import calibration_from_dict
+
+    from .lateral import is_lateral, lateral_decision, lateral_run
 
     cal = calibration_from_dict(cal_dict)
     engines = {
         b: FastEngine(to_int_calibration(cal, b == "belted")) for b in ("unbelted", "belted")
     }
+    lic = to_lateral_int_calibration(cal)
     out = []
     for cd in cases:
         case = Case(**cd)
@@ -130,10 +141,13 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
         sp = sample_for_module(p, cal)
         cx, cy = stream_of(sp)
         r = engines[case.belt].run(cx, cy, t0_index=sp.t0_index, counts_u=upfront_of(sp))
-        rttf = summarise(p)["rttf_ms"]
-        out.append(
-            case_result(case, r.to_json(case.name, rttf, "fast"), rttf, p.meta.impact_speed_kmh)
-        )
+        rttf = frontal_rttf_ms(p)
+        d = r.to_json(case.name, rttf, "fast")
+        if is_lateral(case.pulse):
+            lat = lateral_run(sp, lic)
+            d["lateral"] = lat.to_json()
+            d["lateral_decision"] = lateral_decision(p, lat, r.deployed)
+        out.append(case_result(case, d, rttf, p.meta.impact_speed_kmh))
     return out
 
 

@@ -162,6 +162,8 @@ def generated_kind(pulse: str) -> str:
     approximation's (``sensing.approximations``)."""
     if pulse in LIBRARY:
         return LIBRARY[pulse].kind
+    if pulse.startswith(("side-", "roll-")):
+        return _lateral_entries()[pulse].kind
     if pulse.startswith("mm-"):
         from sensing.multimass_library import MULTIMASS
 
@@ -171,12 +173,24 @@ def generated_kind(pulse: str) -> str:
     return parse_name(pulse).pulse_kind
 
 
+def _lateral_entries() -> dict:
+    """The side and rollover libraries' entries by name."""
+    from sensing.rollover_library import ROLLOVER_LIBRARY
+    from sensing.side_impact import SIDE_LIBRARY
+
+    return {**SIDE_LIBRARY, **ROLLOVER_LIBRARY}
+
+
 def _check_generated(where: str, pulse: object) -> None:
     """A library pulse, a multi-mass pulse (``mm-...``) or an approximation name (checked
     without computing it): else a ``MatrixSpecError``."""
     if not isinstance(pulse, str):
         raise MatrixSpecError(where, f"no library pulse {pulse!r}")
     if pulse in LIBRARY:
+        return
+    if pulse.startswith(("side-", "roll-")):
+        if pulse not in _lateral_entries():
+            raise MatrixSpecError(where, f"no side or rollover pulse {pulse!r} (acu pulses)")
         return
     if pulse.startswith("mm-"):
         from sensing.multimass_library import MULTIMASS
@@ -417,6 +431,14 @@ def default_spec_toml(belted: bool = False) -> str:
         )
     for name, f, exp, _note in NHTSA_CASES:
         add({"name": name, "file": f, "expected": exp, "optional": True}, 57.09)
+    # the lateral module's cases, in the default matrix only (the belt changes nothing in
+    # them): side crashes held to the margin like the frontal ones; a rollover must fire
+    # before the static stability angle
+    for e in () if belted else _lateral_entries().values():
+        case = {"name": e.name, "pulse": e.name, "expected": e.expected}
+        if e.expected == "must-fire":
+            case["margin"] = e.name.startswith("side-")
+        cases.append(case)
     matrix = {"name": "belted" if belted else "default", "calibration": "default"}
     matrix["belt"] = "belted" if belted else "unbelted"
     return tomli_w.dumps({"matrix": matrix, "case": cases})

@@ -4,7 +4,8 @@ Per sample (seeded by case and sample index, so a local and a Dask run draw the 
 gain (uniform +/-5 %), offset (+/-0.5 g), white noise (0..0.3 g rms), mounting angle about the
 vertical axis (0..5 deg: the longitudinal channel sees cos of it, plus sin of it of the lateral),
 and, for library pulses, impact speed (+/-5 %) and front stiffness (+/-10 %). ``threshold_scale``
-adds a grid: every crash-path threshold scaled by each factor. The result per case: the fire
+adds a grid: every crash-path threshold scaled by each factor. Side and rollover cases
+(``acu.matrix.lateral``) get the sensor variations and a gyro offset (``_lateral_sample``). The result per case: the fire
 probability and the distribution of the margin to the required time; a case is *fragile* where
 its expected outcome is not met in every sample.
 """
@@ -20,6 +21,7 @@ import numpy as np
 from sensing.calibration import Calibration
 from sensing.errors import AcuError
 
+from .lateral import is_lateral
 from .run import _progress, case_pulse
 from .spec import Case, MatrixSpec
 
@@ -38,6 +40,9 @@ VARIATION = {
 }
 
 
+GYRO_OFFSET_DPS = 3.0  # the primer: a roll-rate sensor's offset is a few deg/s
+
+
 def draw(case_index: int, sample_index: int) -> dict:
     rng = np.random.default_rng([2026, case_index, sample_index])
     v = VARIATION
@@ -49,6 +54,8 @@ def draw(case_index: int, sample_index: int) -> dict:
         "speed": 1 + rng.uniform(-v["speed"], v["speed"]),
         "stiffness": 1 + rng.uniform(-v["stiffness"], v["stiffness"]),
         "seed": int(rng.integers(0, 2**31 - 1)),
+        # drawn after the others, so adding it left every earlier draw as it was
+        "gyro_offset_dps": rng.uniform(-GYRO_OFFSET_DPS, GYRO_OFFSET_DPS),
     }
 
 
@@ -80,6 +87,7 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
 
     base = calibration_from_dict(cal_dict)
     engines: dict = {}
+    lics: dict = {}
     out = []
     for cd, ci, si, scale in items:
         case = Case(**cd)
@@ -96,6 +104,9 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
             p = case_pulse(replace(case, params=kw))
         else:
             p = case_pulse(case)
+        if is_lateral(case.pulse):
+            out.append(_lateral_sample(case, p, base, d, si, scale, lics))
+            continue
         th = math.radians(d["angle_deg"])
         acc = p.accel_g.copy()
         y = p.y_g if p.y_g is not None else np.zeros(p.n_samples)
@@ -126,6 +137,59 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
             }
         )
     return out
+
+
+def scaled_lateral(cal: Calibration, f: float) -> Calibration:
+    """The lateral module's thresholds scaled by ``f`` (the side delta-V, the rollover rate
+    margin), clipped to their ranges."""
+    side = replace(cal.side, dv_kmh=min(100.0, cal.side.dv_kmh * f))
+    roll = replace(cal.rollover, rate_margin=min(3.0, max(0.5, cal.rollover.rate_margin * f)))
+    return replace(cal, side=side, rollover=roll)
+
+
+def _lateral_sample(
+    case: Case, p, base: Calibration, d: dict, si: int, scale: float, lics: dict
+) -> dict:
+    """One sample of a side or rollover case: the sensor variations (gain, offset, noise on
+    every accelerometer, satellites included) and a gyro offset of up to +/- GYRO_OFFSET_DPS
+    (the primer: a few deg/s, drifting); the mounting angle and the speed are frontal
+    variations and are not applied (the lateral pulses have no X channel, no speed input)."""
+    from firmware_model.lateral import to_lateral_int_calibration
+    from sensing.discriminator import module_model
+    from sensing.sensor import GYRO_CHANNEL, sample
+
+    from .lateral import lateral_decision, lateral_run
+    from .run import verdict
+
+    if GYRO_CHANNEL in p.channel_names:
+        acc = p.accel_g.copy()
+        acc[p.channel_names.index(GYRO_CHANNEL)] += d["gyro_offset_dps"]
+        p = p.with_accel(acc)
+    if scale not in lics:
+        lics[scale] = to_lateral_int_calibration(
+            scaled_lateral(base, scale) if scale != 1.0 else base
+        )
+    model = module_model(base, gain=d["gain"], offset_g=d["offset_g"], noise_g_rms=d["noise_g"])
+    sp = sample(p, model, rng=np.random.default_rng(d["seed"]))
+    lat = lateral_run(sp, lics[scale])
+    dec = lateral_decision(p, lat, False)
+    ttf, req = dec["ttf_ms"], dec["required_ms"]
+    if case.required_ms is not None:
+        req = case.required_ms
+    v = verdict(case.expected, dec["deployed"], ttf, req)
+    if dec["wrong_side"]:
+        v = "inadvertent"
+    return {
+        "case": case.name,
+        "sample": si,
+        "scale": scale,
+        "deployed": dec["deployed"],
+        "ttf_ms": ttf,
+        "required_ms": req,
+        "margin_ms": None if ttf is None or req is None else req - ttf,
+        "verdict": v,
+        **{k: d[k] for k in VARIATION},
+    }
 
 
 def run_sweep(

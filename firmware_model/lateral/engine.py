@@ -1,0 +1,294 @@
+"""The lateral module's reference engine: integer only, one sample per ``step``.
+
+Per sample, in order (the fast kernel ``fast.py`` repeats it line for line)::
+
+    front ends: a_y, a_z (central, AU), s_l, s_r (satellites, AU_s), p (gyro, AU_p), each
+        with its offset, rails and faults (``firmware_model.frontend``); the left satellite is
+        read inboard-positive: s_l = -a_sl (vehicle -Y), s_r = +a_sr
+    side path, per side: sum += s - s[k - N]; safe = dwell_n when the central Y reads
+        >= side_safe_au inboard for that side, else safe - 1 (floor 0); it fires that side's
+        thorax bag and curtain when sum >= side_thr, safe > 0, and the satellite's sample and
+        the central Y are trusted (the satellites' offsets track while no satellite has reached
+        side_wake_au for side_awake_n samples)
+    rollover: phi = sat32(phi + p); phi -= round_shift(phi, leak_shift) while |p| is below
+        leak_below (a leaky integrator: the gyro's residual offset cannot wind the angle up,
+        and a real roll is integrated whole: a leak during it would leave the angle off by
+        degrees when the vehicle falls back, the wrong way); at rest (|p|, |a_y|, |a_z| below
+        their rest levels for rest_n samples) the gyro's, Y's and Z's offsets track;
+        safe = dwell_n when |a_y| >= safe_y or |a_z| >= safe_z (trusted), else safe - 1;
+        with d = sign(p), it fires when d phi >= min_u (rolling away from level, past the angle a
+        fall-back's landing or the leak's error reaches), safe > 0, the gyro's sample is trusted and
+        d p >= thr(d phi) (the critical-rate table, linear between points, 64-bit product and
+        C division) or d phi >= angle_u and d p >= floor: both curtains, the pretensioners
+
+A faulted channel is never fired on; an output fires once (the first path to reach it).
+"""
+
+from __future__ import annotations
+
+from ..fixedpoint import INT32_MAX, INT32_MIN, c_div, round_shift
+from ..frontend import FrontEnd
+from .intcal import LateralIntCal
+from .result import LATERAL_OUTPUTS, LateralResult
+
+CHANNELS = ("y", "z", "sat_left", "sat_right", "gyro")
+TRACE_COLUMNS = (
+    "k",
+    "a_y",
+    "a_z",
+    "s_l",
+    "s_r",
+    "sum_l",
+    "sum_r",
+    "safe_l",
+    "safe_r",
+    "p",
+    "phi",
+    "roll_thr",  # 0 where the rate is below the floor (no lookup)
+    "roll_safe",
+    "rest_run",
+    "fired_bits",
+)
+
+
+def roll_threshold(lic: LateralIntCal, phi_d: int) -> int:
+    """The critical-rate table at roll angle ``phi_d`` >= 0 (U_phi): linear between points
+    (64-bit product, C division), its last point (theta_c: the floor) beyond."""
+    t = lic.roll_thr_au
+    step = lic.roll_step_u
+    i = phi_d // step  # phi_d >= 0: floor is truncation
+    if i >= len(t) - 1:
+        return t[-1]
+    return t[i] + c_div((t[i + 1] - t[i]) * (phi_d - i * step), step)
+
+
+class LateralEngine:
+    """``fitted``: which channels the module has (an unfitted channel's path never fires)."""
+
+    def __init__(self, lic: LateralIntCal, fitted: dict[str, bool], trace: bool = False) -> None:
+        unknown = set(fitted) - set(CHANNELS)
+        if unknown:
+            raise ValueError(f"unknown lateral channels {sorted(unknown)} (known: {CHANNELS})")
+        self.lic = lic
+        self.fitted = {c: bool(fitted.get(c, False)) for c in CHANNELS}
+        c = (lic.c_counts_min, lic.c_counts_max, lic.c_quiet_au)
+        s = (lic.s_counts_min, lic.s_counts_max, lic.s_quiet_au)
+        p = (lic.p_counts_min, lic.p_counts_max, lic.p_quiet_au)
+        self.fe = {
+            "y": FrontEnd(lic, "y", c),  # type: ignore[arg-type]
+            "z": FrontEnd(lic, "z", c),  # type: ignore[arg-type]
+            "sat_left": FrontEnd(lic, "sl", s),  # type: ignore[arg-type]
+            "sat_right": FrontEnd(lic, "sr", s),  # type: ignore[arg-type]
+            "gyro": FrontEnd(lic, "p", p),  # type: ignore[arg-type]
+        }
+        # the per-sample path reads these attributes, not the dicts (a dict lookup per channel
+        # and sample is a third of the reference engine's time)
+        self._fe_y, self._fe_z = self.fe["y"], self.fe["z"]
+        self._fe_l, self._fe_r, self._fe_p = (
+            self.fe["sat_left"],
+            self.fe["sat_right"],
+            self.fe["gyro"],
+        )
+        f = self.fitted
+        self._fit = (f["y"], f["z"], f["sat_left"], f["sat_right"], f["gyro"])
+        self.k = 0
+        n = lic.side_n
+        self.buf_l = [0] * n
+        self.buf_r = [0] * n
+        self.sum_l = self.sum_r = 0
+        self.safe_l = self.safe_r = 0
+        self.side_awake = 0
+        self.phi = 0
+        self.rest_run = 0
+        self.roll_safe = 0
+        self.max_phi = 0
+        self.outputs: dict[str, int | None] = {o: None for o in LATERAL_OUTPUTS}
+        self.fired_by: dict[str, str | None] = {o: None for o in LATERAL_OUTPUTS}
+        self.side_index: dict[str, int | None] = {"left": None, "right": None}
+        self.rollover_index: int | None = None
+        self.roll_direction: str | None = None
+        self.trace: list[tuple[int, ...]] | None = [] if trace else None
+
+    def _deploy(self, names: tuple[str, ...], by: str) -> None:
+        for o in names:
+            if self.outputs[o] is None:
+                self.outputs[o] = self.k
+                self.fired_by[o] = by
+
+    def step(
+        self,
+        raw_y: int,
+        y_ok: bool,
+        raw_z: int,
+        z_ok: bool,
+        raw_sl: int,
+        sl_ok: bool,
+        raw_sr: int,
+        sr_ok: bool,
+        raw_p: int,
+        p_ok: bool,
+    ) -> None:
+        """One sample; ``*_ok`` False: the sample is missing (a fitted channel's timeout)."""
+        lic, k = self.lic, self.k
+        f_y, f_z, f_l, f_r, f_p = self._fit
+        side_awake = self.side_awake > 0
+        moving = self.rest_run < lic.roll_rest_n
+        a_y, y_t = self._fe_y.measure(raw_y, y_ok, moving, k)
+        a_z, z_t = self._fe_z.measure(raw_z, z_ok, moving, k)
+        a_sl, sl_t = self._fe_l.measure(raw_sl, sl_ok, side_awake, k)
+        a_sr, sr_t = self._fe_r.measure(raw_sr, sr_ok, side_awake, k)
+        p, p_t = self._fe_p.measure(raw_p, p_ok, moving, k)
+        y_t, z_t, sl_t, sr_t, p_t = (
+            y_t and f_y,
+            z_t and f_z,
+            sl_t and f_l,
+            sr_t and f_r,
+            p_t and f_p,
+        )
+        s_l, s_r = -a_sl, a_sr
+        # ---- side path ----
+        j = k % lic.side_n
+        self.sum_l += s_l - self.buf_l[j]
+        self.sum_r += s_r - self.buf_r[j]
+        self.buf_l[j], self.buf_r[j] = s_l, s_r
+        if y_t and -a_y >= lic.side_safe_au:
+            self.safe_l = lic.side_safe_dwell_n
+        elif self.safe_l > 0:
+            self.safe_l -= 1
+        if y_t and a_y >= lic.side_safe_au:
+            self.safe_r = lic.side_safe_dwell_n
+        elif self.safe_r > 0:
+            self.safe_r -= 1
+        if (sl_t and abs(s_l) >= lic.side_wake_au) or (sr_t and abs(s_r) >= lic.side_wake_au):
+            self.side_awake = lic.side_awake_n
+        elif self.side_awake > 0:
+            self.side_awake -= 1
+        if lic.side_on:
+            if self.side_index["left"] is None and sl_t and self.sum_l >= lic.side_thr:
+                if self.safe_l > 0:
+                    self.side_index["left"] = k
+                    self._deploy(("thorax_left", "curtain_left"), "side")
+            if self.side_index["right"] is None and sr_t and self.sum_r >= lic.side_thr:
+                if self.safe_r > 0:
+                    self.side_index["right"] = k
+                    self._deploy(("thorax_right", "curtain_right"), "side")
+        # ---- rollover path ----
+        phi = self.phi + p
+        phi = INT32_MAX if phi > INT32_MAX else INT32_MIN if phi < INT32_MIN else phi
+        if abs(p) < lic.roll_leak_below_au:
+            phi -= round_shift(phi, lic.roll_leak_shift)
+        self.phi = phi
+        if abs(phi) > self.max_phi:
+            self.max_phi = abs(phi)
+        quiet = abs(p) < lic.roll_rest_p_au and abs(a_y) < lic.roll_rest_c_au
+        if quiet and abs(a_z) < lic.roll_rest_c_au:
+            self.rest_run += 1
+        else:
+            self.rest_run = 0
+        if (y_t and abs(a_y) >= lic.roll_safe_y_au) or (z_t and abs(a_z) >= lic.roll_safe_z_au):
+            self.roll_safe = lic.roll_safe_dwell_n
+        elif self.roll_safe > 0:
+            self.roll_safe -= 1
+        thr = 0
+        d = 1 if p > 0 else -1 if p < 0 else 0
+        if d != 0 and d * phi >= 0 and d * p >= lic.roll_floor_au:
+            # every table point is at least the floor: below it there is nothing to look up
+            thr = roll_threshold(lic, d * phi)
+            pd = d * p
+            crit = pd >= thr or (d * phi >= lic.roll_angle_u and pd >= lic.roll_floor_au)
+            crit = crit and d * phi >= lic.roll_min_u
+            if lic.roll_on and self.rollover_index is None and p_t and self.roll_safe > 0 and crit:
+                self.rollover_index = k
+                self.roll_direction = "right" if d > 0 else "left"
+                self._deploy(("curtain_left", "curtain_right", "roll_pretensioners"), "rollover")
+        # ---- offsets: the satellites while the side path sleeps, the rest at rest ----
+        if not side_awake:
+            self._fe_l.track()
+            self._fe_r.track()
+        if self.rest_run >= lic.roll_rest_n:
+            self._fe_p.track()
+            self._fe_y.track()
+            self._fe_z.track()
+        if self.trace is not None:
+            bits = 0
+            for i, o in enumerate(LATERAL_OUTPUTS):
+                if self.outputs[o] is not None:
+                    bits |= 1 << i
+            self.trace.append(
+                (
+                    k,
+                    a_y,
+                    a_z,
+                    s_l,
+                    s_r,
+                    self.sum_l,
+                    self.sum_r,
+                    self.safe_l,
+                    self.safe_r,
+                    p,
+                    phi,
+                    thr,
+                    self.roll_safe,
+                    self.rest_run,
+                    bits,
+                )
+            )
+        self.k = k + 1
+
+    def result(self, t0_index: int = 0) -> LateralResult:
+        faults = [
+            {"channel": c, "fault": f.fault, "index": f.fault_index}
+            for c, f in self.fe.items()
+            if self.fitted[c] and f.fault is not None
+        ]
+        return LateralResult(
+            fs_hz=self.lic.fs_hz,
+            t0_index=t0_index,
+            n_samples=self.k,
+            outputs=dict(self.outputs),
+            fired_by=dict(self.fired_by),
+            side_index=dict(self.side_index),
+            rollover_index=self.rollover_index,
+            roll_direction=self.roll_direction,
+            fitted=dict(self.fitted),
+            faults=faults,
+            max_roll_deg=self.max_phi * self.lic.phi_unit_deg,
+        )
+
+    def run(self, streams: dict, t0_index: int = 0, present: dict | None = None) -> LateralResult:
+        """Run whole streams: ``streams`` maps fitted channels to count arrays (one length);
+        ``present`` optionally maps a channel to a bool array (False: missing sample)."""
+        n = _length(streams)
+        cols = {c: _col(streams.get(c), n) for c in CHANNELS}
+        ok = {c: _ok(present, c, n) for c in CHANNELS}
+        for i in range(n):
+            self.step(
+                cols["y"][i],
+                ok["y"][i],
+                cols["z"][i],
+                ok["z"][i],
+                cols["sat_left"][i],
+                ok["sat_left"][i],
+                cols["sat_right"][i],
+                ok["sat_right"][i],
+                cols["gyro"][i],
+                ok["gyro"][i],
+            )
+        return self.result(t0_index)
+
+
+def _length(streams: dict) -> int:
+    lengths = {len(v) for v in streams.values() if v is not None}
+    if len(lengths) != 1:
+        raise ValueError(f"the lateral streams must have one length, got {sorted(lengths)}")
+    return lengths.pop()
+
+
+def _col(v, n: int) -> list[int]:
+    return [0] * n if v is None else [int(x) for x in v]
+
+
+def _ok(present: dict | None, c: str, n: int) -> list[bool]:
+    if present is None or present.get(c) is None:
+        return [True] * n
+    return [bool(x) for x in present[c]]

@@ -1,0 +1,447 @@
+"""The lateral module (side impact and rollover) in integers: closed-form cases, the float
+reference (``sensing.lateral_reference``), faults, gyro drift, and the fast engine equal to the
+reference engine bit for bit (hypothesis over streams and calibrations).
+
+Limits restated from the shipped calibration (``sensing/data/default_calibration.toml``):
+side: window 8 ms, 6.5 km/h, safing 1.0 g for 20 ms; rollover: T 1.55 m, H 0.55 m, K 0.60 m,
+rate margin 1.0, floor 30 deg/s, angle 40 deg, leak 4 s (realised 4.096 s: 2**13 samples).
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from firmware_model.lateral import (
+    FastLateralEngine,
+    LateralEngine,
+    to_lateral_int_calibration,
+)
+from firmware_model.lateral.engine import CHANNELS, roll_threshold
+from firmware_model.runner import lateral_streams, run_pulse, sample_for_module
+from sensing.calibration import load_calibration
+from sensing.errors import CalibrationError
+from sensing.kinematics import G0
+from sensing.lateral_pulses import vehicle_frame
+from sensing.lateral_reference import critical_rate_dps, rollover_fire_index, side_fire_index
+from sensing.rollover import PRIMER_VEHICLE
+from sensing.sensor import GYRO_SENSOR, KNOWN_CHANNELS, SIDE_SENSOR
+from sensing.side_impact import SIDE_LIBRARY, side_pulse
+
+ROOT = Path(__file__).resolve().parents[1]
+KNOWN = set(KNOWN_CHANNELS)
+FS = 2000.0
+SIDE_DV_KMH = 6.5
+SIDE_WINDOW_N = 16  # 8 ms at 2 kHz
+SAFING_G = 1.0
+C_LSB = 240.0 / 4096  # the central ADC: +/-120 g, 12 bit
+# out of reach with this model and the primer's conventions (see the note in README):
+# iihs-60 needs a fire before time zero, pole-32's satellite sees the pole 6 ms after the door,
+# iihs-50 fires at 2.0 ms against a 1.58 ms need
+SIDE_OUT_OF_REACH = {"side-iihs-60kmh", "side-pole-32kmh", "side-iihs-50kmh"}
+
+
+@pytest.fixture(scope="module")
+def cal():
+    return load_calibration()
+
+
+@pytest.fixture(scope="module")
+def lic(cal):
+    return to_lateral_int_calibration(cal)
+
+
+def _run_both(lic, streams, fitted, present=None, t0=0):
+    ref = LateralEngine(lic, fitted, trace=True)
+    r = ref.run(streams, t0, present)
+    f, tr = FastLateralEngine(lic, fitted).run(streams, t0, present, trace=True)
+    assert np.array_equal(np.array(ref.trace, dtype=np.int64), tr)
+    assert r.to_json() == f.to_json()
+    return r
+
+
+def _counts(g: np.ndarray, lsb: float) -> np.ndarray:
+    return np.round(np.asarray(g) / lsb).astype(np.int64)
+
+
+# ---- static: no floating point in the lateral per-sample path ------------------------------------
+
+
+def test_fast_lateral_kernel_has_no_float():
+    tree = ast.parse((ROOT / "firmware_model/lateral/fast.py").read_text())
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "lateral_stream")
+    for node in ast.walk(fn):
+        assert not (isinstance(node, ast.Constant) and isinstance(node.value, float)), node.lineno
+        assert not (isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div)), node.lineno
+
+
+# ---- closed forms ------------------------------------------------------------------------------
+
+
+def test_side_threshold_is_the_window_delta_v_of_a_square_pulse(lic):
+    """A square satellite pulse of A g fires at the first sample where A g0 (j + 1) / fs reaches
+    6.5 km/h; one just below the 8 ms window's full sum never fires."""
+    n = 400
+    need_g = SIDE_DV_KMH / 3.6 / G0 / (SIDE_WINDOW_N / FS)  # the level whose full window is 6.5
+    for level_g, fires in ((need_g * 1.5, True), (need_g * 0.98, False)):
+        sat = np.zeros(n)
+        sat[100:200] = -level_g  # the left satellite pushed right: -Y, inboard
+        y = np.zeros(n)
+        y[100:200] = -2.0  # the body pushed right too: safing for the left side
+        streams = {"y": _counts(y, C_LSB), "sat_left": _counts(sat, SIDE_SENSOR.lsb_g)}
+        r = _run_both(lic, streams, {"y": True, "sat_left": True})
+        if not fires:
+            assert r.side_index["left"] is None
+            continue
+        a_au = round(level_g / SIDE_SENSOR.lsb_g) * 256  # the quantised level
+        j = math.ceil(lic.side_thr / a_au) - 1  # samples after onset
+        assert r.side_index["left"] == 100 + j
+        assert r.outputs["thorax_left"] == r.outputs["curtain_left"] == 100 + j
+        assert r.side_index["right"] is None and r.outputs["thorax_right"] is None
+
+
+def test_side_needs_central_y_inboard_for_that_side(lic):
+    """The same satellite pulse with the central Y still, or reading the other way, never
+    fires: the Y sensor is the safing."""
+    n = 300
+    sat = np.zeros(n)
+    sat[100:200] = -60.0
+    for y_level in (0.0, +3.0):  # still, or pushed left (the right side's safing)
+        y = np.zeros(n)
+        y[100:200] = y_level
+        streams = {"y": _counts(y, C_LSB), "sat_left": _counts(sat, SIDE_SENSOR.lsb_g)}
+        r = _run_both(lic, streams, {"y": True, "sat_left": True})
+        assert r.side_index["left"] is None and not r.deployed
+
+
+def test_rollover_critical_rate_table_is_the_primer_curve(lic, cal):
+    """The integer table at the primer's angles: p_c = 142.9 / 118.2 / 92.7 / 66.4 / 39.7 deg/s
+    at phi = 0 / 10 / 20 / 30 / 40 deg (T 1.55, H 0.55, K 0.60), to the table's resolution."""
+    unit = lic.phi_unit_deg
+    for phi_deg, pc in ((0, 142.9), (10, 118.2), (20, 92.7), (30, 66.4), (40, 39.7)):
+        thr = roll_threshold(lic, round(phi_deg / unit)) * lic.p_au_dps
+        assert thr == pytest.approx(max(pc, 30.0), abs=0.3), phi_deg
+        assert critical_rate_dps(cal.rollover, phi_deg)[0] == pytest.approx(max(pc, 30.0), abs=0.05)
+    assert math.degrees(PRIMER_VEHICLE.stability_angle_rad) == pytest.approx(54.64, abs=0.01)
+
+
+def test_rollover_fires_where_the_float_reference_does(lic, cal):
+    """A roll rate ramping up at 300 deg/s^2 with lateral acceleration for safing: the integer
+    path fires within one sample of the float reference (the leaky angle, the critical curve)."""
+    n = 3000
+    t = np.arange(n) / FS
+    p = np.clip(300.0 * (t - 0.1), 0.0, 250.0)
+    y = np.where(t > 0.1, -0.8, 0.0)
+    dz = np.zeros(n)
+    streams = {
+        "y": _counts(y, C_LSB),
+        "z": np.zeros(n, np.int64),
+        "gyro": _counts(p, GYRO_SENSOR.lsb_g),
+    }
+    r = _run_both(lic, streams, {"y": True, "z": True, "gyro": True})
+    want = rollover_fire_index(
+        _counts(p, GYRO_SENSOR.lsb_g) * GYRO_SENSOR.lsb_g, y, dz, FS, cal.rollover
+    )
+    assert want is not None and r.rollover_index is not None
+    assert abs(r.rollover_index - want) <= 1
+    assert r.roll_direction == "right"
+    assert {o for o, v in r.outputs.items() if v is not None} == {
+        "curtain_left",
+        "curtain_right",
+        "roll_pretensioners",
+    }
+
+
+def test_a_gyro_offset_at_rest_never_fires_and_is_tracked(lic):
+    """60 s parked with the gyro reading +3 deg/s off (the primer's offset), one of the levels
+    a drifting gyro shows, and a lane change's 0.8 g for safing at the end: the offset is
+    tracked at rest, the leaky angle stays small, nothing fires."""
+    n = int(60 * FS)
+    p = np.full(n, 3.0)
+    p[: int(FS)] = 0.0  # powered up at rest, then the offset appears (temperature)
+    y = np.zeros(n)
+    y[-2000:] = 0.8
+    streams = {"y": _counts(y, C_LSB), "gyro": _counts(p, GYRO_SENSOR.lsb_g)}
+    eng = LateralEngine(lic, {"y": True, "gyro": True})
+    r = eng.run(streams)
+    assert r.rollover_index is None
+    assert r.max_roll_deg < 13.0  # without tracking: 3 deg/s * 4.1 s = 12.3 deg at the leak's end
+    assert abs(eng.phi) * lic.phi_unit_deg < 1.0  # tracked: the angle has leaked away
+
+
+# ---- faults ------------------------------------------------------------------------------------
+
+
+def test_a_satellite_on_its_rail_faults_and_never_fires(lic):
+    n = 300
+    sat = np.zeros(n, np.int64)
+    sat[100:] = SIDE_SENSOR.counts_min  # the left satellite shorted to its negative rail: -Y
+    y = np.zeros(n)
+    y[100:] = -5.0
+    r = _run_both(lic, {"y": _counts(y, C_LSB), "sat_left": sat}, {"y": True, "sat_left": True})
+    assert r.side_index["left"] is None
+    assert {"channel": "sat_left", "fault": "saturation", "index": 103} in r.faults
+
+
+def test_missing_satellite_samples_time_out_and_never_fire(lic):
+    n = 300
+    sat = np.zeros(n)
+    sat[100:200] = -80.0
+    y = np.zeros(n)
+    y[100:200] = -5.0
+    present = {"sat_left": np.r_[np.ones(101, bool), np.zeros(n - 101, bool)]}  # lost 1 sample in
+    streams = {"y": _counts(y, C_LSB), "sat_left": _counts(sat, SIDE_SENSOR.lsb_g)}
+    r = _run_both(lic, streams, {"y": True, "sat_left": True}, present)
+    assert r.side_index["left"] is None
+    assert {"channel": "sat_left", "fault": "timeout", "index": 102} in r.faults
+
+
+def test_angle_fire_must_be_below_the_stability_angle(cal):
+    from sensing.calibration import calibration_from_dict
+
+    d = cal.to_dict()
+    d["rollover"]["angle_fire_deg"] = 55.0  # theta_c is 54.64 deg
+    with pytest.raises(CalibrationError, match="rollover.angle_fire_deg"):
+        calibration_from_dict(d)
+
+
+# ---- the side library --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", list(SIDE_LIBRARY))
+def test_side_library_case(cal, lic, name):
+    """Both engines alike; must-fire cases fire the struck side by the required time with
+    max(2 ms, 10 %) to spare (but those out of reach, listed); misuse and must-not-fire never
+    fire; the far side never fires; the frontal module stays quiet; the integer fire sample is
+    within one sample of the float reference."""
+    e = SIDE_LIBRARY[name]
+    p = vehicle_frame(side_pulse(name))
+    sp = sample_for_module(p, cal)
+    streams, fitted = lateral_streams(sp)
+    r = _run_both(lic, streams, fitted, t0=sp.t0_index)
+    run = run_pulse(p, cal)
+    assert not run.result.deployed  # X held at 0 g: the frontal module never fires
+    assert r.side_index["right"] is None and r.outputs["thorax_right"] is None
+    t = r.ms_from_t0(r.side_index["left"])
+    rt = p.extra["required_time_ms"]
+    if e.expected == "must-not-fire":
+        assert not r.deployed, t
+    elif e.expected == "must-fire" and name not in SIDE_OUT_OF_REACH:
+        assert t is not None and rt - t >= max(2.0, 0.1 * rt) - 1e-9, (t, rt)
+    if name in SIDE_OUT_OF_REACH:  # still fired, just not in time
+        assert t is not None
+    sat_g = sp.side.counts[0] * sp.side.lsb_g
+    y_g = sp.counts[sp.channel_names.index("y")] * sp.lsb_g
+    want = side_fire_index(sat_g, y_g, sp.fs_hz, cal.side, "left")
+    got = r.side_index["left"]
+    assert (want is None) == (got is None)
+    if got is not None:
+        assert abs(got - want) <= 1
+
+
+def test_a_right_side_crash_fires_the_right_side(cal, lic):
+    """The same crash struck on the right: the right satellite reads it (+Y inboard), the
+    body's Y keeps the intrusion sign, the right side fires and the left never does."""
+    from sensing.pulse import Pulse
+
+    base = side_pulse("side-mdb-54kmh")
+    p = Pulse(
+        base.accel_g,
+        base.fs_hz,
+        base.meta,
+        t0_index=base.t0_index,
+        channel_names=base.channel_names,
+        extra=dict(base.extra, struck_side="right"),
+    )
+    v = vehicle_frame(p)
+    assert np.array_equal(v.channel("sat_right"), base.channel("sat_struck"))
+    assert np.array_equal(v.channel("y"), base.channel("y"))
+    sp = sample_for_module(v, cal)
+    streams, fitted = lateral_streams(sp)
+    r = _run_both(lic, streams, fitted, t0=sp.t0_index)
+    assert r.side_index["left"] is None and r.side_index["right"] is not None
+
+
+# ---- bit identity over the class ------------------------------------------------------------------
+
+
+@st.composite
+def lateral_case(draw):
+    n = draw(st.integers(20, 400))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    streams, present, fitted = {}, {}, {}
+    lim = {"y": 2047, "z": 2047, "sat_left": 511, "sat_right": 511, "gyro": 2047}
+    for c in CHANNELS:
+        if not draw(st.booleans()):
+            continue
+        fitted[c] = True
+        kind = draw(st.sampled_from(["noise", "pulse", "rail", "stuck"]))
+        v = rng.normal(0, draw(st.sampled_from([1, 20, 300])), n)
+        if kind == "pulse":
+            a, b = sorted(rng.integers(0, n, 2))
+            v[a:b] += rng.uniform(-lim[c], lim[c])
+        elif kind == "rail":
+            v[rng.integers(0, n) :] = lim[c] * draw(st.sampled_from([-2, 2]))
+        elif kind == "stuck":
+            v[rng.integers(0, n) :] = rng.uniform(-lim[c], lim[c])
+        streams[c] = np.clip(np.round(v), -lim[c] - 1, lim[c]).astype(np.int64)
+        if draw(st.booleans()):
+            present[c] = rng.random(n) > draw(st.sampled_from([0.0, 0.1, 0.5]))
+    if not streams:
+        streams["y"] = np.zeros(n, np.int64)
+        fitted["y"] = True
+    return streams, present, fitted
+
+
+@st.composite
+def lateral_calibration(draw):
+    cal = load_calibration()
+    side = replace(
+        cal.side,
+        window_ms=draw(st.sampled_from([0.5, 2.0, 8.0, 20.0])),
+        dv_kmh=draw(st.floats(0.5, 20.0)),
+        safing_g=draw(st.floats(0.2, 5.0)),
+        wake_g=draw(st.floats(0.5, 20.0)),
+    )
+    ro = replace(
+        cal.rollover,
+        rate_margin=draw(st.floats(0.5, 3.0)),
+        rate_floor_dps=draw(st.floats(0.0, 100.0)),
+        angle_leak_s=draw(st.floats(0.5, 60.0)),
+        rest_ms=draw(st.sampled_from([1.0, 10.0, 200.0])),
+        safing_y_g=draw(st.floats(0.05, 2.0)),
+        enabled=draw(st.booleans()),
+    )
+    return replace(cal, side=side, rollover=ro)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=lateral_case(), cal=lateral_calibration())
+def test_property_fast_lateral_engine_is_bit_identical(case, cal):
+    streams, present, fitted = case
+    _run_both(to_lateral_int_calibration(cal), streams, fitted, present)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=lateral_case())
+def test_property_never_fires_on_a_faulted_or_untrusted_channel(case):
+    """Whatever the streams: a side fires only on a sample its satellite delivered off the
+    rails and unfaulted; a rollover only on such a gyro sample."""
+    streams, present, fitted = case
+    lic = to_lateral_int_calibration(load_calibration())
+    r = _run_both(lic, streams, fitted, present)
+    for side, ch in (("left", "sat_left"), ("right", "sat_right")):
+        k = r.side_index[side]
+        if k is None:
+            continue
+        assert fitted.get(ch)
+        raw = streams[ch][k]
+        assert SIDE_SENSOR.counts_min < raw < SIDE_SENSOR.counts_max
+        assert present.get(ch) is None or present[ch][k]
+        assert all(f["index"] > k for f in r.faults if f["channel"] == ch)
+    if r.rollover_index is not None:
+        k = r.rollover_index
+        assert fitted.get("gyro")
+        assert GYRO_SENSOR.counts_min < streams["gyro"][k] < GYRO_SENSOR.counts_max
+        assert present.get("gyro") is None or present["gyro"][k]
+        assert all(f["index"] > k for f in r.faults if f["channel"] == "gyro")
+
+
+# ---- hostile inputs ------------------------------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(name=st.text(min_size=1, max_size=12).filter(lambda s: s not in KNOWN))
+def test_a_channel_no_sensor_reads_is_refused(cal, name):
+    """A pulse channel the module has no sensor for is an error naming it, never silently fed
+    to another input (the worst case: a lateral channel reaching X or a satellite)."""
+    from sensing.errors import PulseDataError
+    from sensing.pulse import Pulse, PulseMeta
+
+    p = Pulse(np.zeros((2, 400)), 10_000.0, PulseMeta(name="p"), channel_names=("y", name))
+    with pytest.raises(PulseDataError, match="no sensor reads channel"):
+        sample_for_module(p, cal)
+
+
+def test_a_side_pulse_without_its_struck_side_is_refused():
+    from sensing.errors import PulseDataError
+
+    p = side_pulse("side-mdb-54kmh")
+    for extra in ({}, {"sign": "intrusion-positive"}, {**p.extra, "struck_side": "front"}):
+        bad = type(p)(
+            p.accel_g,
+            p.fs_hz,
+            p.meta,
+            t0_index=p.t0_index,
+            channel_names=p.channel_names,
+            extra=extra,
+        )
+        with pytest.raises(PulseDataError):
+            vehicle_frame(bad)
+
+
+def test_a_calibration_without_the_lateral_sections_is_refused(cal):
+    from sensing.calibration import calibration_from_dict
+
+    for section in ("side", "rollover"):
+        d = cal.to_dict()
+        del d[section]
+        with pytest.raises(CalibrationError, match=f"'{section}': section missing"):
+            calibration_from_dict(d)
+
+
+def test_a_pulse_without_x_never_puts_another_axis_on_x(cal):
+    """The side pulse's first channel is Y: the frontal engine's X is 0 g, not Y."""
+    from firmware_model.runner import stream_of
+
+    sp = sample_for_module(vehicle_frame(side_pulse("side-iihs-60kmh")), cal)
+    cx, cy = stream_of(sp)
+    assert not cx.any() and cy is not None and cy.any()
+
+
+# ---- the rollover library ----------------------------------------------------------------------
+
+
+def _rollover_names():
+    from sensing.rollover_library import ROLLOVER_LIBRARY
+
+    return list(ROLLOVER_LIBRARY)
+
+
+@pytest.mark.parametrize("name", _rollover_names())
+def test_rollover_library_case(cal, lic, name):
+    """Both engines alike; a must-fire rollover fires before the roll angle reaches the static
+    stability angle (the pulse's required time), in the direction it rolls; a must-not-fire
+    one (misuse included) never fires; no side path fires; the frontal module stays quiet; the
+    integer fire sample is within one sample of the float reference."""
+    from sensing.rollover_library import ROLLOVER_LIBRARY, rollover_pulse
+
+    e = ROLLOVER_LIBRARY[name]
+    p = rollover_pulse(name)
+    sp = sample_for_module(p, cal)
+    streams, fitted = lateral_streams(sp)
+    assert fitted == {"y": True, "z": True, "gyro": True}
+    r = _run_both(lic, streams, fitted, t0=sp.t0_index)
+    assert not run_pulse(p, cal).result.deployed
+    assert r.side_index == {"left": None, "right": None}
+    t = r.ms_from_t0(r.rollover_index)
+    if e.expected == "must-not-fire":
+        assert not r.deployed, t
+    elif e.expected == "must-fire":
+        assert t is not None and t < p.extra["required_time_ms"], (t, p.extra["required_time_ms"])
+        assert r.roll_direction == p.extra["roll_direction"]
+    y = sp.counts[sp.channel_names.index("y")] * sp.lsb_g
+    z = sp.counts[sp.channel_names.index("z")] * sp.lsb_g
+    rate = sp.gyro.counts[0] * sp.gyro.lsb_g
+    want = rollover_fire_index(rate, y - y[0], z - z[0], sp.fs_hz, cal.rollover)
+    got = r.rollover_index
+    assert (want is None) == (got is None), (want, got)
+    if got is not None:
+        assert abs(got - want) <= 1
