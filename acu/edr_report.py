@@ -12,6 +12,14 @@ HTML page reports it as CDR reports do, as the vehicle's velocity change: negati
 (``DELTA_V_CONVENTION`` says so on the page). Lateral delta-V is shown as recorded. Speeds and
 delta-V are given in mph and km/h (mph = km/h / 1.609344).
 
+The lateral event (record format 3: side impact and rollover, where the module has the lateral
+module): what set time zero, the lateral channels coded and their faults, each lateral output's
+time to deploy (thorax bag and curtain per side, rollover pretensioners) and the path that fired
+it, the roll direction and the vehicle roll angle at 10 Hz from -1.0 to +6.0 s (Part 563
+Table II). Sides are the vehicle's left and right (the driver's side is the left one in a
+left-hand-drive vehicle); the maximum lateral delta-V and its time are the record's lateral
+maximum.
+
 What the record does not hold, the report says so instead of inventing it: the module records one
 set of stage times (its deployment command, not one per seat), no resultant maximum delta-V and no
 calibration hash. The ignition cycle count at download comes from the download (``acu edr read``
@@ -39,6 +47,9 @@ from firmware_model.edr.record import (
     FLAG_R160,
     NO_TIME,
     NOT_RECORDED,
+    ROLL_DIRECTIONS,
+    ROLL_PRE,
+    T0_CAUSES,
     EventRecord,
 )
 from firmware_model.edr.recorder import decode_fault_bits
@@ -52,6 +63,7 @@ from firmware_model.edr.storage import (
     read_image_file,
 )
 from firmware_model.errors import EdrStorageError
+from firmware_model.lateral import LATERAL_OUTPUTS
 from sensing.errors import AcuError
 
 log = logging.getLogger(__name__)
@@ -87,6 +99,64 @@ def _kmh(v: int) -> float | None:
     return None if v == NOT_RECORDED else v / 10.0
 
 
+ROLL_PERIOD_MS = 100  # the roll angle's 10 Hz (record.ROLL_POINTS from -1.0 s)
+OUTPUT_NAMES = {  # the lateral outputs as a CDR report names them
+    "thorax_left": "side air bag (thorax), left",
+    "curtain_left": "side curtain air bag, left",
+    "thorax_right": "side air bag (thorax), right",
+    "curtain_right": "side curtain air bag, right",
+    "roll_pretensioners": "rollover pretensioners",
+}
+
+
+def _index_name(names: tuple[str, ...], i: int) -> str:
+    return names[i] if 0 <= i < len(names) else f"unknown ({i})"
+
+
+def _roll_json(r: EventRecord) -> dict | None:
+    """The 10 Hz roll angle: each point's time from the EDR time zero (the points lie on the
+    module's 100 ms grid, ``roll_offset`` samples apart from it), in deg."""
+    if not r.roll_ddeg:
+        return None
+    fs = r.fs_hz
+    deg = [None if v == NOT_RECORDED else v / 10.0 for v in r.roll_ddeg]
+    t_s = [
+        round((i - ROLL_PRE) * ROLL_PERIOD_MS / 1000.0 - r.roll_offset / fs, 4)
+        for i in range(len(deg))
+    ]
+    known = [(abs(v), v, t) for v, t in zip(deg, t_s, strict=True) if v is not None]
+    peak = max(known, default=None)
+    return {
+        "period_ms": ROLL_PERIOD_MS,
+        "t_s": t_s,
+        "deg": deg,
+        "points": len(deg),
+        "zero_point_before_t0_ms": 1000.0 * r.roll_offset / fs,
+        "max_abs_deg": None if peak is None else peak[1],
+        "t_max_abs_s": None if peak is None else peak[2],
+    }
+
+
+def lateral_json(r: EventRecord) -> dict | None:
+    """The record's lateral event (None: the module has no lateral module)."""
+    if not r.lat_fitted:
+        return None
+    times = {o: _ms(t, r.fs_hz) for o, t in zip(LATERAL_OUTPUTS, r.t_lateral, strict=True)}
+    fired_by = {
+        o: None if times[o] is None else "rollover" if r.lat_by_roll >> i & 1 else "side"
+        for i, o in enumerate(LATERAL_OUTPUTS)
+    }
+    return {
+        "channels": r.lateral_channels,
+        "faults": r.lateral_faulted,
+        "time_to_deploy_ms": times,
+        "fired_by": fired_by,
+        "deployed": any(t is not None for t in times.values()),
+        "roll_direction": _index_name(ROLL_DIRECTIONS, r.roll_direction),
+        "roll_angle": _roll_json(r),
+    }
+
+
 def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
     fs = r.fs_hz
     dv_long = [_kmh(v) for v in r.dv_long_dkmh]
@@ -113,6 +183,9 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
         "upfront_satellite": r.upfront_status,
         "sensing": r.sensing,
         "time_to_ufs_path_ms": _ms(r.t_ufs, fs),
+        "time_zero_cause": _index_name(T0_CAUSES, r.t0_cause),
+        # the lateral module's event (side impact, rollover): None without a lateral module
+        "lateral": lateral_json(r),
         "precrash": {
             "period_ms": r.precrash_period_ms,
             "t_s": [
@@ -127,7 +200,8 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
         "belt_passenger_buckled_at_minus_1s": bool(r.belt_passenger),
         "warning_lamp_at_minus_1s": bool(r.warning_lamp),
         "faults_during_event": decode_fault_bits(r.fault_bits)
-        + ([f"u {r.upfront_status.removeprefix('faulted: ')}"] if r.upfront == 2 else []),
+        + ([f"u {r.upfront_status.removeprefix('faulted: ')}"] if r.upfront == 2 else [])
+        + [f"lateral {f}" for f in r.lateral_faulted],
         "ignition_cycles_at_crash": r.ignition_at_crash,
         "ignition_cycles_at_download": ignition_at_download,
         "r160_recorded": r.has(FLAG_R160),
@@ -304,6 +378,10 @@ LIMITATIONS = [
     "so, its copy is unreadable.",
     "Each slot holds two copies (A/B); a copy that fails its CRC is never shown. Where a slot's other "
     "copy is unreadable, the copy shown may be an older write: the report says so.",
+    "With the lateral module, lateral delta-V comes from its own central Y front end (offset tracked "
+    "at rest only); the roll angle is the lateral module's integrated roll rate, on the module's "
+    "100 ms grid (the 0 s point up to 100 ms before time zero: each point's time is given). Roll "
+    "points after a power-down before +6.0 s are not recorded (shown as fewer points).",
 ]
 
 
@@ -422,8 +500,39 @@ def text_report(rep: dict) -> str:
             f"  sensing: {e['sensing']}; upfront satellite: {e['upfront_satellite']}; UFS path "
             + _ms_text(e["time_to_ufs_path_ms"], "not met")
         )
+        lines.append(f"  time zero: {e['time_zero_cause']}")
+        lines.extend(_lateral_text(e["lateral"]))
         lines.append(f"  faults during the event: {', '.join(e['faults_during_event']) or 'none'}")
     return "\n".join(lines)
+
+
+def _lateral_text(lat: dict | None) -> list[str]:
+    if lat is None:
+        return ["  lateral module: not fitted"]
+    t = lat["time_to_deploy_ms"]
+    parts = [
+        f"{o.replace('_', ' ')} "
+        + ("-" if t[o] is None else f"{_num(t[o])} ms ({lat['fired_by'][o]} path)")
+        for o in LATERAL_OUTPUTS
+    ]
+    out = [
+        f"  lateral: sensors {', '.join(lat['channels'])}; roll direction {lat['roll_direction']}",
+        "  lateral time to deploy: " + "; ".join(parts),
+    ]
+    out.append("  roll angle: " + _roll_text(lat["roll_angle"]))
+    return out
+
+
+def _roll_text(roll: dict | None) -> str:
+    if roll is None:
+        return "not recorded (no roll-rate sensor)"
+    pts = " ".join("-" if v is None else f"{v:.0f}" for v in roll["deg"])
+    peak = (
+        ""
+        if roll["max_abs_deg"] is None
+        else f"; largest {roll['max_abs_deg']:.1f} deg at {roll['t_max_abs_s']:+.2f} s"
+    )
+    return f"{roll['points']} points at 10 Hz from {roll['t_s'][0]:+.2f} s (deg): {pts}{peak}"
 
 
 # ---- HTML: a CDR-style page rendered with jinja2 ---------------------------------------------
@@ -588,6 +697,8 @@ def _event_view(e: dict, rep: dict) -> dict:
             _ms_text(e["time_to_ufs_path_ms"], "not met (or no satellite)"),
         ),
         ("EDR time zero (module sample)", f"sample {e['wake_sample']}"),
+        ("EDR time zero set by", e["time_zero_cause"]),
+        *_lateral_rows(e["lateral"]),
     ]
     so_far = "" if e["complete"] else " (so far: record incomplete)"
     lo_kmh = _neg(e["max_delta_v_long_kmh"])
@@ -661,6 +772,26 @@ def _event_view(e: dict, rep: dict) -> dict:
         else f"{len(e['r160_accel_g_500hz'])} points at 500 Hz, 1 g resolution, +/-50 g; peak "
         f"{max(e['r160_accel_g_500hz'])} g",
     }
+
+
+def _lateral_rows(lat: dict | None) -> list[tuple[str, str]]:
+    """The lateral event in the status table (Part 563 Table II's side, curtain and
+    pretensioner deployment times, roll angle)."""
+    if lat is None:
+        return [("Lateral module (side impact, rollover)", "not fitted")]
+    rows = [("Lateral sensors fitted", ", ".join(lat["channels"]))]
+    for o in LATERAL_OUTPUTS:
+        t = lat["time_to_deploy_ms"][o]
+        rows.append(
+            (
+                f"{OUTPUT_NAMES[o][0].upper()}{OUTPUT_NAMES[o][1:]}: time to deploy",
+                "did not deploy" if t is None else f"{_num(t)} ms ({lat['fired_by'][o]} path)",
+            )
+        )
+    rows.append(("Rollover direction", lat["roll_direction"]))
+    rows.append(("Vehicle roll angle (10 Hz)", _roll_text(lat["roll_angle"])))
+    rows.append(("Lateral channel faults during the event", ", ".join(lat["faults"]) or "none"))
+    return rows
 
 
 def _state_rows(rep: dict) -> list[dict]:

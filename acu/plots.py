@@ -421,12 +421,14 @@ def dbc_data(sensors: list[tuple[str, object]], n: int = 120, top_g: float = 200
 def dbc_points(cases: list[tuple[str, dict, bool]]) -> list[dict]:
     """Cases as equivalent square pulses, numbered in matrix order: delta-V = the pulse's
     maximum delta-V, level = mean deceleration up to it (``(name, kinematics, deployed)`` in).
-    A case without a positive delta-V has no place on log axes: ``level_g`` None."""
+    A case without a positive delta-V has no place on log axes: ``level_g`` None; nor has a
+    side or rollover case (its panels are a satellite's or a roll rate: not the frontal
+    damage boundary's axes), which keeps its number."""
     out = []
     for i, (name, kin, fired) in enumerate(cases, start=1):
         dv = kin["delta_v_max_kmh"]
         t_s = max(kin["t_delta_v_max_ms"], 1.0) / 1000.0
-        level = dv / 3.6 / t_s / G0 if dv > 0.05 else None
+        level = dv / 3.6 / t_s / G0 if dv > 0.05 and "d_line" not in kin else None
         out.append({"n": i, "name": name, "dv_kmh": dv, "level_g": level, "fired": bool(fired)})
     return out
 

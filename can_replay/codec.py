@@ -16,6 +16,8 @@ from importlib import resources
 
 import cantools
 
+from sensing.sensor import GYRO_SENSOR, SIDE_SENSOR
+
 from . import secoc
 from .e2e import crc8_profile2, crc16_profile5, data_id_list
 from .errors import FrameError, LayoutError
@@ -35,6 +37,10 @@ ID_TEST_EVENT = 0x310  # the replay tool's time-zero marker (the module ignores 
 # The upfront satellite's samples: right above the central sample frames (0x080-0x082), so the
 # central stream wins arbitration when both are queued and both beat every low-rate frame
 ID_UFS_SAMPLE = 0x083
+# The lateral module's sensors of one sample (central Z, gyro, B-pillar satellites), after the
+# upfront satellite's; and its deploy command, right after the frontal one
+ID_LAT_SAMPLE = 0x084
+ID_DEPLOY_LAT = 0x011
 EVENT_TIME_ZERO = 1
 FD_SAMPLES_PER_FRAME = 14
 FD_AUTH_SAMPLES_PER_FRAME = 12
@@ -63,6 +69,7 @@ SAMPLE_IDS = data_id_list(_data_id_base(ID_SAMPLE))
 FD_DATA_ID = _data_id_base(ID_SAMPLES_FD)
 UFS_IDS = data_id_list(_data_id_base(ID_UFS_SAMPLE))  # disjoint from SAMPLE_IDS (masquerade)
 FD_AUTH_DATA_ID = _data_id_base(ID_SAMPLES_FD_AUTH)
+LAT_IDS = data_id_list(_data_id_base(ID_LAT_SAMPLE))  # disjoint from SAMPLE_IDS and UFS_IDS
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +119,61 @@ def decode_ufs_sample(data: bytes) -> UfsFrame:
     if crc != crc8_profile2(data, UFS_IDS[alive]):
         raise FrameError("crc", f"UFS_SAMPLE counter {counter}: CRC mismatch")
     return UfsFrame(counter, alive, u)
+
+
+@dataclass(frozen=True, slots=True)
+class LatFrame:
+    counter: int  # the central stream's sample counter modulo 256 (low nibble: the E2E counter)
+    z: int  # central Z counts (the central ADC's LSB)
+    p: int  # gyro counts
+    sl: int  # left B-pillar satellite counts
+    sr: int  # right B-pillar satellite counts
+
+
+LAT_VALUES = ("AccelZ", "RollRate", "AccelSL", "AccelSR")  # LatFrame's z, p, sl, sr
+
+
+def _lat_fields() -> tuple[tuple[int, int], ...]:
+    """(start bit, width) of each value of LAT_SAMPLE, from the DBC: its fields are not byte
+    aligned (four sensors in 8 bytes), so they are packed into one 64-bit integer."""
+    msg = database().get_message_by_frame_id(ID_LAT_SAMPLE)
+    return tuple(
+        (msg.get_signal_by_name(n).start, msg.get_signal_by_name(n).length) for n in LAT_VALUES
+    )
+
+
+_LAT_FIELDS = _lat_fields()
+
+
+def encode_lat_sample(counter: int, z: int, p: int, sl: int, sr: int) -> bytes:
+    """LAT_SAMPLE: the lateral sensors of sample ``counter`` (its low 8 bits are sent).
+
+    :raises ValueError: a value outside its field (never wrapped into another value)"""
+    c = counter & 0xFF
+    v = c << 8
+    for (at, width), name, val in zip(_LAT_FIELDS, LAT_VALUES, (z, p, sl, sr), strict=True):
+        half = 1 << (width - 1)
+        if not -half <= val < half:
+            raise ValueError(f"LAT_SAMPLE {name} {val}: outside its signed {width}-bit field")
+        v |= (val & (2 * half - 1)) << at
+    buf = bytearray(v.to_bytes(8, "little"))
+    buf[0] = crc8_profile2(buf, LAT_IDS[c & 0xF])
+    return bytes(buf)
+
+
+def decode_lat_sample(data: bytes) -> LatFrame:
+    """:raises FrameError: a length other than the DBC's, or a CRC that fails."""
+    if len(data) != 8:
+        raise FrameError("dlc", f"LAT_SAMPLE has {len(data)} bytes, 8 expected")
+    c = data[1]
+    if data[0] != crc8_profile2(data, LAT_IDS[c & 0xF]):
+        raise FrameError("crc", f"LAT_SAMPLE counter {c}: CRC mismatch")
+    v = int.from_bytes(data, "little")
+    vals = []
+    for at, width in _LAT_FIELDS:
+        f = (v >> at) & ((1 << width) - 1)
+        vals.append(f - (1 << width) if f >> (width - 1) else f)
+    return LatFrame(c, *vals)
 
 
 def encode_samples_fd(counter: int, alive: int, xs, ys) -> bytes:
@@ -176,9 +238,9 @@ def decode_samples_fd_auth(data: bytes) -> list[SampleFrame]:
     return [SampleFrame((counter + i) & 0xFFFF, alive, v[2 * i], v[2 * i + 1]) for i in range(n)]
 
 
-_STATUS = struct.Struct(
-    "<BBBBHH"
-)  # CRC, alive | state << 4, FaultBits, WarningLamp | UpfrontFault << 1, LastSample, FramesLost
+# CRC, alive | state << 4, FaultBits, WarningLamp | UpfrontFault << 1 | the lateral channels'
+# faults << 2 (LatYFault .. GyroFault), LastSample, FramesLost
+_STATUS = struct.Struct("<BBBBHH")
 STATUS_IDS = data_id_list(_data_id_base(ID_STATUS))
 
 
@@ -190,14 +252,17 @@ def encode_status(
     last_sample: int,
     frames_lost: int,
     upfront_fault: int = 0,
+    lateral_faults: int = 0,
 ) -> bytes:
-    """ACU_STATUS by struct: it goes out every 20 samples from the node's receive thread."""
+    """ACU_STATUS by struct: it goes out every 20 samples from the node's receive thread.
+    ``lateral_faults``: bit i for the lateral module's channel i (y, z, sat_left, sat_right,
+    gyro: ``firmware_model.lateral.engine.CHANNELS``)."""
     buf = bytearray(
         _STATUS.pack(
             0,
             (alive & 0xF) | (state & 0xF) << 4,
             fault_bits & 0xFF,
-            (lamp & 1) | (upfront_fault & 1) << 1,
+            (lamp & 1) | (upfront_fault & 1) << 1 | (lateral_faults & 0x1F) << 2,
             last_sample & 0xFFFF,
             min(frames_lost, 0xFFFF),
         )
@@ -271,6 +336,7 @@ def _check_layouts() -> None:
         raise LayoutError(
             "UFS_SAMPLE and ACC_SAMPLE share E2E data IDs: one could pass as the other"
         )
+    _check_lat_layout(db)
     fd = db.get_message_by_frame_id(ID_SAMPLES_FD)
     sig = {"CRC": 0x1234, "AliveCounter": 7, "SampleCounter": 0xCAFE, "NSamples": 14}
     for i in range(FD_SAMPLES_PER_FRAME):
@@ -306,14 +372,47 @@ def _check_layouts() -> None:
             "FaultBits": 0x41,
             "WarningLamp": 1,
             "UpfrontFault": 1,
+            "LatYFault": 0,
+            "LatZFault": 1,
+            "SideLeftFault": 0,
+            "SideRightFault": 1,
+            "GyroFault": 1,
             "LastSample": 4321,
             "FramesLost": 17,
         }
     )
-    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17, 1))
+    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17, 1, 0b11010))
     mine[0] = 0
     if bytes(st) != bytes(mine):
         raise LayoutError("ACU_STATUS: the struct layout in codec.py differs from acu.dbc")
+
+
+def _check_lat_layout(db) -> None:
+    lat = db.get_message_by_frame_id(ID_LAT_SAMPLE)
+    vals = {"AccelZ": -1234, "RollRate": 2047, "AccelSL": -512, "AccelSR": 311}
+    ref = lat.encode(
+        {"CRC": 0, "SampleCounter": 0xB7}
+        | {n: v * lat.get_signal_by_name(n).scale for n, v in vals.items()},
+        scaling=True,
+    )
+    mine = bytearray(encode_lat_sample(0x3B7, *vals.values()))
+    mine[0] = 0
+    if bytes(ref) != bytes(mine) or lat.length != 8:
+        raise LayoutError("LAT_SAMPLE: the packing in codec.py differs from acu.dbc")
+    if set(LAT_IDS) & (set(SAMPLE_IDS) | set(UFS_IDS)):
+        raise LayoutError("LAT_SAMPLE shares E2E data IDs with another sample frame")
+    # the fields must hold every code of the fixed-hardware sensors they carry
+    for name, part in (
+        ("RollRate", GYRO_SENSOR),
+        ("AccelSL", SIDE_SENSOR),
+        ("AccelSR", SIDE_SENSOR),
+    ):
+        sig = lat.get_signal_by_name(name)
+        if sig.length < part.bits or sig.scale != part.lsb_g:
+            raise LayoutError(
+                f"LAT_SAMPLE.{name}: {sig.length} bit at {sig.scale}, the sensor "
+                f"has {part.bits} bit at {part.lsb_g}"
+            )
 
 
 _check_layouts()
@@ -330,13 +429,19 @@ def frame_bits(dlc: int, extended: bool = False) -> tuple[int, int]:
 
 
 def bus_load_percent(
-    frames_per_s: float, dlc: int = 8, bitrate: int = 500_000, ufs_frames_per_s: float = 0.0
+    frames_per_s: float,
+    dlc: int = 8,
+    bitrate: int = 500_000,
+    ufs_frames_per_s: float = 0.0,
+    lat_frames_per_s: float = 0.0,
 ) -> tuple[float, float]:
     """Bus load of a periodic frame, plus ``ufs_frames_per_s`` UFS_SAMPLE frames (the upfront
-    satellite's, at their own length): (best case, worst-case stuffing) in percent."""
+    satellite's) and ``lat_frames_per_s`` LAT_SAMPLE frames (the lateral sensors'), each at its
+    own length: (best case, worst-case stuffing) in percent."""
     lo, hi = frame_bits(dlc)
     ulo, uhi = frame_bits(_UFS.size)
+    llo, lhi = frame_bits(8)
     return (
-        100.0 * (frames_per_s * lo + ufs_frames_per_s * ulo) / bitrate,
-        100.0 * (frames_per_s * hi + ufs_frames_per_s * uhi) / bitrate,
+        100.0 * (frames_per_s * lo + ufs_frames_per_s * ulo + lat_frames_per_s * llo) / bitrate,
+        100.0 * (frames_per_s * hi + ufs_frames_per_s * uhi + lat_frames_per_s * lhi) / bitrate,
     )

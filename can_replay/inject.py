@@ -1,5 +1,5 @@
 """Fault injection on a prepared frame schedule: ``drop=N,dup=N,crc=N,counter_freeze=MS,
-stuck=MS,delay=N:MS,ufs_drop=N,at=MS,every=MS``.
+stuck=MS,delay=N:MS,ufs_drop=N,lat_drop=N,at=MS,every=MS``.
 
 Each fault starts at the crash's time zero plus ``at`` (default 0 ms) and is applied once (or
 every ``every`` ms when given):
@@ -10,8 +10,10 @@ every ``every`` ms when given):
 * ``counter_freeze=MS``: the E2E alive counter stops for MS (CRC recomputed: a stale sender);
 * ``stuck=MS``: the accelerations repeat the value at the start for MS (valid CRC: a stuck sensor);
 * ``delay=N:MS``: N consecutive frames are sent MS late (they arrive out of order);
-* ``ufs_drop=N``: N consecutive upfront satellite frames (UFS_SAMPLE) are not sent. The other
-  faults hit the central sample frames only: the satellite is its own node.
+* ``ufs_drop=N``: N consecutive upfront satellite frames (UFS_SAMPLE) are not sent;
+* ``lat_drop=N``: N consecutive lateral sensor frames (LAT_SAMPLE: central Z, gyro, B-pillar
+  satellites) are not sent. The other faults hit the central sample frames only: the
+  satellites are their own nodes.
 
 Values are finite and non-negative (NaN and inf are errors), a delay is at most 1 s, and every
 fault must fit inside the stream (``check_fits``). With ``--fd`` the faults act on the CAN FD
@@ -25,7 +27,18 @@ from dataclasses import dataclass, field
 
 from .errors import InjectSpecError
 
-KEYS = ("drop", "dup", "crc", "counter_freeze", "stuck", "delay", "ufs_drop", "at", "every")
+KEYS = (
+    "drop",
+    "dup",
+    "crc",
+    "counter_freeze",
+    "stuck",
+    "delay",
+    "ufs_drop",
+    "lat_drop",
+    "at",
+    "every",
+)
 
 
 @dataclass
@@ -40,6 +53,7 @@ class InjectSpec:
     at_ms: float = 0.0
     every_ms: float = 0.0
     ufs_drop: int = 0
+    lat_drop: int = 0
     text: str = field(default="", compare=False)
 
 
@@ -81,7 +95,7 @@ def parse_inject(text: str | None) -> InjectSpec:
                 raise InjectSpecError(f"--inject: {part!r}: expected delay=N:MS")
             spec.delay_n = int(_number(part, n, True, COUNT_MAX))
             spec.delay_ms = _number(part, ms, False, DELAY_MAX_MS)
-        elif key in ("drop", "dup", "crc", "ufs_drop"):
+        elif key in ("drop", "dup", "crc", "ufs_drop", "lat_drop"):
             setattr(spec, key, int(_number(part, value, True, COUNT_MAX)))
         else:
             v = _number(part, value, False, WINDOW_MAX_MS)
@@ -120,6 +134,7 @@ def check_fits(spec: InjectSpec, n_samples: int, t0_index: int, fs_hz: float) ->
         ("crc", spec.crc),
         ("delay", spec.delay_n),
         ("ufs_drop", spec.ufs_drop),
+        ("lat_drop", spec.lat_drop),
     ):
         if count and start + count >= n_samples:
             raise InjectSpecError(

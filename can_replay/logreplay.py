@@ -12,7 +12,10 @@ into g) from the same reference.
 
 The upfront satellite's UFS_SAMPLE frames are replayed with the rest; whether the module uses
 them is the variant coding the log's VEHICLE_STATE frames carry (``UpfrontFitted``), as on the
-vehicle: a log with satellite frames but no such coding runs central-only, and says so.
+vehicle: a log with satellite frames but no such coding runs central-only, and says so. The
+lateral module's LAT_SAMPLE frames likewise, by the lateral coding (``SideLeftFitted`` ..
+``GyroFitted``); its decision is the result's ``lateral``. A log without an X channel (a side or
+rollover replay) holds X at 0 counts: its RTTF is none.
 """
 
 from __future__ import annotations
@@ -31,9 +34,11 @@ from sensing.pulse import Pulse, PulseMeta
 from .codec import (
     EVENT_TIME_ZERO,
     ID_DEPLOY,
+    ID_DEPLOY_LAT,
     ID_DIAG_FUNCTIONAL,
     ID_DIAG_REQ,
     ID_DIAG_RESP,
+    ID_LAT_SAMPLE,
     ID_SAMPLE,
     ID_SAMPLES_FD,
     ID_SAMPLES_FD_AUTH,
@@ -46,12 +51,15 @@ from .codec import (
     decode_sample_frame,
 )
 from .errors import FrameError, ReplayOptionError
+from .lateral_rx import coding_from_vehicle, lateral_active
 from .replayer import Scheduled, check_speed
 
 log = logging.getLogger(__name__)
 
 # what the module (or a tester's diagnostics) says is not replayed into it
-NOT_REPLAYED = frozenset({ID_DEPLOY, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP, ID_DIAG_FUNCTIONAL})
+NOT_REPLAYED = frozenset(
+    {ID_DEPLOY, ID_DEPLOY_LAT, ID_STATUS, ID_DIAG_REQ, ID_DIAG_RESP, ID_DIAG_FUNCTIONAL}
+)
 SAMPLE_IDS = (ID_SAMPLE, ID_SAMPLES_FD, ID_SAMPLES_FD_AUTH)
 MAX_SPAN_S = 600.0  # a paced replay of a longer log is refused (say --ignore-timestamps)
 
@@ -67,6 +75,7 @@ class LogContent:
     samples: dict[int, int] = field(default_factory=dict)  # unwrapped counter -> x counts
     skipped: int = 0  # error frames, the module's own frames and diagnostics
     ufs_frames: int = 0  # the upfront satellite's UFS_SAMPLE frames
+    lat_frames: int = 0  # the lateral sensors' LAT_SAMPLE frames
 
 
 def _copy(m: can.Message) -> can.Message:
@@ -118,6 +127,8 @@ def read_log(path: str | Path) -> LogContent:
                 out.fs_hz = float(ev["SampleRate"]) or None
         elif aid == ID_UFS_SAMPLE:
             out.ufs_frames += 1
+        elif aid == ID_LAT_SAMPLE:
+            out.lat_frames += 1
         elif aid in SAMPLE_IDS and not m.is_remote_frame:
             frames = _decode(aid, bytes(m.data))
             for f in frames:
@@ -172,6 +183,19 @@ def log_upfront(content: LogContent) -> bool | None:
     """Whether the log's first readable VEHICLE_STATE frame codes an upfront satellite (None:
     no such frame): what the module will take as its variant."""
     return _first_vehicle_signal(content, "UpfrontFitted")
+
+
+def log_lateral(content: LogContent) -> dict[str, bool] | None:
+    """The lateral channels the log's first readable VEHICLE_STATE frame codes (None: no such
+    frame)."""
+    for item in content.schedule:
+        m = item.msg
+        if not m.is_extended_id and m.arbitration_id == ID_VEHICLE:
+            try:
+                return coding_from_vehicle(decode_message(ID_VEHICLE, bytes(m.data)))
+            except FrameError:
+                continue
+    return None
 
 
 def _first_vehicle_signal(content: LogContent, name: str) -> bool | None:
@@ -241,7 +265,11 @@ def replay_log(
     t0, reference = time_zero_index(content)
     name = Path(path).name
     pulse = log_pulse(content, fs, name, t0)
-    rttf = None if pulse is None else summarise(pulse)["rttf_ms"]
+    lat_coded = log_lateral(content) or {}
+    lateral = lateral_active(lat_coded)
+    x_silent = pulse is not None and lateral and not np.any(pulse.x_g)
+    # a lateral replay's log holds X at 0 counts: no frontal RTTF (as acu run has none)
+    rttf = None if pulse is None or x_silent else summarise(pulse)["rttf_ms"]
     out, can_out, stats = play_into_module(
         content.schedule,
         cal,
@@ -270,8 +298,24 @@ def replay_log(
         if coded
         else f"not coded in the log's VEHICLE_STATE frames ({content.ufs_frames} UFS frames)"
     )
+    if content.lat_frames and not lateral:
+        log.warning(
+            "%s holds %d lateral sensor frames but no VEHICLE_STATE frame codes a side "
+            "satellite or a gyro: the lateral module does not run",
+            path,
+            content.lat_frames,
+        )
+    out["lateral_source"] = (
+        f"the log's VEHICLE_STATE frames code "
+        f"{', '.join(c for c, on in lat_coded.items() if on)}; {content.lat_frames} LAT frames"
+        if lateral
+        else f"no lateral sensors coded in the log's VEHICLE_STATE frames "
+        f"({content.lat_frames} LAT frames)"
+    )
     out["rttf_source"] = (
-        "the log's samples, in g by the DBC"
+        "none: the log's X samples are all 0 (a lateral replay: X held at 0 g)"
+        if x_silent
+        else "the log's samples, in g by the DBC"
         if pulse is not None
         else "none: the log's samples are not a gapless stream through the time reference"
     )

@@ -68,6 +68,16 @@ to arrive. The satellite's frames are E2E-protected only, also with SecOC: what 
 do with them is bounded by the central (authenticated) safing and guard, which every path
 needs to fire.
 
+**The lateral module** (side impact and rollover: ``firmware_model.lateral``) runs beside the
+frontal engine when VEHICLE_STATE codes a side satellite or the gyro (taken and fixed as the
+upfront coding is). Its LAT_SAMPLE frames are aligned by sample counter as the satellite's are,
+and checked the same way (``can_replay.lateral_rx``): a missing, corrupt, late, conflicting or
+out-of-window frame, or a value out of its channel's range, is fed as missing, and a channel
+missing two samples in a row latches its timeout fault and never fires anything. Its central Y
+is the central frame's. The lateral deploy frame (ACU_DEPLOY_LAT) goes out the moment it fires,
+before any recording work, as the frontal one does; the lateral channels' faults are in
+ACU_STATUS (``LatYFault`` .. ``GyroFault``) and light the warning lamp.
+
 E2E profiles 2 and 5 detect faults, not attackers: their data IDs are in the DBC. Against a
 forger, use authenticated sample frames (``secoc_key``): with a key the node takes only
 ``ACC_SAMPLES_FD_AUTH`` frames whose MAC and freshness check (``mac_errors``,
@@ -95,15 +105,18 @@ import can
 
 from firmware_model.engine import ReferenceEngine, upfront_status
 from firmware_model.intcal import IntCalibration, to_int_calibration
+from firmware_model.lateral import LateralIntCal, LateralResult, to_lateral_int_calibration
 from firmware_model.paths.registry import fault_status_bit
 from sensing.calibration import Calibration
 
-from . import secoc
+from . import lateral_rx, secoc
 from .codec import (
     ID_DEPLOY,
+    ID_DEPLOY_LAT,
     ID_DIAG_FUNCTIONAL,
     ID_DIAG_REQ,
     ID_DIAG_RESP,
+    ID_LAT_SAMPLE,
     ID_SAMPLE,
     ID_SAMPLES_FD,
     ID_SAMPLES_FD_AUTH,
@@ -111,6 +124,7 @@ from .codec import (
     ID_TEST_EVENT,
     ID_UFS_SAMPLE,
     ID_VEHICLE,
+    decode_lat_sample,
     decode_message,
     decode_sample_frame,
     decode_ufs_sample,
@@ -151,13 +165,22 @@ RX_CHECKS: dict[int, RxCheck] = {
     ID_SAMPLES_FD: RxCheck("ACC_SAMPLES_FD", 64, True, "_on_samples"),
     ID_SAMPLES_FD_AUTH: RxCheck("ACC_SAMPLES_FD_AUTH", 64, True, "_on_samples"),
     ID_UFS_SAMPLE: RxCheck("UFS_SAMPLE", 6, False, "_on_ufs"),
+    ID_LAT_SAMPLE: RxCheck("LAT_SAMPLE", 8, False, "_on_lat"),
     ID_VEHICLE: RxCheck("VEHICLE_STATE", 8, False, "_on_vehicle"),
 }
 # our own kinds of frames from another node, and diagnostics (the ISO-TP stacks have their own
 # listeners on the same notifier): seen, not for the module's algorithm
 DIAG_IDS = frozenset({ID_DIAG_REQ, ID_DIAG_RESP, ID_DIAG_FUNCTIONAL})
 NOT_FOR_US = frozenset(
-    {ID_DEPLOY, ID_STATUS, ID_TEST_EVENT, ID_DIAG_REQ, ID_DIAG_RESP, ID_DIAG_FUNCTIONAL}
+    {
+        ID_DEPLOY,
+        ID_DEPLOY_LAT,
+        ID_STATUS,
+        ID_TEST_EVENT,
+        ID_DIAG_REQ,
+        ID_DIAG_RESP,
+        ID_DIAG_FUNCTIONAL,
+    }
 )
 
 COUNTS = (
@@ -198,6 +221,8 @@ COUNTS = (
     "ufs_missing",
     "ufs_unexpected",
     "variant_refused",
+    "lat_deploy_sent",
+    *lateral_rx.COUNTS,
 )
 
 
@@ -230,9 +255,15 @@ class FirmwareNode(can.Listener):
         recorder=None,
         secoc_key: bytes | None = None,
         trace: bool = False,
+        lateral_cal: LateralIntCal | None = None,
     ) -> None:
+        """``cal``: a Calibration (the lateral module's integers come from it too), or an
+        IntCalibration with ``lateral_cal`` for a lateral variant (without it, a coding of
+        lateral sensors is an internal fault: the module has no lateral calibration)."""
         self.bus = bus
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
+        if lateral_cal is None and not isinstance(cal, IntCalibration):
+            lateral_cal = to_lateral_int_calibration(cal)
         # trace: every internal signal; the satellite is fitted once VEHICLE_STATE codes it
         self.engine = ReferenceEngine(self.ic, trace=trace, upfront=False)
         self.status_every = status_every
@@ -260,6 +291,8 @@ class FirmwareNode(can.Listener):
         self._stopping = False
         self.uds = None
         self._variant_locked = False  # a sample was fed: the variant coding is fixed
+        # the lateral module: built when VEHICLE_STATE codes its sensors
+        self.lat = lateral_rx.LateralLink(lateral_cal, self.counts, trace=trace)
         self._reset_stream()
 
     def _reset_stream(self) -> None:
@@ -280,6 +313,7 @@ class FirmwareNode(can.Listener):
         # counter & 63 -> (counter, u, ok, alive) of a satellite sample not yet fed
         self._ufs: list[tuple | None] = [None] * RECENT
         self._ufs_last: tuple[int, int] | None = None  # (counter, alive) of the last one fed
+        self.lat.reset_stream()
 
     # ---- ownership -------------------------------------------------------------------------
     def start(self) -> FirmwareNode:
@@ -406,12 +440,16 @@ class FirmwareNode(can.Listener):
     def _on_vehicle(self, msg: can.Message) -> None:
         try:
             self.vehicle = decode_message(ID_VEHICLE, bytes(msg.data))
-            self._variant(bool(int(self.vehicle.get("UpfrontFitted", 0))))
             if self.recorder is not None:
                 self.recorder.vehicle_frame(self.engine.k, self.vehicle)
+            self._variant(bool(int(self.vehicle.get("UpfrontFitted", 0))))
+            # may raise (a lateral coding without a lateral calibration): an internal fault,
+            # counted by the caller; the frame still counts as handled for flow control
+            self._lat_variant(lateral_rx.coding_from_vehicle(self.vehicle))
         except FrameError as e:
             self._count_frame_error(e)
-        self.processed += 1
+        finally:
+            self.processed += 1
 
     def _variant(self, fitted: bool) -> None:
         """The coding from VEHICLE_STATE: taken before the first sample, fixed afterwards."""
@@ -432,6 +470,40 @@ class FirmwareNode(can.Listener):
         eng.upfront_fitted = fitted
         log.info("variant coding: upfront satellite %s", "fitted" if fitted else "not fitted")
 
+    def _lat_variant(self, fitted: dict[str, bool]) -> None:
+        """The lateral coding: as the upfront one, taken before the first sample only."""
+        if fitted == self.lat.fitted:
+            return
+        if self._variant_locked:
+            self.counts["variant_refused"] += 1
+            n = self.counts["variant_refused"]
+            (log.warning if n & (n - 1) == 0 else log.debug)(
+                "VEHICLE_STATE codes other lateral sensors while the algorithm runs: ignored "
+                "until power-up (%d such frames)",
+                n,
+            )
+            return
+        self.lat.code(fitted, self.engine.k)
+        log.info(
+            "variant coding: lateral sensors %s",
+            ", ".join(c for c, on in fitted.items() if on) or "none",
+        )
+
+    # ---- the lateral module's frames ---------------------------------------------------------
+    def _on_lat(self, msg: can.Message) -> None:
+        self.processed += 1
+        self.counts["lat_frames"] += 1
+        try:
+            f = decode_lat_sample(bytes(msg.data))
+        except FrameError as e:
+            self.counts["lat_crc_errors" if e.kind == "crc" else "dlc_errors"] += 1
+            return
+        self.lat.on_frame(f, self._next_to_feed())
+
+    def _next_to_feed(self) -> int | None:
+        """The counter of the next central sample to be fed (None before the first sync)."""
+        return self._held[0][0].counter if self._held is not None else self.expected_counter
+
     # ---- the upfront satellite ---------------------------------------------------------------
     def _on_ufs(self, msg: can.Message) -> None:
         self.processed += 1
@@ -446,7 +518,7 @@ class FirmwareNode(can.Listener):
             self.counts["ufs_unexpected"] += 1
             return
         c = f.counter
-        ref = self._held[0][0].counter if self._held is not None else self.expected_counter
+        ref = self._next_to_feed()
         if ref is not None:
             d = _signed16(c - ref)
             if d < 0:  # its central sample was fed already (a late or replayed frame)
@@ -516,6 +588,7 @@ class FirmwareNode(can.Listener):
         if self.recorder is not None:
             self.recorder.power_cycle()
         self.engine.power_up()
+        self.lat.power_up()
         self._variant_locked = False
         self._reset_stream()
         self.internal_fault = None
@@ -633,14 +706,19 @@ class FirmwareNode(can.Listener):
             # the first sync since power-up: the firmware's sample index is the stream's sample
             # counter, so times agree with the sender's whichever frames came first
             self.engine.k = head
+            if self.lat.engine is not None:
+                self.lat.engine.k = head
+        if E is None:  # the lateral frames that came before the stream's first counter
+            self.lat.resolve_presync(head)
         if E is not None:
             jump = _signed16(head - E)
             if 0 < jump <= 0x7FFF - RECENT:
                 self.counts["resyncs"] += 1
                 self.counts["frames_lost"] += jump
                 for j in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing
-                    u, u_ok = self._take_ufs((E + j) & 0xFFFF)
-                    self._step(0, 0, False, rx_ts, u, u_ok)
+                    c = (E + j) & 0xFFFF
+                    u, u_ok = self._take_ufs(c)
+                    self._step(0, 0, False, rx_ts, u, u_ok, self._take_lat(c))
             else:
                 self.counts["restarts"] += 1
         self.expected_counter = head
@@ -739,6 +817,9 @@ class FirmwareNode(can.Listener):
                 slot = self._ufs[f.counter & (RECENT - 1)]
                 if slot is None or slot[0] != f.counter:
                     return
+        if held is not None and self.lat.active:
+            if not all(self.lat.has(f.counter) for f in held[0]):
+                return  # the lateral frames follow the central one too
         self.flush()
 
     def _feed(self, frames: list, rx_ts: float, invalid: bool) -> None:
@@ -754,11 +835,21 @@ class FirmwareNode(can.Listener):
             if self._conflict_score > 0:
                 self._conflict_score -= 1
             u, u_ok = self._take_ufs(f.counter)
-            self._step(f.x, f.y, ok, rx_ts, u, u_ok)
+            self._step(f.x, f.y, ok, rx_ts, u, u_ok, self._take_lat(f.counter))
             self.latency.add((time.time() - rx_ts) * 1e6)
 
+    def _take_lat(self, counter: int) -> tuple | None:
+        return self.lat.take(counter) if self.lat.active else None
+
     def _step(
-        self, x: int, y: int, present: bool, rx_ts: float, u: int = 0, u_present: bool = False
+        self,
+        x: int,
+        y: int,
+        present: bool,
+        rx_ts: float,
+        u: int = 0,
+        u_present: bool = False,
+        lat: tuple | None = None,
     ) -> None:
         eng = self.engine
         self._variant_locked = True
@@ -773,9 +864,18 @@ class FirmwareNode(can.Listener):
         ):
             if idx == k and stage not in self._stages_sent:
                 self._send_deploy(stage, k, rx_ts)
+        if lat is not None:
+            # the lateral engine on the same sample (its Y is the central frame's), its deploy
+            # frame at once
+            fired = self.lat.step(y, present, lat, k)
+            if fired:
+                self._send_deploy_lat(fired, k, rx_ts)
         if self.recorder is not None:
             try:
-                self.recorder.sample(eng)
+                if self.lat.engine is None:
+                    self.recorder.sample(eng)
+                else:  # the EDR records the lateral event too
+                    self.recorder.sample(eng, self.lat.engine)
             except Exception as e:
                 self.counts["edr_errors"] += 1
                 self.internal_fault = f"EDR: {type(e).__name__}: {e}"
@@ -816,6 +916,25 @@ class FirmwareNode(can.Listener):
         self.counts["deploy_sent"] += 1
         self._log(ev)
 
+    def _send_deploy_lat(self, fired: list[str], k: int, rx_timestamp: float) -> None:
+        data = encode_message(
+            ID_DEPLOY_LAT, self._next_alive(), **self.lat.deploy_signals(fired, k)
+        )
+        self._send(can.Message(arbitration_id=ID_DEPLOY_LAT, data=data, is_extended_id=False))
+        lat = (time.time() - rx_timestamp) * 1e6
+        eng = self.lat.engine
+        ev = {
+            "event": "deploy_lateral",
+            "outputs": fired,
+            "fired_by": {o: eng.fired_by[o] for o in fired},
+            "sample": k,
+            "roll_direction": eng.roll_direction,
+            "latency_us": round(lat, 1),
+        }
+        self.deploy_events.append(ev)
+        self.counts["lat_deploy_sent"] += 1
+        self._log(ev)
+
     def state(self) -> tuple[int, int]:
         eng = self.engine
         bits = 0
@@ -823,7 +942,11 @@ class FirmwareNode(can.Listener):
         bits |= fault_status_bit(fx)  # the one fault table (firmware_model.paths.registry)
         if eng.fe_y.fault:
             bits |= 8
-        if self.counts["crc_errors"] or self.counts["ufs_crc_errors"]:
+        if (
+            self.counts["crc_errors"]
+            or self.counts["ufs_crc_errors"]
+            or self.counts["lat_crc_errors"]
+        ):
             bits |= 16
         if self.counts["counter_errors"] or self.counts["ufs_counter_errors"]:
             bits |= 32
@@ -831,9 +954,12 @@ class FirmwareNode(can.Listener):
             bits |= 64
         if self.stream_fault or self.internal_fault:
             bits |= FAULT_BIT_STREAM
+        lat = self.lat.engine
         if fx or self.stream_fault:
             st = STATE_FAULT
-        elif eng.fired_k >= 0:
+        elif eng.fired_k >= 0 or (
+            lat is not None and any(v is not None for v in lat.outputs.values())
+        ):
             st = STATE_DEPLOYED
         else:
             st = STATE_AWAKE if eng.awake else STATE_SLEEP
@@ -843,10 +969,12 @@ class FirmwareNode(can.Listener):
         st, bits = self.state()
         eng = self.engine
         ufs_fault = int(bool(eng.upfront_fitted and eng.fe_u.fault))
+        lat_faults = self.lat.fault_mask()
         lamp = int(
-            bool(eng.fe_x.fault or eng.fe_y.fault or ufs_fault)
+            bool(eng.fe_x.fault or eng.fe_y.fault or ufs_fault or lat_faults)
             or bool(self.stream_fault or self.internal_fault)
         )
+        lat_bits = {n: (lat_faults >> i) & 1 for i, n in enumerate(lateral_rx.FAULT_SIGNALS)}
         data = encode_message(
             ID_STATUS,
             self._next_alive(),
@@ -854,6 +982,7 @@ class FirmwareNode(can.Listener):
             FaultBits=bits,
             WarningLamp=lamp,
             UpfrontFault=ufs_fault,
+            **lat_bits,
             LastSample=k & 0xFFFF,
             FramesLost=min(self.counts["frames_lost"], 0xFFFF),
         )
@@ -884,6 +1013,14 @@ class FirmwareNode(can.Listener):
     def _result(self, t0_index: int):
         self.flush()
         return self.engine.result(t0_index)
+
+    def lateral_result(self, t0_index: int = 0) -> LateralResult | None:
+        """The lateral module's result so far (None: no lateral sensors coded)."""
+        return self.call(self._lateral_result, t0_index)
+
+    def _lateral_result(self, t0_index: int) -> LateralResult | None:
+        self.flush()
+        return None if self.lat.engine is None else self.lat.engine.result(t0_index)
 
     def can_stats(self) -> dict:
         out = dict(self.counts)

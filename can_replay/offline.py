@@ -16,7 +16,7 @@ from sensing.pulse import Pulse
 from . import codec
 from .node import FirmwareNode
 from .replayer import sample_schedule
-from .session import coded_vehicle_signals, with_vehicle_frames
+from .session import coded_vehicle_signals, lateral_of, with_vehicle_frames
 
 
 class CollectBus:
@@ -27,6 +27,15 @@ class CollectBus:
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self.sent.append(msg)
+
+    def lateral_deploys(self) -> list[dict]:
+        """ACU_DEPLOY_LAT frames as signals (without the E2E alive counter and CRC)."""
+        out = []
+        for m in self.sent:
+            if m.arbitration_id == codec.ID_DEPLOY_LAT:
+                d = codec.decode_message(codec.ID_DEPLOY_LAT, bytes(m.data))
+                out.append({k: v for k, v in d.items() if k not in ("AliveCounter", "CRC")})
+        return out
 
     def deploys(self) -> list[dict]:
         """Deploy frames as signals, without the E2E alive counter and CRC (which count every
@@ -54,22 +63,36 @@ def stream(
     vehicle: bool = True,
     upfront: bool = True,
     pulse: Pulse | None = None,
+    lateral: bool = True,
     **kw,
 ) -> Stream:
     """A library pulse's frames (or ``pulse``'s) as the replayer would send them, stamped with
     their due time. ``upfront``: with its satellite's UFS frames, when the pulse has a
     satellite channel and ``vehicle`` (the coding that fits it rides on the VEHICLE_STATE
-    frames: a stream without them is central frames only, and runs central-only)."""
+    frames: a stream without them is central frames only, and runs central-only). ``lateral``
+    likewise: the LAT_SAMPLE frames and their coding, when the pulse has side satellites or a
+    gyro."""
     p = pulse or library_pulse(name)
     sp = sample_for_module(p, cal)
     cx, cy = stream_of(sp)
     cu = upfront_of(sp) if upfront and vehicle else None
+    lat = lateral_of(sp) if lateral and vehicle else None
     lead = int(round(lead_in_ms * sp.fs_hz / 1000))
-    sched = sample_schedule(cx, cy, sp.fs_hz, lead, 1, None, sp.t0_index, cu=cu, **kw)
+    sched = sample_schedule(
+        cx,
+        cy,
+        sp.fs_hz,
+        lead,
+        1,
+        None,
+        sp.t0_index,
+        cu=cu,
+        lat=None if lat is None else lat[0],
+        **kw,
+    )
     if vehicle:
-        sched = with_vehicle_frames(
-            sched, coded_vehicle_signals(p, False, cu is not None), sp.fs_hz
-        )
+        coding = coded_vehicle_signals(p, False, cu is not None, None if lat is None else lat[1])
+        sched = with_vehicle_frames(sched, coding, sp.fs_hz)
     msgs = []
     for s in sched:
         m = s.msg

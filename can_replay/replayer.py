@@ -22,10 +22,12 @@ from . import secoc
 from .codec import (
     FD_AUTH_SAMPLES_PER_FRAME,
     FD_SAMPLES_PER_FRAME,
+    ID_LAT_SAMPLE,
     ID_SAMPLE,
     ID_SAMPLES_FD,
     ID_SAMPLES_FD_AUTH,
     ID_UFS_SAMPLE,
+    encode_lat_sample,
     encode_sample,
     encode_samples_fd,
     encode_samples_fd_auth,
@@ -109,13 +111,16 @@ def sample_schedule(
     fd: bool = False,
     secoc_key: bytes | None = None,
     cu=None,
+    lat: dict | None = None,
 ) -> list[Scheduled]:
     """Frames for the sample stream (lead-in of repeated first samples, then ``loops`` copies),
     with the faults of ``inject`` applied. Sample counters run on across loops (16-bit wrap).
     ``fd``: CAN FD frames of 14 samples; ``secoc_key``: authenticated CAN FD frames of 12.
     ``cu``: the upfront satellite's counts, one classic UFS_SAMPLE per sample (in every mode:
     the satellite is its own node), the central injections not applied to them but
-    ``ufs_drop``."""
+    ``ufs_drop``. ``lat``: the lateral sensors' counts by channel (``z``, ``gyro``,
+    ``sat_left``, ``sat_right``; an absent one sent as 0), one classic LAT_SAMPLE per sample
+    after the satellite's, likewise hit only by ``lat_drop``."""
     cx = np.asarray(cx, dtype=np.int64)
     cy = np.zeros_like(cx) if cy is None else np.asarray(cy, dtype=np.int64)
     xs = np.concatenate([np.full(lead_in_n, cx[0]), np.tile(cx, loops)]).tolist()
@@ -158,18 +163,23 @@ def sample_schedule(
         ufs = [
             None if i in ufs_dropped else _ufs_msg(i, int(us[i])) for i in range(n)
         ]  # the satellite's E2E counter follows the sample counter, as the central one's does
+    lats = None if lat is None else _lat_msgs(lat, len(cx), lead_in_n, loops, starts, inj.lat_drop)
+    # the satellites' frames of sample i, in the order they go out after its central frame
+    sats = [
+        [m for m in (ufs[i] if ufs else None, lats[i] if lats else None) if m is not None]
+        for i in range(n if ufs is not None or lats is not None else 0)
+    ]
     if fd or secoc_key is not None:
         out = _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key)
-        if ufs is None:
+        if not sats:
             return out
         # at its sample's time; before a CAN FD frame due at the same moment, so a frame fed
-        # at once (authenticated) finds its last sample's satellite value already there
-        sat = [Scheduled(i * period, m) for i, m in enumerate(ufs) if m is not None]
+        # at once (authenticated) finds its last sample's satellite values already there
+        sat = [Scheduled(i * period, m) for i, ms in enumerate(sats) for m in ms]
         return sorted(sat + out, key=lambda s: s.due_s)
     for i in range(n):
         if i in dropped:
-            if ufs is not None and ufs[i] is not None:
-                out.append(Scheduled(i * period, ufs[i]))
+            out.extend(Scheduled(i * period, m) for m in (sats[i] if sats else ()))
             continue
         data = bytearray(encode_sample(i, alive[i], int(xs[i]), int(ys[i])))
         if i in crc_bad:
@@ -184,10 +194,10 @@ def sample_schedule(
                     can.Message(arbitration_id=ID_SAMPLE, data=bytes(data), is_extended_id=False),
                 )
             )
-        if ufs is not None and ufs[i] is not None:
+        if sats:
             # after the central frame of the same counter: the node holds that one until the
-            # next frame arrives, by which time the satellite's sample is there
-            out.append(Scheduled(i * period, ufs[i]))
+            # next frame arrives, by which time the satellites' samples are there
+            out.extend(Scheduled(i * period, m) for m in sats[i])
     if delayed:
         out.sort(key=lambda s: s.due_s)
     return out
@@ -199,6 +209,34 @@ def _ufs_msg(counter: int, u: int) -> can.Message:
         data=encode_ufs_sample(counter, counter, u),
         is_extended_id=False,
     )
+
+
+LAT_STREAMS = ("z", "gyro", "sat_left", "sat_right")  # LAT_SAMPLE's values, in its order
+
+
+def _lat_msgs(lat: dict, n_pulse: int, lead_in_n: int, loops: int, starts, drop: int) -> list:
+    """One LAT_SAMPLE per sample (None where ``lat_drop`` removes it)."""
+    cols = []
+    for c in LAT_STREAMS:
+        v = lat.get(c)
+        v = np.zeros(n_pulse, dtype=np.int64) if v is None else np.asarray(v, dtype=np.int64)
+        if len(v) != n_pulse:
+            raise ValueError(f"lateral stream {c}: {len(v)} samples, the central one {n_pulse}")
+        cols.append(np.concatenate([np.full(lead_in_n, v[0]), np.tile(v, loops)]).tolist())
+    n = len(cols[0])
+    gone = set()
+    for s in starts:
+        gone.update(range(s, min(n, s + drop)))
+    return [
+        None
+        if i in gone
+        else can.Message(
+            arbitration_id=ID_LAT_SAMPLE,
+            data=encode_lat_sample(i, cols[0][i], cols[1][i], cols[2][i], cols[3][i]),
+            is_extended_id=False,
+        )
+        for i in range(n)
+    ]
 
 
 def _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key):

@@ -11,15 +11,25 @@ from pathlib import Path
 
 import can
 
-from firmware_model.runner import sample_for_module, stream_of, upfront_of, vehicle_signals
-from sensing.analysis import summarise
+from firmware_model.lateral import LATERAL_OUTPUTS
+from firmware_model.runner import (
+    frontal_rttf_ms,
+    lateral_required_ms,
+    lateral_streams,
+    sample_for_module,
+    stream_of,
+    upfront_of,
+    vehicle_signals,
+)
 from sensing.calibration import Calibration
 from sensing.pulse import Pulse
+from sensing.sensor import SampledPulse
 
 from .bus import open_bus
 from .codec import (
     EVENT_TIME_ZERO,
     ID_DEPLOY,
+    ID_DEPLOY_LAT,
     ID_SAMPLE,
     ID_SAMPLES_FD,
     ID_SAMPLES_FD_AUTH,
@@ -32,6 +42,7 @@ from .codec import (
 )
 from .errors import BusConfigError, FrameError, ReplayOptionError
 from .inject import InjectSpec, check_fits
+from .lateral_rx import coding_signals
 from .node import FirmwareNode
 from .replayer import Replayer, ReplayStats, Scheduled, check_speed, sample_schedule
 
@@ -40,11 +51,26 @@ log = logging.getLogger(__name__)
 VEHICLE_PERIOD_S = 0.1
 
 
-def coded_vehicle_signals(pulse: Pulse, belted: bool, upfront: bool) -> dict:
+def coded_vehicle_signals(
+    pulse: Pulse, belted: bool, upfront: bool, lateral: dict[str, bool] | None = None
+) -> dict:
     """The pulse's vehicle signals with the module's variant coding: ``UpfrontFitted`` when the
-    replay carries a satellite (the node fits it from the first VEHICLE_STATE, which goes out
-    before the first sample)."""
-    return dict(vehicle_signals(pulse, belted), UpfrontFitted=int(upfront))
+    replay carries a satellite, and the lateral channels ``lateral`` says are fitted (the node
+    codes itself from the first VEHICLE_STATE, which goes out before the first sample)."""
+    return dict(
+        vehicle_signals(pulse, belted), UpfrontFitted=int(upfront), **coding_signals(lateral)
+    )
+
+
+def lateral_of(sp: SampledPulse) -> tuple[dict, dict[str, bool]] | None:
+    """The lateral sensors' streams for LAT_SAMPLE (z, gyro, sat_left, sat_right; Y goes in
+    ACC_SAMPLE) and which lateral channels are fitted, None without a side satellite or a gyro:
+    what ``acu run`` gives the lateral module (``firmware_model.runner.lateral_streams``)."""
+    got = lateral_streams(sp)
+    if got is None:
+        return None
+    streams, fitted = got
+    return {c: v for c, v in streams.items() if c != "y"}, fitted
 
 
 def with_vehicle_frames(schedule: list[Scheduled], signals: dict, fs_hz: float) -> list[Scheduled]:
@@ -176,17 +202,20 @@ class RemoteWatcher(can.Listener):
 
     def __init__(self) -> None:
         self.deploys: list[dict] = []
+        self.lateral_deploys: list[dict] = []
         self.status: dict | None = None
         self.last_sample = -1
         self.corrupt_frames = 0
         self.bus_errors = 0
 
     def on_message_received(self, msg: can.Message) -> None:
-        if msg.is_extended_id or msg.arbitration_id not in (ID_DEPLOY, ID_STATUS):
+        if msg.is_extended_id or msg.arbitration_id not in (ID_DEPLOY, ID_DEPLOY_LAT, ID_STATUS):
             return
         try:
             if msg.arbitration_id == ID_DEPLOY:
                 self.deploys.append(decode_message(ID_DEPLOY, bytes(msg.data)))
+            elif msg.arbitration_id == ID_DEPLOY_LAT:
+                self.lateral_deploys.append(decode_message(ID_DEPLOY_LAT, bytes(msg.data)))
             else:
                 self.status = decode_message(ID_STATUS, bytes(msg.data))
         except FrameError as e:  # a corrupt deploy or status frame: counted and said
@@ -216,6 +245,7 @@ def replay_pulse(
 ) -> dict:
     sp, cx, cy, lead_n = checked_stream(pulse, cal, opts)
     cu = upfront_of(sp)
+    lat = lateral_of(sp)
     fs = sp.fs_hz
     fd = opts.fd or opts.secoc_key is not None  # authenticated frames are CAN FD frames
     schedule = sample_schedule(
@@ -229,19 +259,21 @@ def replay_pulse(
         fd=fd,
         secoc_key=opts.secoc_key,
         cu=cu,
+        lat=None if lat is None else lat[0],
     )
-    schedule = with_vehicle_frames(
-        schedule, coded_vehicle_signals(pulse, belted, cu is not None), fs
-    )
+    coding = coded_vehicle_signals(pulse, belted, cu is not None, None if lat is None else lat[1])
+    schedule = with_vehicle_frames(schedule, coding, fs)
     t0 = lead_n + sp.t0_index
     schedule = with_time_zero_marker(schedule, t0, fs)
-    rttf = summarise(pulse)["rttf_ms"]
+    rttf = frontal_rttf_ms(pulse)
     cfg = dict(bus_config, fd=True) if fd else dict(bus_config)
     warm_up(cal)
     out, can_out, stats = play_into_module(
         schedule, cal, cfg, opts, belted=belted, t0=t0, name=pulse.meta.name, rttf=rttf, fs=fs
     )
     out["expected"] = pulse.meta.expected
+    if out.get("lateral") is not None:
+        out["lateral"]["required_ms"] = lateral_required_ms(pulse)
     out["can"] = can_summary(bus_config, opts, fd, stats, can_out)
     return out
 
@@ -332,12 +364,17 @@ def play_into_module(
     if node is not None and node.recorder is not None:
         node.recorder.flush()
     if node is not None:
-        return node.result(t0).to_json(name, rttf, "reference"), node.can_stats(), stats
+        out = node.result(t0).to_json(name, rttf, "reference")
+        lat = node.lateral_result(t0)
+        out["lateral"] = None if lat is None else lat.to_json()
+        return out, node.can_stats(), stats
     can_out = {
         "frames_lost": (watcher.status or {}).get("FramesLost"),
         "remote_status": watcher.status,
     }
-    return remote_decision(watcher, name, rttf, t0, fs), can_out, stats
+    out = remote_decision(watcher, name, rttf, t0, fs)
+    out["lateral"] = remote_lateral(watcher, t0, fs)
+    return out, can_out, stats
 
 
 def warn_timing(stats) -> None:
@@ -376,6 +413,8 @@ def can_summary(bus_config: dict, opts: ReplayOptions, fd: bool, stats, can_out:
         "deploy_latency_us": can_out.get("deploy_latency_us"),
         "ufs_frames_received": can_out.get("ufs_frames"),
         "ufs_missing": can_out.get("ufs_missing"),
+        "lat_frames_received": can_out.get("lat_frames"),
+        "lat_missing": can_out.get("lat_missing"),
         "wall_s": round(stats.wall_s, 4),
         "inject": opts.inject.text if opts.inject else "",
         "node": {k: v for k, v in can_out.items() if k not in ("decision_latency_us",)},
@@ -401,6 +440,46 @@ def ufs_frames(schedule: list[Scheduled]) -> int:
     return sum(
         1 for s in schedule if s.msg.arbitration_id == ID_UFS_SAMPLE and not s.msg.is_extended_id
     )
+
+
+def remote_lateral(w: RemoteWatcher, t0: int, fs: float) -> dict | None:
+    """The lateral decisions a remote module sent (ACU_DEPLOY_LAT), in ms from time zero; None
+    when it sent none (no lateral deployment, or no lateral module: the frames cannot tell)."""
+    if not w.lateral_deploys:
+        return None
+    outputs: dict[str, float | None] = dict.fromkeys(LATERAL_OUTPUTS)
+    fired_by: dict[str, str | None] = dict.fromkeys(LATERAL_OUTPUTS)
+    direction = None
+    for d in w.lateral_deploys:
+        # the 16-bit decision sample, unwrapped next to time zero
+        k = t0 + ((int(d["DecisionSample"]) - t0 + 0x8000) & 0xFFFF) - 0x8000
+        now = {o for i, o in enumerate(LATERAL_OUTPUTS) if int(d["FiredNow"]) >> i & 1}
+        for o in now:
+            if outputs[o] is None:
+                outputs[o] = 1000.0 * (k - t0) / fs
+                fired_by[o] = _fired_by(o, now, bool(d["SidePath"]))
+        direction = {1: "right", 2: "left"}.get(int(d["RollDirection"]), direction)
+    return {
+        "deployed": True,
+        "outputs": outputs,
+        "fired_by": fired_by,
+        "roll_direction": direction,
+        "remote": True,
+        "deploy_frames": w.lateral_deploys,
+    }
+
+
+def _fired_by(output: str, now: set[str], side_path: bool) -> str:
+    """Which path fired ``output`` among the outputs ``now`` of one ACU_DEPLOY_LAT frame: a
+    thorax bag only the side path fires, the pretensioners only the rollover path; a curtain
+    the side path when its side's thorax bag fired with it (the engine runs the side path
+    first), else the rollover path."""
+    if output.startswith("thorax"):
+        return "side"
+    if output == "roll_pretensioners":
+        return "rollover"
+    side = output.removeprefix("curtain_")
+    return "side" if side_path and f"thorax_{side}" in now else "rollover"
 
 
 def remote_processed(w: RemoteWatcher) -> int:

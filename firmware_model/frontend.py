@@ -82,6 +82,10 @@ class FrontEnd:
         if self.fault is None:
             self.fault, self.fault_index = name, k
 
+    def latch(self, name: str, k: int) -> None:
+        """Latch a fault a caller's own plausibility test found (the first one stays)."""
+        self._set_fault(name, k)
+
     def measure(self, raw: int, present: bool, awake: bool, k: int) -> tuple[int, bool]:
         """Corrected sample (AU) and whether it may be used for a decision."""
         if not present:

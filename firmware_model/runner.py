@@ -18,6 +18,7 @@ from .engine import ReferenceEngine
 from .fast import FastEngine
 from .intcal import IntCalibration, to_int_calibration
 from .lateral import FastLateralEngine, LateralEngine, LateralResult, to_lateral_int_calibration
+from .lateral.engine import CHANNELS as LATERAL_CHANNELS
 from .result import FirmwareResult
 
 ENGINES = ("reference", "fast")
@@ -48,6 +49,7 @@ class Run:
         out["lateral"] = None if self.lateral is None else self.lateral.to_json()
         if self.lateral is not None:
             out["lateral"]["required_ms"] = lateral_required_ms(self.pulse)
+            out["lateral"]["struck_side"] = self.pulse.extra.get("struck_side")
         return out
 
 
@@ -203,6 +205,7 @@ def record_pulse(
     recorder=None,
     engine: ReferenceEngine | None = None,
     lead_in_s: float | None = None,
+    lateral: LateralEngine | None = None,
 ):
     """Run ``pulse`` through the reference engine with the EDR recording into ``store``.
 
@@ -219,6 +222,20 @@ def record_pulse(
     ic = to_int_calibration(cal, belted)
     eng = engine or ReferenceEngine(ic, upfront=cu is not None)
     us = cu if cu is not None else np.zeros(len(cx), dtype=np.int64)
+    # the lateral module, stepped on the same samples, when the input has its sensors (a
+    # power cycle that already runs one keeps it: the caller passes it back as ``lateral``)
+    got = lateral_streams(sp)
+    lat = lateral
+    if lat is None and got is not None:
+        lat = LateralEngine(to_lateral_int_calibration(cal), got[1])
+    lat_cols = None
+    if lat is not None:
+        lat_cols = [
+            np.asarray(got[0].get(c, np.zeros(len(cx))), np.int64).tolist()
+            if got is not None
+            else [0] * len(cx)
+            for c in LATERAL_CHANNELS
+        ]
     rec = recorder or Recorder(store, cal, r160=r160, precrash=precrash)
     rec.vehicle_frame(eng.k, vehicle_signals(pulse, belted))
     if lead_in_s is None:
@@ -226,16 +243,26 @@ def record_pulse(
     lead = int(lead_in_s * ic.fs_hz)
     y0 = 0 if cy is None else int(cy[0])
     t0 = eng.k + lead + sp.t0_index
-    for _ in range(lead):
-        eng.step(int(cx[0]), y0, True, int(us[0]), True)
-        rec.sample(eng)
     ys = cy if cy is not None else np.zeros(len(cx), dtype=np.int64)
-    for x, y, u in zip(cx.tolist(), ys.tolist(), us.tolist(), strict=True):
-        eng.step(x, y, True, u, True)
-        rec.sample(eng)
-    for _ in range(
-        int(EDR_TAIL_S * ic.fs_hz)
-    ):  # the module keeps sampling after the pulse data end
-        eng.step(int(cx[-1]), int(ys[-1]), True, int(us[-1]), True)
-        rec.sample(eng)
+    ys_l, xs_l, us_l = ys.tolist(), cx.tolist(), us.tolist()
+
+    def step(i: int, j: int | None = None) -> None:
+        """Sample ``i`` to the frontal engine, ``j`` (default ``i``) to the lateral module."""
+        eng.step(xs_l[i], ys_l[i] if cy is not None else y0, True, us_l[i], True)
+        if lat is not None:
+            j = i if j is None else j
+            lz, ll, lr, lp = (col[j] for col in lat_cols[1:])
+            ly = ys_l[j] if cy is not None else 0
+            lat.step(ly, True, lz, True, ll, True, lr, True, lp, True)
+        rec.sample(eng, lat)
+
+    for _ in range(lead):
+        step(0)
+    for i in range(len(xs_l)):
+        step(i)
+    # the module keeps sampling after the data end: the frontal engine on the last sample (as
+    # before), the lateral module on the first, the vehicle at rest again (a side pulse ends
+    # with its satellite still reading a few g: held for 0.4 s it would be a stuck sensor)
+    for _ in range(int(EDR_TAIL_S * ic.fs_hz)):
+        step(len(xs_l) - 1, 0)
     return rec, eng, t0

@@ -36,6 +36,7 @@ from .calschema import (
     typed,
 )
 from .errors import CalibrationError
+from .kinematics import G0
 
 BELTS = ("unbelted", "belted")
 
@@ -429,21 +430,47 @@ def _check_across(cal: Calibration) -> None:
             )
     if cal.few.window_ms * cal.module.fs_hz / 1000.0 < 2 * cal.few.n_terms:
         raise CalibrationError("few.window_ms", "window holds too few samples for n_terms")
-    ro = cal.rollover
-    theta_c_deg = math.degrees(math.atan(ro.track_m / (2.0 * ro.cg_height_m)))
-    if ro.angle_fire_deg >= theta_c_deg:
-        # at the stability angle it is too late: the primer's required time
-        raise CalibrationError(
-            "rollover.angle_fire_deg",
-            f"{ro.angle_fire_deg} deg is not below the vehicle's static stability angle "
-            f"{theta_c_deg:.2f} deg (atan(T / 2H))",
-        )
+    _check_lateral(cal)
     names = crash_paths()
     if not any(cal.section(p).enabled for p in names):
         # a module that can never deploy; Calibration.only_paths() still builds one for studies
         raise CalibrationError(
             ", ".join(f"{p}.enabled" for p in names),
             "every crash path is disabled: the module could never deploy; enable at least one",
+        )
+
+
+def _check_lateral(cal: Calibration) -> None:
+    """The side and rollover sections against the hardware and each other: a threshold no
+    sensor can reach would switch a path off without saying so."""
+    from .sensor import GYRO_SENSOR, SIDE_SENSOR
+
+    sd, ro = cal.side, cal.rollover
+    n = cal.samples(sd.window_ms)
+    reach_kmh = SIDE_SENSOR.range_g * G0 * n / cal.module.fs_hz * 3.6
+    if sd.dv_kmh >= reach_kmh:
+        raise CalibrationError(
+            "side.dv_kmh",
+            f"{sd.dv_kmh} km/h is beyond what the satellite can read in {n} samples "
+            f"({reach_kmh:.2f} km/h at its {SIDE_SENSOR.range_g:g} g full scale)",
+        )
+    if ro.rate_floor_dps >= GYRO_SENSOR.range_g:
+        raise CalibrationError(
+            "rollover.rate_floor_dps",
+            f"{ro.rate_floor_dps} deg/s is not below the gyro's {GYRO_SENSOR.range_g:g} deg/s",
+        )
+    theta_c_deg = math.degrees(math.atan(ro.track_m / (2.0 * ro.cg_height_m)))
+    if ro.min_angle_deg >= ro.angle_fire_deg:
+        raise CalibrationError(
+            "rollover.min_angle_deg",
+            f"{ro.min_angle_deg} deg is not below angle_fire_deg {ro.angle_fire_deg} deg",
+        )
+    if ro.angle_fire_deg >= theta_c_deg:
+        # at the stability angle it is too late: the primer's required time
+        raise CalibrationError(
+            "rollover.angle_fire_deg",
+            f"{ro.angle_fire_deg} deg is not below the vehicle's static stability angle "
+            f"{theta_c_deg:.2f} deg (atan(T / 2H))",
         )
 
 

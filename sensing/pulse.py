@@ -74,6 +74,9 @@ class Pulse:
             raise PulseDataError(f"{self.meta.name}: non-finite acceleration at sample {bad}")
         if not (np.isfinite(self.fs_hz) and self.fs_hz > 0):
             raise PulseDataError(f"{self.meta.name}: sample rate must be > 0, got {self.fs_hz}")
+        if len(set(self.channel_names)) != len(self.channel_names):
+            # the sensor model reads a channel by name: the second of two would be ignored
+            raise PulseDataError(f"{self.meta.name}: duplicate channel names {self.channel_names}")
         if "x" in self.channel_names and self.channel_names[0] != "x":
             # the firmware feeds channel 0 to its X input: an X channel anywhere else would
             # silently put another axis on it

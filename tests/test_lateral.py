@@ -159,21 +159,77 @@ def test_rollover_fires_where_the_float_reference_does(lic, cal):
     }
 
 
-def test_a_gyro_offset_at_rest_never_fires_and_is_tracked(lic):
-    """60 s parked with the gyro reading +3 deg/s off (the primer's offset), one of the levels
-    a drifting gyro shows, and a lane change's 0.8 g for safing at the end: the offset is
-    tracked at rest, the leaky angle stays small, nothing fires."""
-    n = int(60 * FS)
-    p = np.full(n, 3.0)
-    p[: int(FS)] = 0.0  # powered up at rest, then the offset appears (temperature)
-    y = np.zeros(n)
-    y[-2000:] = 0.8
-    streams = {"y": _counts(y, C_LSB), "gyro": _counts(p, GYRO_SENSOR.lsb_g)}
-    eng = LateralEngine(lic, {"y": True, "gyro": True})
+def test_a_gyro_offset_that_appears_while_parked_is_learned(lic):
+    """Parked, the gyro's offset steps to +3.5 deg/s 5 s after power-up (temperature: the
+    primer's few deg/s, above the 3 deg/s a quiet test on the raw rate would miss): the
+    module learns it at rest, the angle leaks back below 1 deg, nothing fires or faults."""
+    n = int(20 * FS)
+    p = np.zeros(n)
+    p[int(5 * FS) :] = 3.5
+    dither = np.where(np.arange(n) % 2 == 0, 0, 1)  # a real gyro's last bit moves
+    streams = {
+        "y": np.zeros(n, np.int64),
+        "z": np.zeros(n, np.int64),
+        "gyro": _counts(p, GYRO_SENSOR.lsb_g) + dither,
+    }
+    eng = LateralEngine(lic, {"y": True, "z": True, "gyro": True})
     r = eng.run(streams)
+    assert r.rollover_index is None and r.faults == []
+    assert abs(eng.phi) * lic.phi_unit_deg < 1.0
+    learned_dps = (eng.fe["gyro"].off_q16 / 65536.0) * GYRO_SENSOR.lsb_g
+    assert learned_dps == pytest.approx(3.5, abs=0.2)
+
+
+def test_a_gyro_on_its_rail_in_a_roll_still_fires_and_a_short_is_implausible(lic):
+    """A roll rate ramping beyond +/-300 deg/s keeps the gyro on its rail: a lower bound of
+    the rate, trusted, so the rollover fires and no fault latches within the 5 s rail limit.
+    The same rail reached in one sample from rest is a short: implausible, never fired on."""
+    n = 1600
+    t = np.arange(n) / FS
+    rate = np.clip(4000.0 * (t - 0.1), 0.0, 450.0)  # 4000 deg/s^2: on the rail from 175 ms
+    y = np.where(t > 0.1, -0.8, 0.0)
+    codes = np.clip(
+        _counts(rate, GYRO_SENSOR.lsb_g), GYRO_SENSOR.counts_min, GYRO_SENSOR.counts_max
+    )
+    fit = {"y": True, "gyro": True}
+    # fire on the rail: the safing arms late here, after the rate has reached it
+    y_late = np.where(t > 0.2, -0.8, 0.0)
+    r = _run_both(lic, {"y": _counts(y_late, C_LSB), "gyro": codes}, fit)
+    assert r.rollover_index is not None and codes[r.rollover_index] == GYRO_SENSOR.counts_max
+    assert r.faults == []
+    short = np.zeros(n, np.int64)
+    short[300:] = GYRO_SENSOR.counts_max
+    r = _run_both(lic, {"y": _counts(y, C_LSB), "gyro": short}, fit)
     assert r.rollover_index is None
-    assert r.max_roll_deg < 13.0  # without tracking: 3 deg/s * 4.1 s = 12.3 deg at the leak's end
-    assert abs(eng.phi) * lic.phi_unit_deg < 1.0  # tracked: the angle has leaked away
+    assert {"channel": "gyro", "fault": "implausible", "index": 300} in r.faults
+
+
+def test_a_steady_turn_is_no_stuck_fault_and_a_side_impact_after_it_fires(lic):
+    """1.2 g of steady cornering for 1 s (a noise-free Y, constant), then a side impact on
+    the left: no stuck fault latched, the side fires."""
+    n = 3000
+    y = np.zeros(n)
+    y[200:2200] = 1.2
+    sat = np.zeros(n)
+    sat[2400:2500] = -80.0
+    y[2400:2500] = -np.linspace(2.0, 8.0, 100)  # the body pushed right, its level rising
+    streams = {"y": _counts(y, C_LSB), "sat_left": _counts(sat, SIDE_SENSOR.lsb_g)}
+    r = _run_both(lic, streams, {"y": True, "sat_left": True})
+    assert r.side_index["left"] is not None and 2400 <= r.side_index["left"] < 2420
+    assert all(f["channel"] != "y" for f in r.faults)
+
+
+def test_the_critical_rate_table_between_its_points_is_the_curve(lic, cal):
+    """At angles between the table's points: the integer interpolation (64-bit product, C
+    division) against the float curve, within 1 deg/s (the chord of a 2 deg step: 0.75 deg/s
+    at most, where the curve meets the 30 deg/s floor; the chord lies above, the safe side)."""
+    rng = np.random.default_rng(7)
+    theta = math.degrees(PRIMER_VEHICLE.stability_angle_rad)
+    for phi_deg in rng.uniform(0.0, theta + 5.0, 200):
+        got = roll_threshold(lic, round(phi_deg / lic.phi_unit_deg)) * lic.p_au_dps
+        want = critical_rate_dps(cal.rollover, phi_deg)[0]
+        assert got == pytest.approx(want, abs=1.0), phi_deg
+        assert got >= want - 0.05, phi_deg  # never below the curve but by rounding
 
 
 # ---- faults ------------------------------------------------------------------------------------
@@ -203,12 +259,21 @@ def test_missing_satellite_samples_time_out_and_never_fire(lic):
     assert {"channel": "sat_left", "fault": "timeout", "index": 102} in r.faults
 
 
-def test_angle_fire_must_be_below_the_stability_angle(cal):
+@pytest.mark.parametrize(
+    ("section", "key", "value", "named", "why"),
+    [
+        ("rollover", "angle_fire_deg", 55.0, "angle_fire_deg", "theta_c is 54.64 deg"),
+        ("rollover", "rate_floor_dps", 300.0, "rate_floor_dps", "the gyro reads 300 deg/s"),
+        ("rollover", "min_angle_deg", 40.0, "min_angle_deg", "not below angle_fire_deg"),
+        ("side", "window_ms", 0.5, "dv_kmh", "one 240 g sample is 4.2 km/h, below 6.5"),
+    ],
+)
+def test_a_lateral_threshold_no_sensor_can_reach_is_refused(cal, section, key, value, named, why):
     from sensing.calibration import calibration_from_dict
 
     d = cal.to_dict()
-    d["rollover"]["angle_fire_deg"] = 55.0  # theta_c is 54.64 deg
-    with pytest.raises(CalibrationError, match="rollover.angle_fire_deg"):
+    d[section][key] = value
+    with pytest.raises(CalibrationError, match=f"{section}.{named}"):
         calibration_from_dict(d)
 
 
@@ -226,6 +291,7 @@ def test_side_library_case(cal, lic, name):
     sp = sample_for_module(p, cal)
     streams, fitted = lateral_streams(sp)
     r = _run_both(lic, streams, fitted, t0=sp.t0_index)
+    assert r.faults == []  # a crash or a misuse is no sensor fault
     run = run_pulse(p, cal)
     assert not run.result.deployed  # X held at 0 g: the frontal module never fires
     assert r.side_index["right"] is None and r.outputs["thorax_right"] is None
@@ -429,6 +495,7 @@ def test_rollover_library_case(cal, lic, name):
     streams, fitted = lateral_streams(sp)
     assert fitted == {"y": True, "z": True, "gyro": True}
     r = _run_both(lic, streams, fitted, t0=sp.t0_index)
+    assert r.faults == []  # a roll beyond the gyro's range, a steady turn: no sensor fault
     assert not run_pulse(p, cal).result.deployed
     assert r.side_index == {"left": None, "right": None}
     t = r.ms_from_t0(r.rollover_index)
@@ -445,3 +512,35 @@ def test_rollover_library_case(cal, lic, name):
     assert (want is None) == (got is None), (want, got)
     if got is not None:
         assert abs(got - want) <= 1
+
+
+def test_duplicate_channel_names_are_refused():
+    from sensing.errors import PulseDataError
+    from sensing.pulse import Pulse, PulseMeta
+
+    with pytest.raises(PulseDataError, match="duplicate channel"):
+        Pulse(
+            np.zeros((3, 10)),
+            10_000.0,
+            PulseMeta(name="p"),
+            channel_names=("y", "sat_left", "sat_left"),
+        )
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=lateral_case(), junk=st.integers(0, 2**32 - 1))
+def test_property_an_unfitted_channel_changes_nothing(case, junk):
+    """Data on a channel the module does not have (a stream given for it anyway) leaves every
+    decision and fault as with zeros there."""
+    streams, present, fitted = case
+    rng = np.random.default_rng(junk)
+    lic = to_lateral_int_calibration(load_calibration())
+    n = len(next(iter(streams.values())))
+    lim = {"y": 2047, "z": 2047, "sat_left": 511, "sat_right": 511, "gyro": 2047}
+    noisy = dict(streams)
+    for c in CHANNELS:
+        if not fitted.get(c):
+            noisy[c] = rng.integers(-lim[c] - 1, lim[c] + 1, n)
+    a = _run_both(lic, noisy, fitted, present)
+    b = _run_both(lic, {c: v for c, v in streams.items() if fitted.get(c)}, fitted, present)
+    assert a.to_json() == b.to_json()

@@ -405,3 +405,25 @@ def test_a_lateral_case_fails_on_the_far_side_or_a_frontal_fire():
         )
     missed = {**ok, "ttf_ms": None, "frontal_deployed": False}  # fired only another output
     assert case_result(case, {**base, "lateral_decision": missed}, None, 54)["verdict"] == "missed"
+
+
+def test_sweep_of_lateral_cases_varies_the_gyro_and_keeps_misuse_quiet(cal):
+    """The sweep's side and rollover branch: every sample of a misuse case stays quiet, a
+    must-fire rollover fires in every sample, and the gyro's drift and noise move its fire
+    time between samples (they reach the decision)."""
+    from dataclasses import replace
+
+    base = load_spec()
+    keep = ("roll-soil-40kmh", "roll-misuse-two-wheel", "side-misuse-curb-slide", "side-mdb-54kmh")
+    spec = replace(base, cases=tuple(c for c in base.cases if c.name in keep))
+    rows = run_sweep(spec, cal, 6)
+    by = {}
+    for r in rows:
+        by.setdefault(r["case"], []).append(r)
+    assert set(by) == set(keep)
+    for name in ("roll-misuse-two-wheel", "side-misuse-curb-slide"):
+        assert all(r["verdict"] == "pass" and not r["deployed"] for r in by[name]), name
+    roll = by["roll-soil-40kmh"]
+    assert all(r["verdict"] == "pass" for r in roll)
+    assert len({r["ttf_ms"] for r in roll}) > 1
+    assert all(-1.0 <= r["gyro_drift_dps"] <= 1.0 for r in roll)

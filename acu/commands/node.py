@@ -95,9 +95,11 @@ def run(args) -> int:
             node.stop()
             if recorder is not None:
                 recorder.flush()
+            lat = node.lateral_result()
             summary = {
                 "event": "summary",
                 "result": node.result().to_json("node", None, "reference"),
+                "lateral": None if lat is None else lat.to_json(),
                 "can": node.can_stats(),
             }
             out.write(json.dumps(summary, default=str) + "\n")

@@ -58,8 +58,8 @@ def register(sub) -> None:
     p.add_argument(
         "--inject",
         metavar="SPEC",
-        help="faults: drop=N,dup=N,crc=N,counter_freeze=MS,stuck=MS,delay=N:MS,at=MS,every=MS "
-        "(default: none)",
+        help="faults: drop=N,dup=N,crc=N,counter_freeze=MS,stuck=MS,delay=N:MS,ufs_drop=N,"
+        "lat_drop=N,at=MS,every=MS (default: none)",
     )
     p.add_argument(
         "--log",
@@ -101,6 +101,40 @@ def register(sub) -> None:
 
 def _or_dash(v) -> str:
     return "-" if v is None else str(v)
+
+
+def _print_lateral(out: dict, f) -> None:
+    """The lateral module's decision (side impact, rollover), as ``acu run`` gives it."""
+    lat = out.get("lateral")
+    c = out["can"]
+    if lat is None:
+        if c.get("lat_frames_received"):
+            print(
+                f"  lateral: {c['lat_frames_received']} LAT frame(s) received, no lateral "
+                "deployment (a remote module reports only its deploy frames)"
+            )
+        return
+    fired = [
+        f"{o} {f(t)} ({lat['fired_by'][o] or '?'})"
+        for o, t in lat["outputs"].items()
+        if t is not None
+    ]
+    req = lat.get("required_ms")
+    print(
+        f"  lateral: {', '.join(fired) or 'no deploy'}"
+        + (f"; roll direction {lat['roll_direction']}" if lat.get("roll_direction") else "")
+        + ("" if req is None else f"; required time {req:.1f} ms")
+    )
+    if c.get("lat_missing"):
+        print(
+            f"  lateral sensors: {c.get('lat_frames_received')} frame(s) received, "
+            f"{c['lat_missing']} sample(s) without a usable lateral frame"
+        )
+    for fl in lat.get("faults", []):
+        print(
+            f"  FAULT lateral {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms "
+            "(never fired on from there)"
+        )
 
 
 def run(args) -> int:
@@ -167,10 +201,10 @@ def run(args) -> int:
         return 0
     c = out["can"]
     f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    print(
-        f"{out['pulse']}: {'DEPLOY' if out['deployed'] else 'no deploy'}; first stage {f(out['ttf_ms'])} ms, "
-        f"RTTF {f(out['rttf_ms'])} ms"
-    )
+    head = "DEPLOY" if out["deployed"] else "no deploy"
+    if not out["deployed"] and (out.get("lateral") or {}).get("deployed"):
+        head = "DEPLOY (lateral module; frontal: no deploy)"
+    print(f"{out['pulse']}: {head}; first stage {f(out['ttf_ms'])} ms, RTTF {f(out['rttf_ms'])} ms")
     print(
         f"  bus {c.get('interface')}:{c.get('channel')} ({c.get('mode')}): sent {c['frames_sent']}, "
         f"received {c.get('frames_received')}, lost {c.get('frames_lost')}, CRC errors {c.get('crc_errors')}, "
@@ -190,6 +224,7 @@ def run(args) -> int:
             )
     if out.get("sensing"):  # an in-process node's result (a remote one reports no sensing)
         print(f"  sensing: {out['sensing']}")
+    _print_lateral(out, f)
     if c.get("ufs_missing"):
         print(
             f"  upfront satellite: {c.get('ufs_frames_received')} frame(s) received, "

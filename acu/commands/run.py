@@ -229,9 +229,10 @@ def print_lateral(lat: dict, f) -> None:
     t = lat["rollover_ms"]
     roll = f"fired at {f(t)} ms, rolling {lat['roll_direction']}" if t is not None else "no fire"
     print(f"    rollover path: {roll}; largest roll angle {lat['max_roll_deg']:.1f} deg")
-    first = [v for v in (*lat["side"].values(), t) if v is not None]
     if req is not None:
-        margin = None if not first else req - min(first)
+        # the event's own path: the struck side's side path, or the rollover's
+        mine = lat["side"].get(lat.get("struck_side")) if lat.get("struck_side") else t
+        margin = None if mine is None else req - mine
         print(f"    required time {f(req)} ms (the pulse's model); margin {f(margin)} ms")
     fired = [
         f"{o} {f(v)} ({lat['fired_by'][o]})" for o, v in lat["outputs"].items() if v is not None

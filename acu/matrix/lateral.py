@@ -34,16 +34,22 @@ def lateral_run(sp: SampledPulse, lic: LateralIntCal) -> LateralResult:
 def lateral_decision(pulse: Pulse, lat: LateralResult, frontal_deployed: bool) -> dict:
     """``deployed`` (anything fired, either module), ``ttf_ms`` (the case's path), ``required_ms``
     and ``wrong_side`` (a side case fired the far side's bags)."""
+    return lateral_decision_of(pulse, lat.to_json(), frontal_deployed)
+
+
+def lateral_decision_of(pulse: Pulse, lat: dict, frontal_deployed: bool) -> dict:
+    """The same from a lateral result's JSON (``LateralResult.to_json``: what a replay over
+    CAN returns, the node's decision)."""
     if "struck_side" in pulse.extra:
         struck = pulse.extra["struck_side"]
         far = "right" if struck == "left" else "left"
-        ttf = lat.ms_from_t0(lat.side_index[struck])
-        wrong = lat.outputs[f"thorax_{far}"] is not None
+        ttf = lat["side"][struck]
+        wrong = lat["outputs"][f"thorax_{far}"] is not None
     else:
-        ttf = lat.ms_from_t0(lat.rollover_index)
+        ttf = lat["rollover_ms"]
         wrong = False
     return {
-        "deployed": lat.deployed or frontal_deployed,
+        "deployed": lat["deployed"] or frontal_deployed,
         "ttf_ms": ttf,
         "required_ms": lateral_required_ms(pulse),
         "wrong_side": wrong,

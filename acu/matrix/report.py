@@ -138,10 +138,14 @@ def lateral_details(pulse, run, r: dict, cal: Calibration) -> dict:
     tr = run.lateral_trace
     col = {n: i for i, n in enumerate(TRACE_COLUMNS)}
     ratios: dict[str, tuple[float, int] | None] = {}
+    possible = np.zeros(len(tr), bool)
     for side, s_col, safe_col in (("left", "sum_l", "safe_l"), ("right", "sum_r", "safe_r")):
         ok = tr[:, col[safe_col]] > 0
+        possible |= ok
         ratios[f"side_{side}"] = _peak(tr[ok, col[s_col]] / lic.side_thr, tr[ok, col["k"]])
+    # the rollover's ratio where a lookup was made (the rate at the floor or above)
     ok = (tr[:, col["roll_safe"]] > 0) & (tr[:, col["roll_thr"]] > 0)
+    possible |= ok
     rate = np.abs(tr[ok, col["p"]]) / np.maximum(tr[ok, col["roll_thr"]], 1)
     ratios["rollover"] = _peak(rate, tr[ok, col["k"]])
     best = max((v for v in ratios.values() if v is not None), default=None, key=lambda v: v[0])
@@ -156,7 +160,7 @@ def lateral_details(pulse, run, r: dict, cal: Calibration) -> dict:
             "path": best_name,
             "t_ms": None if best is None else lat.ms_from_t0(best[1]),
             "paths": {n: None if v is None else round(v[0], 4) for n, v in ratios.items()},
-            "possible_samples": int(ok.sum()),
+            "possible_samples": int(possible.sum()),
         },
         "agrees": same,
     }

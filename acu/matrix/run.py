@@ -212,10 +212,16 @@ def _run_over_can(
 ) -> list[dict]:
     from can_replay.session import ReplayOptions, replay_pulse
 
+    from .lateral import is_lateral, lateral_decision_of
+
     out = []
     for case in _progress(cases, len(cases), progress, "cases"):
         p = case_pulse(case)
         d = replay_pulse(p, cal, bus, ReplayOptions(realtime=paced), belted=case.belt == "belted")
+        if is_lateral(case.pulse):
+            if d.get("lateral") is None:  # the node must have run its lateral module
+                raise RuntimeError(f"{case.name}: the module over CAN returned no lateral decision")
+            d["lateral_decision"] = lateral_decision_of(p, d["lateral"], d["deployed"])
         r = case_result(case, d, d["rttf_ms"], p.meta.impact_speed_kmh)
         r["can"] = {
             k: d["can"].get(k)

@@ -41,6 +41,8 @@ VARIATION = {
 
 
 GYRO_OFFSET_DPS = 3.0  # the primer: a roll-rate sensor's offset is a few deg/s
+GYRO_DRIFT_DPS = 1.0  # what it drifts by after the module last learned it at rest
+GYRO_NOISE_DPS = 0.3
 
 
 def draw(case_index: int, sample_index: int) -> dict:
@@ -54,8 +56,10 @@ def draw(case_index: int, sample_index: int) -> dict:
         "speed": 1 + rng.uniform(-v["speed"], v["speed"]),
         "stiffness": 1 + rng.uniform(-v["stiffness"], v["stiffness"]),
         "seed": int(rng.integers(0, 2**31 - 1)),
-        # drawn after the others, so adding it left every earlier draw as it was
+        # drawn after the others, so adding them left every earlier draw as it was
         "gyro_offset_dps": rng.uniform(-GYRO_OFFSET_DPS, GYRO_OFFSET_DPS),
+        "gyro_drift_dps": rng.uniform(-GYRO_DRIFT_DPS, GYRO_DRIFT_DPS),
+        "gyro_noise_dps": rng.uniform(0.0, GYRO_NOISE_DPS),
     }
 
 
@@ -105,7 +109,10 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
         else:
             p = case_pulse(case)
         if is_lateral(case.pulse):
-            out.append(_lateral_sample(case, p, base, d, si, scale, lics))
+            key = (case.belt, 1.0)
+            if key not in engines:
+                engines[key] = FastEngine(to_int_calibration(base, case.belt == "belted"))
+            out.append(_lateral_sample(case, p, base, d, si, scale, lics, engines[key]))
             continue
         th = math.radians(d["angle_deg"])
         acc = p.accel_g.copy()
@@ -142,19 +149,23 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
 def scaled_lateral(cal: Calibration, f: float) -> Calibration:
     """The lateral module's thresholds scaled by ``f`` (the side delta-V, the rollover rate
     margin), clipped to their ranges."""
-    side = replace(cal.side, dv_kmh=min(100.0, cal.side.dv_kmh * f))
+    side = replace(cal.side, dv_kmh=min(100.0, max(0.5, cal.side.dv_kmh * f)))
     roll = replace(cal.rollover, rate_margin=min(3.0, max(0.5, cal.rollover.rate_margin * f)))
     return replace(cal, side=side, rollover=roll)
 
 
 def _lateral_sample(
-    case: Case, p, base: Calibration, d: dict, si: int, scale: float, lics: dict
+    case: Case, p, base: Calibration, d: dict, si: int, scale: float, lics: dict, frontal
 ) -> dict:
     """One sample of a side or rollover case: the sensor variations (gain, offset, noise on
-    every accelerometer, satellites included) and a gyro offset of up to +/- GYRO_OFFSET_DPS
-    (the primer: a few deg/s, drifting); the mounting angle and the speed are frontal
-    variations and are not applied (the lateral pulses have no X channel, no speed input)."""
+    every accelerometer, satellites included; the gain on the gyro too), a gyro start-up offset of up to +/-
+    GYRO_OFFSET_DPS (the primer: a few deg/s; the module learns it at power-up), a residual
+    drift of up to +/- GYRO_DRIFT_DPS that appears at time zero (unlearned: the module is not
+    at rest then) and gyro noise up to GYRO_NOISE_DPS rms; the mounting angle and the speed are
+    frontal variations and are not applied (the lateral pulses have no X channel, no speed
+    input). ``frontal``: the frontal engine, which must stay quiet."""
     from firmware_model.lateral import to_lateral_int_calibration
+    from firmware_model.runner import stream_of
     from sensing.discriminator import module_model
     from sensing.sensor import GYRO_CHANNEL, sample
 
@@ -163,7 +174,12 @@ def _lateral_sample(
 
     if GYRO_CHANNEL in p.channel_names:
         acc = p.accel_g.copy()
-        acc[p.channel_names.index(GYRO_CHANNEL)] += d["gyro_offset_dps"]
+        g = acc[p.channel_names.index(GYRO_CHANNEL)]
+        g *= d["gain"]  # the sensitivity tolerance, as the accelerometers'
+        g += d["gyro_offset_dps"]
+        g[p.t0_index :] += d["gyro_drift_dps"]
+        noise = np.random.default_rng(d["seed"] + 1).normal(0.0, d["gyro_noise_dps"], g.size)
+        g += noise
         p = p.with_accel(acc)
     if scale not in lics:
         lics[scale] = to_lateral_int_calibration(
@@ -172,12 +188,13 @@ def _lateral_sample(
     model = module_model(base, gain=d["gain"], offset_g=d["offset_g"], noise_g_rms=d["noise_g"])
     sp = sample(p, model, rng=np.random.default_rng(d["seed"]))
     lat = lateral_run(sp, lics[scale])
-    dec = lateral_decision(p, lat, False)
+    cx, cy = stream_of(sp)
+    dec = lateral_decision(p, lat, frontal.run(cx, cy, t0_index=sp.t0_index).deployed)
     ttf, req = dec["ttf_ms"], dec["required_ms"]
     if case.required_ms is not None:
         req = case.required_ms
     v = verdict(case.expected, dec["deployed"], ttf, req)
-    if dec["wrong_side"]:
+    if dec["wrong_side"] or dec["frontal_deployed"]:
         v = "inadvertent"
     return {
         "case": case.name,
@@ -189,6 +206,7 @@ def _lateral_sample(
         "margin_ms": None if ttf is None or req is None else req - ttf,
         "verdict": v,
         **{k: d[k] for k in VARIATION},
+        **{k: d[k] for k in ("gyro_offset_dps", "gyro_drift_dps", "gyro_noise_dps")},
     }
 
 

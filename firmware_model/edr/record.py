@@ -8,8 +8,20 @@ recording (end of event + 30 ms) or a stage that did not fire.
 Format 2 (``EDRv2``) adds the sensing at the end of the body: the upfront satellite's status
 during the event (``UPFRONT_STATES``: not fitted, healthy, faulted), its fault (the fault
 table's code, ``firmware_model.paths.registry``) and the time the UFS path's condition was first
-met (samples from the EDR time zero, ``NO_TIME`` if not). Format 1 records are "unsupported
-version" to this reader, as any other format.
+met (samples from the EDR time zero, ``NO_TIME`` if not).
+
+Format 3 (``EDRv3``) adds the lateral event after it (49 CFR 563 Table II elements where the
+module has them): what set time zero (``T0_CAUSES``), the lateral module's coded channels (bit i:
+``firmware_model.lateral.engine.CHANNELS[i]``) and the fault each latched during the event (the
+fault table's code per channel, 0 none), the
+time to deploy of each lateral output (``LATERAL_OUTPUTS`` order: thorax bag and curtain per
+side, rollover pretensioners; samples from time zero, ``NO_TIME`` if not fired), which of them
+the rollover path fired (bit i), the roll direction (``ROLL_DIRECTIONS``) and the vehicle roll
+angle at 10 Hz from -1.0 s to +6.0 s (``ROLL_POINTS``, 0.1 deg; ``roll_n`` points recorded, 0
+without a gyro; the points lie on the module's 100 ms grid, the one shown at 0 s taken
+``roll_offset`` samples before time zero). The lateral delta-V and its maximum are the format's
+existing elements. Records of formats 1 and 2 are "unsupported version" to this reader, as any
+other format (and their images, of another size, are refused as an unsupported image version).
 """
 
 from __future__ import annotations
@@ -19,6 +31,8 @@ import zlib
 from dataclasses import dataclass, field
 
 from ..errors import FirmwareLayoutError
+from ..lateral import LATERAL_OUTPUTS
+from ..lateral.engine import CHANNELS as LATERAL_CHANNELS
 from ..paths.registry import fault_name
 
 DV_POINTS = 26  # 0, 10, ... 250 ms
@@ -26,8 +40,20 @@ PRECRASH_MAX = 201  # 20 s at 10 Hz (the 2024 amendment); 11 used for 5 s at 2 H
 R160_POINTS = 126  # 0 .. 250 ms at 500 Hz
 NOT_RECORDED = -32768
 NO_TIME = 0xFFFF
-MAGIC = b"EDRv2\0"
+MAGIC = b"EDRv3\0"
 UPFRONT_STATES = ("not fitted", "healthy", "faulted")  # stored as the index
+# what set the EDR time zero (49 CFR 563.5 "time zero"), stored as the index
+T0_CAUSES = (
+    "frontal algorithm wake-up",
+    "longitudinal delta-V over 0.8 km/h within 20 ms",
+    "lateral delta-V over 0.8 km/h within 5 ms",
+    "side path wake-up",
+    "deployment",
+)
+T0_WAKE, T0_LONG_DV, T0_LATERAL_DV, T0_SIDE_WAKE, T0_DEPLOYMENT = range(len(T0_CAUSES))
+ROLL_DIRECTIONS = ("none", "right", "left")  # right: right side down (roll angle positive)
+ROLL_POINTS = 71  # -1.0 .. +6.0 s at 10 Hz
+ROLL_PRE = 10  # points before the one at 0 s
 
 FLAG_LOCKED, FLAG_DEPLOYMENT, FLAG_COMPLETE, FLAG_MEMORY_FULL, FLAG_MULTI, FLAG_R160 = (
     1,
@@ -50,6 +76,11 @@ _MISC = struct.Struct(
 )  # ignition at crash, precrash period ms, belt drv, belt pass, lamp, r160 n, fs
 _R160 = struct.Struct(f"<{R160_POINTS}b")
 _SENSING = struct.Struct("<BBH")  # upfront status, upfront fault code, UFS path time (samples)
+# time-zero cause, lateral fitted bits, a fault code per lateral channel, fired-by-rollover
+# bits, roll direction, roll offset (samples), a time per lateral output (samples), roll
+# points recorded, roll angle
+_N_CH, _N_OUT = len(LATERAL_CHANNELS), len(LATERAL_OUTPUTS)
+_LATERAL = struct.Struct(f"<BB{_N_CH}BBBH{_N_OUT}HB{ROLL_POINTS}h")
 BODY_SIZE = (
     _HEAD.size
     + _DV.size
@@ -59,6 +90,7 @@ BODY_SIZE = (
     + _MISC.size
     + _R160.size
     + _SENSING.size
+    + _LATERAL.size
 )
 RECORD_SIZE = BODY_SIZE + 4  # + CRC-32
 
@@ -94,9 +126,34 @@ class EventRecord:
     upfront: int = 0  # index into UPFRONT_STATES
     upfront_fault: int = 0  # the fault table's code of the satellite's fault (0: none)
     t_ufs: int = NO_TIME  # the UFS path's condition first met, samples from time zero
+    t0_cause: int = 0  # index into T0_CAUSES
+    lat_fitted: int = 0  # bit i: LATERAL_CHANNELS[i] coded (0: no lateral module)
+    # the fault table's code of the fault LATERAL_CHANNELS[i] latched during the event (0: none)
+    lat_faults: list[int] = field(default_factory=lambda: [0] * len(LATERAL_CHANNELS))
+    lat_by_roll: int = 0  # bit i: LATERAL_OUTPUTS[i] fired by the rollover path
+    roll_direction: int = 0  # index into ROLL_DIRECTIONS
+    roll_offset: int = 0  # samples from the 0 s roll point to time zero
+    t_lateral: list[int] = field(default_factory=lambda: [NO_TIME] * len(LATERAL_OUTPUTS))
+    roll_ddeg: list[int] = field(default_factory=list)  # 0.1 deg, from -1.0 s, 10 Hz
 
     def has(self, flag: int) -> bool:
         return bool(self.flags & flag)
+
+    @property
+    def lateral_channels(self) -> list[str]:
+        return [c for i, c in enumerate(LATERAL_CHANNELS) if self.lat_fitted >> i & 1]
+
+    @property
+    def lateral_faulted(self) -> list[str]:
+        """ "<channel> <fault>" for each lateral channel that faulted during the event."""
+        out = []
+        for c, code in zip(LATERAL_CHANNELS, self.lat_faults, strict=True):
+            if code:
+                try:
+                    out.append(f"{c} {fault_name(code)}")
+                except FirmwareLayoutError:
+                    out.append(f"{c} fault code {code}")
+        return out
 
     @property
     def upfront_status(self) -> str:
@@ -171,6 +228,18 @@ class EventRecord:
                 ),
                 _R160.pack(*r),
                 _SENSING.pack(self.upfront, self.upfront_fault, self.t_ufs),
+                _LATERAL.pack(
+                    self.t0_cause,
+                    self.lat_fitted,
+                    *self.lat_faults,
+                    self.lat_by_roll,
+                    self.roll_direction,
+                    self.roll_offset,
+                    *self.t_lateral,
+                    len(self.roll_ddeg),
+                    *self.roll_ddeg,
+                    *[0] * (ROLL_POINTS - len(self.roll_ddeg)),
+                ),
             ]
         )
         return body + struct.pack("<I", zlib.crc32(body))
@@ -203,6 +272,10 @@ def unpack(blob: bytes) -> EventRecord:
     r = _R160.unpack_from(blob, off)
     off += _R160.size
     upfront, upfront_fault, t_ufs = _SENSING.unpack_from(blob, off)
+    off += _SENSING.size
+    lat = _LATERAL.unpack_from(blob, off)
+    o = 2 + _N_CH  # after the cause, the fitted bits and the fault codes
+    roll_n = min(lat[o + 3 + _N_OUT], ROLL_POINTS)
     n = min(n, PRECRASH_MAX)
     return EventRecord(
         event_number=ev,
@@ -234,4 +307,12 @@ def unpack(blob: bytes) -> EventRecord:
         upfront=upfront,
         upfront_fault=upfront_fault,
         t_ufs=t_ufs,
+        t0_cause=lat[0],
+        lat_fitted=lat[1],
+        lat_faults=list(lat[2:o]),
+        lat_by_roll=lat[o],
+        roll_direction=lat[o + 1],
+        roll_offset=lat[o + 2],
+        t_lateral=list(lat[o + 3 : o + 3 + _N_OUT]),
+        roll_ddeg=list(lat[o + 4 + _N_OUT : o + 4 + _N_OUT + roll_n]),
     )

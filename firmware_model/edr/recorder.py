@@ -18,7 +18,12 @@
 * UN R160 option: longitudinal acceleration at 500 Hz over 0-250 ms, +/-50 g, 1 g resolution;
 * sensing: the upfront satellite's status during the event (not fitted, healthy, or faulted with
   its fault: a fault latched at any sample of the capture makes it faulted) and the time the
-  UFS path's condition was first met, from time zero, beside the stage times.
+  UFS path's condition was first met, from time zero, beside the stage times;
+* the lateral module (when it is fitted: ``sample(eng, lat)``): its time-zero and trigger
+  rules, lateral deployment times, roll direction, channel faults and the vehicle roll angle
+  (``firmware_model.edr.lateral``). A lateral deployment after the 300 ms capture of another
+  event starts an event of its own (time zero: the deployment), numbered 2, 3, ... when it
+  begins within 5 s: a frontal crash followed by a rollover gives a two-event record.
 
 Capture rules (``choose_slot``): three slots; a deployment event is locked and never overwritten;
 at most two non-deployment events are kept, a newer one overwriting the oldest unlocked record;
@@ -39,6 +44,7 @@ from ..engine import upfront_status
 from ..fixedpoint import c_div, sat32
 from ..intcal import to_int_calibration
 from ..paths.registry import fault_code, fault_status_bit
+from .lateral import LateralTrack
 from .record import (
     DV_POINTS,
     FLAG_COMPLETE,
@@ -49,6 +55,9 @@ from .record import (
     FLAG_R160,
     NO_TIME,
     R160_POINTS,
+    ROLL_POINTS,
+    T0_LONG_DV,
+    T0_WAKE,
     UPFRONT_STATES,
     EventRecord,
 )
@@ -128,6 +137,9 @@ class Recorder:
         self.win_i = 0
         self.win_sum = 0
         self.k = 0
+        self.lateral = LateralTrack(ms(5), ms(100), self.end_acc)
+        # records of ended captures still taking roll-angle points (up to +6.0 s)
+        self.roll_tails: list[dict] = []
 
     # ---- inputs ------------------------------------------------------------------------------
     def vehicle_frame(self, k: int, decoded: dict) -> None:
@@ -136,14 +148,21 @@ class Recorder:
     def _dv_dkmh(self, dv_acc: int) -> int:
         return max(-32767, min(32767, (dv_acc * self.dv_q28 + (1 << 27)) >> 28))
 
-    def sample(self, eng) -> None:
-        """Called once after every firmware step (``eng`` is the ReferenceEngine)."""
+    def sample(self, eng, lat=None) -> None:
+        """Called once after every firmware step (``eng`` is the ReferenceEngine; ``lat`` the
+        LateralEngine of a module with the lateral module, stepped on the same sample)."""
         k = eng.k - 1
         self.k = k
+        a_y, lat_cause = eng.last_a_y, None
+        if lat is not None:
+            a_lat, lat_cause = self.lateral.observe(k, lat)
+            a_y = a_y if a_lat is None else a_lat
+            self._roll_tails(k, lat)
         if k % self.pre_period == 0:
             v = self.vehicle
             lamp = int(
                 bool(eng.fe_x.fault or eng.fe_y.fault or (eng.upfront_fitted and eng.fe_u.fault))
+                or (lat is not None and any(lat.fitted[c] and f.fault for c, f in lat.fe.items()))
             )
             self.ring.append(
                 (
@@ -161,9 +180,15 @@ class Recorder:
         self.win_i = self.win_i + 1 if self.win_i + 1 < self.n20 else 0
         cap = self.cap
         if cap is None:
-            if not (eng.wake_k == k or self.win_sum > self.end_acc):
+            if eng.wake_k == k:
+                cause = T0_WAKE
+            elif self.win_sum > self.end_acc:
+                cause = T0_LONG_DV
+            elif lat_cause is not None:
+                cause = lat_cause
+            else:
                 return
-            cap = self._start(k, eng)
+            cap = self._start(k, eng, cause, lat)
         j = k - cap["t0"]
         faults = (eng.fe_x.fault, eng.fe_y.fault)  # latched: the bits change only with them
         if faults != cap["fault_src"]:  # the diagnostic codes active during the event
@@ -176,7 +201,7 @@ class Recorder:
         state = UPFRONT_STATES.index(upfront_status(eng.upfront_fitted, u_fault))
         rec.upfront = max(rec.upfront, state)  # faulted once during the event: faulted
         cap["dv"] = sat32(cap["dv"] + eng.last_a)
-        cap["dv_y"] = sat32(cap["dv_y"] + eng.last_a_y)
+        cap["dv_y"] = sat32(cap["dv_y"] + a_y)
         hist = cap["hist"]
         hist.append((cap["dv"], cap["dv_y"]))
         if cap["end"] is None and j >= self.n20:
@@ -207,7 +232,13 @@ class Recorder:
             if idx >= cap["t0"] and getattr(rec, attr) == NO_TIME:
                 setattr(rec, attr, idx - cap["t0"])
         deployed = eng.fired_k >= cap["t0"]
-        if not cap["triggered"] and ((j <= self.n150 and cap["dv"] >= self.trig_acc) or deployed):
+        dv_trig = cap["dv"] >= self.trig_acc
+        if lat is not None:
+            self.lateral.update(rec, cap["t0"], lat)
+            self.lateral.roll_point(rec, cap["t0"], k, lat)
+            deployed = deployed or self.lateral.deployed_since(lat, cap["t0"])
+            dv_trig = dv_trig or abs(cap["dv_y"]) >= self.trig_acc  # lateral too (recorded)
+        if not cap["triggered"] and ((j <= self.n150 and dv_trig) or deployed):
             cap["triggered"] = True
             self._commit(cap, deployed, complete=False)
         elif cap["triggered"] and deployed and not rec.has(FLAG_DEPLOYMENT):
@@ -215,7 +246,24 @@ class Recorder:
         if j >= self.n300:
             if cap["triggered"]:
                 self._commit(cap, deployed, complete=True)
+                if rec.roll_ddeg and cap["slot"] is not None and len(rec.roll_ddeg) < ROLL_POINTS:
+                    self.roll_tails.append(cap)  # the roll angle goes on to +6.0 s
             self.cap = None
+
+    def _roll_tails(self, k: int, lat) -> None:
+        """Roll points of ended captures; a record is rewritten once its last one is in."""
+        for cap in list(self.roll_tails):
+            if self.lateral.roll_point(cap["rec"], cap["t0"], k, lat):
+                self.roll_tails.remove(cap)
+                self._rewrite(cap)
+
+    def _rewrite(self, cap: dict) -> None:
+        """A roll tail's final write, unless a newer event took the (unlocked) slot since: the
+        capture rules let it, and its record must never be overwritten by an older one."""
+        rec: EventRecord = cap["rec"]
+        held = self.store.slots()[cap["slot"]].record
+        if held is not None and held.event_id == rec.event_id:
+            self.store.write_record(cap["slot"], rec)
 
     @staticmethod
     def _ufs_k(eng) -> int:
@@ -226,8 +274,12 @@ class Recorder:
         return -1
 
     # ---- event life ------------------------------------------------------------------------------
-    def _start(self, k: int, eng) -> dict:
-        rec = EventRecord(wake_sample=k, fs_hz=int(self.ic.fs_hz), precrash_period_ms=self.pre_ms)
+    def _start(self, k: int, eng, cause: int = T0_WAKE, lat=None) -> dict:
+        rec = EventRecord(
+            wake_sample=k, fs_hz=int(self.ic.fs_hz), precrash_period_ms=self.pre_ms, t0_cause=cause
+        )
+        if lat is not None:
+            self.lateral.start(rec, k, lat)
         if self.r160:
             rec.flags |= FLAG_R160
         ring = list(self.ring)
@@ -310,13 +362,17 @@ class Recorder:
         """End of data (power down with energy reserve): finish a capture in progress."""
         cap = self.cap
         self.cap = None  # first: a failed commit must not leave a capture behind
+        tails, self.roll_tails = self.roll_tails, []
         if cap is not None and cap["triggered"]:
             self._commit(cap, cap["rec"].has(FLAG_DEPLOYMENT), complete=True)
+        for t in tails:  # the roll angle as far as it got
+            self._rewrite(t)
 
     @property
     def capturing(self) -> bool:
-        """An event is being captured (the module must not be reset now)."""
-        return self.cap is not None
+        """An event is being captured, or a record still takes roll-angle points (the module
+        must not be reset now)."""
+        return self.cap is not None or bool(self.roll_tails)
 
     def power_cycle(self) -> None:
         """The module restarts: a capture in progress is finished from the energy reserve, then
@@ -330,6 +386,7 @@ class Recorder:
         self.win_i = 0
         self.win_sum = 0
         self.k = 0
+        self.lateral.reset()
 
 
 __all__ = ["SLOTS", "Recorder", "choose_slot"]

@@ -3,18 +3,22 @@
 Per sample, in order (the fast kernel ``fast.py`` repeats it line for line)::
 
     front ends: a_y, a_z (central, AU), s_l, s_r (satellites, AU_s), p (gyro, AU_p), each
-        with its offset, rails and faults (``firmware_model.frontend``); the left satellite is
-        read inboard-positive: s_l = -a_sl (vehicle -Y), s_r = +a_sr
+        with its offset, rails and faults (``firmware_model.frontend``; the stuck test while
+        the side path is awake, not on the gyro; the gyro's rail is a lower bound of the rate,
+        trusted, and a fault only after p_sat_n samples; a gyro code stepping by more than
+        p_slew_max is ``implausible``); the left satellite is read inboard-positive:
+        s_l = -a_sl (vehicle -Y), s_r = +a_sr
     side path, per side: sum += s - s[k - N]; safe = dwell_n when the central Y reads
         >= side_safe_au inboard for that side, else safe - 1 (floor 0); it fires that side's
         thorax bag and curtain when sum >= side_thr, safe > 0, and the satellite's sample and
         the central Y are trusted (the satellites' offsets track while no satellite has reached
         side_wake_au for side_awake_n samples)
-    rollover: phi = sat32(phi + p); phi -= round_shift(phi, leak_shift) while |p| is below
+    rollover: phi = sat(phi + p, +/-INT32_MAX); phi -= round_shift(phi, leak_shift) while |p| is below
         leak_below (a leaky integrator: the gyro's residual offset cannot wind the angle up,
         and a real roll is integrated whole: a leak during it would leave the angle off by
         degrees when the vehicle falls back, the wrong way); at rest (|p|, |a_y|, |a_z| below
-        their rest levels for rest_n samples) the gyro's, Y's and Z's offsets track;
+        their rest levels for rest_n samples, the fitted channels only) the gyro's, Y's and
+        Z's offsets track;
         safe = dwell_n when |a_y| >= safe_y or |a_z| >= safe_z (trusted), else safe - 1;
         with d = sign(p), it fires when d phi >= min_u (rolling away from level, past the angle a
         fall-back's landing or the leak's error reaches), safe > 0, the gyro's sample is trusted and
@@ -26,12 +30,17 @@ A faulted channel is never fired on; an output fires once (the first path to rea
 
 from __future__ import annotations
 
-from ..fixedpoint import INT32_MAX, INT32_MIN, c_div, round_shift
-from ..frontend import FrontEnd
+from ..fixedpoint import INT32_MAX, c_div, round_shift
+from ..frontend import FAULT_CODES, Fault, FrontEnd
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
 CHANNELS = ("y", "z", "sat_left", "sat_right", "gyro")
+# the roll angle saturates symmetrically (|INT32_MIN| does not fit 32 bits)
+PHI_MAX = INT32_MAX
+# The lateral module's faults beyond the front end's (its own table: it has its own result)
+IMPLAUSIBLE = Fault("implausible", 8, 0)  # the gyro's code stepped beyond the slew limit
+LATERAL_FAULT_CODES = {**FAULT_CODES, IMPLAUSIBLE.name: IMPLAUSIBLE.code}
 TRACE_COLUMNS = (
     "k",
     "a_y",
@@ -74,6 +83,7 @@ class LateralEngine:
         c = (lic.c_counts_min, lic.c_counts_max, lic.c_quiet_au)
         s = (lic.s_counts_min, lic.s_counts_max, lic.s_quiet_au)
         p = (lic.p_counts_min, lic.p_counts_max, lic.p_quiet_au)
+        self.limits = {"y": c, "z": c, "sat_left": s, "sat_right": s, "gyro": p}
         self.fe = {
             "y": FrontEnd(lic, "y", c),  # type: ignore[arg-type]
             "z": FrontEnd(lic, "z", c),  # type: ignore[arg-type]
@@ -91,10 +101,12 @@ class LateralEngine:
         )
         f = self.fitted
         self._fit = (f["y"], f["z"], f["sat_left"], f["sat_right"], f["gyro"])
+        self._fe_p.sat_n = lic.p_sat_n  # on its rail this long: a short, not a roll
         self.k = 0
         n = lic.side_n
         self.buf_l = [0] * n
         self.buf_r = [0] * n
+        self.ring = 0  # the windows' ring index (not k % n: k grows without bound)
         self.sum_l = self.sum_r = 0
         self.safe_l = self.safe_r = 0
         self.side_awake = 0
@@ -132,12 +144,20 @@ class LateralEngine:
         lic, k = self.lic, self.k
         f_y, f_z, f_l, f_r, f_p = self._fit
         side_awake = self.side_awake > 0
-        moving = self.rest_run < lic.roll_rest_n
-        a_y, y_t = self._fe_y.measure(raw_y, y_ok, moving, k)
-        a_z, z_t = self._fe_z.measure(raw_z, z_ok, moving, k)
+        fe_p = self._fe_p
+        # a roll rate cannot jump: a step beyond the slew limit is a short or an open
+        if p_ok and fe_p.powered and abs(raw_p - fe_p.last_raw) > lic.p_slew_max:
+            fe_p.latch("implausible", k)
+        # the stuck test runs while the side path is awake (tens of ms of crash), never on the
+        # gyro: a steady turn reads a constant Y, a vehicle in the air a constant roll rate
+        a_y, y_t = self._fe_y.measure(raw_y, y_ok, side_awake, k)
+        a_z, z_t = self._fe_z.measure(raw_z, z_ok, side_awake, k)
         a_sl, sl_t = self._fe_l.measure(raw_sl, sl_ok, side_awake, k)
         a_sr, sr_t = self._fe_r.measure(raw_sr, sr_ok, side_awake, k)
-        p, p_t = self._fe_p.measure(raw_p, p_ok, moving, k)
+        p, _ = fe_p.measure(raw_p, p_ok, False, k)
+        # a gyro on its rail reads at least full scale: a lower bound of the rate, so it may
+        # still meet the criterion (a roll beyond +/-300 deg/s is a rollover, not a fault)
+        p_t = p_ok and fe_p.fault is None
         y_t, z_t, sl_t, sr_t, p_t = (
             y_t and f_y,
             z_t and f_z,
@@ -145,12 +165,15 @@ class LateralEngine:
             sr_t and f_r,
             p_t and f_p,
         )
-        s_l, s_r = -a_sl, a_sr
+        # a channel the module does not have reads 0: whatever a caller passes for it
+        a_y, a_z = (a_y if f_y else 0), (a_z if f_z else 0)
+        s_l, s_r, p = (-a_sl if f_l else 0), (a_sr if f_r else 0), (p if f_p else 0)
         # ---- side path ----
-        j = k % lic.side_n
+        j = self.ring
         self.sum_l += s_l - self.buf_l[j]
         self.sum_r += s_r - self.buf_r[j]
         self.buf_l[j], self.buf_r[j] = s_l, s_r
+        self.ring = 0 if j + 1 == lic.side_n else j + 1
         if y_t and -a_y >= lic.side_safe_au:
             self.safe_l = lic.side_safe_dwell_n
         elif self.safe_l > 0:
@@ -173,16 +196,21 @@ class LateralEngine:
                     self.side_index["right"] = k
                     self._deploy(("thorax_right", "curtain_right"), "side")
         # ---- rollover path ----
-        phi = self.phi + p
-        phi = INT32_MAX if phi > INT32_MAX else INT32_MIN if phi < INT32_MIN else phi
+        phi = self.phi + p  # 64-bit in C: both terms are 32-bit
+        phi = PHI_MAX if phi > PHI_MAX else -PHI_MAX if phi < -PHI_MAX else phi
         if abs(p) < lic.roll_leak_below_au:
-            phi -= round_shift(phi, lic.roll_leak_shift)
+            phi -= round_shift(phi, lic.roll_leak_shift)  # 64-bit add, then back in range
         self.phi = phi
         if abs(phi) > self.max_phi:
             self.max_phi = abs(phi)
-        quiet = abs(p) < lic.roll_rest_p_au and abs(a_y) < lic.roll_rest_c_au
-        if quiet and abs(a_z) < lic.roll_rest_c_au:
-            self.rest_run += 1
+        # at rest: every fitted channel trusted and quiet (an unfitted one does not count; a
+        # fitted one that is missing, railed or faulted is not quiet)
+        quiet = (not f_p or (p_t and abs(p) < lic.roll_rest_p_au)) and (
+            not f_y or (y_t and abs(a_y) < lic.roll_rest_c_au)
+        )
+        if quiet and (not f_z or (z_t and abs(a_z) < lic.roll_rest_c_au)):
+            if self.rest_run < lic.roll_rest_n:  # saturates: a counter that cannot wrap
+                self.rest_run += 1
         else:
             self.rest_run = 0
         if (y_t and abs(a_y) >= lic.roll_safe_y_au) or (z_t and abs(a_z) >= lic.roll_safe_z_au):
@@ -260,6 +288,7 @@ class LateralEngine:
         ``present`` optionally maps a channel to a bool array (False: missing sample)."""
         n = _length(streams)
         cols = {c: _col(streams.get(c), n) for c in CHANNELS}
+        check_codes(cols, self.limits)
         ok = {c: _ok(present, c, n) for c in CHANNELS}
         for i in range(n):
             self.step(
@@ -275,6 +304,15 @@ class LateralEngine:
                 ok["gyro"][i],
             )
         return self.result(t0_index)
+
+
+def check_codes(cols: dict, limits: dict) -> None:
+    """Every code within its ADC's range: a code no sensor can send is an input error, not a
+    reading (the 64-bit kernel would overflow on it where Python's integers would not)."""
+    for c, v in cols.items():
+        lo, hi = limits[c][0], limits[c][1]
+        if len(v) and (min(v) < lo or max(v) > hi):
+            raise ValueError(f"lateral channel {c}: codes outside its ADC range {lo} .. {hi}")
 
 
 def _length(streams: dict) -> int:

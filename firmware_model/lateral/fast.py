@@ -12,14 +12,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..frontend import FAULT_CODES, MISS_LIMIT, MISS_UP
-from .engine import CHANNELS, TRACE_COLUMNS
+from ..frontend import MISS_LIMIT, MISS_UP
+from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
-F_SAT, F_STUCK, F_TIMEOUT = FAULT_CODES["saturation"], FAULT_CODES["stuck"], FAULT_CODES["timeout"]
-FAULT_NAMES = {v: k for k, v in FAULT_CODES.items()}
+F_SAT, F_STUCK, F_TIMEOUT, F_IMPLAUSIBLE = (
+    LATERAL_FAULT_CODES[n] for n in ("saturation", "stuck", "timeout", "implausible")
+)
+FAULT_NAMES = {v: k for k, v in LATERAL_FAULT_CODES.items()}
 N_TRACE = len(TRACE_COLUMNS)
 N_CH = len(CHANNELS)
 N_OUT = len(LATERAL_OUTPUTS)
@@ -51,8 +53,10 @@ BY_SIDE, BY_ROLL = 1, 2
     P_ROLL_DWELL,
     P_MIN,
     P_LEAK_BELOW,
+    P_PSATN,
+    P_SLEW,
     P_COUNT,
-) = range(25)
+) = range(27)
 # result slots: outputs (N_OUT), fired_by (N_OUT), side left/right, rollover, direction,
 # fault code and sample per channel, max |phi|
 R_OUT = 0
@@ -87,6 +91,7 @@ def pack(lic: LateralIntCal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
     p[P_MIN] = lic.roll_min_u
     p[P_LEAK_BELOW] = lic.roll_leak_below_au
+    p[P_PSATN], p[P_SLEW] = lic.p_sat_n, lic.p_slew_max
     limits = np.array(
         [
             [lic.c_counts_min, lic.c_counts_max, lic.c_quiet_au],
@@ -138,6 +143,7 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
     safe_l = np.int64(0)
     safe_r = np.int64(0)
     side_awake_n = np.int64(0)
+    ring = 0
     phi = np.int64(0)
     rest_run = np.int64(0)
     roll_safe = np.int64(0)
@@ -152,11 +158,15 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
     step = p[P_STEP]
     for k in range(n):
         side_awake = side_awake_n > 0
-        at_rest = rest_run >= p[P_REST_N]
+        if present[4, k] and powered[4] and abs(np.int64(raw[4, k]) - last[4]) > p[P_SLEW]:
+            if fault[4] == 0:
+                fault[4] = F_IMPLAUSIBLE
+                fault_k[4] = k
         for ch in range(N_CH):
             raw_v = np.int64(raw[ch, k])
             pres = present[ch, k]
-            awake = side_awake if (ch == 2 or ch == 3) else not at_rest
+            awake = side_awake and ch != 4
+            sat_n = p[P_PSATN] if ch == 4 else p[P_SATN]
             cmin, cmax = limits[ch, 0], limits[ch, 1]
             clipped = False
             if not pres:
@@ -178,7 +188,7 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
                     rail[ch] += 1
                 else:
                     rail[ch] = 0
-                if rail[ch] >= p[P_SATN] and fault[ch] == 0:
+                if rail[ch] >= sat_n and fault[ch] == 0:
                     fault[ch] = F_SAT
                     fault_k[ch] = k
             a = (raw_v << 8) - _round_shift(off[ch], 8)
@@ -190,8 +200,11 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
             else:
                 stuck[ch] = 0
             last[ch] = raw_v
-            a_ch[ch] = a
-            ok_ch[ch] = pres and (not clipped) and fault[ch] == 0 and fitted[ch]
+            a_ch[ch] = a if fitted[ch] else 0  # a channel the module does not have reads 0
+            if ch == 4:  # the gyro's rail is a lower bound of the rate: trusted
+                ok_ch[ch] = pres and fault[ch] == 0 and fitted[ch]
+            else:
+                ok_ch[ch] = pres and (not clipped) and fault[ch] == 0 and fitted[ch]
         a_y = a_ch[0]
         a_z = a_ch[1]
         s_l = -a_ch[2]
@@ -199,11 +212,12 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
         pr = a_ch[4]
         y_t, z_t, sl_t, sr_t, p_t = ok_ch[0], ok_ch[1], ok_ch[2], ok_ch[3], ok_ch[4]
         # ---- side path ----
-        j = k % side_n
+        j = ring
         sum_l += s_l - buf_l[j]
         sum_r += s_r - buf_r[j]
         buf_l[j] = s_l
         buf_r[j] = s_r
+        ring = 0 if j + 1 == side_n else j + 1
         if y_t and -a_y >= p[P_SIDE_SAFE]:
             safe_l = p[P_SIDE_DWELL]
         elif safe_l > 0:
@@ -233,15 +247,18 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
         phi = phi + pr
         if phi > I32_MAX:
             phi = np.int64(I32_MAX)
-        elif phi < I32_MIN:
-            phi = np.int64(I32_MIN)
+        elif phi < -I32_MAX:
+            phi = np.int64(-I32_MAX)
         if abs(pr) < p[P_LEAK_BELOW]:
             phi -= _round_shift(phi, p[P_LEAK])
         if abs(phi) > max_phi:
             max_phi = abs(phi)
-        quiet = abs(pr) < p[P_REST_P] and abs(a_y) < p[P_REST_C]
-        if quiet and abs(a_z) < p[P_REST_C]:
-            rest_run += 1
+        quiet = (not fitted[4] or (p_t and abs(pr) < p[P_REST_P])) and (
+            not fitted[0] or (y_t and abs(a_y) < p[P_REST_C])
+        )
+        if quiet and (not fitted[1] or (z_t and abs(a_z) < p[P_REST_C])):
+            if rest_run < p[P_REST_N]:
+                rest_run += 1
         else:
             rest_run = 0
         if (y_t and abs(a_y) >= p[P_SAFE_Y]) or (z_t and abs(a_z) >= p[P_SAFE_Z]):
@@ -297,6 +314,9 @@ class FastLateralEngine:
     """``LateralEngine.run``'s interface and result, compiled."""
 
     def __init__(self, lic: LateralIntCal, fitted: dict[str, bool]) -> None:
+        unknown = set(fitted) - set(CHANNELS)
+        if unknown:
+            raise ValueError(f"unknown lateral channels {sorted(unknown)} (known: {CHANNELS})")
         self.lic = lic
         self.fitted = {c: bool(fitted.get(c, False)) for c in CHANNELS}
         self.params, self.limits, self.table = pack(lic)
@@ -313,6 +333,15 @@ class FastLateralEngine:
                 raw[i] = np.asarray(streams[c], np.int64)
             if present is not None and present.get(c) is not None:
                 pres[i] = np.asarray(present[c], np.bool_)
+        if m and (np.any(raw < self.limits[:, :1]) or np.any(raw > self.limits[:, 1:2])):
+            bad = CHANNELS[
+                int(
+                    np.flatnonzero(
+                        ((raw < self.limits[:, :1]) | (raw > self.limits[:, 1:2])).any(axis=1)
+                    )[0]
+                )
+            ]
+            raise ValueError(f"lateral channel {bad}: codes outside its ADC range")
         fitted = np.array([self.fitted[c] for c in CHANNELS], np.bool_)
         tr = np.zeros((m if trace else 1, N_TRACE), np.int64)
         res = np.zeros(R_COUNT, np.int64)

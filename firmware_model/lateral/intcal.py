@@ -10,8 +10,10 @@ Units and formats of every signal in the lateral per-sample path (module rate fs
     side_sum          32     AU_s, sum over the window (no division: the threshold is a sum)
     raw_p             16     gyro counts, GYRO_SENSOR (0.146484375 deg/s)   12-bit code
     p                 32     AU_p = gyro LSB / 256 (deg/s), offset tracked at rest
-    phi               32     U_phi = AU_p / fs (1.43e-7 deg at 2 kHz), saturates at INT32
-                             (+/-307 deg); leak phi -= round_shift(phi, leak_shift) while
+    phi               32     U_phi = AU_p / fs (2.86e-7 deg at 2 kHz), saturates at
+                             +/-INT32_MAX (+/-614 deg at 2 kHz, +/-61 deg at 20 kHz: the
+                             calibration refuses a rate where theta_c would not fit);
+                             phi + p and the leak's rounding add are 64-bit, then saturated; leak phi -= round_shift(phi, leak_shift) while
                              |p| < leak_below (a real roll is integrated without it)
     p_thr table       32     AU_p at every ``PHI_STEP_DEG`` of roll angle from 0 to theta_c,
                              linear between points: t[i] + c_div(dt * r, step) (C division)
@@ -35,6 +37,13 @@ from ..fixedpoint import INT32_MAX
 from ..intcal import Rounding
 
 PHI_STEP_DEG = 2.0  # the critical-rate table's spacing in roll angle (p_c is smooth)
+# The gyro's plausibility (hardware, not calibration). A multi-turn rollover keeps the gyro
+# on its rail for seconds (the library's 48 km/h dolly: 545 deg/s peak, 1 s on the rail and
+# more), so only 5 s on a rail is a fault; a short is caught by the slew test when it jumps
+# there. The 100 Hz band limits a full-scale step to about 90 deg/s per ms; the library's
+# fastest trip changes 27 deg/s per ms: 120 deg/s per ms is a wire, not a roll.
+GYRO_RAIL_MS = 5000.0
+GYRO_SLEW_DPS_PER_MS = 120.0
 
 
 @dataclass(frozen=True)
@@ -55,6 +64,8 @@ class LateralIntCal:
     p_counts_min: int
     p_counts_max: int
     p_quiet_au: int
+    p_sat_n: int  # the gyro on a rail this many samples: saturation fault
+    p_slew_max: int  # gyro counts per sample beyond which a step is implausible
     off_shift: int
     sat_n: int
     stuck_n: int
@@ -144,6 +155,12 @@ def to_lateral_int_calibration(cal: Calibration) -> LateralIntCal:
     leak_shift = max(1, int(round(math.log2(leak_n))))
     if (1 << leak_shift) != leak_n:
         rounding.append(Rounding("rollover.angle_leak_s", ro.angle_leak_s, (1 << leak_shift) / fs))
+    if math.degrees(theta_c) / u_phi >= INT32_MAX // 2:
+        raise FirmwareConfigError(
+            "rollover",
+            f"the stability angle {math.degrees(theta_c):.1f} deg does not fit the roll angle's "
+            f"32 bits at {fs:g} Hz (the unit is {u_phi:.2e} deg)",
+        )
     return LateralIntCal(
         fs_hz=fs,
         c_lsb_g=c_lsb,
@@ -158,6 +175,8 @@ def to_lateral_int_calibration(cal: Calibration) -> LateralIntCal:
         p_counts_min=GYRO_SENSOR.counts_min,
         p_counts_max=GYRO_SENSOR.counts_max,
         p_quiet_au=q("rollover.rest_dps (gyro quiet)", ro.rest_dps, p_au),
+        p_sat_n=cal.samples(GYRO_RAIL_MS),
+        p_slew_max=int(round(GYRO_SLEW_DPS_PER_MS * 1000.0 / fs / GYRO_SENSOR.lsb_g)),
         off_shift=cal.offset.gain_shift,
         sat_n=4,
         stuck_n=60,

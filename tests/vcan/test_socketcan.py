@@ -19,8 +19,10 @@ from can_replay.replayer import Replayer, sample_schedule
 from can_replay.session import ReplayOptions, replay_pulse
 from firmware_model.runner import run_pulse, sample_for_module, stream_of
 from sensing import library_pulse, load_pulse
+from sensing.analysis import get_pulse
 from sensing.calibration import load_calibration
 from sensing.sensor import central_only
+from tests.test_lateral_can import rollover_pulse
 
 CHANNEL = os.environ.get("ACU_VCAN_CHANNEL", "vcan0")
 
@@ -266,3 +268,41 @@ def test_in_process_node_on_socketcan_with_the_upfront_satellite(cal):
         )
         assert out["upfront"] == ref["upfront"] and out["can"]["frames_lost"] == 0
         assert out["can"]["ufs_missing"] in (0, None)
+
+
+def _lateral_json(out: dict) -> dict:
+    return {k: v for k, v in out["lateral"].items() if k != "required_ms"}
+
+
+def test_in_process_node_on_socketcan_with_the_lateral_module(cal):
+    """tests/test_lateral_can.py's virtual-bus replays on vcan0: the LAT_SAMPLE frames beside
+    the central ones, the lateral decision of ``acu run`` for a side crash and a rollover, key
+    for key; dropped lateral frames fault the satellites instead of firing."""
+    for pulse in (get_pulse("side-mdb-54kmh"), rollover_pulse()):
+        out = replay_pulse(pulse, cal, BUS, ReplayOptions(realtime=False))
+        ref = run_pulse(pulse, cal, engine="reference")
+        assert _lateral_json(out) == ref.lateral.to_json() and out["lateral"]["deployed"]
+        c = out["can"]
+        assert c["frames_lost"] == 0 and c["lat_missing"] == 0
+        assert c["lat_frames_received"] == c["frames_received"]
+    out = replay_pulse(
+        get_pulse("side-mdb-54kmh"),
+        cal,
+        BUS,
+        ReplayOptions(realtime=False, inject=parse_inject("lat_drop=4")),
+    )
+    assert not out["lateral"]["deployed"] and out["can"]["lat_missing"] == 4
+    assert {f["fault"] for f in out["lateral"]["faults"]} == {"timeout"}
+
+
+def test_side_crash_into_acu_node(cal, node_process):
+    """``acu node`` in its own process: its lateral deploy frames give ``acu run``'s lateral
+    decision, and its summary line the whole lateral result."""
+    p = get_pulse("side-mdb-54kmh")
+    out = _replay_remote(cal, p)
+    ref = run_pulse(p, cal, engine="reference").lateral.to_json()
+    assert out["lateral"]["remote"] and out["lateral"]["outputs"] == ref["outputs"]
+    assert out["lateral"]["fired_by"] == ref["fired_by"]
+    s = _summary(node_process)
+    # the summary's times are from the node's sample 0, not the crash's time zero
+    assert s["lateral"]["fired_by"] == ref["fired_by"] and s["can"]["lat_missing"] == 0

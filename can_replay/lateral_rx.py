@@ -1,0 +1,282 @@
+"""The lateral module on the CAN node: its variant coding, its LAT_SAMPLE frames aligned to the
+central stream by sample counter, and the lateral engine stepped beside the frontal one.
+
+The node (``can_replay.node``) owns the sample stream; this module owns what the lateral paths
+need from it, with the upfront satellite's rules (``node`` docstring) carried over:
+
+* **Variant coding**: VEHICLE_STATE's ``LateralYFitted``, ``CentralZFitted``,
+  ``SideLeftFitted``, ``SideRightFitted``, ``GyroFitted``. The lateral module runs when a side
+  satellite or the gyro is coded (``lateral_active``), as ``acu run`` runs it when the pulse has
+  one (``firmware_model.runner.lateral_streams``); an uncoded channel is fed as that function
+  feeds an absent one (0 counts, present), so the two agree sample for sample.
+* **Frames**: one LAT_SAMPLE per sample carries Z, gyro and both satellites with the central
+  stream's sample counter modulo 256. A checked frame (length, CRC) is kept by sample counter,
+  from the next central sample to feed up to ``LAT_AHEAD`` ahead (``lat_late`` behind it,
+  ``lat_outliers`` beyond; within that window the 8-bit counter is unambiguous). Before the
+  central stream is synchronised the frames are kept by their 8-bit counter and placed when the
+  stream's first counter is known. Its E2E counter is the sample counter's low nibble: a frame
+  cannot carry an alive counter inconsistent with its sample, so a stale, replayed or forged
+  counter shows as a late, out-of-window or conflicting sample.
+* **Feeding**: with the central sample of counter c goes the lateral sample of c; none there
+  (lost, corrupt, late, out of window), or two payloads for c (``lat_conflicts``): every coded
+  lateral channel's sample is missing (the front ends' timeout after two in a row latches the
+  channel's fault, and a faulted channel never fires anything); a value outside its channel's
+  code range (``lat_range_errors``): that channel's sample is missing.
+
+The lateral frames are E2E-protected only, also with SecOC (as the upfront satellite's): the
+side path still needs the central Y safing, which is authenticated then; the rollover path's
+safing may be armed by Z, which is not (stated in the README's limits).
+"""
+
+from __future__ import annotations
+
+import logging
+
+from firmware_model.lateral import LATERAL_OUTPUTS, LateralEngine, LateralIntCal
+from firmware_model.lateral.engine import CHANNELS
+
+from .codec import LatFrame
+
+log = logging.getLogger(__name__)
+
+RING = 64  # samples kept by counter & 63 (the node's RECENT)
+# lateral samples kept ahead of the next central sample to feed: as the upfront satellite's
+# (a held CAN FD frame of 14 samples and the next frame's samples arriving before it)
+LAT_AHEAD = 48
+# VEHICLE_STATE's coding bit of each lateral channel (CHANNELS order)
+CODING_SIGNALS = {
+    "y": "LateralYFitted",
+    "z": "CentralZFitted",
+    "sat_left": "SideLeftFitted",
+    "sat_right": "SideRightFitted",
+    "gyro": "GyroFitted",
+}
+# ACU_STATUS's fault bit of each lateral channel (CHANNELS order; bit i of ``fault_mask``)
+FAULT_SIGNALS = ("LatYFault", "LatZFault", "SideLeftFault", "SideRightFault", "GyroFault")
+FRAME_CHANNELS = ("z", "gyro", "sat_left", "sat_right")  # LatFrame's z, p, sl, sr
+ROLL_DIRECTIONS = {None: 0, "right": 1, "left": 2}  # ACU_DEPLOY_LAT.RollDirection
+COUNTS = (
+    "lat_frames",
+    "lat_crc_errors",
+    "lat_range_errors",
+    "lat_late",
+    "lat_outliers",
+    "lat_repeated",
+    "lat_conflicts",
+    "lat_missing",
+    "lat_unexpected",
+)
+
+
+def lateral_active(fitted: dict[str, bool]) -> bool:
+    """The lateral module has something to decide on: a side satellite or the gyro."""
+    return bool(fitted.get("sat_left") or fitted.get("sat_right") or fitted.get("gyro"))
+
+
+def coding_from_vehicle(decoded: dict) -> dict[str, bool]:
+    """The lateral coding a decoded VEHICLE_STATE carries (absent signals: not fitted)."""
+    return {c: bool(int(decoded.get(sig, 0))) for c, sig in CODING_SIGNALS.items()}
+
+
+def coding_signals(fitted: dict[str, bool] | None) -> dict[str, int]:
+    """VEHICLE_STATE signals coding ``fitted`` (None: no lateral module)."""
+    fitted = fitted or {}
+    return {sig: int(bool(fitted.get(c, False))) for c, sig in CODING_SIGNALS.items()}
+
+
+class LateralLink:
+    """The lateral engine and its frames on the node. Not thread-safe: the node's module thread
+    owns it, as it owns the rest of the module's state. ``counts`` is the node's counter dict."""
+
+    def __init__(self, lic: LateralIntCal | None, counts: dict, trace: bool = False) -> None:
+        self.lic = lic
+        self.counts = counts
+        self.trace = trace
+        self.fitted: dict[str, bool] = dict.fromkeys(CHANNELS, False)
+        self.engine: LateralEngine | None = None
+        self.reset_stream()
+
+    @property
+    def active(self) -> bool:
+        return self.engine is not None
+
+    # ---- coding and power ------------------------------------------------------------------
+    def code(self, fitted: dict[str, bool], k: int) -> bool:
+        """Take a coding (no sample fed yet): the engine is built for it with its sample index
+        at ``k`` (the frontal engine's). False when it changes nothing."""
+        fitted = {c: bool(fitted.get(c, False)) for c in CHANNELS}
+        if fitted == self.fitted:
+            return False
+        self.fitted = fitted
+        self._build(k)
+        return True
+
+    def _build(self, k: int) -> None:
+        self.engine = None
+        if lateral_active(self.fitted):
+            if self.lic is None:
+                raise ValueError(
+                    "VEHICLE_STATE codes lateral sensors but the module was given no lateral "
+                    "calibration (an IntCalibration without lateral_cal)"
+                )
+            self.engine = LateralEngine(self.lic, self.fitted, trace=self.trace)
+            self.engine.k = k
+
+    def power_up(self) -> None:
+        """The module restarts: the engine starts again (the coding stays until a new one)."""
+        self._build(0)
+        self.reset_stream()
+
+    def reset_stream(self) -> None:
+        # counter & 63 -> (counter, (z, p, sl, sr), (ok per value)) of a sample not yet fed
+        self._ring: list[tuple | None] = [None] * RING
+        # before the central stream's first counter is known: counter & 0xFF -> the same
+        self._presync: dict[int, tuple] = {}
+
+    # ---- frames ------------------------------------------------------------------------------
+    def _checked(self, f: LatFrame) -> tuple[tuple[int, ...], tuple[bool, ...]]:
+        lic = self.lic
+        assert lic is not None  # only an active link takes frames
+        vals = (f.z, f.p, f.sl, f.sr)
+        lims = (
+            (lic.c_counts_min, lic.c_counts_max),
+            (lic.p_counts_min, lic.p_counts_max),
+            (lic.s_counts_min, lic.s_counts_max),
+            (lic.s_counts_min, lic.s_counts_max),
+        )
+        oks = tuple(lo <= v <= hi for v, (lo, hi) in zip(vals, lims, strict=True))
+        if not all(ok for ok, c in zip(oks, FRAME_CHANNELS, strict=True) if self.fitted[c]):
+            self.counts["lat_range_errors"] += 1
+        return vals, oks
+
+    def on_frame(self, f: LatFrame, ref: int | None) -> None:
+        """A LAT_SAMPLE whose CRC checked; ``ref`` is the next central sample to feed (None
+        before the stream is synchronised)."""
+        if not self.active:
+            self.counts["lat_unexpected"] += 1
+            return
+        vals, oks = self._checked(f)
+        if ref is None:
+            c8 = f.counter
+            seen = self._presync.get(c8)
+            if seen is None:
+                self._presync[c8] = (c8, vals, oks)
+            elif seen[1] != vals:  # two payloads for one sample: neither is used
+                self.counts["lat_conflicts"] += 1
+                self._presync[c8] = (c8, seen[1], (False,) * 4)
+            else:
+                self.counts["lat_repeated"] += 1
+            return
+        d = (f.counter - ref) & 0xFF
+        if d >= 128:
+            d -= 256
+        if d < 0:  # its central sample was fed already (a late or replayed frame)
+            self.counts["lat_late"] += 1
+            return
+        if d >= LAT_AHEAD:
+            self.counts["lat_outliers"] += 1
+            return
+        self._store((ref + d) & 0xFFFF, vals, oks)
+
+    def _store(self, c: int, vals: tuple, oks: tuple) -> None:
+        i = c & (RING - 1)
+        slot = self._ring[i]
+        if slot is not None and slot[0] == c:
+            if slot[1] == vals:
+                self.counts["lat_repeated"] += 1
+            else:  # two payloads for one sample: neither is used
+                self.counts["lat_conflicts"] += 1
+                self._ring[i] = (c, slot[1], (False,) * 4)
+            return
+        self._ring[i] = (c, vals, oks)
+
+    def resolve_presync(self, head: int) -> None:
+        """The central stream's first counter is known: place the frames that came before."""
+        for c8, vals, oks in self._presync.values():
+            d = (c8 - head) & 0xFF
+            if d >= 128:
+                d -= 256
+            if 0 <= d < LAT_AHEAD:
+                self._store((head + d) & 0xFFFF, vals, oks)
+            else:
+                self.counts["lat_late" if d < 0 else "lat_outliers"] += 1
+        self._presync = {}
+
+    def has(self, counter: int) -> bool:
+        """The lateral sample of central sample ``counter`` has arrived."""
+        slot = self._ring[counter & (RING - 1)]
+        return slot is not None and slot[0] == counter
+
+    def take(self, counter: int) -> tuple[int, bool, int, bool, int, bool, int, bool]:
+        """The lateral sample for central sample ``counter``: (z, ok, p, ok, sl, ok, sr, ok);
+        an uncoded channel as ``acu run`` feeds an absent one (0, present)."""
+        i = counter & (RING - 1)
+        slot = self._ring[i]
+        if slot is None or slot[0] != counter:
+            self.counts["lat_missing"] += 1
+            vals, oks = (0, 0, 0, 0), (False,) * 4
+        else:
+            self._ring[i] = None
+            vals, oks = slot[1], slot[2]
+            if not any(oks):  # two payloads for the sample: as good as none
+                self.counts["lat_missing"] += 1
+        out: list = []
+        for c, v, ok in zip(FRAME_CHANNELS, vals, oks, strict=True):
+            out += [v, ok] if self.fitted[c] else [0, True]
+        return tuple(out)  # type: ignore[return-value]
+
+    # ---- the engine --------------------------------------------------------------------------
+    def step(self, y: int, y_ok: bool, lat: tuple, k: int) -> list[str]:
+        """Step the lateral engine on sample ``k`` (the frontal engine's index of the same
+        sample); returns the outputs fired at it. :raises RuntimeError: the two engines'
+        sample indices differ (a bug: the node counts it as an internal fault)."""
+        eng = self.engine
+        assert eng is not None
+        if eng.k != k:
+            raise RuntimeError(f"lateral engine at sample {eng.k}, the frontal one at {k}")
+        if not self.fitted["y"]:
+            y, y_ok = 0, True
+        z, z_ok, p, p_ok, sl, sl_ok, sr, sr_ok = lat
+        eng.step(y, y_ok, z, z_ok, sl, sl_ok, sr, sr_ok, p, p_ok)
+        return [o for o in LATERAL_OUTPUTS if eng.outputs[o] == k]
+
+    def fault_mask(self) -> int:
+        """Bit i: the lateral channel CHANNELS[i] is coded and its front end faulted."""
+        eng = self.engine
+        if eng is None:
+            return 0
+        return sum(
+            1 << i for i, c in enumerate(CHANNELS) if self.fitted[c] and eng.fe[c].fault is not None
+        )
+
+    def deploy_signals(self, fired: list[str], k: int) -> dict:
+        """ACU_DEPLOY_LAT's signals for the outputs ``fired`` at sample ``k``."""
+        eng = self.engine
+        assert eng is not None and self.lic is not None
+        names = ("ThoraxLeft", "CurtainLeft", "ThoraxRight", "CurtainRight", "RollPretensioners")
+        sig = {
+            n: int(eng.outputs[o] is not None) for n, o in zip(names, LATERAL_OUTPUTS, strict=True)
+        }
+        by = {eng.fired_by[o] for o in fired}
+        roll_deg = eng.phi * self.lic.phi_unit_deg
+        sig.update(
+            RollDirection=ROLL_DIRECTIONS[eng.roll_direction],
+            SidePath=int("side" in by),
+            RolloverPath=int("rollover" in by),
+            DecisionSample=k & 0xFFFF,
+            FiredNow=sum(1 << i for i, o in enumerate(LATERAL_OUTPUTS) if o in fired),
+            RollAngle=max(-327.68, min(327.67, round(roll_deg, 2))),
+        )
+        return sig
+
+
+__all__ = [
+    "CODING_SIGNALS",
+    "COUNTS",
+    "FAULT_SIGNALS",
+    "LAT_AHEAD",
+    "LateralLink",
+    "coding_from_vehicle",
+    "coding_signals",
+    "lateral_active",
+]
