@@ -22,7 +22,8 @@ run: $(STAMP)
 	echo "open $(OUT)/matrix.html and $(OUT)/belted/matrix.html in a browser (also matrix.md, matrix.json, junit.xml)"; exit $$status
 
 # the whole suite under coverage, then the gate: >= 95 % line AND branch coverage of each module
-# of firmware_model/paths, firmware_model/engine.py, firmware_model/frontend.py, can_replay/node.py
+# of firmware_model/paths, firmware_model/engine.py, firmware_model/frontend.py,
+# firmware_model/lateral/engine.py, can_replay/node.py, can_replay/lateral_rx.py
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q --cov=firmware_model --cov=can_replay --cov-branch --cov-report=

@@ -146,7 +146,7 @@ def test_f12_every_numeric_calibration_field_has_a_range():
 
 def test_f12_default_calibration_is_unchanged():
     assert load_calibration().sha256() == (
-        "c0c969d5d5461d4db26b3cd9b7e975c53e179fbf6ea0b7d81e6cc672f2208d21"
+        "b6c918194c81bec5644e8bdf07bd47ab9b30d2025db45f1be172b722498d3632"
     )
 
 

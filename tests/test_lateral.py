@@ -544,3 +544,49 @@ def test_property_an_unfitted_channel_changes_nothing(case, junk):
     a = _run_both(lic, noisy, fitted, present)
     b = _run_both(lic, {c: v for c, v in streams.items() if fitted.get(c)}, fitted, present)
     assert a.to_json() == b.to_json()
+
+
+def _side_then_roll(n: int = 3000) -> dict:
+    """A left side impact at 50 ms, then a roll to the right from 200 ms (a multi-event)."""
+    t = np.arange(n) / FS
+    sat = np.zeros(n)
+    sat[100:200] = -80.0
+    y = np.zeros(n)
+    y[100:200] = -np.linspace(2.0, 8.0, 100)
+    y[400:] = -0.8
+    rate = np.clip(300.0 * (t - 0.2), 0.0, 250.0)
+    return {
+        "y": _counts(y, C_LSB),
+        "sat_left": _counts(sat, SIDE_SENSOR.lsb_g),
+        "gyro": _counts(rate, GYRO_SENSOR.lsb_g),
+    }
+
+
+def test_a_side_impact_then_a_rollover_keeps_each_output_first_fired(lic, cal):
+    """The left curtain fired by the side path stays the side path's; the rollover adds the
+    right curtain and the pretensioners; with the side path disabled, the rollover fires the left
+    curtain too and no thorax bag fires."""
+    streams = _side_then_roll()
+    fit = {"y": True, "sat_left": True, "gyro": True}
+    r = _run_both(lic, streams, fit)
+    assert r.fired_by["curtain_left"] == "side" and r.outputs["curtain_left"] < 200
+    assert r.fired_by["curtain_right"] == "rollover" and r.rollover_index > 400
+    assert r.outputs["roll_pretensioners"] == r.rollover_index
+    off = to_lateral_int_calibration(replace(cal, side=replace(cal.side, enabled=False)))
+    r = _run_both(off, streams, fit)
+    assert r.side_index["left"] is None and r.outputs["thorax_left"] is None
+    assert r.fired_by["curtain_left"] == "rollover"
+
+
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+def test_engines_refuse_what_no_module_can_receive(lic, engine):
+    """An unknown channel, a code outside the channel's ADC range, streams of two lengths:
+    errors, in both engines alike."""
+    make = LateralEngine if engine == "reference" else FastLateralEngine
+    with pytest.raises(ValueError, match="unknown lateral channels"):
+        make(lic, {"y": True, "sat_middle": True})
+    eng = make(lic, {"y": True, "sat_left": True})
+    with pytest.raises(ValueError, match="sat_left: codes outside its ADC range"):
+        eng.run({"y": np.zeros(5, np.int64), "sat_left": np.full(5, 512, np.int64)})
+    with pytest.raises(ValueError, match="one length"):
+        eng.run({"y": np.zeros(5, np.int64), "sat_left": np.zeros(6, np.int64)})

@@ -4,7 +4,8 @@
     python tools/coverage_gate.py [--data .coverage] [--min 95]
 
 Gated: every module of ``firmware_model/paths``, ``firmware_model/engine.py``,
-``firmware_model/frontend.py`` and ``can_replay/node.py``. Each file is judged on its own (a
+``firmware_model/frontend.py``, the lateral module's ``firmware_model/lateral/engine.py``,
+``can_replay/node.py`` and its lateral receiver ``can_replay/lateral_rx.py``. Each file is judged on its own (a
 well-covered file cannot hide a poorly covered one in a total); a gated file that was never
 imported fails too. Exit status 0 when every file passes, 1 otherwise.
 """
@@ -20,7 +21,9 @@ GATED = (
     "firmware_model/paths/*.py",
     "firmware_model/engine.py",
     "firmware_model/frontend.py",
+    "firmware_model/lateral/engine.py",
     "can_replay/node.py",
+    "can_replay/lateral_rx.py",
 )
 
 
