@@ -28,6 +28,22 @@ def audit(results: list[dict]) -> dict:
         if not r["deployed"]:
             continue
         path, lead = first_path(r["paths"])
+        lat = r.get("lateral")
+        if lat is not None and lat["deployed"]:
+            # the lateral module's paths, when it fired (a frontal fire in a lateral case is
+            # an inadvertent one, and stays in the frontal columns)
+            fired = {
+                "side_left": {
+                    "fired": lat["side"]["left"] is not None,
+                    "t_ms": lat["side"]["left"],
+                },
+                "side_right": {
+                    "fired": lat["side"]["right"] is not None,
+                    "t_ms": lat["side"]["right"],
+                },
+                "rollover": {"fired": lat["rollover_ms"] is not None, "t_ms": lat["rollover_ms"]},
+            }
+            path, lead = first_path({**r["paths"], **fired})
         row = {
             "case": r["name"],
             "expected": r["expected"],
@@ -39,6 +55,7 @@ def audit(results: list[dict]) -> dict:
             "first_path": path,
             "lead_over_next_path_ms": lead,
             "paths_ms": {k: v["t_ms"] for k, v in r["paths"].items()},
+            "lateral_outputs_ms": None if lat is None else dict(lat["outputs"]),
         }
         if "can" in r:
             c = r["can"]
@@ -77,14 +94,16 @@ def audit_markdown(a: dict) -> str:
     lines = [
         "# Timing audit",
         "",
-        "| case | verdict | first stage | second | pretensioner | required | margin | first path | lead ms | latency p99 us | deploy frame us |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| case | verdict | first stage | second | pretensioner | lateral outputs | required | margin | first path | lead ms | latency p99 us | deploy frame us |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for x in a["deployments"]:
         lat = x.get("latency_us", {})
         s = x["stages_ms"]
+        lo = x.get("lateral_outputs_ms") or {}
+        lateral = ", ".join(f"{k} {f(v)}" for k, v in lo.items() if v is not None) or "-"
         lines.append(
-            f"| {x['case']} | {x['verdict']} | {f(s['first'])} | {f(s['second'])} | {f(s['pretensioner'])} | "
+            f"| {x['case']} | {x['verdict']} | {f(s['first'])} | {f(s['second'])} | {f(s['pretensioner'])} | {lateral} | "
             f"{f(x['required_ms'])} | {f(x['margin_ms'])} | {x['first_path']} | {f(x['lead_over_next_path_ms'])} | "
             f"{f(lat.get('sample_to_decision_p99'))} | {f(lat.get('deciding_frame_to_deploy_frame'))} |"
         )

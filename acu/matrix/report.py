@@ -173,6 +173,14 @@ def _peak(values: np.ndarray, ks: np.ndarray) -> tuple[float, int] | None:
     return float(values[i]), int(ks[i])
 
 
+def _required_is_own(r: dict) -> bool:
+    """The required time is the pulse's own (its RTTF, or a side or rollover model's), not one
+    the matrix gives."""
+    return r.get("required_source", "rttf") != "matrix" and (
+        r.get("required_source") is not None or r["required_ms"] == r.get("rttf_ms")
+    )
+
+
 def table_rows(results: list[dict], details: list[dict]) -> list[dict]:
     """The matrix table, one row per case, as every report shows it."""
     rows = []
@@ -195,7 +203,8 @@ def table_rows(results: list[dict], details: list[dict]) -> list[dict]:
                 "wakeup_ms": d["wakeup_ms"],
                 "rttf_ms": r.get("rttf_ms"),
                 "required_ms": r["required_ms"],
-                "required_is_rttf": r["required_ms"] == r.get("rttf_ms"),
+                "required_is_rttf": _required_is_own(r),
+                "required_source": r.get("required_source"),
                 "margin_ms": r["margin_ms"],
                 "required_margin_ms": r.get("required_margin_ms"),
                 "verdict": r["verdict"],
@@ -381,7 +390,7 @@ def matrix_figures(
     try:
         cases = []
         for r, d in zip(results, details, strict=True):
-            req_is_rttf = r["required_ms"] == r.get("rttf_ms")
+            req_is_rttf = _required_is_own(r)
             cases.append(
                 plots.data_uri(
                     drawer.render(

@@ -94,6 +94,7 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
     ttf = decision["ttf_ms"] if lat is None else lat["ttf_ms"]
     deployed = decision["deployed"] if lat is None else lat["deployed"]
     need = required_margin_ms(required) if case.margin else None
+    source = "matrix" if case.required_ms is not None else ("model" if lat is not None else "rttf")
     v = verdict(case.expected, deployed, ttf, required, need)
     if lat is not None and (lat["wrong_side"] or lat["frontal_deployed"]):
         v = "inadvertent"  # the far side's bags or the frontal bags: never right in a side case
@@ -107,6 +108,7 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         "ttf_ms": ttf,
         "rttf_ms": rttf_ms,
         "required_ms": required,
+        "required_source": source,  # rttf (5 in - 30 ms), model (side / rollover), matrix
         "margin_ms": None if ttf is None or required is None else round(required - ttf, 3),
         "required_margin_ms": None if need is None else round(need, 3),
         "verdict": v,
