@@ -45,6 +45,7 @@ bench: $(STAMP)
 	$(PY) bench/firmware_throughput.py
 	$(PY) bench/replay_timing.py
 	$(PY) bench/matrix_scale.py
+	$(PY) bench/report_render.py
 
 # mutation testing of firmware_model/paths judged by tests/paths ([tool.mutmut] in pyproject.toml);
 # not in CI. Lists every surviving mutant (`mutmut show NAME` shows one); the explained ones are

@@ -30,8 +30,17 @@ def main() -> None:
     t1, r1 = timed(lambda: run_matrix(spec, cal, workers=1))
     t2, r2 = timed(lambda: run_matrix(spec, cal, workers=2))
     assert r1 == r2
+    # the first 40 generated cases, with the keys a library case takes (a file's polarity and
+    # optional flag are refused on them)
+    keys = ("name", "pulse", "expected", "belt", "params")
     lib = spec_from_dict(
-        {"case": [c.to_dict() | {"params": c.params} for c in spec.cases if c.pulse][:40]}
+        {
+            "case": [
+                {k: v for k, v in c.to_dict().items() if k in keys and v not in (None, {})}
+                for c in spec.cases
+                if c.pulse
+            ][:40]
+        }
     )
     per_case = 10_000 // len(lib.cases)
     ts, rows = timed(lambda: run_sweep(lib, cal, per_case, workers=2))
