@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..fast import _c_div, _round_shift  # the frontal kernel's C division and rounding shift
 from ..frontend import MISS_LIMIT, MISS_UP
 from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS
 from .intcal import LateralIntCal
@@ -103,21 +104,6 @@ def pack(lic: LateralIntCal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         np.int64,
     )
     return p, limits, np.array(lic.roll_thr_au, np.int64)
-
-
-@njit(cache=True, inline="always")
-def _c_div(a, b):
-    q = abs(a) // abs(b)
-    if (a < 0) != (b < 0):
-        return -q
-    return q
-
-
-@njit(cache=True, inline="always")
-def _round_shift(x, n):
-    if n <= 0:
-        return x
-    return (x + (np.int64(1) << (n - 1))) >> n
 
 
 @njit(cache=True)
