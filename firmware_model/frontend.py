@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .fixedpoint import round_shift
 from .intcal import IntCalibration
 
 
@@ -69,6 +68,7 @@ class FrontEnd:
             self.cmin, self.cmax = ic.counts_min, ic.counts_max
             self.quiet_au = ic.quiet_au
         self.shift = ic.off_shift
+        self._half = 1 << (self.shift - 1)  # the tracker's rounding (shift >= 2: the schema)
         self.sat_n, self.stuck_n, self.missing_n = ic.sat_n, ic.stuck_n, ic.missing_n
         self.off_q16 = 0
         self.last_raw = 0
@@ -102,20 +102,25 @@ class FrontEnd:
             self.missing_run = 0
             if self.miss_score > 0:
                 self.miss_score -= 1
-            self.clipped = raw <= self.cmin or raw >= self.cmax
-            self.rail_run = self.rail_run + 1 if self.clipped else 0
-            if self.rail_run >= self.sat_n:
-                self._set_fault("saturation", k)
-        a = (raw << 8) - round_shift(self.off_q16, 8)
+            clipped = self.clipped = raw <= self.cmin or raw >= self.cmax
+            if clipped:
+                self.rail_run += 1
+                if self.rail_run >= self.sat_n:
+                    self._set_fault("saturation", k)
+            else:
+                self.rail_run = 0
+        # round_shift(off_q16, 8) written out: this runs for every channel and sample
+        a = (raw << 8) - ((self.off_q16 + 128) >> 8)
         if present and awake and raw == self.last_raw and abs(a) >= self.quiet_au:
             self.stuck_run += 1
             if self.stuck_run >= self.stuck_n:
                 self._set_fault("stuck", k)
-        else:
+        elif self.stuck_run:
             self.stuck_run = 0
         self.last_raw = raw
         return a, present and not self.clipped and self.fault is None
 
     def track(self) -> None:
         """Offset tracker step (asleep only), on the sample just measured."""
-        self.off_q16 += round_shift((self.last_raw << 16) - self.off_q16, self.shift)
+        # round_shift((raw << 16) - off_q16, shift), written out (every channel, asleep)
+        self.off_q16 += ((self.last_raw << 16) - self.off_q16 + self._half) >> self.shift

@@ -170,50 +170,57 @@ class LateralEngine:
         s_l, s_r, p = (-a_sl if f_l else 0), (a_sr if f_r else 0), (p if f_p else 0)
         # ---- side path ----
         j = self.ring
-        self.sum_l += s_l - self.buf_l[j]
-        self.sum_r += s_r - self.buf_r[j]
-        self.buf_l[j], self.buf_r[j] = s_l, s_r
+        buf_l, buf_r = self.buf_l, self.buf_r
+        sum_l = self.sum_l = self.sum_l + s_l - buf_l[j]
+        sum_r = self.sum_r = self.sum_r + s_r - buf_r[j]
+        buf_l[j], buf_r[j] = s_l, s_r
         self.ring = 0 if j + 1 == lic.side_n else j + 1
-        if y_t and -a_y >= lic.side_safe_au:
+        safe_au = lic.side_safe_au
+        if y_t and -a_y >= safe_au:
             self.safe_l = lic.side_safe_dwell_n
         elif self.safe_l > 0:
             self.safe_l -= 1
-        if y_t and a_y >= lic.side_safe_au:
+        if y_t and a_y >= safe_au:
             self.safe_r = lic.side_safe_dwell_n
         elif self.safe_r > 0:
             self.safe_r -= 1
-        if (sl_t and abs(s_l) >= lic.side_wake_au) or (sr_t and abs(s_r) >= lic.side_wake_au):
+        wake = lic.side_wake_au
+        if (sl_t and abs(s_l) >= wake) or (sr_t and abs(s_r) >= wake):
             self.side_awake = lic.side_awake_n
         elif self.side_awake > 0:
             self.side_awake -= 1
         if lic.side_on:
-            if self.side_index["left"] is None and sl_t and self.sum_l >= lic.side_thr:
-                if self.safe_l > 0:
-                    self.side_index["left"] = k
-                    self._deploy(("thorax_left", "curtain_left"), "side")
-            if self.side_index["right"] is None and sr_t and self.sum_r >= lic.side_thr:
-                if self.safe_r > 0:
-                    self.side_index["right"] = k
-                    self._deploy(("thorax_right", "curtain_right"), "side")
+            thr_s, index = lic.side_thr, self.side_index
+            if sl_t and sum_l >= thr_s and index["left"] is None and self.safe_l > 0:
+                index["left"] = k
+                self._deploy(("thorax_left", "curtain_left"), "side")
+            if sr_t and sum_r >= thr_s and index["right"] is None and self.safe_r > 0:
+                index["right"] = k
+                self._deploy(("thorax_right", "curtain_right"), "side")
         # ---- rollover path ----
         phi = self.phi + p  # 64-bit in C: both terms are 32-bit
         phi = PHI_MAX if phi > PHI_MAX else -PHI_MAX if phi < -PHI_MAX else phi
-        if abs(p) < lic.roll_leak_below_au:
+        abs_p = p if p >= 0 else -p
+        if abs_p < lic.roll_leak_below_au:
             phi -= round_shift(phi, lic.roll_leak_shift)  # 64-bit add, then back in range
         self.phi = phi
-        if abs(phi) > self.max_phi:
-            self.max_phi = abs(phi)
+        abs_phi = phi if phi >= 0 else -phi
+        if abs_phi > self.max_phi:
+            self.max_phi = abs_phi
         # at rest: every fitted channel trusted and quiet (an unfitted one does not count; a
         # fitted one that is missing, railed or faulted is not quiet)
-        quiet = (not f_p or (p_t and abs(p) < lic.roll_rest_p_au)) and (
-            not f_y or (y_t and abs(a_y) < lic.roll_rest_c_au)
+        rest_c = lic.roll_rest_c_au
+        abs_y, abs_z = (a_y if a_y >= 0 else -a_y), (a_z if a_z >= 0 else -a_z)
+        quiet = (not f_p or (p_t and abs_p < lic.roll_rest_p_au)) and (
+            not f_y or (y_t and abs_y < rest_c)
         )
-        if quiet and (not f_z or (z_t and abs(a_z) < lic.roll_rest_c_au)):
-            if self.rest_run < lic.roll_rest_n:  # saturates: a counter that cannot wrap
-                self.rest_run += 1
+        rest_run = self.rest_run
+        if quiet and (not f_z or (z_t and abs_z < rest_c)):
+            if rest_run < lic.roll_rest_n:  # saturates: a counter that cannot wrap
+                rest_run = self.rest_run = rest_run + 1
         else:
-            self.rest_run = 0
-        if (y_t and abs(a_y) >= lic.roll_safe_y_au) or (z_t and abs(a_z) >= lic.roll_safe_z_au):
+            rest_run = self.rest_run = 0
+        if (y_t and abs_y >= lic.roll_safe_y_au) or (z_t and abs_z >= lic.roll_safe_z_au):
             self.roll_safe = lic.roll_safe_dwell_n
         elif self.roll_safe > 0:
             self.roll_safe -= 1
@@ -233,7 +240,7 @@ class LateralEngine:
         if not side_awake:
             self._fe_l.track()
             self._fe_r.track()
-        if self.rest_run >= lic.roll_rest_n:
+        if rest_run >= lic.roll_rest_n:
             self._fe_p.track()
             self._fe_y.track()
             self._fe_z.track()
