@@ -43,6 +43,9 @@ RING = 64  # samples kept by counter & 63 (the node's RECENT)
 # lateral samples kept ahead of the next central sample to feed: as the upfront satellite's
 # (a held CAN FD frame of 14 samples and the next frame's samples arriving before it)
 LAT_AHEAD = 48
+# Before sync, frames older than this many arrivals are stale (half the 8-bit counter's span:
+# within it a counter names one sample)
+PRESYNC_AGE = 128
 # VEHICLE_STATE's coding bit of each lateral channel (CHANNELS order)
 CODING_SIGNALS = {
     "y": "LateralYFitted",
@@ -124,14 +127,15 @@ class LateralLink:
 
     def power_up(self) -> None:
         """The module restarts: the engine starts again (the coding stays until a new one)."""
-        self._build(0)
         self.reset_stream()
+        self._build(0)
 
     def reset_stream(self) -> None:
         # counter & 63 -> (counter, (z, p, sl, sr), (ok per value)) of a sample not yet fed
         self._ring: list[tuple | None] = [None] * RING
         # before the central stream's first counter is known: counter & 0xFF -> the same
         self._presync: dict[int, tuple] = {}
+        self._presync_n = 0  # frames kept before sync, counted (their age in arrivals)
 
     # ---- frames ------------------------------------------------------------------------------
     def _checked(self, f: LatFrame) -> tuple[tuple[int, ...], tuple[bool, ...]]:
@@ -157,13 +161,18 @@ class LateralLink:
             return
         vals, oks = self._checked(f)
         if ref is None:
+            # before sync a frame is known by its 8-bit counter only: one that arrived
+            # PRESYNC_AGE or more frames ago is another sample of the same counter (the stream
+            # has wrapped), stale, and is replaced, never mistaken for this one
             c8 = f.counter
+            n = self._presync_n
+            self._presync_n = n + 1
             seen = self._presync.get(c8)
-            if seen is None:
-                self._presync[c8] = (c8, vals, oks)
+            if seen is None or n - seen[3] >= PRESYNC_AGE:
+                self._presync[c8] = (c8, vals, oks, n)
             elif seen[1] != vals:  # two payloads for one sample: neither is used
                 self.counts["lat_conflicts"] += 1
-                self._presync[c8] = (c8, seen[1], (False,) * 4)
+                self._presync[c8] = (c8, seen[1], (False,) * 4, seen[3])
             else:
                 self.counts["lat_repeated"] += 1
             return
@@ -192,7 +201,11 @@ class LateralLink:
 
     def resolve_presync(self, head: int) -> None:
         """The central stream's first counter is known: place the frames that came before."""
-        for c8, vals, oks in self._presync.values():
+        newest = self._presync_n
+        for c8, vals, oks, n in self._presync.values():
+            if newest - n > PRESYNC_AGE:  # older than the last wrap of the counter: stale
+                self.counts["lat_late"] += 1
+                continue
             d = (c8 - head) & 0xFF
             if d >= 128:
                 d -= 256
@@ -201,6 +214,7 @@ class LateralLink:
             else:
                 self.counts["lat_late" if d < 0 else "lat_outliers"] += 1
         self._presync = {}
+        self._presync_n = 0
 
     def has(self, counter: int) -> bool:
         """The lateral sample of central sample ``counter`` has arrived."""

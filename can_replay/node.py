@@ -588,12 +588,17 @@ class FirmwareNode(can.Listener):
         if self.recorder is not None:
             self.recorder.power_cycle()
         self.engine.power_up()
-        self.lat.power_up()
         self._variant_locked = False
         self._reset_stream()
         self.internal_fault = None
         self.deploy_events = []
         self.deploy_latency_us = None
+        try:  # last: a coding it cannot build for leaves the rest of the module restarted
+            self.lat.power_up()
+        except ValueError as e:
+            self.counts["internal_errors"] += 1
+            self.internal_fault = f"lateral: {e}"
+            log.error("lateral module not started after the power cycle: %s", e)
 
     # ---- samples ---------------------------------------------------------------------------
     def _count_frame_error(self, e: FrameError) -> None:
@@ -790,11 +795,16 @@ class FirmwareNode(can.Listener):
         self.last_alive = first.alive
         self.last_rx_ts = rx_ts
         self.expected_counter = (frames[-1].counter + 1) & 0xFFFF
-        self._feed_held()
-        if authenticated:
-            self._feed(frames, rx_ts, stale or invalid)
-        else:
-            self._held = (frames, rx_ts, stale or invalid)
+        # this frame is held (or fed) whatever feeding the previous one does: an error there
+        # must not lose it, or every later sample would be fed one index early
+        prev = self._held
+        self._held = None if authenticated else (frames, rx_ts, stale or invalid)
+        try:
+            if prev is not None:
+                self._feed(*prev)
+        finally:
+            if authenticated:
+                self._feed(frames, rx_ts, stale or invalid)
 
     def _feed_held(self) -> None:
         if self._held is not None:
@@ -835,11 +845,23 @@ class FirmwareNode(can.Listener):
             if self._conflict_score > 0:
                 self._conflict_score -= 1
             u, u_ok = self._take_ufs(f.counter)
-            self._step(f.x, f.y, ok, rx_ts, u, u_ok, self._take_lat(f.counter))
+            # one sample's error is that sample's: the batch's other samples are still fed
+            self._guarded(self._step, f.x, f.y, ok, rx_ts, u, u_ok, self._take_lat(f.counter))
             self.latency.add((time.time() - rx_ts) * 1e6)
 
     def _take_lat(self, counter: int) -> tuple | None:
-        return self.lat.take(counter) if self.lat.active else None
+        """The lateral sample for ``counter``; an error taking it is counted and logged, and
+        the sample is fed as missing on every lateral channel (the index is kept: both
+        engines stay on the same sample)."""
+        if not self.lat.active:
+            return None
+        try:
+            return self.lat.take(counter)
+        except Exception as e:
+            self.counts["internal_errors"] += 1
+            self.internal_fault = f"lateral: {type(e).__name__}: {e}"
+            log.exception("lateral sample %d could not be taken (counted, DTC set)", counter)
+            return (0, False, 0, False, 0, False, 0, False)
 
     def _step(
         self,
@@ -866,8 +888,15 @@ class FirmwareNode(can.Listener):
                 self._send_deploy(stage, k, rx_ts)
         if lat is not None:
             # the lateral engine on the same sample (its Y is the central frame's), its deploy
-            # frame at once
-            fired = self.lat.step(y, present, lat, k)
+            # frame at once; its error is counted and logged, and the frontal module's
+            # recording and status still run
+            try:
+                fired = self.lat.step(y, present, lat, k)
+            except Exception as e:
+                fired = None
+                self.counts["internal_errors"] += 1
+                self.internal_fault = f"lateral: {type(e).__name__}: {e}"
+                log.exception("lateral module failed at sample %d (counted, DTC set)", k)
             if fired:
                 self._send_deploy_lat(fired, k, rx_ts)
         if self.recorder is not None:

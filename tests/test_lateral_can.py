@@ -746,7 +746,9 @@ def test_an_error_handling_a_lateral_frame_is_counted_never_swallowed(cal, monke
             node.on_message_received(m)
     assert node.counts["internal_errors"] == 1
     assert "lateral buffer broken" in node.internal_fault
-    assert node.state()[1] & 128 and node.counts["samples_fed"] >= s.n_samples - 2
+    # nothing lost: every sample fed, both engines on the same index
+    assert node.state()[1] & 128 and node.counts["samples_fed"] == s.n_samples
+    assert node.engine.k == s.n_samples and node.lat.engine.k == s.n_samples
 
 
 def test_a_lateral_coding_without_a_lateral_calibration_is_a_dtc(cal):
@@ -983,3 +985,26 @@ def test_edr_report_of_a_lateral_record_with_a_faulted_channel():
     assert roll["deg"][:3] == [None] * 3 and roll["deg"][-1] == 3.4 and roll["points"] == 13
     assert e["time_zero_cause"] == "lateral delta-V over 0.8 km/h within 5 ms"
     assert list(CHANNELS) == ["y", "z", "sat_left", "sat_right", "gyro"]
+
+
+def test_frames_before_sync_older_than_a_counter_wrap_are_stale():
+    """Lateral frames that flowed before the central stream: sample c and sample c + 256 share
+    an 8-bit counter, and the old one must never stand in for a lost new one."""
+    from collections import defaultdict
+
+    from can_replay.codec import LatFrame
+    from can_replay.lateral_rx import LateralLink
+    from firmware_model.lateral import to_lateral_int_calibration
+    from sensing.calibration import load_calibration
+
+    counts: dict = defaultdict(int)
+    link = LateralLink(to_lateral_int_calibration(load_calibration()), counts)
+    link.code({"y": True, "gyro": True}, 0)
+    for c in range(303):  # samples 0 .. 302 before sync; the gyro reads the sample number
+        link.on_frame(LatFrame(c & 0xFF, 0, c, 0, 0), None)
+    link.resolve_presync(300)
+    z, z_ok, p, p_ok, *_ = link.take(300)
+    assert p == 300 and p_ok
+    # sample 310 never came; its counter's slot held sample 54 (310 - 256): not used
+    assert not link.has(310)
+    assert counts.get("lat_conflicts", 0) == 0

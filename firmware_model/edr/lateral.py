@@ -114,7 +114,8 @@ class LateralTrack:
         pre = [p for p in self.roll_ring if p[0] <= k]
         # before the ring filled (just after power-up) the early points were never sampled
         rec.roll_ddeg = [NOT_RECORDED] * (ROLL_PRE + 1 - len(pre)) + [d for _, d in pre]
-        rec.roll_offset = k - pre[-1][0] if pre else 0
+        # no point yet: the grid's last point at or before time zero is still k - k % n100
+        rec.roll_offset = k - pre[-1][0] if pre else k % self.n100
 
     @staticmethod
     def deployed_since(lat: LateralEngine, t0: int) -> bool:
