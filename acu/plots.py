@@ -92,6 +92,12 @@ def kinematics(pulse: Pulse, cfc: float | None = 60, pre_ms: float = 10.0) -> di
     }
 
 
+def _held_to(v: np.ndarray, n: int) -> np.ndarray:
+    """``v`` cut or extended to ``n`` samples, its last value held (a trace from time zero
+    beside channels that run longer)."""
+    return v[:n] if v.size >= n else np.concatenate([v, np.full(n - v.size, v[-1])])
+
+
 def lateral_kinematics(pulse: Pulse, pre_ms: float = 10.0) -> dict:
     """A side or rollover pulse as the case figures show it (the keys of ``kinematics``, and
     the labels of its panels). Side: the struck side's satellite, inboard-positive, its
@@ -109,9 +115,7 @@ def lateral_kinematics(pulse: Pulse, pre_ms: float = 10.0) -> dict:
         a = sign * np.asarray(pulse.channel(f"sat_{side}"))[t0 - pre :]
         dv = np.concatenate([zeros, np.cumsum(a[pre:]) / fs * G0 * 3.6])
         intr = np.asarray(pulse.extra["intrusion_m"]) * 1000.0
-        d = np.concatenate([zeros, np.resize(intr, n) if intr.size < n else intr[:n]])
-        if intr.size < n:
-            d[pre + intr.size :] = intr[-1]
+        d = np.concatenate([zeros, _held_to(intr, n)])
         labels = {
             "a_label": f"{side} B-pillar satellite, inboard",
             "a_unit": "accel. [g]",
@@ -128,9 +132,7 @@ def lateral_kinematics(pulse: Pulse, pre_ms: float = 10.0) -> dict:
         roll = np.abs(np.asarray(pulse.extra["roll_angle_deg"], dtype=float))
         if roll.size == pulse.n_samples:
             roll = roll[t0:]
-        d = np.concatenate([zeros, np.resize(roll, n)])
-        if roll.size < n:
-            d[pre + roll.size :] = roll[-1]
+        d = np.concatenate([zeros, _held_to(roll, n)])
         labels = {
             "a_label": "lateral acceleration (Y)",
             "a_unit": "accel. [g]",

@@ -56,7 +56,11 @@ class FrontEnd:
     and quiet level in its own AU; the same offset tracker and fault tests)."""
 
     def __init__(
-        self, ic: IntCalibration, channel: str, limits: tuple[int, int, int] | None = None
+        self,
+        ic: IntCalibration,
+        channel: str,
+        limits: tuple[int, int, int] | None = None,
+        sat_n: int | None = None,
     ) -> None:
         self.channel = channel
         if limits is not None:  # another sensor (the lateral module's): (cmin, cmax, quiet_au)
@@ -69,7 +73,9 @@ class FrontEnd:
             self.quiet_au = ic.quiet_au
         self.shift = ic.off_shift
         self._half = 1 << (self.shift - 1)  # the tracker's rounding (shift >= 2: the schema)
-        self.sat_n, self.stuck_n, self.missing_n = ic.sat_n, ic.stuck_n, ic.missing_n
+        # a gyro on its rail is still reading a roll: its fault needs a longer run (``sat_n``)
+        self.sat_n = ic.sat_n if sat_n is None else sat_n
+        self.stuck_n, self.missing_n = ic.stuck_n, ic.missing_n
         self.off_q16 = 0
         self.last_raw = 0
         self.powered = False  # the offset starts at the first sample after power-up

@@ -17,7 +17,13 @@ from sensing.sensor import SampledPulse, sample
 from .engine import ReferenceEngine
 from .fast import FastEngine
 from .intcal import IntCalibration, to_int_calibration
-from .lateral import FastLateralEngine, LateralEngine, LateralResult, to_lateral_int_calibration
+from .lateral import (
+    FastLateralEngine,
+    LateralEngine,
+    LateralIntCal,
+    LateralResult,
+    to_lateral_int_calibration,
+)
 from .lateral.engine import CHANNELS as LATERAL_CHANNELS
 from .result import FirmwareResult
 
@@ -69,14 +75,18 @@ def lateral_required_ms(pulse: Pulse) -> float | None:
 
 
 def run_lateral(
-    sp: SampledPulse, cal: Calibration, engine: str = "fast", trace: bool = False
+    sp: SampledPulse,
+    cal: Calibration | LateralIntCal,
+    engine: str = "fast",
+    trace: bool = False,
 ) -> tuple[LateralResult, np.ndarray | None] | None:
-    """The lateral module on ``sp``; None when it has no side satellite and no gyro."""
+    """The lateral module on ``sp``; None when it has no side satellite and no gyro. ``cal``:
+    the calibration, or its lateral part already converted (a matrix converts it once)."""
     got = lateral_streams(sp)
     if got is None:
         return None
     streams, fitted = got
-    lic = to_lateral_int_calibration(cal)
+    lic = cal if isinstance(cal, LateralIntCal) else to_lateral_int_calibration(cal)
     if engine == "reference":
         eng = LateralEngine(lic, fitted, trace=trace)
         res = eng.run(streams, sp.t0_index)
@@ -228,32 +238,28 @@ def record_pulse(
     lat = lateral
     if lat is None and got is not None:
         lat = LateralEngine(to_lateral_int_calibration(cal), got[1])
-    lat_cols = None
-    if lat is not None:
-        lat_cols = [
-            np.asarray(got[0].get(c, np.zeros(len(cx))), np.int64).tolist()
-            if got is not None
-            else [0] * len(cx)
-            for c in LATERAL_CHANNELS
-        ]
+    streams = got[0] if got is not None else {}
+    # z, sat_left, sat_right, gyro (the lateral module's Y is the central Y, below)
+    lat_cols = [
+        np.asarray(streams.get(c, np.zeros(len(cx))), np.int64).tolist()
+        for c in LATERAL_CHANNELS[1:]
+    ]
     rec = recorder or Recorder(store, cal, r160=r160, precrash=precrash)
     rec.vehicle_frame(eng.k, vehicle_signals(pulse, belted))
     if lead_in_s is None:
         lead_in_s = rec.history_s + EDR_LEAD_MARGIN_S
     lead = int(lead_in_s * ic.fs_hz)
-    y0 = 0 if cy is None else int(cy[0])
     t0 = eng.k + lead + sp.t0_index
     ys = cy if cy is not None else np.zeros(len(cx), dtype=np.int64)
     ys_l, xs_l, us_l = ys.tolist(), cx.tolist(), us.tolist()
 
     def step(i: int, j: int | None = None) -> None:
         """Sample ``i`` to the frontal engine, ``j`` (default ``i``) to the lateral module."""
-        eng.step(xs_l[i], ys_l[i] if cy is not None else y0, True, us_l[i], True)
+        eng.step(xs_l[i], ys_l[i], True, us_l[i], True)
         if lat is not None:
             j = i if j is None else j
-            lz, ll, lr, lp = (col[j] for col in lat_cols[1:])
-            ly = ys_l[j] if cy is not None else 0
-            lat.step(ly, True, lz, True, ll, True, lr, True, lp, True)
+            lz, ll, lr, lp = (col[j] for col in lat_cols)
+            lat.step(ys_l[j], True, lz, True, ll, True, lr, True, lp, True)
         rec.sample(eng, lat)
 
     for _ in range(lead):

@@ -230,8 +230,9 @@ def print_lateral(lat: dict, f) -> None:
     roll = f"fired at {f(t)} ms, rolling {lat['roll_direction']}" if t is not None else "no fire"
     print(f"    rollover path: {roll}; largest roll angle {lat['max_roll_deg']:.1f} deg")
     if req is not None:
-        # the event's own path: the struck side's side path, or the rollover's
-        mine = lat["side"].get(lat.get("struck_side")) if lat.get("struck_side") else t
+        from acu.matrix.lateral import event_time_ms
+
+        mine = event_time_ms(lat, lat.get("struck_side"))
         margin = None if mine is None else req - mine
         print(f"    required time {f(req)} ms (the pulse's model); margin {f(margin)} ms")
     fired = [

@@ -11,12 +11,21 @@ stability angle.
 
 from __future__ import annotations
 
-from firmware_model.lateral import FastLateralEngine, LateralIntCal, LateralResult
-from firmware_model.runner import lateral_required_ms, lateral_streams
+from firmware_model.lateral import LateralIntCal, LateralResult
+from firmware_model.runner import lateral_required_ms, run_lateral
 from sensing.pulse import Pulse
 from sensing.sensor import SampledPulse
 
 LATERAL_PREFIXES = ("side-", "roll-")
+
+
+FAR_SIDE = {"left": "right", "right": "left"}
+
+
+def event_time_ms(lat: dict, struck_side: str | None) -> float | None:
+    """The event's own decision time in a lateral result's JSON: the struck side's side path
+    for a side crash, the rollover path's otherwise."""
+    return lat["side"][struck_side] if struck_side is not None else lat["rollover_ms"]
 
 
 def is_lateral(pulse_name: str | None) -> bool:
@@ -24,11 +33,18 @@ def is_lateral(pulse_name: str | None) -> bool:
 
 
 def lateral_run(sp: SampledPulse, lic: LateralIntCal) -> LateralResult:
-    got = lateral_streams(sp)
+    """``firmware_model.runner.run_lateral`` on the fast engine; a lateral case without the
+    lateral sensors is an error, not a case that never fires."""
+    got = run_lateral(sp, lic)
     if got is None:
         raise ValueError(f"{sp.name}: a lateral case without side satellites or a gyro")
-    streams, fitted = got
-    return FastLateralEngine(lic, fitted).run(streams, sp.t0_index)
+    return got[0]
+
+
+def lateral_verdict(v: str, decision: dict) -> str:
+    """A lateral case's verdict from the plain one: the far side's bags or the frontal bags
+    firing is inadvertent whatever the class."""
+    return "inadvertent" if decision["wrong_side"] or decision["frontal_deployed"] else v
 
 
 def lateral_decision(pulse: Pulse, lat: LateralResult, frontal_deployed: bool) -> dict:
@@ -40,14 +56,9 @@ def lateral_decision(pulse: Pulse, lat: LateralResult, frontal_deployed: bool) -
 def lateral_decision_of(pulse: Pulse, lat: dict, frontal_deployed: bool) -> dict:
     """The same from a lateral result's JSON (``LateralResult.to_json``: what a replay over
     CAN returns, the node's decision)."""
-    if "struck_side" in pulse.extra:
-        struck = pulse.extra["struck_side"]
-        far = "right" if struck == "left" else "left"
-        ttf = lat["side"][struck]
-        wrong = lat["outputs"][f"thorax_{far}"] is not None
-    else:
-        ttf = lat["rollover_ms"]
-        wrong = False
+    struck = pulse.extra.get("struck_side")
+    ttf = event_time_ms(lat, struck)
+    wrong = struck is not None and lat["outputs"][f"thorax_{FAR_SIDE[struck]}"] is not None
     return {
         "deployed": lat["deployed"] or frontal_deployed,
         "ttf_ms": ttf,

@@ -96,8 +96,10 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
     need = required_margin_ms(required) if case.margin else None
     source = "matrix" if case.required_ms is not None else ("model" if lat is not None else "rttf")
     v = verdict(case.expected, deployed, ttf, required, need)
-    if lat is not None and (lat["wrong_side"] or lat["frontal_deployed"]):
-        v = "inadvertent"  # the far side's bags or the frontal bags: never right in a side case
+    if lat is not None:
+        from .lateral import lateral_verdict  # the firmware is imported where a case runs
+
+        v = lateral_verdict(v, lat)
     return {
         "name": case.name,
         "kind": case.kind,

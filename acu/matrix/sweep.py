@@ -169,7 +169,7 @@ def _lateral_sample(
     from sensing.discriminator import module_model
     from sensing.sensor import GYRO_CHANNEL, sample
 
-    from .lateral import lateral_decision, lateral_run
+    from .lateral import lateral_decision, lateral_run, lateral_verdict
     from .run import verdict
 
     if GYRO_CHANNEL in p.channel_names:
@@ -193,9 +193,7 @@ def _lateral_sample(
     ttf, req = dec["ttf_ms"], dec["required_ms"]
     if case.required_ms is not None:
         req = case.required_ms
-    v = verdict(case.expected, dec["deployed"], ttf, req)
-    if dec["wrong_side"] or dec["frontal_deployed"]:
-        v = "inadvertent"
+    v = lateral_verdict(verdict(case.expected, dec["deployed"], ttf, req), dec)
     return {
         "case": case.name,
         "sample": si,

@@ -75,11 +75,8 @@ class LateralEngine:
     """``fitted``: which channels the module has (an unfitted channel's path never fires)."""
 
     def __init__(self, lic: LateralIntCal, fitted: dict[str, bool], trace: bool = False) -> None:
-        unknown = set(fitted) - set(CHANNELS)
-        if unknown:
-            raise ValueError(f"unknown lateral channels {sorted(unknown)} (known: {CHANNELS})")
         self.lic = lic
-        self.fitted = {c: bool(fitted.get(c, False)) for c in CHANNELS}
+        self.fitted = fitted_channels(fitted)
         c = (lic.c_counts_min, lic.c_counts_max, lic.c_quiet_au)
         s = (lic.s_counts_min, lic.s_counts_max, lic.s_quiet_au)
         p = (lic.p_counts_min, lic.p_counts_max, lic.p_quiet_au)
@@ -89,7 +86,7 @@ class LateralEngine:
             "z": FrontEnd(lic, "z", c),  # type: ignore[arg-type]
             "sat_left": FrontEnd(lic, "sl", s),  # type: ignore[arg-type]
             "sat_right": FrontEnd(lic, "sr", s),  # type: ignore[arg-type]
-            "gyro": FrontEnd(lic, "p", p),  # type: ignore[arg-type]
+            "gyro": FrontEnd(lic, "p", p, sat_n=lic.p_sat_n),  # type: ignore[arg-type]
         }
         # the per-sample path reads these attributes, not the dicts (a dict lookup per channel
         # and sample is a third of the reference engine's time)
@@ -101,7 +98,6 @@ class LateralEngine:
         )
         f = self.fitted
         self._fit = (f["y"], f["z"], f["sat_left"], f["sat_right"], f["gyro"])
-        self._fe_p.sat_n = lic.p_sat_n  # on its rail this long: a short, not a roll
         self.k = 0
         n = lic.side_n
         self.buf_l = [0] * n
@@ -313,12 +309,24 @@ class LateralEngine:
         return self.result(t0_index)
 
 
+def fitted_channels(fitted: dict) -> dict[str, bool]:
+    """Every lateral channel's fit from a partial mapping; an unknown name is an error."""
+    unknown = set(fitted) - set(CHANNELS)
+    if unknown:
+        raise ValueError(f"unknown lateral channels {sorted(unknown)} (known: {CHANNELS})")
+    return {c: bool(fitted.get(c, False)) for c in CHANNELS}
+
+
 def check_codes(cols: dict, limits: dict) -> None:
     """Every code within its ADC's range: a code no sensor can send is an input error, not a
-    reading (the 64-bit kernel would overflow on it where Python's integers would not)."""
+    reading (the 64-bit kernel would overflow on it where Python's integers would not).
+    ``cols``: channel -> a list or an array of codes; ``limits``: channel -> (lo, hi, ...)."""
     for c, v in cols.items():
+        if not len(v):
+            continue
         lo, hi = limits[c][0], limits[c][1]
-        if len(v) and (min(v) < lo or max(v) > hi):
+        low, high = (v.min(), v.max()) if hasattr(v, "min") else (min(v), max(v))
+        if low < lo or high > hi:
             raise ValueError(f"lateral channel {c}: codes outside its ADC range {lo} .. {hi}")
 
 

@@ -14,7 +14,7 @@ from numba import njit
 
 from ..fast import _c_div, _round_shift  # the frontal kernel's C division and rounding shift
 from ..frontend import MISS_LIMIT, MISS_UP
-from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS
+from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS, check_codes, fitted_channels
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
@@ -300,11 +300,8 @@ class FastLateralEngine:
     """``LateralEngine.run``'s interface and result, compiled."""
 
     def __init__(self, lic: LateralIntCal, fitted: dict[str, bool]) -> None:
-        unknown = set(fitted) - set(CHANNELS)
-        if unknown:
-            raise ValueError(f"unknown lateral channels {sorted(unknown)} (known: {CHANNELS})")
         self.lic = lic
-        self.fitted = {c: bool(fitted.get(c, False)) for c in CHANNELS}
+        self.fitted = fitted_channels(fitted)
         self.params, self.limits, self.table = pack(lic)
 
     def run(self, streams: dict, t0_index: int = 0, present: dict | None = None, trace=False):
@@ -319,15 +316,10 @@ class FastLateralEngine:
                 raw[i] = np.asarray(streams[c], np.int64)
             if present is not None and present.get(c) is not None:
                 pres[i] = np.asarray(present[c], np.bool_)
-        if m and (np.any(raw < self.limits[:, :1]) or np.any(raw > self.limits[:, 1:2])):
-            bad = CHANNELS[
-                int(
-                    np.flatnonzero(
-                        ((raw < self.limits[:, :1]) | (raw > self.limits[:, 1:2])).any(axis=1)
-                    )[0]
-                )
-            ]
-            raise ValueError(f"lateral channel {bad}: codes outside its ADC range")
+        check_codes(
+            {c: raw[i] for i, c in enumerate(CHANNELS)},
+            dict(zip(CHANNELS, self.limits, strict=True)),
+        )
         fitted = np.array([self.fitted[c] for c in CHANNELS], np.bool_)
         tr = np.zeros((m if trace else 1, N_TRACE), np.int64)
         res = np.zeros(R_COUNT, np.int64)
