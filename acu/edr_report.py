@@ -12,7 +12,7 @@ HTML page reports it as CDR reports do, as the vehicle's velocity change: negati
 (``DELTA_V_CONVENTION`` says so on the page). Lateral delta-V is shown as recorded. Speeds and
 delta-V are given in mph and km/h (mph = km/h / 1.609344).
 
-The lateral event (record format 4: side impact and rollover, where the module has the lateral
+The lateral event (record format 5: side impact, door pressure and rollover, where the module has the lateral
 module): what set time zero, the lateral channels coded and their faults, each lateral output's
 time to deploy (thorax bag and curtain per side, rollover pretensioners) and the path that fired
 it, the roll direction and the vehicle roll angle at 10 Hz from -1.0 to +6.0 s (Part 563
@@ -148,7 +148,13 @@ def lateral_json(r: EventRecord) -> dict | None:
         return None
     times = {o: _ms(t, r.fs_hz) for o, t in zip(LATERAL_OUTPUTS, r.t_lateral, strict=True)}
     fired_by = {
-        o: None if times[o] is None else "rollover" if r.lat_by_roll >> i & 1 else "side"
+        o: None
+        if times[o] is None
+        else "rollover"
+        if r.lat_by_roll >> i & 1
+        else "door"
+        if r.lat_by_door >> i & 1
+        else "side"
         for i, o in enumerate(LATERAL_OUTPUTS)
     }
     return {

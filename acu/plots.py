@@ -579,10 +579,14 @@ def plot_pulse(
     plt.close(fig)
 
 
+DOORS = ("door_left", "door_right")
+
+
 def lateral_series(pulse: Pulse, cfc: float | None = 60) -> dict:
     """What ``acu show --plot`` draws for a pulse without X, from time zero less 10 ms: each
     lateral acceleration (bias removed, CFC ``cfc``; g, Y positive to the left), the
-    satellites' and Y's delta-V (km/h), the roll rate (deg/s) and its integral (deg)."""
+    satellites' and Y's delta-V (km/h), the door pressures (kPa above ambient, unfiltered), the
+    roll rate (deg/s) and its integral (deg)."""
     fs, t0 = pulse.fs_hz, pulse.t0_index
     pre = min(t0, int(round(0.010 * fs)))
     p = condition(pulse, cfc)
@@ -600,6 +604,12 @@ def lateral_series(pulse: Pulse, cfc: float | None = 60) -> dict:
         angle = cumulative_integral(r, fs)
         out["roll_rate_dps"] = rate
         out["roll_deg"] = np.concatenate([np.zeros(pre), angle])
+    doors = {
+        n: np.asarray(pulse.channel(n), dtype=float)[t0 - pre :]
+        for n in DOORS
+        if n in pulse.channel_names
+    }
+    out["door_kpa"] = doors
     return out
 
 
@@ -611,10 +621,18 @@ def plot_lateral_pulse(pulse: Pulse, summary: dict, path: str, cfc: float | None
     panels = [("accel_g", "acceleration [g]")]
     if not roll:  # over a roll, Y integrates gravity as the body turns: no velocity change
         panels.append(("dv_kmh", "delta-V [km/h]"))
+    panels.append(("door_kpa", "door pressure [kPa]"))
     panels = [pn for pn in panels if s[pn[0]]]
     n = len(panels) + (1 if roll else 0)
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.3 * n + 0.6), sharex=True, squeeze=False)
-    colors = {"y": "tab:blue", "z": "tab:gray", "sat_left": "tab:red", "sat_right": "tab:green"}
+    colors = {
+        "y": "tab:blue",
+        "z": "tab:gray",
+        "sat_left": "tab:red",
+        "sat_right": "tab:green",
+        "door_left": "tab:red",
+        "door_right": "tab:green",
+    }
     t = s["t_ms"]
     for ax, (key, label) in zip(axes[:, 0], panels, strict=False):
         for name, v in s[key].items():

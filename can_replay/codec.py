@@ -16,7 +16,7 @@ from importlib import resources
 
 import cantools
 
-from sensing.sensor import GYRO_SENSOR, SIDE_SENSOR
+from sensing.sensor import DOOR_SENSOR, GYRO_SENSOR, SIDE_SENSOR
 
 from . import secoc
 from .e2e import crc8_profile2, crc16_profile5, data_id_list
@@ -43,6 +43,12 @@ ID_LAT_SAMPLE = 0x084
 # The same sensors authenticated (SecOC on), below every low-rate frame and after LAT_SAMPLE:
 # with a key the replay sends this frame instead of LAT_SAMPLE
 ID_LAT_SAMPLES_FD_AUTH = 0x085
+# The door pressure sensors' samples (left and right front doors), right after the lateral
+# frames: a side decision rests on them as on the B-pillar satellites, so they keep the sample
+# frames' priority over every low-rate frame; a frame of their own since LAT_SAMPLE is full
+ID_DOOR_SAMPLE = 0x086
+# The same authenticated (SecOC on): the replay sends it instead of DOOR_SAMPLE with a key
+ID_DOOR_SAMPLES_FD_AUTH = 0x087
 ID_DEPLOY_LAT = 0x011
 EVENT_TIME_ZERO = 1
 FD_SAMPLES_PER_FRAME = 14
@@ -51,6 +57,10 @@ FD_AUTH_SAMPLES_PER_FRAME = 12
 # 6 divides 12: every authenticated central frame ends where a lateral one does, so the
 # lateral samples of a central frame fed at once are all there when it arrives
 LAT_AUTH_SAMPLES_PER_FRAME = 6
+# 12 door samples of 2 x 16 bit fill the same 48 bytes, and every authenticated central frame
+# (12 samples) ends where a door frame does; the side decision waits for the central frame
+# under SecOC anyway, so 12 costs no decision time over 6 and halves the door frames' load
+DOOR_AUTH_SAMPLES_PER_FRAME = 12
 
 _SAMPLE = struct.Struct("<BBHhh")  # CRC, counter nibble, SampleCounter, AccelX, AccelY
 _UFS = struct.Struct("<BBHh")  # CRC, counter nibble, SampleCounter, AccelU (6 bytes)
@@ -78,6 +88,8 @@ UFS_IDS = data_id_list(_data_id_base(ID_UFS_SAMPLE))  # disjoint from SAMPLE_IDS
 FD_AUTH_DATA_ID = _data_id_base(ID_SAMPLES_FD_AUTH)
 LAT_IDS = data_id_list(_data_id_base(ID_LAT_SAMPLE))  # disjoint from SAMPLE_IDS and UFS_IDS
 LAT_AUTH_DATA_ID = _data_id_base(ID_LAT_SAMPLES_FD_AUTH)
+DOOR_IDS = data_id_list(_data_id_base(ID_DOOR_SAMPLE))  # disjoint from every sample frame's
+DOOR_AUTH_DATA_ID = _data_id_base(ID_DOOR_SAMPLES_FD_AUTH)
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,47 +155,93 @@ class LatFrame:
 LAT_VALUES = ("AccelZ", "RollRate", "AccelSL", "AccelSR")  # LatFrame's z, p, sl, sr
 
 
-def _lat_fields() -> tuple[tuple[int, int], ...]:
-    """(start bit, width) of each value of LAT_SAMPLE, from the DBC: its fields are not byte
-    aligned (four sensors in 8 bytes), so they are packed into one 64-bit integer."""
-    msg = database().get_message_by_frame_id(ID_LAT_SAMPLE)
-    return tuple(
-        (msg.get_signal_by_name(n).start, msg.get_signal_by_name(n).length) for n in LAT_VALUES
-    )
+def _fields(frame_id: int, names: tuple[str, ...]) -> tuple[tuple[int, int], ...]:
+    """(start bit, width) of each value of a packed classic frame, from the DBC: the fields
+    are not byte aligned (LAT_SAMPLE: four sensors in 8 bytes), so they are packed into one
+    integer."""
+    msg = database().get_message_by_frame_id(frame_id)
+    return tuple((msg.get_signal_by_name(n).start, msg.get_signal_by_name(n).length) for n in names)
 
 
-_LAT_FIELDS = _lat_fields()
+_LAT_FIELDS = _fields(ID_LAT_SAMPLE, LAT_VALUES)
+
+
+def _pack(name: str, nbytes: int, ids: tuple[int, ...], fields, names, counter: int, vals) -> bytes:
+    """A profile-2 frame of byte 0 CRC, byte 1 the 8-bit sample counter (its low nibble the
+    E2E counter) and signed ``fields``. :raises ValueError: a value outside its field"""
+    c = counter & 0xFF
+    v = c << 8
+    for (at, width), vname, val in zip(fields, names, vals, strict=True):
+        half = 1 << (width - 1)
+        if not -half <= val < half:
+            raise ValueError(f"{name} {vname} {val}: outside its signed {width}-bit field")
+        v |= (val & (2 * half - 1)) << at
+    buf = bytearray(v.to_bytes(nbytes, "little"))
+    buf[0] = crc8_profile2(buf, ids[c & 0xF])
+    return bytes(buf)
+
+
+def _unpack(name: str, nbytes: int, ids: tuple[int, ...], fields, data: bytes) -> list[int]:
+    """[counter, values...] of a frame ``_pack`` made. :raises FrameError: length, CRC"""
+    if len(data) != nbytes:
+        raise FrameError("dlc", f"{name} has {len(data)} bytes, {nbytes} expected")
+    c = data[1]
+    if data[0] != crc8_profile2(data, ids[c & 0xF]):
+        raise FrameError("crc", f"{name} counter {c}: CRC mismatch")
+    v = int.from_bytes(data, "little")
+    out = [c]
+    for at, width in fields:
+        f = (v >> at) & ((1 << width) - 1)
+        out.append(f - (1 << width) if f >> (width - 1) else f)
+    return out
 
 
 def encode_lat_sample(counter: int, z: int, p: int, sl: int, sr: int) -> bytes:
     """LAT_SAMPLE: the lateral sensors of sample ``counter`` (its low 8 bits are sent).
 
     :raises ValueError: a value outside its field (never wrapped into another value)"""
-    c = counter & 0xFF
-    v = c << 8
-    for (at, width), name, val in zip(_LAT_FIELDS, LAT_VALUES, (z, p, sl, sr), strict=True):
-        half = 1 << (width - 1)
-        if not -half <= val < half:
-            raise ValueError(f"LAT_SAMPLE {name} {val}: outside its signed {width}-bit field")
-        v |= (val & (2 * half - 1)) << at
-    buf = bytearray(v.to_bytes(8, "little"))
-    buf[0] = crc8_profile2(buf, LAT_IDS[c & 0xF])
-    return bytes(buf)
+    return _pack("LAT_SAMPLE", 8, LAT_IDS, _LAT_FIELDS, LAT_VALUES, counter, (z, p, sl, sr))
 
 
 def decode_lat_sample(data: bytes) -> LatFrame:
     """:raises FrameError: a length other than the DBC's, or a CRC that fails."""
-    if len(data) != 8:
-        raise FrameError("dlc", f"LAT_SAMPLE has {len(data)} bytes, 8 expected")
-    c = data[1]
-    if data[0] != crc8_profile2(data, LAT_IDS[c & 0xF]):
-        raise FrameError("crc", f"LAT_SAMPLE counter {c}: CRC mismatch")
-    v = int.from_bytes(data, "little")
-    vals = []
-    for at, width in _LAT_FIELDS:
-        f = (v >> at) & ((1 << width) - 1)
-        vals.append(f - (1 << width) if f >> (width - 1) else f)
-    return LatFrame(c, *vals)
+    return LatFrame(*_unpack("LAT_SAMPLE", 8, LAT_IDS, _LAT_FIELDS, data))
+
+
+@dataclass(frozen=True, slots=True)
+class DoorFrame:
+    # the central stream's sample counter: modulo 256 in DOOR_SAMPLE (low nibble: the E2E
+    # counter), 16 bit in DOOR_SAMPLES_FD_AUTH
+    counter: int
+    left: int  # left front door's pressure counts (0.1 kPa)
+    right: int  # right front door's
+
+
+DOOR_VALUES = ("DoorPressureL", "DoorPressureR")  # DoorFrame's left, right
+_DOOR_FIELDS = _fields(ID_DOOR_SAMPLE, DOOR_VALUES)
+DOOR_SAMPLE_BYTES = database().get_message_by_frame_id(ID_DOOR_SAMPLE).length
+
+
+def encode_door_sample(counter: int, left: int, right: int) -> bytes:
+    """DOOR_SAMPLE: both door pressure sensors' samples of sample ``counter`` (its low 8 bits
+    are sent, as LAT_SAMPLE sends them).
+
+    :raises ValueError: a value outside its field (never wrapped into another value)"""
+    return _pack(
+        "DOOR_SAMPLE",
+        DOOR_SAMPLE_BYTES,
+        DOOR_IDS,
+        _DOOR_FIELDS,
+        DOOR_VALUES,
+        counter,
+        (left, right),
+    )
+
+
+def decode_door_sample(data: bytes) -> DoorFrame:
+    """:raises FrameError: a length other than the DBC's, or a CRC that fails (a counter
+    other than the sender's fails it too: the counter picks the CRC's data ID)."""
+    return DoorFrame(*_unpack("DOOR_SAMPLE", DOOR_SAMPLE_BYTES, DOOR_IDS, _DOOR_FIELDS, data))
 
 
 def encode_samples_fd(counter: int, alive: int, xs, ys) -> bytes:
@@ -294,8 +352,39 @@ def decode_lat_samples_fd_auth(data: bytes) -> list[LatFrame]:
     return [LatFrame((counter + i) & 0xFFFF, *v[4 * i : 4 * i + 4]) for i in range(n)]
 
 
+def encode_door_samples_fd_auth(counter: int, alive: int, samples, fv: int, key: bytes) -> bytes:
+    """DOOR_SAMPLES_FD_AUTH: up to 12 door samples (``samples``: (left, right) each, from
+    sample ``counter``), E2E profile 5, then freshness value and MAC, as ACC_SAMPLES_FD_AUTH.
+
+    :raises ValueError: 0 or more than 12 samples, a value outside its signed 16-bit field"""
+    n = len(samples)
+    if not 1 <= n <= DOOR_AUTH_SAMPLES_PER_FRAME:
+        raise ValueError("1..12 samples per authenticated door frame")
+    vals: list[int] = []
+    for row in samples:
+        for name, v in zip(DOOR_VALUES, row, strict=True):
+            if not -32768 <= v <= 32767:
+                raise ValueError(
+                    f"DOOR_SAMPLES_FD_AUTH {name} {v}: outside its signed 16-bit field"
+                )
+            vals.append(int(v))
+    vals += [0] * (2 * (DOOR_AUTH_SAMPLES_PER_FRAME - n))
+    buf = bytearray(_FD_HEAD.pack(0, alive & 0xFF, counter & 0xFFFF, n) + _AUTH_BODY.pack(*vals))
+    return _seal(buf, fv, DOOR_AUTH_DATA_ID, ID_DOOR_SAMPLES_FD_AUTH, key)
+
+
+def decode_door_samples_fd_auth(data: bytes) -> list[DoorFrame]:
+    """The door samples of an authenticated frame, with 16-bit sample counters (its CRC
+    checked; the MAC is the node's to check). :raises FrameError:"""
+    _, counter, n = _open(
+        data, "DOOR_SAMPLES_FD_AUTH", DOOR_AUTH_DATA_ID, DOOR_AUTH_SAMPLES_PER_FRAME
+    )
+    v = _AUTH_BODY.unpack_from(data, _FD_HEAD.size)
+    return [DoorFrame((counter + i) & 0xFFFF, v[2 * i], v[2 * i + 1]) for i in range(n)]
+
+
 # CRC, alive | state << 4, FaultBits, WarningLamp | UpfrontFault << 1 | the lateral channels'
-# faults << 2 (LatYFault .. GyroFault), LastSample, FramesLost
+# faults << 2 (LatYFault .. GyroFault) | DoorFault << 7, LastSample, FramesLost
 _STATUS = struct.Struct("<BBBBHH")
 STATUS_IDS = data_id_list(_data_id_base(ID_STATUS))
 
@@ -312,13 +401,17 @@ def encode_status(
 ) -> bytes:
     """ACU_STATUS by struct: it goes out every 20 samples from the node's receive thread.
     ``lateral_faults``: bit i for the lateral module's channel i (y, z, sat_left, sat_right,
-    gyro: ``firmware_model.lateral.engine.CHANNELS``)."""
+    gyro, door_left, door_right: ``firmware_model.lateral.engine.CHANNELS``); both doors share
+    the frame's one DoorFault bit."""
     buf = bytearray(
         _STATUS.pack(
             0,
             (alive & 0xF) | (state & 0xF) << 4,
             fault_bits & 0xFF,
-            (lamp & 1) | (upfront_fault & 1) << 1 | (lateral_faults & 0x1F) << 2,
+            (lamp & 1)
+            | (upfront_fault & 1) << 1
+            | (lateral_faults & 0x1F) << 2
+            | int(bool(lateral_faults & 0x60)) << 7,
             last_sample & 0xFFFF,
             min(frames_lost, 0xFFFF),
         )
@@ -421,6 +514,7 @@ def _check_layouts() -> None:
     if _AUTH_FV_AT != 54 or bytes(auth.encode(sig, scaling=True)) != mine:
         raise LayoutError("ACC_SAMPLES_FD_AUTH: the layout in codec.py differs from acu.dbc")
     _check_lat_auth_layout(db)
+    _check_door_layouts(db)
     st = db.get_message_by_frame_id(ID_STATUS).encode(
         {
             "CRC": 0,
@@ -434,11 +528,12 @@ def _check_layouts() -> None:
             "SideLeftFault": 0,
             "SideRightFault": 1,
             "GyroFault": 1,
+            "DoorFault": 1,
             "LastSample": 4321,
             "FramesLost": 17,
         }
     )
-    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17, 1, 0b11010))
+    mine = bytearray(encode_status(5, 2, 0x41, 1, 4321, 17, 1, 0b1011010))
     mine[0] = 0
     if bytes(st) != bytes(mine):
         raise LayoutError("ACU_STATUS: the struct layout in codec.py differs from acu.dbc")
@@ -470,6 +565,51 @@ def _check_lat_auth_layout(db) -> None:
         raise LayoutError("LAT_SAMPLES_FD_AUTH shares its E2E data ID with a central FD frame")
     if FD_AUTH_SAMPLES_PER_FRAME % LAT_AUTH_SAMPLES_PER_FRAME:
         raise LayoutError("an authenticated central frame must end where a lateral one does")
+
+
+def _check_door_layouts(db) -> None:
+    door = db.get_message_by_frame_id(ID_DOOR_SAMPLE)
+    vals = {"DoorPressureL": -2048, "DoorPressureR": 1234}
+    ref = door.encode(
+        {"CRC": 0, "SampleCounter": 0xB7}
+        | {n: v * door.get_signal_by_name(n).scale for n, v in vals.items()},
+        scaling=True,
+    )
+    mine = bytearray(encode_door_sample(0x3B7, *vals.values()))
+    mine[0] = 0
+    if bytes(ref) != bytes(mine):
+        raise LayoutError("DOOR_SAMPLE: the packing in codec.py differs from acu.dbc")
+    if set(DOOR_IDS) & (set(SAMPLE_IDS) | set(UFS_IDS) | set(LAT_IDS)):
+        raise LayoutError("DOOR_SAMPLE shares E2E data IDs with another sample frame")
+    auth = db.get_message_by_frame_id(ID_DOOR_SAMPLES_FD_AUTH)
+    sig = {"CRC": 0x1234, "AliveCounter": 7, "SampleCounter": 0xCAFE, "NSamples": 12}
+    vals_auth = []
+    for i in range(DOOR_AUTH_SAMPLES_PER_FRAME):
+        row = (i * 37 - 200, 100 - i * 301)
+        for name, v in zip(DOOR_VALUES, row, strict=True):
+            sig[f"{name}{i}"] = v * auth.get_signal_by_name(f"{name}{i}").scale
+        vals_auth += row
+    sig["FreshnessValue"], sig["Mac"] = 0x0123456789AB, 0xDEADBEEF
+    mine = (
+        _FD_HEAD.pack(0x1234, 7, 0xCAFE, 12)
+        + _AUTH_BODY.pack(*vals_auth)
+        + (0x0123456789AB).to_bytes(6, "little")
+        + (0xDEADBEEF).to_bytes(4, "little")
+    )
+    if bytes(auth.encode(sig, scaling=True)) != mine:
+        raise LayoutError("DOOR_SAMPLES_FD_AUTH: the layout in codec.py differs from acu.dbc")
+    if DOOR_AUTH_DATA_ID in (FD_DATA_ID, FD_AUTH_DATA_ID, LAT_AUTH_DATA_ID):
+        raise LayoutError("DOOR_SAMPLES_FD_AUTH shares its E2E data ID with another FD frame")
+    if FD_AUTH_SAMPLES_PER_FRAME % DOOR_AUTH_SAMPLES_PER_FRAME:
+        raise LayoutError("an authenticated central frame must end where a door frame does")
+    # the fields must hold every code of the door sensor, at its LSB
+    for msg, sname in ((door, "DoorPressureL"), (door, "DoorPressureR"), (auth, "DoorPressureL0")):
+        s = msg.get_signal_by_name(sname)
+        if s.length < DOOR_SENSOR.bits or s.scale != DOOR_SENSOR.lsb_g:
+            raise LayoutError(
+                f"{msg.name}.{sname}: {s.length} bit at {s.scale}, the sensor has "
+                f"{DOOR_SENSOR.bits} bit at {DOOR_SENSOR.lsb_g}"
+            )
 
 
 def _check_lat_layout(db) -> None:
@@ -521,17 +661,22 @@ def bus_load_percent(
     bitrate: int = 500_000,
     ufs_frames_per_s: float = 0.0,
     lat_frames_per_s: float = 0.0,
+    door_frames_per_s: float = 0.0,
 ) -> tuple[float, float]:
     """Bus load of a periodic frame, plus ``ufs_frames_per_s`` UFS_SAMPLE frames (the upfront
-    satellite's) and ``lat_frames_per_s`` LAT_SAMPLE frames (the lateral sensors'), each at its
-    own length: (best case, worst-case stuffing) in percent."""
-    lo, hi = frame_bits(dlc)
-    ulo, uhi = frame_bits(_UFS.size)
-    llo, lhi = frame_bits(8)
-    return (
-        100.0 * (frames_per_s * lo + ufs_frames_per_s * ulo + lat_frames_per_s * llo) / bitrate,
-        100.0 * (frames_per_s * hi + ufs_frames_per_s * uhi + lat_frames_per_s * lhi) / bitrate,
-    )
+    satellite's), ``lat_frames_per_s`` LAT_SAMPLE frames (the lateral sensors') and
+    ``door_frames_per_s`` DOOR_SAMPLE frames (the door pressure sensors'), each at its own
+    length: (best case, worst-case stuffing) in percent."""
+    out = []
+    for k in (0, 1):
+        bits = (
+            frames_per_s * frame_bits(dlc)[k]
+            + ufs_frames_per_s * frame_bits(_UFS.size)[k]
+            + lat_frames_per_s * frame_bits(8)[k]
+            + door_frames_per_s * frame_bits(DOOR_SAMPLE_BYTES)[k]
+        )
+        out.append(100.0 * bits / bitrate)
+    return out[0], out[1]
 
 
 def fd_frame_bits(nbytes: int = 64) -> tuple[tuple[int, int], tuple[int, int]]:

@@ -1,5 +1,5 @@
 """Fault injection on a prepared frame schedule: ``drop=N,dup=N,crc=N,counter_freeze=MS,
-stuck=MS,delay=N:MS,ufs_drop=N,lat_drop=N,at=MS,every=MS``.
+stuck=MS,delay=N:MS,ufs_drop=N,lat_drop=N,door_drop=N,at=MS,every=MS``.
 
 Each fault starts at the crash's time zero plus ``at`` (default 0 ms) and is applied once (or
 every ``every`` ms when given):
@@ -13,8 +13,10 @@ every ``every`` ms when given):
 * ``ufs_drop=N``: N consecutive upfront satellite frames (UFS_SAMPLE) are not sent;
 * ``lat_drop=N``: N consecutive lateral sensor frames (LAT_SAMPLE: central Z, gyro, B-pillar
   satellites) are not sent; with ``--secoc-key``, the LAT_SAMPLES_FD_AUTH frames holding those
-  N samples (6 a frame). The other faults hit the central sample frames only: the
-  satellites are their own nodes.
+  N samples (6 a frame);
+* ``door_drop=N``: N consecutive door pressure frames (DOOR_SAMPLE) are not sent; with
+  ``--secoc-key``, the DOOR_SAMPLES_FD_AUTH frames holding those N samples (12 a frame).
+The other faults hit the central sample frames only: the satellites are their own nodes.
 
 Values are finite and non-negative (NaN and inf are errors), a delay is at most 1 s, and every
 fault must fit inside the stream (``check_fits``). With ``--fd`` the faults act on the CAN FD
@@ -37,6 +39,7 @@ KEYS = (
     "delay",
     "ufs_drop",
     "lat_drop",
+    "door_drop",
     "at",
     "every",
 )
@@ -55,6 +58,7 @@ class InjectSpec:
     every_ms: float = 0.0
     ufs_drop: int = 0
     lat_drop: int = 0
+    door_drop: int = 0
     text: str = field(default="", compare=False)
 
 
@@ -96,7 +100,7 @@ def parse_inject(text: str | None) -> InjectSpec:
                 raise InjectSpecError(f"--inject: {part!r}: expected delay=N:MS")
             spec.delay_n = int(_number(part, n, True, COUNT_MAX))
             spec.delay_ms = _number(part, ms, False, DELAY_MAX_MS)
-        elif key in ("drop", "dup", "crc", "ufs_drop", "lat_drop"):
+        elif key in ("drop", "dup", "crc", "ufs_drop", "lat_drop", "door_drop"):
             setattr(spec, key, int(_number(part, value, True, COUNT_MAX)))
         else:
             v = _number(part, value, False, WINDOW_MAX_MS)
@@ -136,6 +140,7 @@ def check_fits(spec: InjectSpec, n_samples: int, t0_index: int, fs_hz: float) ->
         ("delay", spec.delay_n),
         ("ufs_drop", spec.ufs_drop),
         ("lat_drop", spec.lat_drop),
+        ("door_drop", spec.door_drop),
     ):
         if count and start + count >= n_samples:
             raise InjectSpecError(

@@ -1,13 +1,15 @@
-"""The lateral module on the CAN node: its variant coding, its LAT_SAMPLE frames aligned to the
-central stream by sample counter, and the lateral engine stepped beside the frontal one.
+"""The lateral module on the CAN node: its variant coding, its LAT_SAMPLE and DOOR_SAMPLE frames
+aligned to the central stream by sample counter, and the lateral engine stepped beside the
+frontal one.
 
 The node (``can_replay.node``) owns the sample stream; this module owns what the lateral paths
 need from it, with the upfront satellite's rules (``node`` docstring) carried over:
 
 * **Variant coding**: VEHICLE_STATE's ``LateralYFitted``, ``CentralZFitted``,
-  ``SideLeftFitted``, ``SideRightFitted``, ``GyroFitted``. The lateral module runs when a side
-  satellite or the gyro is coded (``lateral_active``), as ``acu run`` runs it when the pulse has
-  one (``firmware_model.runner.lateral_streams``); an uncoded channel is fed as that function
+  ``SideLeftFitted``, ``SideRightFitted``, ``GyroFitted``, ``DoorLeftFitted``,
+  ``DoorRightFitted``. The lateral module runs when a side satellite, the gyro or a door
+  sensor is coded (``lateral_active``), as ``acu run`` runs it when the pulse has one
+  (``firmware_model.runner.lateral_streams``); an uncoded channel is fed as that function
   feeds an absent one (0 counts, present), so the two agree sample for sample.
 * **Frames**: one LAT_SAMPLE per sample carries Z, gyro and both satellites with the central
   stream's sample counter modulo 256. A checked frame (length, CRC) is kept by sample counter,
@@ -17,13 +19,19 @@ need from it, with the upfront satellite's rules (``node`` docstring) carried ov
   stream's first counter is known. Its E2E counter is the sample counter's low nibble: a frame
   cannot carry an alive counter inconsistent with its sample, so a stale, replayed or forged
   counter shows as a late, out-of-window or conflicting sample.
+* **Door frames**: one DOOR_SAMPLE per sample carries both door pressure sensors, by the same
+  rules with counts of their own (``door_*``): a missing door sample is missing on the coded
+  doors only, a missing LAT_SAMPLE on the other coded channels only. Without a door coded,
+  door frames are counted (``door_unexpected``) and ignored.
 * **SecOC** (the node has a key): the lateral samples come only from LAT_SAMPLES_FD_AUTH
   (``codec``, ``secoc``: 6 samples, 16-bit sample counter, E2E profile 5, freshness value,
   truncated CMAC), each sample placed by its 16-bit counter in the same window once the node
   has checked the frame's CRC, MAC (``mac_errors``) and freshness (``freshness_errors``, its own
   ordering). A plain LAT_SAMPLE is counted (``lat_unauthenticated``) and dropped, as is an
-  authenticated lateral frame that reaches a node without a key. A dropped frame's samples are
-  missing samples, by the rules below.
+  authenticated lateral frame that reaches a node without a key. The door samples likewise come
+  only from DOOR_SAMPLES_FD_AUTH (12 samples, its own freshness ordering; a plain DOOR_SAMPLE
+  counted ``door_unauthenticated`` and dropped). A dropped frame's samples are missing
+  samples, by the rules below.
 * **Feeding**: with the central sample of counter c goes the lateral sample of c; none there
   (lost, corrupt, late, out of window, unauthenticated, a bad MAC, stale), or two payloads for c
   (``lat_conflicts``): every coded lateral channel's sample is missing (the front ends' timeout
@@ -32,9 +40,9 @@ need from it, with the upfront satellite's rules (``node`` docstring) carried ov
   missing.
 
 Without a key the lateral frames are E2E-protected only, as the central ones are. With one,
-every input of the lateral paths is authenticated: the central Y (ACC_SAMPLES_FD_AUTH) and Z,
-gyro and satellites (LAT_SAMPLES_FD_AUTH); a forger can at most withhold samples, which faults
-the channel and fires nothing.
+every input of the lateral paths is authenticated: the central Y (ACC_SAMPLES_FD_AUTH), Z,
+gyro and satellites (LAT_SAMPLES_FD_AUTH) and the doors (DOOR_SAMPLES_FD_AUTH); a forger can
+at most withhold samples, which faults the channel and fires nothing.
 """
 
 from __future__ import annotations
@@ -44,7 +52,7 @@ import logging
 from firmware_model.lateral import LATERAL_OUTPUTS, LateralEngine, LateralIntCal
 from firmware_model.lateral.engine import CHANNELS
 
-from .codec import LatFrame
+from .codec import DoorFrame, LatFrame
 
 log = logging.getLogger(__name__)
 
@@ -62,28 +70,42 @@ CODING_SIGNALS = {
     "sat_left": "SideLeftFitted",
     "sat_right": "SideRightFitted",
     "gyro": "GyroFitted",
+    "door_left": "DoorLeftFitted",
+    "door_right": "DoorRightFitted",
 }
-# ACU_STATUS's fault bit of each lateral channel (CHANNELS order; bit i of ``fault_mask``)
-FAULT_SIGNALS = ("LatYFault", "LatZFault", "SideLeftFault", "SideRightFault", "GyroFault")
+# ACU_STATUS's fault bit of each lateral channel; both doors share one (the frame had one bit
+# left), which says a door sensor faulted: which one, the EDR and the DTC say
+FAULT_SIGNALS = {
+    "y": "LatYFault",
+    "z": "LatZFault",
+    "sat_left": "SideLeftFault",
+    "sat_right": "SideRightFault",
+    "gyro": "GyroFault",
+    "door_left": "DoorFault",
+    "door_right": "DoorFault",
+}
 FRAME_CHANNELS = ("z", "gyro", "sat_left", "sat_right")  # LatFrame's z, p, sl, sr
+DOOR_FRAME_CHANNELS = ("door_left", "door_right")  # DoorFrame's left, right
 ROLL_DIRECTIONS = {None: 0, "right": 1, "left": 2}  # ACU_DEPLOY_LAT.RollDirection
-COUNTS = (
-    "lat_frames",
-    "lat_crc_errors",
-    "lat_range_errors",
-    "lat_late",
-    "lat_outliers",
-    "lat_repeated",
-    "lat_conflicts",
-    "lat_missing",
-    "lat_unexpected",
-    "lat_unauthenticated",
+_FRAME_COUNTS = (
+    "frames",
+    "crc_errors",
+    "range_errors",
+    "late",
+    "outliers",
+    "repeated",
+    "conflicts",
+    "missing",
+    "unexpected",
+    "unauthenticated",
 )
+COUNTS = tuple(f"{pre}_{n}" for pre in ("lat", "door") for n in _FRAME_COUNTS)
 
 
 def lateral_active(fitted: dict[str, bool]) -> bool:
-    """The lateral module has something to decide on: a side satellite or the gyro."""
-    return bool(fitted.get("sat_left") or fitted.get("sat_right") or fitted.get("gyro"))
+    """The lateral module has something to decide on: a side satellite, the gyro or a door
+    pressure sensor."""
+    return any(bool(fitted.get(c)) for c in ("sat_left", "sat_right", "gyro", *DOOR_FRAME_CHANNELS))
 
 
 def coding_from_vehicle(decoded: dict) -> dict[str, bool]:
@@ -97,6 +119,108 @@ def coding_signals(fitted: dict[str, bool] | None) -> dict[str, int]:
     return {sig: int(bool(fitted.get(c, False))) for c, sig in CODING_SIGNALS.items()}
 
 
+def fault_signals(mask: int) -> dict[str, int]:
+    """ACU_STATUS's lateral fault signals for ``LateralLink.fault_mask()``'s bits."""
+    out = dict.fromkeys(FAULT_SIGNALS.values(), 0)
+    for i, c in enumerate(CHANNELS):
+        out[FAULT_SIGNALS[c]] |= (mask >> i) & 1
+    return out
+
+
+class _Aligner:
+    """One satellite frame's samples kept by sample counter until their central sample is fed:
+    from the next central sample to feed up to LAT_AHEAD ahead, or before sync by the 8-bit
+    counter (LAT_SAMPLE's rules, for LAT_SAMPLE and DOOR_SAMPLE alike). Counts go to
+    ``counts`` under ``prefix``_late, _outliers, _repeated, _conflicts, _missing."""
+
+    def __init__(self, counts: dict, prefix: str, width: int) -> None:
+        self.counts = counts
+        self.width = width
+        self._late, self._outliers = f"{prefix}_late", f"{prefix}_outliers"
+        self._repeated, self._conflicts = f"{prefix}_repeated", f"{prefix}_conflicts"
+        self._missing = f"{prefix}_missing"
+        # counter & 63 -> (counter, values, ok per value) of a sample not yet fed
+        self._ring: list[tuple | None] = [None] * RING
+        # before the central stream's first counter is known: counter & 0xFF -> the same
+        self._presync: dict[int, tuple] = {}
+        self._presync_n = 0  # frames kept before sync, counted (their age in arrivals)
+
+    def on_sample(self, counter: int, vals: tuple, oks: tuple, ref: int | None, wide: bool) -> None:
+        if ref is None:
+            # before sync a frame is known by its 8-bit counter only (a 16-bit one is placed
+            # the same way: the central stream's first counter is not known yet): one that
+            # arrived PRESYNC_AGE or more frames ago is another sample of the same counter
+            # (the stream has wrapped), stale, and is replaced, never mistaken for this one
+            c8 = counter & 0xFF
+            n = self._presync_n
+            self._presync_n = n + 1
+            seen = self._presync.get(c8)
+            if seen is None or n - seen[3] >= PRESYNC_AGE:
+                self._presync[c8] = (c8, vals, oks, n)
+            elif seen[1] != vals:  # two payloads for one sample: neither is used
+                self.counts[self._conflicts] += 1
+                self._presync[c8] = (c8, seen[1], (False,) * self.width, seen[3])
+            else:
+                self.counts[self._repeated] += 1
+            return
+        span = 0x10000 if wide else 0x100
+        d = (counter - ref) & (span - 1)
+        if d >= span // 2:
+            d -= span
+        if d < 0:  # its central sample was fed already (a late or replayed frame)
+            self.counts[self._late] += 1
+            return
+        if d >= LAT_AHEAD:
+            self.counts[self._outliers] += 1
+            return
+        self._store((ref + d) & 0xFFFF, vals, oks)
+
+    def _store(self, c: int, vals: tuple, oks: tuple) -> None:
+        i = c & (RING - 1)
+        slot = self._ring[i]
+        if slot is not None and slot[0] == c:
+            if slot[1] == vals:
+                self.counts[self._repeated] += 1
+            else:  # two payloads for one sample: neither is used
+                self.counts[self._conflicts] += 1
+                self._ring[i] = (c, slot[1], (False,) * self.width)
+            return
+        self._ring[i] = (c, vals, oks)
+
+    def resolve_presync(self, head: int) -> None:
+        newest = self._presync_n
+        for c8, vals, oks, n in self._presync.values():
+            if newest - n > PRESYNC_AGE:  # older than the last wrap of the counter: stale
+                self.counts[self._late] += 1
+                continue
+            d = (c8 - head) & 0xFF
+            if d >= 128:
+                d -= 256
+            if 0 <= d < LAT_AHEAD:
+                self._store((head + d) & 0xFFFF, vals, oks)
+            else:
+                self.counts[self._late if d < 0 else self._outliers] += 1
+        self._presync = {}
+        self._presync_n = 0
+
+    def has(self, counter: int) -> bool:
+        slot = self._ring[counter & (RING - 1)]
+        return slot is not None and slot[0] == counter
+
+    def take(self, counter: int) -> tuple[tuple, tuple]:
+        """(values, ok per value) of sample ``counter``; none there, or two payloads for it:
+        every value missing (counted)."""
+        i = counter & (RING - 1)
+        slot = self._ring[i]
+        if slot is None or slot[0] != counter:
+            self.counts[self._missing] += 1
+            return (0,) * self.width, (False,) * self.width
+        self._ring[i] = None
+        if not any(slot[2]):  # two payloads for the sample: as good as none
+            self.counts[self._missing] += 1
+        return slot[1], slot[2]
+
+
 class LateralLink:
     """The lateral engine and its frames on the node. Not thread-safe: the node's module thread
     owns it, as it owns the rest of the module's state. ``counts`` is the node's counter dict."""
@@ -107,6 +231,7 @@ class LateralLink:
         self.trace = trace
         self.fitted: dict[str, bool] = dict.fromkeys(CHANNELS, False)
         self.engine: LateralEngine | None = None
+        self._doors = False
         self.reset_stream()
 
     @property
@@ -126,6 +251,7 @@ class LateralLink:
 
     def _build(self, k: int) -> None:
         self.engine = None
+        self._doors = False  # read per sample: kept, not recomputed
         if lateral_active(self.fitted):
             if self.lic is None:
                 raise ValueError(
@@ -134,21 +260,38 @@ class LateralLink:
                 )
             self.engine = LateralEngine(self.lic, self.fitted, trace=self.trace)
             self.engine.k = k
+            self._doors = any(self.fitted[c] for c in DOOR_FRAME_CHANNELS)
 
     def power_up(self) -> None:
         """The module restarts: the engine starts again (the coding stays until a new one)."""
         self.reset_stream()
         self._build(0)
 
+    @property
+    def doors(self) -> bool:
+        """A door pressure sensor is coded (and the module runs): DOOR_SAMPLE frames expected."""
+        return self._doors
+
     def reset_stream(self) -> None:
-        # counter & 63 -> (counter, (z, p, sl, sr), (ok per value)) of a sample not yet fed
-        self._ring: list[tuple | None] = [None] * RING
-        # before the central stream's first counter is known: counter & 0xFF -> the same
-        self._presync: dict[int, tuple] = {}
-        self._presync_n = 0  # frames kept before sync, counted (their age in arrivals)
+        self._lat = _Aligner(self.counts, "lat", len(FRAME_CHANNELS))
+        self._door = _Aligner(self.counts, "door", len(DOOR_FRAME_CHANNELS))
 
     # ---- frames ------------------------------------------------------------------------------
-    def _checked(self, f: LatFrame) -> tuple[tuple[int, ...], tuple[bool, ...]]:
+    def _checked(
+        self, vals: tuple[int, ...], chans: tuple[str, ...], lims: tuple, count: str
+    ) -> tuple[bool, ...]:
+        oks = tuple(lo <= v <= hi for v, (lo, hi) in zip(vals, lims, strict=True))
+        if not all(ok for ok, c in zip(oks, chans, strict=True) if self.fitted[c]):
+            self.counts[count] += 1
+        return oks
+
+    def on_frame(self, f: LatFrame, ref: int | None, wide: bool = False) -> None:
+        """A lateral sample whose frame checked (LAT_SAMPLE: CRC; LAT_SAMPLES_FD_AUTH: CRC,
+        MAC and freshness, ``wide``: its counter has 16 bits); ``ref`` is the next central
+        sample to feed (None before the stream is synchronised)."""
+        if not self.active:
+            self.counts["lat_unexpected"] += 1
+            return
         lic = self.lic
         assert lic is not None  # only an active link takes frames
         vals = (f.z, f.p, f.sl, f.sr)
@@ -158,99 +301,46 @@ class LateralLink:
             (lic.s_counts_min, lic.s_counts_max),
             (lic.s_counts_min, lic.s_counts_max),
         )
-        oks = tuple(lo <= v <= hi for v, (lo, hi) in zip(vals, lims, strict=True))
-        if not all(ok for ok, c in zip(oks, FRAME_CHANNELS, strict=True) if self.fitted[c]):
-            self.counts["lat_range_errors"] += 1
-        return vals, oks
+        oks = self._checked(vals, FRAME_CHANNELS, lims, "lat_range_errors")
+        self._lat.on_sample(f.counter, vals, oks, ref, wide)
 
-    def on_frame(self, f: LatFrame, ref: int | None, wide: bool = False) -> None:
-        """A lateral sample whose frame checked (LAT_SAMPLE: CRC; LAT_SAMPLES_FD_AUTH: CRC,
-        MAC and freshness, ``wide``: its counter has 16 bits); ``ref`` is the next central
-        sample to feed (None before the stream is synchronised)."""
-        if not self.active:
-            self.counts["lat_unexpected"] += 1
+    def on_door_frame(self, f: DoorFrame, ref: int | None, wide: bool = False) -> None:
+        """A door sample whose frame checked (DOOR_SAMPLE: CRC; DOOR_SAMPLES_FD_AUTH: CRC, MAC
+        and freshness, ``wide``: a 16-bit counter); ``ref`` as for ``on_frame``."""
+        if not self.doors:
+            self.counts["door_unexpected"] += 1
             return
-        vals, oks = self._checked(f)
-        if ref is None:
-            # before sync a frame is known by its 8-bit counter only (a 16-bit one is placed
-            # the same way: the central stream's first counter is not known yet): one that
-            # arrived PRESYNC_AGE or more frames ago is another sample of the same counter
-            # (the stream has wrapped), stale, and is replaced, never mistaken for this one
-            c8 = f.counter & 0xFF
-            n = self._presync_n
-            self._presync_n = n + 1
-            seen = self._presync.get(c8)
-            if seen is None or n - seen[3] >= PRESYNC_AGE:
-                self._presync[c8] = (c8, vals, oks, n)
-            elif seen[1] != vals:  # two payloads for one sample: neither is used
-                self.counts["lat_conflicts"] += 1
-                self._presync[c8] = (c8, seen[1], (False,) * 4, seen[3])
-            else:
-                self.counts["lat_repeated"] += 1
-            return
-        span = 0x10000 if wide else 0x100
-        d = (f.counter - ref) & (span - 1)
-        if d >= span // 2:
-            d -= span
-        if d < 0:  # its central sample was fed already (a late or replayed frame)
-            self.counts["lat_late"] += 1
-            return
-        if d >= LAT_AHEAD:
-            self.counts["lat_outliers"] += 1
-            return
-        self._store((ref + d) & 0xFFFF, vals, oks)
-
-    def _store(self, c: int, vals: tuple, oks: tuple) -> None:
-        i = c & (RING - 1)
-        slot = self._ring[i]
-        if slot is not None and slot[0] == c:
-            if slot[1] == vals:
-                self.counts["lat_repeated"] += 1
-            else:  # two payloads for one sample: neither is used
-                self.counts["lat_conflicts"] += 1
-                self._ring[i] = (c, slot[1], (False,) * 4)
-            return
-        self._ring[i] = (c, vals, oks)
+        lic = self.lic
+        assert lic is not None
+        vals = (f.left, f.right)
+        lim = (lic.d_counts_min, lic.d_counts_max)
+        oks = self._checked(vals, DOOR_FRAME_CHANNELS, (lim, lim), "door_range_errors")
+        self._door.on_sample(f.counter, vals, oks, ref, wide)
 
     def resolve_presync(self, head: int) -> None:
         """The central stream's first counter is known: place the frames that came before."""
-        newest = self._presync_n
-        for c8, vals, oks, n in self._presync.values():
-            if newest - n > PRESYNC_AGE:  # older than the last wrap of the counter: stale
-                self.counts["lat_late"] += 1
-                continue
-            d = (c8 - head) & 0xFF
-            if d >= 128:
-                d -= 256
-            if 0 <= d < LAT_AHEAD:
-                self._store((head + d) & 0xFFFF, vals, oks)
-            else:
-                self.counts["lat_late" if d < 0 else "lat_outliers"] += 1
-        self._presync = {}
-        self._presync_n = 0
+        self._lat.resolve_presync(head)
+        self._door.resolve_presync(head)
 
     def has(self, counter: int) -> bool:
-        """The lateral sample of central sample ``counter`` has arrived."""
-        slot = self._ring[counter & (RING - 1)]
-        return slot is not None and slot[0] == counter
+        """The lateral sample of central sample ``counter`` has arrived (its door sample too,
+        when a door is coded)."""
+        return self._lat.has(counter) and (not self.doors or self._door.has(counter))
 
-    def take(self, counter: int) -> tuple[int, bool, int, bool, int, bool, int, bool]:
-        """The lateral sample for central sample ``counter``: (z, ok, p, ok, sl, ok, sr, ok);
-        an uncoded channel as ``acu run`` feeds an absent one (0, present)."""
-        i = counter & (RING - 1)
-        slot = self._ring[i]
-        if slot is None or slot[0] != counter:
-            self.counts["lat_missing"] += 1
-            vals, oks = (0, 0, 0, 0), (False,) * 4
-        else:
-            self._ring[i] = None
-            vals, oks = slot[1], slot[2]
-            if not any(oks):  # two payloads for the sample: as good as none
-                self.counts["lat_missing"] += 1
+    def take(self, counter: int) -> tuple:
+        """The lateral sample for central sample ``counter``: (z, ok, p, ok, sl, ok, sr, ok,
+        dl, ok, dr, ok); an uncoded channel as ``acu run`` feeds an absent one (0, present)."""
+        vals, oks = self._lat.take(counter)
+        chans = FRAME_CHANNELS
+        if self.doors:
+            dv, dok = self._door.take(counter)
+            vals, oks, chans = vals + dv, oks + dok, chans + DOOR_FRAME_CHANNELS
         out: list = []
-        for c, v, ok in zip(FRAME_CHANNELS, vals, oks, strict=True):
+        for c, v, ok in zip(chans, vals, oks, strict=True):
             out += [v, ok] if self.fitted[c] else [0, True]
-        return tuple(out)  # type: ignore[return-value]
+        if not self.doors:
+            out += [0, True, 0, True]
+        return tuple(out)
 
     # ---- the engine --------------------------------------------------------------------------
     def step(self, y: int, y_ok: bool, lat: tuple, k: int) -> list[str]:
@@ -263,8 +353,8 @@ class LateralLink:
             raise RuntimeError(f"lateral engine at sample {eng.k}, the frontal one at {k}")
         if not self.fitted["y"]:
             y, y_ok = 0, True
-        z, z_ok, p, p_ok, sl, sl_ok, sr, sr_ok = lat
-        eng.step(y, y_ok, z, z_ok, sl, sl_ok, sr, sr_ok, p, p_ok)
+        z, z_ok, p, p_ok, sl, sl_ok, sr, sr_ok, dl, dl_ok, dr, dr_ok = lat
+        eng.step(y, y_ok, z, z_ok, sl, sl_ok, sr, sr_ok, p, p_ok, dl, dl_ok, dr, dr_ok)
         return [o for o in LATERAL_OUTPUTS if eng.outputs[o] == k]
 
     def fault_mask(self) -> int:
@@ -289,6 +379,7 @@ class LateralLink:
         sig.update(
             RollDirection=ROLL_DIRECTIONS[eng.roll_direction],
             SidePath=int("side" in by),
+            DoorPath=int("door" in by),
             RolloverPath=int("rollover" in by),
             DecisionSample=k & 0xFFFF,
             FiredNow=sum(1 << i for i, o in enumerate(LATERAL_OUTPUTS) if o in fired),
@@ -300,10 +391,12 @@ class LateralLink:
 __all__ = [
     "CODING_SIGNALS",
     "COUNTS",
+    "DOOR_FRAME_CHANNELS",
     "FAULT_SIGNALS",
     "LAT_AHEAD",
     "LateralLink",
     "coding_from_vehicle",
     "coding_signals",
+    "fault_signals",
     "lateral_active",
 ]

@@ -76,7 +76,9 @@ upfront coding is). Its LAT_SAMPLE frames are aligned by sample counter as the s
 and checked the same way (``can_replay.lateral_rx``): a missing, corrupt, late, conflicting,
 out-of-window or (with a key) unauthenticated frame, or a value out of its channel's range, is
 fed as missing, and a channel missing two samples in a row latches its timeout fault and never
-fires anything. Its central Y is the central frame's. The lateral deploy frame (ACU_DEPLOY_LAT) goes out the moment it fires,
+fires anything. The door pressure sensors' DOOR_SAMPLE frames (coded by ``DoorLeftFitted``,
+``DoorRightFitted``) follow the same rules with counts of their own (``door_*``). Its central Y
+is the central frame's. The lateral deploy frame (ACU_DEPLOY_LAT) goes out the moment it fires,
 before any recording work, as the frontal one does; the lateral channels' faults are in
 ACU_STATUS (``LatYFault`` .. ``GyroFault``) and light the warning lamp.
 
@@ -87,9 +89,11 @@ forger, use authenticated sample frames (``secoc_key``): with a key the node tak
 dropped. The lateral module's samples likewise come only from ``LAT_SAMPLES_FD_AUTH`` frames
 that verify (a verifier of their own: their own freshness ordering; the same ``mac_errors``
 and ``freshness_errors``); a plain LAT_SAMPLE is counted (``lat_unauthenticated``) and dropped,
-and its samples are missing (two in a row latch the channel's timeout fault). Without a key an
-authenticated frame cannot be checked: counted (``unauthenticated``, ``lat_unauthenticated``)
-and dropped.
+and its samples are missing (two in a row latch the channel's timeout fault). The door samples
+come only from ``DOOR_SAMPLES_FD_AUTH`` frames that verify (a third verifier; a plain
+DOOR_SAMPLE counted ``door_unauthenticated`` and dropped). Without a key an authenticated frame
+cannot be checked: counted (``unauthenticated``, ``lat_unauthenticated``,
+``door_unauthenticated``) and dropped.
 
 **The deploy frame goes out first**: the moment the firmware fires, before any recording work.
 An exception anywhere in the module's handling of a frame is logged, counted
@@ -124,6 +128,8 @@ from .codec import (
     ID_DIAG_FUNCTIONAL,
     ID_DIAG_REQ,
     ID_DIAG_RESP,
+    ID_DOOR_SAMPLE,
+    ID_DOOR_SAMPLES_FD_AUTH,
     ID_LAT_SAMPLE,
     ID_LAT_SAMPLES_FD_AUTH,
     ID_SAMPLE,
@@ -133,6 +139,8 @@ from .codec import (
     ID_TEST_EVENT,
     ID_UFS_SAMPLE,
     ID_VEHICLE,
+    decode_door_sample,
+    decode_door_samples_fd_auth,
     decode_lat_sample,
     decode_lat_samples_fd_auth,
     decode_message,
@@ -177,6 +185,8 @@ RX_CHECKS: dict[int, RxCheck] = {
     ID_UFS_SAMPLE: RxCheck("UFS_SAMPLE", 6, False, "_on_ufs"),
     ID_LAT_SAMPLE: RxCheck("LAT_SAMPLE", 8, False, "_on_lat"),
     ID_LAT_SAMPLES_FD_AUTH: RxCheck("LAT_SAMPLES_FD_AUTH", 64, True, "_on_lat_auth"),
+    ID_DOOR_SAMPLE: RxCheck("DOOR_SAMPLE", 5, False, "_on_door"),
+    ID_DOOR_SAMPLES_FD_AUTH: RxCheck("DOOR_SAMPLES_FD_AUTH", 64, True, "_on_door_auth"),
     ID_VEHICLE: RxCheck("VEHICLE_STATE", 8, False, "_on_vehicle"),
 }
 # our own kinds of frames from another node, and diagnostics (the ISO-TP stacks have their own
@@ -294,6 +304,11 @@ class FirmwareNode(can.Listener):
             None
             if secoc_key is None
             else secoc.Verifier(secoc_key, ID_LAT_SAMPLES_FD_AUTH, clock=time.time)
+        )
+        self.door_verifier = (
+            None
+            if secoc_key is None
+            else secoc.Verifier(secoc_key, ID_DOOR_SAMPLES_FD_AUTH, clock=time.time)
         )
         self.processed = 0  # frames handled (flow control and settling read this)
         self.counts = dict.fromkeys(COUNTS, 0)
@@ -542,6 +557,40 @@ class FirmwareNode(can.Listener):
         ref = self._next_to_feed()
         for f in frames:
             self.lat.on_frame(f, ref, wide=True)
+
+    def _on_door(self, msg: can.Message) -> None:
+        self.processed += 1
+        self.counts["door_frames"] += 1
+        if self.door_verifier is not None:
+            # public data IDs and CRC: with a key a forged door rise would arm the door path,
+            # which asks the B-pillar satellite but not the central safing
+            self.counts["door_unauthenticated"] += 1
+            return
+        try:
+            f = decode_door_sample(bytes(msg.data))
+        except FrameError as e:
+            self.counts["door_crc_errors" if e.kind == "crc" else "dlc_errors"] += 1
+            return
+        self.lat.on_door_frame(f, self._next_to_feed())
+
+    def _on_door_auth(self, msg: can.Message) -> None:
+        """DOOR_SAMPLES_FD_AUTH: checked as LAT_SAMPLES_FD_AUTH is, with its own verifier."""
+        self.processed += 1
+        self.counts["door_frames"] += 1
+        data = bytes(msg.data)
+        try:
+            frames = decode_door_samples_fd_auth(data)
+        except FrameError as e:
+            if e.kind == "crc":
+                self.counts["door_crc_errors"] += 1
+            else:
+                self._count_frame_error(e)
+            return
+        if not self._verified(self.door_verifier, data, "door_unauthenticated"):
+            return
+        ref = self._next_to_feed()
+        for f in frames:
+            self.lat.on_door_frame(f, ref, wide=True)
 
     def _verified(self, verifier, data: bytes, no_key: str) -> bool:
         """An authenticated frame's MAC and freshness, counted when they fail; without a key
@@ -910,7 +959,7 @@ class FirmwareNode(can.Listener):
             self.counts["internal_errors"] += 1
             self.internal_fault = f"lateral: {type(e).__name__}: {e}"
             log.exception("lateral sample %d could not be taken (counted, DTC set)", counter)
-            return (0, False, 0, False, 0, False, 0, False)
+            return (0, False) * 6
 
     def _step(
         self,
@@ -1024,6 +1073,7 @@ class FirmwareNode(can.Listener):
             self.counts["crc_errors"]
             or self.counts["ufs_crc_errors"]
             or self.counts["lat_crc_errors"]
+            or self.counts["door_crc_errors"]
         ):
             bits |= 16
         if self.counts["counter_errors"] or self.counts["ufs_counter_errors"]:
@@ -1052,7 +1102,7 @@ class FirmwareNode(can.Listener):
             bool(eng.fe_x.fault or eng.fe_y.fault or ufs_fault or lat_faults)
             or bool(self.stream_fault or self.internal_fault)
         )
-        lat_bits = {n: (lat_faults >> i) & 1 for i, n in enumerate(lateral_rx.FAULT_SIGNALS)}
+        lat_bits = lateral_rx.fault_signals(lat_faults)
         data = encode_message(
             ID_STATUS,
             self._next_alive(),

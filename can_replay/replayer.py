@@ -20,8 +20,11 @@ import numpy as np
 
 from . import secoc
 from .codec import (
+    DOOR_AUTH_SAMPLES_PER_FRAME,
     FD_AUTH_SAMPLES_PER_FRAME,
     FD_SAMPLES_PER_FRAME,
+    ID_DOOR_SAMPLE,
+    ID_DOOR_SAMPLES_FD_AUTH,
     ID_LAT_SAMPLE,
     ID_LAT_SAMPLES_FD_AUTH,
     ID_SAMPLE,
@@ -29,6 +32,8 @@ from .codec import (
     ID_SAMPLES_FD_AUTH,
     ID_UFS_SAMPLE,
     LAT_AUTH_SAMPLES_PER_FRAME,
+    encode_door_sample,
+    encode_door_samples_fd_auth,
     encode_lat_sample,
     encode_lat_samples_fd_auth,
     encode_sample,
@@ -125,7 +130,10 @@ def sample_schedule(
     ``sat_left``, ``sat_right``; an absent one sent as 0), one classic LAT_SAMPLE per sample
     after the satellite's, likewise hit only by ``lat_drop``; with ``secoc_key`` instead
     LAT_SAMPLES_FD_AUTH frames of 6 (``lat_drop`` removes every frame holding a dropped
-    sample), each sent when its last sample exists, before the central frame due then."""
+    sample), each sent when its last sample exists, before the central frame due then.
+    ``lat``'s ``door_left`` / ``door_right`` (either present: the doors are fitted; an absent one
+    sent as 0): one classic DOOR_SAMPLE per sample after the LAT_SAMPLE, or with ``secoc_key``
+    DOOR_SAMPLES_FD_AUTH frames of 12, likewise; no injection hits them."""
     cx = np.asarray(cx, dtype=np.int64)
     cy = np.zeros_like(cx) if cy is None else np.asarray(cy, dtype=np.int64)
     xs = np.concatenate([np.full(lead_in_n, cx[0]), np.tile(cx, loops)]).tolist()
@@ -175,16 +183,34 @@ def sample_schedule(
     lat_gone = set()
     for s in starts:
         lat_gone.update(range(s, min(n, s + inj.lat_drop)))
-    lats = None
+    door_gone = set()
+    for s in starts:
+        door_gone.update(range(s, min(n, s + inj.door_drop)))
+    door_cols = None
+    if lat is not None and any(lat.get(c) is not None for c in DOOR_STREAMS):
+        door_cols = _cols(lat, DOOR_STREAMS, len(cx), lead_in_n, loops)
+    lats = doors = None
     lat_auth: list[Scheduled] = []
     if lat_cols is not None and secoc_key is not None:
         lat_auth = _lat_auth_schedule(lat_cols, lat_gone, period, fv0, secoc_key)
     elif lat_cols is not None:
         lats = _lat_msgs(lat_cols, lat_gone)
+    if door_cols is not None and secoc_key is not None:
+        lat_auth += _door_auth_schedule(door_cols, door_gone, period, fv0, secoc_key)
+    elif door_cols is not None:
+        doors = _door_msgs(door_cols, door_gone)
     # the satellites' frames of sample i, in the order they go out after its central frame
     sats = [
-        [m for m in (ufs[i] if ufs else None, lats[i] if lats else None) if m is not None]
-        for i in range(n if ufs is not None or lats is not None else 0)
+        [
+            m
+            for m in (
+                ufs[i] if ufs else None,
+                lats[i] if lats else None,
+                doors[i] if doors else None,
+            )
+            if m is not None
+        ]
+        for i in range(n if ufs is not None or lats is not None or doors is not None else 0)
     ]
     if fd or secoc_key is not None:
         out = _fd_schedule(xs, ys, alive, dropped, crc_bad, dup, delayed, period, secoc_key, fv0)
@@ -229,12 +255,21 @@ def _ufs_msg(counter: int, u: int) -> can.Message:
 
 
 LAT_STREAMS = ("z", "gyro", "sat_left", "sat_right")  # LAT_SAMPLE's values, in its order
+DOOR_STREAMS = ("door_left", "door_right")  # DOOR_SAMPLE's values, in its order
 
 
 def _lat_cols(lat: dict, n_pulse: int, lead_in_n: int, loops: int) -> list[list[int]]:
     """The lateral streams in LAT_STREAMS order, with lead-in and loops as the central one."""
+    return _cols(lat, LAT_STREAMS, n_pulse, lead_in_n, loops)
+
+
+def _cols(
+    lat: dict, names: tuple[str, ...], n_pulse: int, lead_in_n: int, loops: int
+) -> list[list[int]]:
+    """``lat``'s streams ``names`` (an absent one 0), with lead-in and loops as the central
+    one."""
     cols = []
-    for c in LAT_STREAMS:
+    for c in names:
         v = lat.get(c)
         v = np.zeros(n_pulse, dtype=np.int64) if v is None else np.asarray(v, dtype=np.int64)
         if len(v) != n_pulse:
@@ -255,6 +290,44 @@ def _lat_msgs(cols: list[list[int]], gone: set) -> list:
         )
         for i in range(len(cols[0]))
     ]
+
+
+def _door_msgs(cols: list[list[int]], gone: set) -> list:
+    """One DOOR_SAMPLE per sample (None where ``door_drop`` removes it)."""
+    return [
+        None
+        if i in gone
+        else can.Message(
+            arbitration_id=ID_DOOR_SAMPLE,
+            data=encode_door_sample(i, cols[0][i], cols[1][i]),
+            is_extended_id=False,
+        )
+        for i in range(len(cols[0]))
+    ]
+
+
+def _door_auth_schedule(
+    cols: list[list[int]], gone: set, period: float, fv0: int, key: bytes
+) -> list[Scheduled]:
+    """DOOR_SAMPLES_FD_AUTH frames of 12 samples, each due when its last sample exists (none
+    holding a sample ``door_drop`` removes)."""
+    per = DOOR_AUTH_SAMPLES_PER_FRAME
+    n = len(cols[0])
+    out = []
+    for i in range(0, n, per):
+        j = min(n, i + per)
+        if any(s in gone for s in range(i, j)):
+            continue
+        rows = list(zip(cols[0][i:j], cols[1][i:j], strict=True))
+        msg = can.Message(
+            arbitration_id=ID_DOOR_SAMPLES_FD_AUTH,
+            data=encode_door_samples_fd_auth(i, i // per, rows, fv0 + i, key),
+            is_extended_id=False,
+            is_fd=True,
+            bitrate_switch=True,
+        )
+        out.append(Scheduled((j - 1) * period, msg))
+    return out
 
 
 def _lat_auth_schedule(

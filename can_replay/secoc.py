@@ -5,21 +5,30 @@ delay), not against an *attacker*: its data IDs are in the DBC and the CRC is pu
 the bus can compute a valid frame. SecOC adds a message authentication code over a freshness
 value with a key shared by sender and receiver.
 
-Two frames (CAN FD, 64 bytes, layouts in ``acu.dbc``) share one layout around their samples:
-``ACC_SAMPLES_FD_AUTH`` (0x082, the central X and Y) and ``LAT_SAMPLES_FD_AUTH`` (0x085, the
-lateral module's central Z, roll-rate gyro and B-pillar satellites, sent instead of LAT_SAMPLE
-whenever the central samples are authenticated: otherwise a forged Z could arm the rollover
-safing of a module whose user believes it protected)::
+Three frames (CAN FD, 64 bytes, layouts in ``acu.dbc``) share one layout around their
+samples: ``ACC_SAMPLES_FD_AUTH`` (0x082, the central X and Y), ``LAT_SAMPLES_FD_AUTH`` (0x085,
+the lateral module's central Z, roll-rate gyro and B-pillar satellites, sent instead of
+LAT_SAMPLE whenever the central samples are authenticated: otherwise a forged Z could arm the
+rollover safing of a module whose user believes it protected) and ``DOOR_SAMPLES_FD_AUTH``
+(0x087, the door pressure sensors, instead of DOOR_SAMPLE: otherwise a forged door rise would
+arm the door path, which needs the B-pillar satellite beside it but not the central safing)::
 
     bytes 0-1   E2E profile 5 CRC-16 (over bytes 2..59 and the frame's own E2E data ID)
     byte  2     alive counter, bytes 3-4 sample counter (16 bit), byte 5 NSamples
     bytes 6-53  0x082: 12 x (AccelX, AccelY) int16; 0x085: 6 x (AccelZ, RollRate, AccelSL,
-                AccelSR) int16
+                AccelSR) int16; 0x087: 12 x (DoorPressureL, DoorPressureR) int16
     bytes 54-59 freshness value, 48 bit little endian: the frame's first sample as 0.5 ms ticks
                 since the Unix epoch on the sender's clock (a time-based freshness value)
     bytes 60-63 MAC: AES-128 CMAC (NIST SP 800-38B) over the data ID (the frame's CAN ID, 2
                 bytes, big endian) and bytes 0..59, truncated to its 32 most significant bits
-                (SecOC's truncated MAC): a central frame's bytes never verify as lateral ones
+                (SecOC's truncated MAC): a central frame's bytes never verify as lateral ones,
+                nor as door ones (0x082 and 0x087 have the same layout)
+
+The doors have a frame of their own rather than a place in LAT_SAMPLES_FD_AUTH: its 48 bytes of
+samples are full (6 x 4 int16), and fitting the doors in would mean 4 samples a frame, a new
+layout for every existing log and tool, and door bytes in every variant without door sensors.
+12 door samples a frame end where every central frame does, so the side decision, which under
+SecOC waits for the central frame anyway, loses no time to them.
 
 Receiver rules (``Verifier``, one per frame: each stream has its own freshness ordering): the
 MAC must match (else ``mac_errors``); the freshness value must be strictly greater than the last

@@ -64,8 +64,9 @@ def coded_vehicle_signals(
 
 def lateral_of(sp: SampledPulse) -> tuple[dict, dict[str, bool]] | None:
     """The lateral sensors' streams for LAT_SAMPLE (z, gyro, sat_left, sat_right; Y goes in
-    ACC_SAMPLE) and which lateral channels are fitted, None without a side satellite or a gyro:
-    what ``acu run`` gives the lateral module (``firmware_model.runner.lateral_streams``)."""
+    ACC_SAMPLE) and DOOR_SAMPLE (door_left, door_right, the fitted ones) and which lateral
+    channels are fitted, None when the lateral module has nothing to decide on: what ``acu
+    run`` gives the lateral module (``firmware_model.runner.lateral_streams``)."""
     got = lateral_streams(sp)
     if got is None:
         return None
@@ -415,6 +416,8 @@ def can_summary(bus_config: dict, opts: ReplayOptions, fd: bool, stats, can_out:
         "ufs_missing": can_out.get("ufs_missing"),
         "lat_frames_received": can_out.get("lat_frames"),
         "lat_missing": can_out.get("lat_missing"),
+        "door_frames_received": can_out.get("door_frames"),
+        "door_missing": can_out.get("door_missing"),
         "wall_s": round(stats.wall_s, 4),
         "inject": opts.inject.text if opts.inject else "",
         "node": {k: v for k, v in can_out.items() if k not in ("decision_latency_us",)},
@@ -457,7 +460,7 @@ def remote_lateral(w: RemoteWatcher, t0: int, fs: float) -> dict | None:
         for o in now:
             if outputs[o] is None:
                 outputs[o] = 1000.0 * (k - t0) / fs
-                fired_by[o] = _fired_by(o, now, bool(d["SidePath"]))
+                fired_by[o] = _fired_by(o, now, bool(d["SidePath"]), bool(d["DoorPath"]))
         direction = {1: "right", 2: "left"}.get(int(d["RollDirection"]), direction)
     return {
         "deployed": True,
@@ -469,17 +472,20 @@ def remote_lateral(w: RemoteWatcher, t0: int, fs: float) -> dict | None:
     }
 
 
-def _fired_by(output: str, now: set[str], side_path: bool) -> str:
+def _fired_by(output: str, now: set[str], side_path: bool, door_path: bool = False) -> str:
     """Which path fired ``output`` among the outputs ``now`` of one ACU_DEPLOY_LAT frame: a
-    thorax bag only the side path fires, the pretensioners only the rollover path; a curtain
-    the side path when its side's thorax bag fired with it (the engine runs the side path
-    first), else the rollover path."""
-    if output.startswith("thorax"):
-        return "side"
+    thorax bag only the side or the door path fires (the side path when its bit is set: the
+    engine runs it first), the pretensioners only the rollover path; a curtain the path of
+    its side's thorax bag when that fired with it, else the rollover path. (One frame per
+    decision sample cannot tell the side path on one side from the door path on the other in
+    the same sample: both sides struck within 0.5 ms.)"""
     if output == "roll_pretensioners":
         return "rollover"
+    thorax = "side" if side_path or not door_path else "door"
+    if output.startswith("thorax"):
+        return thorax
     side = output.removeprefix("curtain_")
-    return "side" if side_path and f"thorax_{side}" in now else "rollover"
+    return thorax if (side_path or door_path) and f"thorax_{side}" in now else "rollover"
 
 
 def remote_processed(w: RemoteWatcher) -> int:

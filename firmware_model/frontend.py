@@ -61,6 +61,7 @@ class FrontEnd:
         channel: str,
         limits: tuple[int, int, int] | None = None,
         sat_n: int | None = None,
+        stuck_n: int | None = None,
     ) -> None:
         self.channel = channel
         if limits is not None:  # another sensor (the lateral module's): (cmin, cmax, quiet_au)
@@ -75,7 +76,8 @@ class FrontEnd:
         self._half = 1 << (self.shift - 1)  # the tracker's rounding (shift >= 2: the schema)
         # a gyro on its rail is still reading a roll: its fault needs a longer run (``sat_n``)
         self.sat_n = ic.sat_n if sat_n is None else sat_n
-        self.stuck_n, self.missing_n = ic.stuck_n, ic.missing_n
+        self.stuck_n = ic.stuck_n if stuck_n is None else stuck_n
+        self.missing_n = ic.missing_n
         self.off_q16 = 0
         self.last_raw = 0
         self.powered = False  # the offset starts at the first sample after power-up

@@ -113,8 +113,9 @@ def stream_of(sp: SampledPulse) -> tuple[np.ndarray, np.ndarray | None]:
 
 def lateral_streams(sp: SampledPulse) -> tuple[dict, dict[str, bool]] | None:
     """The lateral module's streams and what is fitted, None when the input has no side
-    satellite and no gyro (a frontal pulse: the lateral paths have nothing to decide on)."""
-    if sp.side is None and sp.gyro is None:
+    satellite, no gyro and no door sensor (a frontal pulse: the lateral paths have nothing to
+    decide on; a door without a satellite runs, so its channel is not dropped unsaid)."""
+    if sp.side is None and sp.gyro is None and sp.door is None:
         return None
     names = sp.channel_names
     streams = {c: sp.counts[names.index(c)] for c in ("y", "z") if c in names}
@@ -123,6 +124,9 @@ def lateral_streams(sp: SampledPulse) -> tuple[dict, dict[str, bool]] | None:
             streams[c] = sp.side.counts[sp.side.channel_names.index(c)]
     if sp.gyro is not None:
         streams["gyro"] = sp.gyro.counts[0]
+    if sp.door is not None:
+        for c in sp.door.channel_names:
+            streams[c] = sp.door.counts[sp.door.channel_names.index(c)]
     return streams, {c: True for c in streams}
 
 
@@ -241,7 +245,8 @@ def record_pulse(
     if lat is None and got is not None:
         lat = LateralEngine(to_lateral_int_calibration(cal), got[1])
     streams = got[0] if got is not None else {}
-    # z, sat_left, sat_right, gyro (the lateral module's Y is the central Y, below)
+    # z, sat_left, sat_right, gyro, door_left, door_right (the lateral module's Y is the
+    # central Y, below)
     lat_cols = [
         np.asarray(streams.get(c, np.zeros(len(cx))), np.int64).tolist()
         for c in LATERAL_CHANNELS[1:]
@@ -260,8 +265,8 @@ def record_pulse(
         eng.step(xs_l[i], ys_l[i], True, us_l[i], True)
         if lat is not None:
             j = i if j is None else j
-            lz, ll, lr, lp = (col[j] for col in lat_cols)
-            lat.step(ys_l[j], True, lz, True, ll, True, lr, True, lp, True)
+            lz, ll, lr, lp, ldl, ldr = (col[j] for col in lat_cols)
+            lat.step(ys_l[j], True, lz, True, ll, True, lr, True, lp, True, ldl, True, ldr, True)
         rec.sample(eng, lat)
 
     rec.roll_data(True)

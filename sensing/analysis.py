@@ -168,7 +168,8 @@ def summarise_lateral(pulse: Pulse, cfc: float | None = 60) -> dict:
     magnitude (signed, g) and, but for Z (a vertical specific force in a roll integrates gravity,
     not a velocity change), its delta-V (signed km/h, the project's axes: Y positive to the
     left) at 5 / 10 / 20 ms and at most; the roll rate's peak (deg/s, unfiltered: the gyro's
-    own band is the sensor model's) and the roll angle integrated from time zero (deg). Times are
+    own band is the sensor model's) and the roll angle integrated from time zero (deg); each door
+    pressure's peak and largest rise within 1 ms (kPa, unfiltered). Times are
     ms from the crash's time zero; the model's own figures (required time, theta_c, the struck
     side) where the pulse carries them."""
     fs, t0 = pulse.fs_hz, pulse.t0_index
@@ -211,6 +212,20 @@ def summarise_lateral(pulse: Pulse, cfc: float | None = 60) -> dict:
             "t_peak_rate_ms": 1000.0 * k / fs,
             "max_angle_deg": float(angle[ka]),
             "t_max_angle_ms": 1000.0 * ka / fs,
+        }
+    for name in ("door_left", "door_right"):
+        if name not in pulse.channel_names:
+            continue
+        # unfiltered, as the gyro: the pressure sensor's own band is the sensor model's
+        d = np.asarray(pulse.channel(name), dtype=float)[t0:]
+        n = max(1, int(round(0.001 * fs)))
+        rise = d[n:] - d[:-n] if d.size > n else np.zeros(1)
+        k, kr = int(np.argmax(d)), int(np.argmax(rise))
+        out.setdefault("door", {})[name] = {
+            "peak_kpa": float(d[k]),
+            "t_peak_ms": 1000.0 * k / fs,
+            "max_rise_1ms_kpa": float(rise[kr]),
+            "t_max_rise_ms": 1000.0 * (kr + n) / fs,
         }
     for key in ("required_time_ms", "stability_angle_deg", "struck_side", "roll_direction"):
         if key in pulse.extra and pulse.extra[key] is not None:

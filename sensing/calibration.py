@@ -8,7 +8,7 @@ Every field is declared once, below, with its unit, range and doc (``sensing.cal
 default is the shipped TOML's value (``Calibration() == load_calibration()``). ``acu calibration
 show`` prints the lot. Sections: ``module``, ``offset``, ``wakeup``, one per crash path (the
 registry ``sensing.paths``: ``mwa``, ``red``, ``few``, ``bit``, ``sts``, ``ufs``), ``guard``, ``safing``,
-``stages``, ``side`` and ``rollover`` (the lateral module: side impact and rollover,
+``stages``, ``side``, ``door`` and ``rollover`` (the lateral module: side impact, door pressure and rollover,
 ``firmware_model.lateral``), and ``thresholds.unbelted`` / ``thresholds.belted`` (the belt-status-dependent
 thresholds, named after their path: ``mwa_table_g``, ``red_e0_j_per_kg``, ...).
 """
@@ -174,6 +174,29 @@ class Side:
 
 
 @dataclass(frozen=True)
+@shipped("door")
+class Door:
+    """Door-pressure path, per side, where a door pressure sensor is fitted: the door cavity's
+    pressure rising by ``rise_kpa`` within ``window_ms`` (the outer skin pushed in fast: a
+    crash, not a slow push, a ball or a slam's flex), with the pressure itself that far above
+    ambient, on trusted samples only (the window's oldest too), for ``hold_ms`` on end (a glitch
+    is one sample), arms it for ``dwell_ms``; armed, it fires
+    that side's thorax bag and curtain once the same side's B-pillar satellite confirms: its
+    window delta-V (the side path's window) has reached ``sat_dv_kmh``. Two independent
+    sensors agree, so the central Y is not asked (it reads a pole crash too late). The doors'
+    offsets (the ambient pressure) track while the side path sleeps."""
+
+    enabled: bool = flag("the door-pressure path may fire the side bags and curtains")
+    window_ms: float = param("ms", 0.5, 10.0, "window of the door pressure's rise")
+    rise_kpa: float = param("kPa", 0.5, 50.0, "pressure rise within the window that arms it")
+    hold_ms: float = param(
+        "ms", 0.5, 5.0, "the rise, and a pressure of as much above ambient, hold this long"
+    )
+    dwell_ms: float = param("ms", 1.0, 100.0, "the path stays armed this long after")
+    sat_dv_kmh: float = param("km/h", 0.1, 100.0, "satellite window delta-V that confirms")
+
+
+@dataclass(frozen=True)
 @shipped("rollover")
 class Rollover:
     """Rollover path: the roll angle integrated from the roll rate (its offset tracked at rest,
@@ -256,6 +279,7 @@ class Calibration:
     safing: Safing = _section(Safing)
     stages: Stages = _section(Stages)
     side: Side = _section(Side)
+    door: Door = _section(Door)
     rollover: Rollover = _section(Rollover)
     unbelted: Thresholds = field(default_factory=Thresholds)
     belted: Thresholds = field(default_factory=_shipped_belted)

@@ -8,7 +8,9 @@ each B-pillar. ``vehicle_frame`` maps one to the other:
 * struck on the left (intrusion = vehicle -Y): ``y = -y_intrusion``, ``sat_left =
   -sat_struck``; struck on the right: ``y = +y_intrusion``, ``sat_right = +sat_struck``;
 * the far side's satellite reads the body's lateral acceleration (the far pillar is on the
-  body, away from the crush: the one-line model has nothing better; a limit, stated).
+  body, away from the crush: the one-line model has nothing better; a limit, stated);
+* ``door_struck`` (the struck door's cavity pressure, kPa) becomes that side's ``door_left`` or
+  ``door_right``; the far door reads 0 kPa.
 """
 
 from __future__ import annotations
@@ -38,12 +40,20 @@ def vehicle_frame(pulse: Pulse) -> Pulse:
     y = sign * pulse.channel("y")
     struck = sign * pulse.channel("sat_struck")
     left, right = (struck, y) if side == "left" else (y, struck)
+    rows, names = [y, left, right], ["y", "sat_left", "sat_right"]
+    if "door_struck" in pulse.channel_names:
+        # a pressure has no direction: the struck door's as it is, the far door's cavity is
+        # untouched (0 kPa)
+        door = pulse.channel("door_struck")
+        far = np.zeros_like(door)
+        rows += [door, far] if side == "left" else [far, door]
+        names += ["door_left", "door_right"]
     extra = dict(pulse.extra, sign="vehicle-frame", frame_note="far satellite = body Y")
     return Pulse(
-        np.vstack([y, left, right]),
+        np.vstack(rows),
         pulse.fs_hz,
         pulse.meta,
         t0_index=pulse.t0_index,
-        channel_names=("y", "sat_left", "sat_right"),
+        channel_names=tuple(names),
         extra=extra,
     )

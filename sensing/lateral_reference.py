@@ -5,6 +5,12 @@ Side path, per side (``Side``): the satellite's acceleration read inboard (left:
 delta-V over the trailing ``window_ms`` (a running sum of samples / fs), reaching ``dv_kmh``
 while the central Y has read ``safing_g`` inboard within ``safing_dwell_ms``.
 
+Door path (``Door``), per side: the door's pressure (off its first sample: the module's
+ambient at power-up) rising by ``rise_kpa`` over the trailing ``window_ms`` (p[k] - p[k - n],
+from sample n on) and itself that far above ambient, for ``hold_ms`` on end, arms it for
+``dwell_ms``; armed, it fires when that side's satellite window delta-V (the side path's)
+reaches ``sat_dv_kmh``.
+
 Rollover path (``Rollover``): the roll angle, a leaky integral of the roll rate (time constant
 ``angle_leak_s``, leaking only while the rate is below ``leak_below_dps``), against the critical roll rate of the rigid vehicle ``sensing.rollover``:
 fire when, rolling in the angle's direction and past ``min_angle_deg``, the rate reaches ``rate_margin * p_c(phi)``
@@ -21,7 +27,7 @@ import math
 
 import numpy as np
 
-from .calibration import Rollover, Side
+from .calibration import Door, Rollover, Side
 from .kinematics import G0
 from .rollover import RigidVehicle
 
@@ -42,14 +48,39 @@ def side_fire_index(
 ) -> int | None:
     """The sample at which the side path of ``struck`` ("left"/"right") fires, or None."""
     sign = -1.0 if struck == "left" else 1.0
+    dv_kmh = _window_dv_kmh(sat_g, fs_hz, side, struck)
+    dwell = max(1, int(round(side.safing_dwell_ms * fs_hz / 1000.0)))
+    safe = _armed(sign * np.asarray(y_g, float) >= side.safing_g, dwell)
+    hit = np.flatnonzero((dv_kmh >= side.dv_kmh) & safe)
+    return None if hit.size == 0 else int(hit[0])
+
+
+def _window_dv_kmh(sat_g: np.ndarray, fs_hz: float, side: Side, struck: str) -> np.ndarray:
+    sign = -1.0 if struck == "left" else 1.0
     s = sign * np.asarray(sat_g, float)
     n = max(1, int(round(side.window_ms * fs_hz / 1000.0)))
     c = np.concatenate([[0.0], np.cumsum(s)])
     window = c[1:] - c[np.maximum(np.arange(1, s.size + 1) - n, 0)]
-    dv_kmh = window / fs_hz * G0 * 3.6
-    dwell = max(1, int(round(side.safing_dwell_ms * fs_hz / 1000.0)))
-    safe = _armed(sign * np.asarray(y_g, float) >= side.safing_g, dwell)
-    hit = np.flatnonzero((dv_kmh >= side.dv_kmh) & safe)
+    return window / fs_hz * G0 * 3.6
+
+
+def door_fire_index(
+    door_kpa: np.ndarray, sat_g: np.ndarray, fs_hz: float, door: Door, side: Side, struck: str
+) -> int | None:
+    """The sample at which the door path of ``struck`` fires, or None (``door_kpa``: that
+    side's door pressure above its ambient)."""
+    p = np.asarray(door_kpa, float)
+    p = p - p[0] if p.size else p
+    n = max(1, int(round(door.window_ms * fs_hz / 1000.0)))
+    before = np.concatenate([np.zeros(n), p])[: p.size]
+    ok = (np.arange(p.size) >= n) & (p - before >= door.rise_kpa) & (p >= door.rise_kpa)
+    hold_n = max(1, int(round(door.hold_ms * fs_hz / 1000.0)))
+    run = np.zeros(p.size, int)
+    for i in range(p.size):  # qualifying samples on end
+        run[i] = (run[i - 1] + 1 if i else 1) if ok[i] else 0
+    dwell = max(1, int(round(door.dwell_ms * fs_hz / 1000.0)))
+    armed = _armed(run >= hold_n, dwell)
+    hit = np.flatnonzero(armed & (_window_dv_kmh(sat_g, fs_hz, side, struck) >= door.sat_dv_kmh))
     return None if hit.size == 0 else int(hit[0])
 
 

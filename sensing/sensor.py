@@ -76,10 +76,25 @@ SIDE_CHANNELS = ("sat_left", "sat_right")
 # ``range_g`` and ``lsb_g`` are deg/s for it: the same ADC chain, another physical unit.
 GYRO_SENSOR = AccelerometerModel(range_g=300.0, bits=12, antialias_hz=100.0)
 GYRO_CHANNEL = "roll_rate_dps"  # deg/s, positive rolling to the right (right side down)
+# The door pressure sensors (front doors, in the cavity between the outer skin and the inner
+# panel): gauge pressure, kPa above the ambient the module tracks out, +/-51.2 kPa, 10 bit
+# (LSB 0.1 kPa), 400 Hz like the satellites (a cavity's pressure rises within a millisecond).
+# The model's ``range_g`` and ``lsb_g`` are kPa for it, as they are deg/s for the gyro.
+DOOR_SENSOR = AccelerometerModel(range_g=51.2, bits=10, antialias_hz=400.0)
+DOOR_CHANNELS = ("door_left", "door_right")
+# A robustness corner's noise on a door pressure sensor, kPa rms (convention: twice the 0.1 kPa
+# LSB, a sensor's noise plus the cavity's acoustics on a rough road)
+DOOR_CORNER_NOISE_KPA = 0.2
 # The central module's accelerometers: X (deceleration positive), Y (positive to the left),
 # Z (specific force, positive up: +1 g at rest, level)
 CENTRAL_CHANNELS = ("x", "y", "z")
-KNOWN_CHANNELS = (*CENTRAL_CHANNELS, UPFRONT_CHANNEL, *SIDE_CHANNELS, GYRO_CHANNEL)
+KNOWN_CHANNELS = (
+    *CENTRAL_CHANNELS,
+    UPFRONT_CHANNEL,
+    *SIDE_CHANNELS,
+    GYRO_CHANNEL,
+    *DOOR_CHANNELS,
+)
 
 
 @dataclass(frozen=True)
@@ -97,6 +112,7 @@ class SampledPulse:
     upfront: SampledPulse | None = None
     side: SampledPulse | None = None  # the side satellites fitted (sat_left / sat_right)
     gyro: SampledPulse | None = None  # the roll-rate sensor (counts of GYRO_SENSOR.lsb_g deg/s)
+    door: SampledPulse | None = None  # the door pressure sensors (counts of 0.1 kPa)
 
     @property
     def accel_g(self) -> np.ndarray:
@@ -179,6 +195,15 @@ def sample(
         a = pulse.accel_g[[names.index(GYRO_CHANNEL)]]
         gm = replace(GYRO_SENSOR, fs_hz=model.fs_hz)  # a gyro's offset is its own: not the g one
         out = replace(out, gyro=_sample(pulse, a, (GYRO_CHANNEL,), gm, rng))
+    doors = tuple(n for n in DOOR_CHANNELS if n in names)
+    if doors:
+        a = pulse.accel_g[[names.index(n) for n in doors]]
+        # a robustness corner's gain error applies to every sensor; its offset and noise are
+        # in g and do not (the pressure sensor's own offset is the ambient, tracked out): a
+        # corner with noise gives the doors their own (``DOOR_CORNER_NOISE_KPA``)
+        noise = DOOR_CORNER_NOISE_KPA if model.noise_g_rms > 0 else 0.0
+        dm = replace(DOOR_SENSOR, fs_hz=model.fs_hz, gain=model.gain, noise_g_rms=noise)
+        out = replace(out, door=_sample(pulse, a, doors, dm, rng))
     return out
 
 

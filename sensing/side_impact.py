@@ -28,7 +28,14 @@ may-fire; on the test's nominal speed (the MDB's along its crabbed path, the veh
 test). The IIHS barrier and the car-to-side crash take the same classes (a convention: the primer
 states them for MDB and pole only). Misuse never fires.
 
-Limits: one line, so no door-pressure channel, no crab-angle shear, no body rotation (the
+**Door pressure** (``door_struck``, kPa above ambient): the struck front door's cavity, between
+the outer skin and the inner panel, compressed adiabatically as the striker pushes the skin in
+(``CavityLoad``: the skin area per test mode, the skin's travel from the solver), vented
+through its drain holes and, past a burst level, a torn water shield (``DoorCavity``,
+``door_pressure_kpa``); a slammed door's skin flexes on its first panel mode; a ball, a cart or
+a bicycle dent it elastically; the curb and the hammer (on the pillar) leave it be.
+
+Limits: one line, so no crab-angle shear, no body rotation (the
 eccentric loading of 6.4 is in ``sensing.rollover``), no seat or belt on the occupant (free until
 the door reaches it), and the parameters are conventions tuned to the primer's 5-10 ms, not a fit
 to a test. Deterministic simulations; the misuse shapes draw their parameters from
@@ -246,9 +253,133 @@ class SideRun:
     sensors: dict[str, str] = field(
         default_factory=lambda: {"y": "S.body", "sat_struck": "S.pillar"}
     )
+    # what compresses the struck door's cavity (``door_pressure_kpa``); None: nothing does
+    cavity: CavityLoad | None = None
 
     def pulse(self, lead_in_ms: float = LEAD_IN_MS) -> Pulse:
         return side_pulse_from(self, lead_in_ms)
+
+
+# ---- the door cavity: what the door pressure sensor reads ------------------------------------------
+
+P_AMBIENT_KPA = 101.325
+GAMMA_AIR = 1.4  # the compression is adiabatic: milliseconds, no time to exchange heat
+
+
+@dataclass(frozen=True)
+class DoorCavity:
+    """The front door's air cavity between the outer skin and the inner panel, where the door
+    pressure sensor sits (conventions: a front door's cavity below the beltline, less the
+    glass and the regulator, is 20-30 L; its drain holes, the glass slot and the trim's
+    openings vent it, taken as one leak with a time constant)."""
+
+    volume_m3: float = 0.025
+    leak_ms: float = 25.0
+    # the water shield and the trim's clips give way at some tens of kPa: the cavity then
+    # vents through the torn membrane in a few ms (convention: 30 kPa, 2 ms), which bounds the
+    # pressure as a real door's does (a sealed box crushed to a tenth would reach 1 MPa)
+    burst_kpa: float = 30.0
+    burst_leak_ms: float = 2.0
+    # the skin panel's first bending mode, what a door slam's deceleration excites (a large
+    # outer panel: 50-80 Hz; convention), and the share of the panel's area x deflection
+    # that is a volume change (a half-sine mode shape in both directions: 4 / pi^2)
+    panel_hz: float = 60.0
+    panel_damping: float = 0.1
+    panel_area_m2: float = 0.5
+    panel_share: float = 0.405
+
+
+CAVITY = DoorCavity()
+
+
+@dataclass(frozen=True)
+class CavityLoad:
+    """What reduces the cavity in one run: ``mode`` "plastic" (a striker crushes the outer
+    skin into it: the dent stays), "elastic" (a ball or a cart dents it and it springs back;
+    ``share`` of the contact's compression is the skin's, the rest the striker's own),
+    "inertial" (the door itself is stopped: its skin panel flexes, a door slam). ``striker``
+    moves along +x onto ``door`` (None: the fixed pole, which the door moves onto);
+    ``area_m2``: the skin area pushed in (conventions per test mode)."""
+
+    mode: str
+    door: str
+    striker: str | None
+    area_m2: float
+    depth_m: float = 1.0  # the skin's travel into the cavity before the beam stops it
+    share: float = 1.0
+
+
+def _displacement_m(sim: Simulation, node: str | None) -> np.ndarray:
+    if node is None:
+        return np.zeros(sim.velocity_mps.shape[1])
+    v = sim.velocity_mps[sim.nodes.index(node)]
+    out = np.zeros_like(v)
+    out[1:] = np.cumsum(0.5 * (v[1:] + v[:-1])) / sim.fs_hz
+    return out
+
+
+def cavity_reduction_m3(run: SideRun, cavity: DoorCavity = CAVITY) -> np.ndarray:
+    """The volume the run takes from the struck door's cavity, m^3, at every sample (0 at first
+    contact; at most 90 % of the cavity: the beam and the inner panel stop the skin)."""
+    n = run.sim.velocity_mps.shape[1]
+    load = run.cavity
+    if load is None:
+        return np.zeros(n)
+    sim = run.sim
+    if load.mode == "inertial":
+        # the skin panel on its mode, base-excited by the door's own acceleration (+x frame)
+        a = np.gradient(sim.velocity_mps[sim.nodes.index(load.door)], 1.0 / sim.fs_hz)
+        w = 2.0 * math.pi * cavity.panel_hz
+        x = xd = 0.0
+        dt = 1.0 / sim.fs_hz
+        out = np.empty(n)
+        for i in range(n):  # semi-implicit Euler: 10 kHz against a 60 Hz mode
+            # x: the skin relative to the door's frame, +x the door's travel; the door stops
+            # (a < 0) and its outer skin, behind the inner panel, carries on along +x into the
+            # cavity (x > 0 compresses it), then rings on its mode
+            xd += (-a[i] - 2.0 * cavity.panel_damping * w * xd - w * w * x) * dt
+            x += xd * dt
+            out[i] = x
+        dv = cavity.panel_share * cavity.panel_area_m2 * out * load.share
+    else:
+        comp = _displacement_m(sim, load.striker) - _displacement_m(sim, load.door)
+        if load.striker is None:
+            comp = -comp  # the door moves onto the fixed pole
+        comp = np.clip(comp, 0.0, load.depth_m)
+        if load.mode == "plastic":
+            comp = np.maximum.accumulate(comp)
+        elif load.mode != "elastic":
+            raise SideImpactError(f"cavity load mode {load.mode!r}")
+        dv = load.area_m2 * comp * load.share
+    return np.minimum(dv, 0.9 * cavity.volume_m3)
+
+
+def door_pressure_kpa(run: SideRun, cavity: DoorCavity = CAVITY) -> np.ndarray:
+    """The struck door's cavity pressure above ambient, kPa, at every sample: adiabatic
+    compression of the vented cavity, dp/dt = gamma (p0 + p) (-dV/dt) / V - p / tau, tau the
+    leak's time constant until the pressure first reaches the burst level, the burst one after
+    (explicit Euler at the simulation's 10 kHz: 0.1 ms against the 2 ms burst leak)."""
+    return cavity_pressure_kpa(cavity_reduction_m3(run, cavity), run.sim.fs_hz, cavity)
+
+
+def cavity_pressure_kpa(dv_m3: np.ndarray, fs_hz: float, cavity: DoorCavity = CAVITY) -> np.ndarray:
+    """The cavity's pressure above ambient, kPa, from the volume taken from it (m^3 at every
+    sample, ``fs_hz``): ``door_pressure_kpa``'s integration."""
+    dv = np.asarray(dv_m3, float)
+    v = cavity.volume_m3 - dv
+    dt = 1.0 / fs_hz
+    tau_s = cavity.leak_ms / 1000.0
+    burst_tau_s = cavity.burst_leak_ms / 1000.0
+    rate = np.diff(dv, prepend=0.0) / dt  # m^3/s taken from the cavity
+    p = 0.0
+    burst = False
+    out = np.empty(dv.size)
+    for i in range(dv.size):
+        burst = burst or p >= cavity.burst_kpa  # a torn membrane stays torn
+        tau = burst_tau_s if burst else tau_s
+        p += (GAMMA_AIR * (P_AMBIENT_KPA + p) * rate[i] / v[i] - p / tau) * dt
+        out[i] = p
+    return out
 
 
 def intrusion_m(sim: Simulation, door: str = "S.door", occupant: str = "S.occupant") -> np.ndarray:
@@ -306,8 +437,8 @@ def required_time_ms(
 
 def side_pulse_from(run: SideRun, lead_in_ms: float = LEAD_IN_MS) -> Pulse:
     """The run's pulse: channels ``y`` (central module) and ``sat_struck`` (B-pillar
-    satellite), g, positive in the intrusion direction, ``lead_in_ms`` of zeros before first
-    contact."""
+    satellite), g, positive in the intrusion direction, and ``door_struck`` (the struck door's
+    pressure, kPa above ambient), ``lead_in_ms`` of zeros before first contact."""
     sim = run.sim
     n_lead = int(round(lead_in_ms * sim.fs_hz / 1000.0))
     # decel_g of a node facing against the intrusion direction is its acceleration along it
@@ -344,9 +475,18 @@ def side_pulse_from(run: SideRun, lead_in_ms: float = LEAD_IN_MS) -> Pulse:
         "intrusion_m": intrusion_m(sim, run.door, run.occupant),
         "delta_v_kmh": {ch: float(sim.delta_v_kmh(n)[-1]) for ch, n in run.sensors.items()},
     }
-    accel = np.vstack([sensors["y"], sensors["sat_struck"]])
+    # the struck door's pressure sensor, kPa above ambient (a pressure channel in the pulse's
+    # array, as a roll rate is deg/s: ``sensing.sensor.DOOR_SENSOR`` reads it)
+    door_kpa = np.concatenate([np.zeros(n_lead), door_pressure_kpa(run)])
+    extra["door_peak_kpa"] = float(door_kpa.max())
+    accel = np.vstack([sensors["y"], sensors["sat_struck"], door_kpa])
     return Pulse(
-        accel, sim.fs_hz, meta, t0_index=n_lead, channel_names=("y", "sat_struck"), extra=extra
+        accel,
+        sim.fs_hz,
+        meta,
+        t0_index=n_lead,
+        channel_names=("y", "sat_struck", "door_struck"),
+        extra=extra,
     )
 
 
@@ -411,6 +551,14 @@ def _barrier(
     )
 
 
+# The outer skin area each striker pushes into the door's cavity (conventions): the MDB's face
+# (0.56 m tall) over the door below the beltline, the IIHS face taller, a car's bumper and
+# grille, the pole's 254 mm over the door's height with the skin it drags in as it wraps
+MDB_CAVITY_M2 = 0.30
+IIHS_CAVITY_M2 = 0.35
+CAR_CAVITY_M2 = 0.20
+POLE_CAVITY_M2 = 0.15
+
 # The FMVSS 214 face (49 CFR 587): the main honeycomb block about 0.31 MPa over 1.68 m x 0.56 m
 # (~290 kN) with a stiffer bumper element; taken as one ~300 kN plateau (convention). The IIHS
 # face is taller and stiffer (an SUV's front): 1.3 times (convention).
@@ -450,6 +598,7 @@ def mdb(
         lateral,
         side_class(speed),
         (f"FMVSS 214 MDB {mass_kg:g} kg crabbed {crab_deg:g} deg",),
+        cavity=CavityLoad("plastic", "S.door", "M.face", MDB_CAVITY_M2, model.skin_m),
     )
 
 
@@ -477,6 +626,7 @@ def iihs(
         speed,
         side_class(speed),
         (f"IIHS side barrier {mass_kg:g} kg",),
+        cavity=CavityLoad("plastic", "S.door", "M.face", IIHS_CAVITY_M2, model.skin_m),
     )
 
 
@@ -512,6 +662,7 @@ def car_into_side(
         speed,
         side_class(speed),
         (f"unibody car {mass_kg:g} kg front into the side",),
+        cavity=CavityLoad("plastic", "S.door", "M.bumper", CAR_CAVITY_M2, model.skin_m),
     )
 
 
@@ -559,6 +710,7 @@ def pole(
         lateral,
         side_class(speed),
         (f"FMVSS 214 pole {POLE_DIAMETER_M * 1000:g} mm at {angle_deg:g} deg",),
+        cavity=CavityLoad("plastic", "S.door", None, POLE_CAVITY_M2, model.pole_wrap_m),
     )
 
 
@@ -595,6 +747,7 @@ def misuse(kind: str, seed: int = 0, *, model: SideModel = DEFAULT) -> SideRun:
         raise SideImpactError(f"seed {seed!r} must be an integer >= 0")
     rng = np.random.default_rng(seed)
     notes: tuple[str, ...]
+    cavity: CavityLoad | None = None  # the curb and the hammer (on the pillar) leave the door be
     if kind == "curb-slide":
         kmh, force = rng.uniform(4.0, 8.0), rng.uniform(25e3, 40e3)
         veh = model.vehicle()
@@ -608,18 +761,24 @@ def misuse(kind: str, seed: int = 0, *, model: SideModel = DEFAULT) -> SideRun:
             m, v, k = rng.uniform(7.0, 10.0), rng.uniform(1.5, 2.5), rng.uniform(5e6, 1e7)
             curve = ((0.0, 0.0), (0.003, 500.0), (0.006, 500.0 + k * 0.003))
             target, unload = "pillar", 2 * k
+            # the slammed door is the one with the sensor: its skin panel flexes as it stops
+            cavity = CavityLoad("inertial", "M.mass", None, 0.0)
         elif kind == "ball":
             m, v, k = rng.uniform(0.40, 0.45), rng.uniform(15.0, 25.0), rng.uniform(2e4, 4e4)
             curve, target, unload = _elastic(k), "door", k
+            # half of the contact's compression is the ball's own, a 0.03 m^2 dent (conventions)
+            cavity = CavityLoad("elastic", "S.door", "M.mass", 0.03, 0.05, share=0.5)
         elif kind == "hammer":
             m, v, k = rng.uniform(0.8, 1.2), rng.uniform(4.0, 8.0), rng.uniform(5e6, 2e7)
             curve, target, unload = _elastic(k), "pillar", 3 * k
         elif kind == "shopping-cart":
             m, v, k = rng.uniform(15.0, 30.0), rng.uniform(1.0, 2.5), rng.uniform(1e5, 3e5)
             curve, target, unload = _elastic(k), "door", 2 * k
+            cavity = CavityLoad("elastic", "S.door", "M.mass", 0.01, 0.05, share=0.8)
         else:  # bicycle
             m, v, k = rng.uniform(10.0, 16.0), rng.uniform(2.0, 3.5), rng.uniform(5e4, 1.5e5)
             curve, target, unload = _elastic(k), "door", 2 * k
+            cavity = CavityLoad("elastic", "S.door", "M.mass", 0.005, 0.05, share=0.8)
         hit = Vehicle(kind, {"mass": m}, (), {})
         sim, masses = _into_side(
             hit,
@@ -639,6 +798,7 @@ def misuse(kind: str, seed: int = 0, *, model: SideModel = DEFAULT) -> SideRun:
         speed,
         "must-not-fire",
         (*notes, f"seed {seed}"),
+        cavity=cavity,
     )
 
 
@@ -665,7 +825,9 @@ def misuse_pulse(kind: str, seed: int = 0) -> Pulse:
 # ---- the named library -------------------------------------------------------------------------------
 
 MDB_SPEEDS = (10, 12.9, 16, 20, 24, 32, 40, 54)
-POLE_SPEEDS = (12, 20, 24, 32)
+# 12.9 km/h: the primer's must-not-fire boundary, where a pole's satellite comes nearest the
+# side path's threshold (6.5 km/h over 8 ms of it: 93 % of the 7.0 km/h that fires)
+POLE_SPEEDS = (12, 12.9, 20, 24, 32)
 IIHS_SPEEDS = (24, 40, 50, 60)
 CAR_SPEEDS = (16, 24, 32, 50)
 

@@ -32,6 +32,7 @@ G0 = 9.80665
 DEG_PER_RAD = 180.0 / math.pi
 J211_SIGN = {"x": -1, "y": -1, "z": -1, "ufs": -1, "sat_left": -1, "sat_right": -1}
 J211_SIGN["roll_rate_dps"] = 1
+J211_SIGN["door_left"] = J211_SIGN["door_right"] = 1  # a pressure has no direction
 
 
 def _csv(path, columns: dict[str, np.ndarray], fs_hz: float = 10_000.0, t0: int = 20):
@@ -59,6 +60,8 @@ CSV_NAMES = {
     "sat_left": ["sat_left", "bpillar_left_g", "b_pillar_lh"],
     "sat_right": ["sat_right", "bpillar_right [g]", "sat_rh"],
     "roll_rate_dps": ["roll_rate_dps", "roll_rate [deg/s]", "gyro_x [deg/s]"],
+    "door_left": ["door_left [kPa]", "door_pressure_left [kpa]", "lh_door_pressure [kPa]"],
+    "door_right": ["door_right [kPa]", "door_pressure_rh [kPa]", "right_door [kPa]"],
 }
 
 
@@ -66,7 +69,7 @@ CSV_NAMES = {
     max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
-    chosen=st.lists(st.sampled_from(MODULE_INPUTS), min_size=1, max_size=7, unique=True),
+    chosen=st.lists(st.sampled_from(MODULE_INPUTS), min_size=1, max_size=9, unique=True),
     spelling=st.integers(0, 2),
     order_seed=st.integers(0, 1000),
 )
@@ -95,7 +98,7 @@ def test_property_csv_header_names_feed_their_inputs_in_any_column_order(
 @settings(
     max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
-@given(values=st.lists(st.floats(-50, 50, allow_nan=False, width=32), min_size=7, max_size=7))
+@given(values=st.lists(st.floats(-50, 50, allow_nan=False, width=32), min_size=9, max_size=9))
 def test_property_j211_negates_x_y_z_and_keeps_the_roll_rate(tmp_path_factory, values):
     cols = {CSV_NAMES[n][0]: _quiet(seed=i) + values[i] * 0.01 for i, n in enumerate(MODULE_INPUTS)}
     path = _csv(tmp_path_factory.mktemp("j") / "p.csv", cols)
@@ -208,9 +211,17 @@ def test_mapping_checks_the_quantity_and_a_channel_no_input_reads(tmp_path):
 def test_a_side_crash_written_in_j211_axes_reads_back_to_the_same_decision(tmp_path, name):
     lib = get_pulse(name)
     cols = {}
-    spell = {"y": "accel_y_g", "sat_left": "sat_left", "sat_right": "sat_right"}
+    spell = {
+        "y": "accel_y_g",
+        "sat_left": "sat_left",
+        "sat_right": "sat_right",
+        "door_left": "door_left [kPa]",
+        "door_right": "door_right [kPa]",
+    }
     for n in lib.channel_names:
-        cols[spell[n]] = -np.asarray(lib.channel(n))  # J211: Y to the right
+        # J211: Y to the right; a pressure has no direction
+        sign = 1.0 if n.startswith("door") else -1.0
+        cols[spell[n]] = sign * np.asarray(lib.channel(n))
     path = _csv(tmp_path / "side.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index)
     got = load_pulse(path, polarity="j211")
     for n in lib.channel_names:
@@ -376,7 +387,8 @@ def test_every_side_pulse_reads_back_in_either_axes_and_a_crash_in_the_wrong_one
     for name in _side_names():
         lib = get_pulse(name)
         spell = {"y": "accel_y_g", "sat_left": "sat_left", "sat_right": "sat_right"}
-        own = {spell[n]: np.asarray(lib.channel(n)) for n in lib.channel_names}
+        # the axes' checks: the accelerations (the doors' pressures have no direction)
+        own = {spell[n]: np.asarray(lib.channel(n)) for n in lib.channel_names if n in spell}
         right = _csv(tmp_path / f"{name}.csv", own, fs_hz=lib.fs_hz, t0=lib.t0_index)
         j211 = _csv(
             tmp_path / f"{name}-j211.csv",
@@ -385,7 +397,7 @@ def test_every_side_pulse_reads_back_in_either_axes_and_a_crash_in_the_wrong_one
             t0=lib.t0_index,
         )
         for got in (load_pulse(right), load_pulse(j211, polarity="j211")):
-            for n in lib.channel_names:
+            for n in spell:
                 assert np.array_equal(got.channel(n), lib.channel(n)), (name, n)
         quiet_misuse = name.startswith("side-misuse-") and "curb" not in name
         if quiet_misuse:
@@ -400,7 +412,8 @@ def test_a_gain_error_on_the_far_satellite_does_not_decide(tmp_path):
     onset by milliseconds, so the right file loads and the mirrored one is refused."""
     lib = get_pulse("side-mdb-24kmh")
     for gain in (0.8, 1.2):
-        cols = {n: np.asarray(lib.channel(n)) for n in lib.channel_names}
+        # the accelerations (a door's pressure has no direction to mirror)
+        cols = {n: np.asarray(lib.channel(n)) for n in ("y", "sat_left", "sat_right")}
         cols["sat_right"] = cols["sat_right"] * gain
         load_pulse(_csv(tmp_path / f"g{gain}.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index))
         mirrored = {k: -v for k, v in cols.items()}
@@ -423,11 +436,17 @@ def test_mdf4_satellite_channels_by_name_give_the_side_decision(tmp_path):
     t = (np.arange(lib.n_samples) - lib.t0_index) / lib.fs_hz
     mdf = asammdf.MDF(version="4.10")
     names = {"y": "AccelY", "sat_left": "SatLeft", "sat_right": "BPillarRightY"}
-    mdf.append([asammdf.Signal(-lib.channel(n), t, name=m, unit="g") for n, m in names.items()])
+    sigs = [asammdf.Signal(-lib.channel(n), t, name=m, unit="g") for n, m in names.items()]
+    # the door pressures by name, in kPa (no sign change: a pressure has no direction)
+    sigs += [
+        asammdf.Signal(lib.channel("door_left"), t, name="DoorPressureLeft", unit="kPa"),
+        asammdf.Signal(lib.channel("door_right") * 1000.0, t, name="DoorPressureRight", unit="Pa"),
+    ]
+    mdf.append(sigs)
     mdf.save(str(tmp_path / "side.mf4"), overwrite=True)
     mdf.close()
     got = load_pulse(tmp_path / "side.mf4")
-    assert got.channel_names == ("y", "sat_left", "sat_right")
+    assert got.channel_names == ("y", "sat_left", "sat_right", "door_left", "door_right")
     for n in got.channel_names:
         assert np.allclose(got.channel(n), lib.channel(n), rtol=1e-12, atol=1e-12), n
     cal = load_calibration()

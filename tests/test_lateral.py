@@ -3,7 +3,7 @@ reference (``sensing.lateral_reference``), faults, gyro drift, and the fast engi
 reference engine bit for bit (hypothesis over streams and calibrations).
 
 Limits restated from the shipped calibration (``sensing/data/default_calibration.toml``):
-side: window 8 ms, 6.5 km/h, safing 1.0 g for 20 ms; rollover: T 1.55 m, H 0.55 m, K 0.60 m,
+side: window 8 ms, 7.0 km/h, safing 1.0 g for 20 ms; rollover: T 1.55 m, H 0.55 m, K 0.60 m,
 rate margin 1.0, floor 30 deg/s, angle 40 deg, leak 4 s (realised 4.096 s: 2**13 samples).
 """
 
@@ -30,7 +30,12 @@ from sensing.calibration import load_calibration
 from sensing.errors import CalibrationError
 from sensing.kinematics import G0
 from sensing.lateral_pulses import vehicle_frame
-from sensing.lateral_reference import critical_rate_dps, rollover_fire_index, side_fire_index
+from sensing.lateral_reference import (
+    critical_rate_dps,
+    door_fire_index,
+    rollover_fire_index,
+    side_fire_index,
+)
 from sensing.rollover import PRIMER_VEHICLE
 from sensing.sensor import GYRO_SENSOR, KNOWN_CHANNELS, SIDE_SENSOR
 from sensing.side_impact import SIDE_LIBRARY, side_pulse
@@ -38,14 +43,26 @@ from sensing.side_impact import SIDE_LIBRARY, side_pulse
 ROOT = Path(__file__).resolve().parents[1]
 KNOWN = set(KNOWN_CHANNELS)
 FS = 2000.0
-SIDE_DV_KMH = 6.5
+SIDE_DV_KMH = 7.0
 SIDE_WINDOW_N = 16  # 8 ms at 2 kHz
 SAFING_G = 1.0
 C_LSB = 240.0 / 4096  # the central ADC: +/-120 g, 12 bit
 # out of reach with this model and the primer's conventions (see the note in README):
 # iihs-60 needs a fire before time zero, pole-32's satellite sees the pole 6 ms after the door,
 # iihs-50 fires at 2.0 ms against a 1.58 ms need
-SIDE_OUT_OF_REACH = {"side-iihs-60kmh", "side-pole-32kmh", "side-iihs-50kmh"}
+# the model's required time is 1.8 ms: the door path fires at 1.5 ms, 0.3 ms before it (a
+# 2 ms margin would need a decision 0.2 ms before first contact)
+SIDE_OUT_OF_REACH = {"side-iihs-60kmh"}
+# each channel's largest code (its ADC's 12 or 10 bits)
+LIMITS = {
+    "y": 2047,
+    "z": 2047,
+    "sat_left": 511,
+    "sat_right": 511,
+    "gyro": 2047,
+    "door_left": 511,
+    "door_right": 511,
+}
 
 
 @pytest.fixture(scope="module")
@@ -87,9 +104,9 @@ def test_fast_lateral_kernel_has_no_float():
 
 def test_side_threshold_is_the_window_delta_v_of_a_square_pulse(lic):
     """A square satellite pulse of A g fires at the first sample where A g0 (j + 1) / fs reaches
-    6.5 km/h; one just below the 8 ms window's full sum never fires."""
+    7.0 km/h; one just below the 8 ms window's full sum never fires."""
     n = 400
-    need_g = SIDE_DV_KMH / 3.6 / G0 / (SIDE_WINDOW_N / FS)  # the level whose full window is 6.5
+    need_g = SIDE_DV_KMH / 3.6 / G0 / (SIDE_WINDOW_N / FS)  # the level whose full window is 7.0
     for level_g, fires in ((need_g * 1.5, True), (need_g * 0.98, False)):
         sat = np.zeros(n)
         sat[100:200] = -level_g  # the left satellite pushed right: -Y, inboard
@@ -265,7 +282,7 @@ def test_missing_satellite_samples_time_out_and_never_fire(lic):
         ("rollover", "angle_fire_deg", 55.0, "angle_fire_deg", "theta_c is 54.64 deg"),
         ("rollover", "rate_floor_dps", 300.0, "rate_floor_dps", "the gyro reads 300 deg/s"),
         ("rollover", "min_angle_deg", 40.0, "min_angle_deg", "not below angle_fire_deg"),
-        ("side", "window_ms", 0.5, "dv_kmh", "one 240 g sample is 4.2 km/h, below 6.5"),
+        ("side", "window_ms", 0.5, "dv_kmh", "one 240 g sample is 4.2 km/h, below 7.0"),
     ],
 )
 def test_a_lateral_threshold_no_sensor_can_reach_is_refused(cal, section, key, value, named, why):
@@ -295,7 +312,7 @@ def test_side_library_case(cal, lic, name):
     run = run_pulse(p, cal)
     assert not run.result.deployed  # X held at 0 g: the frontal module never fires
     assert r.side_index["right"] is None and r.outputs["thorax_right"] is None
-    t = r.ms_from_t0(r.side_index["left"])
+    t = r.ms_from_t0(r.outputs["thorax_left"])  # the first of the side and door paths
     rt = p.extra["required_time_ms"]
     if e.expected == "must-not-fire":
         assert not r.deployed, t
@@ -310,6 +327,13 @@ def test_side_library_case(cal, lic, name):
     assert (want is None) == (got is None)
     if got is not None:
         assert abs(got - want) <= 1
+    door_kpa = sp.door.counts[sp.door.channel_names.index("door_left")] * sp.door.lsb_g
+    want = door_fire_index(door_kpa, sat_g, sp.fs_hz, cal.door, cal.side, "left")
+    got = r.door_index["left"]
+    assert (want is None) == (got is None)
+    if got is not None:
+        assert abs(got - want) <= 1
+    assert r.door_index["right"] is None
 
 
 def test_a_right_side_crash_fires_the_right_side(cal, lic):
@@ -333,6 +357,7 @@ def test_a_right_side_crash_fires_the_right_side(cal, lic):
     streams, fitted = lateral_streams(sp)
     r = _run_both(lic, streams, fitted, t0=sp.t0_index)
     assert r.side_index["left"] is None and r.side_index["right"] is not None
+    assert r.door_index["left"] is None and r.door_index["right"] is not None
 
 
 # ---- bit identity over the class ------------------------------------------------------------------
@@ -343,7 +368,7 @@ def lateral_case(draw):
     n = draw(st.integers(20, 400))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     streams, present, fitted = {}, {}, {}
-    lim = {"y": 2047, "z": 2047, "sat_left": 511, "sat_right": 511, "gyro": 2047}
+    lim = LIMITS
     for c in CHANNELS:
         if not draw(st.booleans()):
             continue
@@ -385,7 +410,15 @@ def lateral_calibration(draw):
         safing_y_g=draw(st.floats(0.05, 2.0)),
         enabled=draw(st.booleans()),
     )
-    return replace(cal, side=side, rollover=ro)
+    door = replace(
+        cal.door,
+        window_ms=draw(st.sampled_from([0.5, 1.0, 4.0])),
+        rise_kpa=draw(st.floats(0.5, 20.0)),
+        dwell_ms=draw(st.sampled_from([1.0, 10.0, 50.0])),
+        sat_dv_kmh=draw(st.floats(0.1, 10.0)),
+        enabled=draw(st.booleans()),
+    )
+    return replace(cal, side=side, rollover=ro, door=door)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -412,6 +445,15 @@ def test_property_never_fires_on_a_faulted_or_untrusted_channel(case):
         assert SIDE_SENSOR.counts_min < raw < SIDE_SENSOR.counts_max
         assert present.get(ch) is None or present[ch][k]
         assert all(f["index"] > k for f in r.faults if f["channel"] == ch)
+    for side, ch, door in (("left", "sat_left", "door_left"), ("right", "sat_right", "door_right")):
+        k = r.door_index[side]
+        if k is None:
+            continue
+        # the door path: its door fitted and unfaulted, its satellite's sample trusted
+        assert fitted.get(door) and fitted.get(ch)
+        assert SIDE_SENSOR.counts_min < streams[ch][k] < SIDE_SENSOR.counts_max
+        assert present.get(ch) is None or present[ch][k]
+        assert all(f["index"] > k for f in r.faults if f["channel"] in (ch, door))
     if r.rollover_index is not None:
         k = r.rollover_index
         assert fitted.get("gyro")
@@ -536,7 +578,7 @@ def test_property_an_unfitted_channel_changes_nothing(case, junk):
     rng = np.random.default_rng(junk)
     lic = to_lateral_int_calibration(load_calibration())
     n = len(next(iter(streams.values())))
-    lim = {"y": 2047, "z": 2047, "sat_left": 511, "sat_right": 511, "gyro": 2047}
+    lim = LIMITS
     noisy = dict(streams)
     for c in CHANNELS:
         if not fitted.get(c):

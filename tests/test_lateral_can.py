@@ -252,6 +252,7 @@ def test_bus_load_with_the_lateral_frames():
 
 def test_vehicle_state_carries_the_lateral_coding():
     fitted = {"y": True, "z": False, "sat_left": True, "sat_right": True, "gyro": False}
+    fitted |= {"door_left": True, "door_right": False}
     data = codec.encode_message(codec.ID_VEHICLE, 3, BeltDriver=1, **coding_signals(fitted))
     d = codec.decode_message(codec.ID_VEHICLE, data)
     assert coding_from_vehicle(d) == fitted and d["BeltDriver"] == 1
@@ -296,8 +297,10 @@ def test_fast_replay_of_a_side_crash_and_a_rollover_equals_acu_run(cal, runs, na
         node = c["node"]
         assert node["mac_errors"] == node["freshness_errors"] == 0
         assert node["unauthenticated"] == node["lat_unauthenticated"] == 0
-    if name.startswith("side"):  # the struck (left) side only, by the side path
-        assert out["lateral"]["fired_by"]["thorax_left"] == "side"
+    if name.startswith("side"):  # the struck (left) side only, by the side or the door path
+        assert out["lateral"]["fired_by"]["thorax_left"] in ("side", "door")
+        # one door frame per central frame: per sample, or 12 samples in each under SecOC
+        assert c["door_missing"] == 0 and c["door_frames_received"] == c["frames_received"]
         assert out["lateral"]["outputs"]["thorax_right"] is None
         assert out["lateral"]["required_ms"] == pytest.approx(
             pulse_of(name).extra["required_time_ms"]
@@ -388,7 +391,9 @@ def test_the_deploy_frame_says_what_fired_at_which_sample(cal, runs):
             # the roll angle at the decision: the engine's integrated rate, 0.01 deg
             assert 5.0 < d["RollAngle"] < 55.0
         else:
-            assert (d["SidePath"], d["ThoraxLeft"], d["ThoraxRight"]) == (1, 1, 0)
+            by = {ref.fired_by[o] for o in fired}
+            assert (d["SidePath"], d["DoorPath"]) == (int("side" in by), int("door" in by))
+            assert (d["ThoraxLeft"], d["ThoraxRight"]) == (1, 0)
         # the lateral deploy frame goes out before the status frames of its sample and after
         i = next(i for i, m in enumerate(bus.sent) if m.arbitration_id == codec.ID_DEPLOY_LAT)
         before = [
@@ -789,8 +794,8 @@ def test_a_lateral_coding_without_a_lateral_calibration_is_a_dtc(cal):
 
 @given(
     st.integers(0, len(T0_CAUSES) - 1),
-    st.integers(0, 31),
-    st.lists(st.integers(0, 255), min_size=5, max_size=5),
+    st.integers(0, (1 << len(CHANNELS)) - 1),
+    st.lists(st.integers(0, 255), min_size=len(CHANNELS), max_size=len(CHANNELS)),
     st.integers(0, 31),
     st.integers(0, 2),
     st.integers(0, 0xFFFF),
@@ -861,7 +866,8 @@ def test_edr_of_a_side_crash_over_uds(cal, runs, tmp_path):
     (e,) = rep["events"]
     assert e["deployment"] and e["locked"] and e["complete"]
     lat = e["lateral"]
-    assert lat["channels"] == ["y", "sat_left", "sat_right"] and not lat["faults"]
+    assert lat["channels"] == ["y", "sat_left", "sat_right", "door_left", "door_right"]
+    assert not lat["faults"]
     # time zero: the side path's wake-up, before the decision; the thorax bag and curtain at
     # the decision, from it
     assert e["time_zero_cause"] == "side path wake-up"
@@ -869,7 +875,8 @@ def test_edr_of_a_side_crash_over_uds(cal, runs, tmp_path):
     assert t_fire is not None and 0 <= t_fire == lat["time_to_deploy_ms"]["curtain_left"]
     t0_edr = out["lateral"]["outputs"]["thorax_left"] - t_fire  # ms from the crash's time zero
     assert -5.0 <= t0_edr <= out["lateral"]["outputs"]["thorax_left"]
-    assert lat["fired_by"]["thorax_left"] == "side" and lat["roll_direction"] == "none"
+    assert lat["fired_by"]["thorax_left"] == out["lateral"]["fired_by"]["thorax_left"] == "door"
+    assert lat["roll_direction"] == "none"
     assert lat["time_to_deploy_ms"]["thorax_right"] is None and lat["roll_angle"] is None
     # Part 563: the lateral delta-V (the struck left side: pushed right, negative Y) and its
     # maximum; a 54 km/h MDB gives the struck car a lateral delta-V of tens of km/h
@@ -877,10 +884,11 @@ def test_edr_of_a_side_crash_over_uds(cal, runs, tmp_path):
     assert e["delta_v_lat_kmh"][0] == 0.0 and e["max_delta_v_long_kmh"] == 0.0  # X at 0 g
     text = text_report(rep)
     assert "lateral: sensors y, sat_left, sat_right" in text
-    assert f"thorax left {t_fire:.1f} ms (side path)" in text
+    by = lat["fired_by"]["thorax_left"]
+    assert f"thorax left {t_fire:.1f} ms ({by} path)" in text
     view = html_view(rep)["events"][0]
     rows = dict(view["status"])
-    assert rows["Side air bag (thorax), left: time to deploy"] == f"{t_fire:.1f} ms (side path)"
+    assert rows["Side air bag (thorax), left: time to deploy"] == f"{t_fire:.1f} ms ({by} path)"
     assert rows["EDR time zero set by"] == "side path wake-up"
 
 
@@ -994,7 +1002,7 @@ def test_edr_record_of_a_frontal_only_module_has_no_lateral_event(cal, tmp_path)
 def test_edr_report_of_a_lateral_record_with_a_faulted_channel():
     r = EventRecord(
         lat_fitted=0b10011,
-        lat_faults=[0, 0, 0, 0, 3],
+        lat_faults=[0, 0, 0, 0, 3, 0, 0],
         t0_cause=2,
         t_lateral=[NO_TIME] * 5,
         roll_ddeg=[-32768] * 3 + [0] * 8 + [12, 34],
@@ -1007,7 +1015,7 @@ def test_edr_report_of_a_lateral_record_with_a_faulted_channel():
     roll = e["lateral"]["roll_angle"]
     assert roll["deg"][:3] == [None] * 3 and roll["deg"][-1] == 3.4 and roll["points"] == 13
     assert e["time_zero_cause"] == "lateral delta-V over 0.8 km/h within 5 ms"
-    assert list(CHANNELS) == ["y", "z", "sat_left", "sat_right", "gyro"]
+    assert list(CHANNELS) == ["y", "z", "sat_left", "sat_right", "gyro", "door_left", "door_right"]
 
 
 def test_frames_before_sync_older_than_a_counter_wrap_are_stale():

@@ -125,7 +125,8 @@ def _node(cal, now_s: float, key: bytes | None = KEY) -> tuple[FirmwareNode, Col
     bus = CollectBus()
     node = FirmwareNode(bus, cal, secoc_key=key)
     if key is not None:
-        node.verifier.clock = node.lat_verifier.clock = lambda: now_s
+        clock = lambda: now_s  # noqa: E731
+        node.verifier.clock = node.lat_verifier.clock = node.door_verifier.clock = clock
     return node, bus
 
 

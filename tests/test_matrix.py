@@ -134,12 +134,10 @@ KNOWN_FAILURES = {
     "mm-large-suv-35mph": "thin",
     "mm-small-car-into-large-suv-20mph-struck": "inadvertent",
     "mm-large-suv-into-small-car-20mph-striking": "inadvertent",
-    # side crashes out of reach with the lumped model and the primer's conventions (the
-    # required time 1.8 ms at IIHS 60 km/h; the pole reaches the pillar's satellite 6 ms after
-    # the door, past the 5.8 ms that leave 2 ms; IIHS 50 km/h fires at 2.0 ms for 3.6 ms)
-    "side-pole-32kmh": "late",
-    "side-iihs-50kmh": "thin",
-    "side-iihs-60kmh": "late",
+    # out of reach with the lumped model and the primer's conventions: the required time is
+    # 1.8 ms at IIHS 60 km/h; the door path fires at 1.5 ms, 0.3 ms before it (the pole at
+    # 32 km/h and IIHS at 50 km/h, late and thin on the B-pillar alone, now hold: the door)
+    "side-iihs-60kmh": "thin",
 }
 
 

@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "b6c918194c81bec5644e8bdf07bd47ab9b30d2025db45f1be172b722498d3632"
+        "df041015e3dcad2de0ccca4052d030bdbb65a2a09c41ac808402668843c051ba"
     )
 
 

@@ -82,3 +82,27 @@ def test_lateral_plot_series_is_the_summary_s_and_the_figure_is_written(tmp_path
     assert main(["show", "side-mdb-54kmh", "--plot", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     assert "plot written to" in capsys.readouterr().out
+
+
+def test_door_pressure_figures_are_the_ramp_s_closed_form(capsys):
+    """A door pressure ramping 5 kPa per ms for 4 ms, then held: peak 20 kPa at 4 ms, the
+    largest rise in 1 ms 5 kPa; ``acu show`` prints them for the library's pole crash."""
+    fs, t0 = 10_000.0, 100
+    n = t0 + 1000
+    door = np.zeros(n)
+    ramp = np.arange(41) * 0.5  # 0.5 kPa per 0.1 ms sample
+    door[t0 : t0 + 41] = ramp
+    door[t0 + 41 :] = 20.0
+    p = Pulse(
+        np.vstack([np.zeros(n), np.zeros(n), door]),
+        fs,
+        PulseMeta(name="ramp", source="test", kind="synthetic"),
+        t0_index=t0,
+        channel_names=("y", "sat_left", "door_left"),
+    )
+    d = summarise_lateral(p, cfc=None)["door"]["door_left"]
+    assert d["peak_kpa"] == 20.0 and d["t_peak_ms"] == pytest.approx(4.0)
+    assert d["max_rise_1ms_kpa"] == pytest.approx(5.0)
+    assert main(["show", "side-pole-32kmh"]) == 0
+    out = capsys.readouterr().out
+    assert "door_left         peak +28.9 kPa" in out and "largest rise 6.9 kPa in 1 ms" in out

@@ -104,7 +104,7 @@ def test_classes_at_the_boundaries():
 
 def test_pulses_are_lateral_only_and_intrusion_positive():
     p = side_pulse("side-mdb-54kmh")
-    assert p.channel_names == ("y", "sat_struck")
+    assert p.channel_names == ("y", "sat_struck", "door_struck")
     assert p.meta.kind == "side/mdb" and p.meta.axis == "Y"
     with pytest.raises(PulseDataError):
         _ = p.x_g

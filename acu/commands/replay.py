@@ -59,7 +59,7 @@ def register(sub) -> None:
         "--inject",
         metavar="SPEC",
         help="faults: drop=N,dup=N,crc=N,counter_freeze=MS,stuck=MS,delay=N:MS,ufs_drop=N,"
-        "lat_drop=N,at=MS,every=MS (default: none)",
+        "lat_drop=N,door_drop=N,at=MS,every=MS (default: none)",
     )
     p.add_argument(
         "--log",
@@ -129,6 +129,11 @@ def _print_lateral(out: dict, f) -> None:
         print(
             f"  lateral sensors: {c.get('lat_frames_received')} frame(s) received, "
             f"{c['lat_missing']} sample(s) without a usable lateral frame"
+        )
+    if c.get("door_missing"):
+        print(
+            f"  door sensors: {c.get('door_frames_received')} frame(s) received, "
+            f"{c['door_missing']} sample(s) without a usable door frame"
         )
     for fl in lat.get("faults", []):
         print(

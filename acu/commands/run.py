@@ -238,6 +238,9 @@ def print_lateral(lat: dict, f) -> None:
     for side in ("left", "right"):
         t = lat["side"][side]
         line = f"    side path {side}: {'fired at ' + f(t) + ' ms' if t is not None else 'no fire'}"
+        if lat["fitted"].get(f"door_{side}"):
+            t = lat["door"][side]
+            line += f"; door path: {'fired at ' + f(t) + ' ms' if t is not None else 'no fire'}"
         print(line)
     t = lat["rollover_ms"]
     roll = f"fired at {f(t)} ms, rolling {lat['roll_direction']}" if t is not None else "no fire"

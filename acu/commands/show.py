@@ -129,6 +129,11 @@ def format_lateral_summary(s: dict) -> str:
             f"  roll rate         peak {r['peak_rate_dps']:+.1f} deg/s at {r['t_peak_rate_ms']:.1f}"
             f" ms; roll angle {r['max_angle_deg']:+.1f} deg at {r['t_max_angle_ms']:.1f} ms"
         )
+    for name, d in s.get("door", {}).items():
+        lines.append(
+            f"  {name:<17s} peak {d['peak_kpa']:+.1f} kPa at {d['t_peak_ms']:.1f} ms; largest rise"
+            f" {d['max_rise_1ms_kpa']:.1f} kPa in 1 ms, at {d['t_max_rise_ms']:.1f} ms"
+        )
     extra = []
     if "struck_side" in s:
         extra.append(f"struck {s['struck_side']}")

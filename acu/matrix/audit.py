@@ -43,6 +43,9 @@ def audit(results: list[dict]) -> dict:
                 },
                 "rollover": {"fired": lat["rollover_ms"] is not None, "t_ms": lat["rollover_ms"]},
             }
+            for side in ("left", "right"):  # a result from before the door path has no "door"
+                t = lat.get("door", {}).get(side)
+                fired[f"door_{side}"] = {"fired": t is not None, "t_ms": t}
             path, lead = first_path({**r["paths"], **fired})
         row = {
             "case": r["name"],

@@ -23,9 +23,12 @@ FAR_SIDE = {"left": "right", "right": "left"}
 
 
 def event_time_ms(lat: dict, struck_side: str | None) -> float | None:
-    """The event's own decision time in a lateral result's JSON: the struck side's side path
-    for a side crash, the rollover path's otherwise."""
-    return lat["side"][struck_side] if struck_side is not None else lat["rollover_ms"]
+    """The event's own decision time in a lateral result's JSON: the struck side's thorax bag
+    for a side crash (whichever path fired it first: the satellite's or the door pressure's),
+    the rollover path's otherwise."""
+    if struck_side is not None:
+        return lat["outputs"][f"thorax_{struck_side}"]
+    return lat["rollover_ms"]
 
 
 def is_lateral(pulse_name: str | None) -> bool:

@@ -142,6 +142,8 @@ class LateralTrack:
                 rec.t_lateral[i] = idx - t0
                 if lat.fired_by[o] == "rollover":
                     rec.lat_by_roll |= 1 << i
+                elif lat.fired_by[o] == "door":
+                    rec.lat_by_door |= 1 << i
         if lat.rollover_index is not None and lat.rollover_index >= t0:
             rec.roll_direction = ROLL_DIRECTIONS.index(lat.roll_direction or "none")
         for i, c in enumerate(CHANNELS):  # latched: the first fault of a channel stays

@@ -30,9 +30,13 @@ within Table III's accuracy: a multi-turn dolly roll at 500 deg/s on a +/-300 de
 otherwise read as a plausible angle short by a half turn. It also adds the UN R160 lateral
 acceleration beside the longitudinal one (``r160_lat_g``: 500 Hz from time zero to 250 ms, 1 g,
 +/-50 g; the lateral delta-V's acceleration, Y positive to the left as the record's lateral
-delta-V; recorded with the R160 option, as the longitudinal one). Records of formats 1 to 3 are
-"unsupported version" to this reader, as any other format (and their images, of another size,
-are refused as an unsupported image version).
+delta-V; recorded with the R160 option, as the longitudinal one).
+
+Format 5 (``EDRv5``) adds the door pressure sensors: ``door_left`` and ``door_right`` in the
+fitted bits and the per-channel fault codes, and ``lat_by_door`` (bit i: ``LATERAL_OUTPUTS[i]``
+fired by the door-pressure path), so a report says which path deployed a side bag. Records of
+formats 1 to 4 are "unsupported version" to this reader, as any other format (and their
+images, of another size, are refused as an unsupported image version).
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ PRECRASH_MAX = 201  # 20 s at 10 Hz (the 2024 amendment); 11 used for 5 s at 2 H
 R160_POINTS = 126  # 0 .. 250 ms at 500 Hz
 NOT_RECORDED = -32768
 NO_TIME = 0xFFFF
-MAGIC = b"EDRv4\0"
+MAGIC = b"EDRv5\0"
 UPFRONT_STATES = ("not fitted", "healthy", "faulted")  # stored as the index
 # what set the EDR time zero (49 CFR 563.5 "time zero"), stored as the index
 T0_CAUSES = (
@@ -90,10 +94,10 @@ _R160 = struct.Struct(f"<{R160_POINTS}b")
 _R160_LAT = struct.Struct(f"<B{R160_POINTS}b")  # points recorded, lateral acceleration (g)
 _SENSING = struct.Struct("<BBH")  # upfront status, upfront fault code, UFS path time (samples)
 # time-zero cause, lateral fitted bits, a fault code per lateral channel, fired-by-rollover
-# bits, roll direction, roll offset (samples), a time per lateral output (samples), roll
+# bits, fired-by-door bits, roll direction, roll offset (samples), a time per lateral output (samples), roll
 # points recorded, the first point after the gyro's rail, roll angle
 _N_CH, _N_OUT = len(LATERAL_CHANNELS), len(LATERAL_OUTPUTS)
-_LATERAL = struct.Struct(f"<BB{_N_CH}BBBH{_N_OUT}HBB{ROLL_POINTS}h")
+_LATERAL = struct.Struct(f"<BB{_N_CH}BBBBH{_N_OUT}HBB{ROLL_POINTS}h")
 BODY_SIZE = (
     _HEAD.size
     + _DV.size
@@ -146,6 +150,7 @@ class EventRecord:
     # the fault table's code of the fault LATERAL_CHANNELS[i] latched during the event (0: none)
     lat_faults: list[int] = field(default_factory=lambda: [0] * len(LATERAL_CHANNELS))
     lat_by_roll: int = 0  # bit i: LATERAL_OUTPUTS[i] fired by the rollover path
+    lat_by_door: int = 0  # bit i: LATERAL_OUTPUTS[i] fired by the door-pressure path
     roll_direction: int = 0  # index into ROLL_DIRECTIONS
     roll_offset: int = 0  # samples from the 0 s roll point to time zero
     t_lateral: list[int] = field(default_factory=lambda: [NO_TIME] * len(LATERAL_OUTPUTS))
@@ -254,6 +259,7 @@ class EventRecord:
                     self.lat_fitted,
                     *self.lat_faults,
                     self.lat_by_roll,
+                    self.lat_by_door,
                     self.roll_direction,
                     self.roll_offset,
                     *self.t_lateral,
@@ -299,7 +305,7 @@ def unpack(blob: bytes) -> EventRecord:
     off += _SENSING.size
     lat = _LATERAL.unpack_from(blob, off)
     o = 2 + _N_CH  # after the cause, the fitted bits and the fault codes
-    roll_n = min(lat[o + 3 + _N_OUT], ROLL_POINTS)
+    roll_n = min(lat[o + 4 + _N_OUT], ROLL_POINTS)
     n = min(n, PRECRASH_MAX)
     return EventRecord(
         event_number=ev,
@@ -336,9 +342,10 @@ def unpack(blob: bytes) -> EventRecord:
         lat_fitted=lat[1],
         lat_faults=list(lat[2:o]),
         lat_by_roll=lat[o],
-        roll_direction=lat[o + 1],
-        roll_offset=lat[o + 2],
-        t_lateral=list(lat[o + 3 : o + 3 + _N_OUT]),
-        roll_rail=lat[o + 4 + _N_OUT],
-        roll_ddeg=list(lat[o + 5 + _N_OUT : o + 5 + _N_OUT + roll_n]),
+        lat_by_door=lat[o + 1],
+        roll_direction=lat[o + 2],
+        roll_offset=lat[o + 3],
+        t_lateral=list(lat[o + 4 : o + 4 + _N_OUT]),
+        roll_rail=lat[o + 5 + _N_OUT],
+        roll_ddeg=list(lat[o + 6 + _N_OUT : o + 6 + _N_OUT + roll_n]),
     )

@@ -44,9 +44,9 @@ from .record import (
 SLOTS = 3
 HEADER_SIZE = 64
 _HDR = struct.Struct("<8sHIII")  # magic, slots, seq, events_seen, events_not_recorded_full
-# 4: the records are format 4 (``record.MAGIC``), a size of their own: an image of format 3 (or
+# 5: the records are format 5 (``record.MAGIC``), a size of their own: an image of format 4 (or
 # older) has another size and is refused as an unsupported image version, never read as this one
-HDR_MAGIC = b"ACUEDR4\0"
+HDR_MAGIC = b"ACUEDR5\0"
 IMAGE_SIZE = 2 * HEADER_SIZE + SLOTS * 2 * RECORD_SIZE
 
 

@@ -13,6 +13,14 @@ Per sample, in order (the fast kernel ``fast.py`` repeats it line for line)::
         thorax bag and curtain when sum >= side_thr, safe > 0, and the satellite's sample and
         the central Y are trusted (the satellites' offsets track while no satellite has reached
         side_wake_au for side_awake_n samples)
+    door path, per side (a door pressure sensor fitted): rise = d - d[k - door_n]; a sample
+        qualifies when it and the door_n before it were trusted (run > door_n), rise >=
+        door_rise_au and d >= door_rise_au (a return from a dip or a rail is no rise); hold
+        counts qualifying samples on end (saturating at door_hold_n); armed = door_dwell_n
+        while hold >= door_hold_n (a one-sample glitch never arms), else armed - 1 (floor 0); it fires that side's thorax bag and curtain when armed, the door sensor is not
+        faulted, and that side's satellite is trusted with its window sum (the side path's)
+        >= door_sat_thr: the pressure and the B-pillar agree (no central safing: the central Y
+        reads a pole crash milliseconds too late); the doors' offsets track with the satellites'
     rollover: phi = sat(phi + p, +/-INT32_MAX); phi -= round_shift(phi, leak_shift) while |p| is below
         leak_below (a leaky integrator: the gyro's residual offset cannot wind the angle up,
         and a real roll is integrated whole: a leak during it would leave the angle off by
@@ -35,7 +43,7 @@ from ..frontend import FAULT_CODES, Fault, FrontEnd
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
-CHANNELS = ("y", "z", "sat_left", "sat_right", "gyro")
+CHANNELS = ("y", "z", "sat_left", "sat_right", "gyro", "door_left", "door_right")
 # the roll angle saturates symmetrically (|INT32_MIN| does not fit 32 bits)
 PHI_MAX = INT32_MAX
 # The lateral module's faults beyond the front end's (its own table: it has its own result)
@@ -56,6 +64,10 @@ TRACE_COLUMNS = (
     "roll_thr",  # 0 where the rate is below the floor (no lookup)
     "roll_safe",
     "rest_run",
+    "d_l",
+    "d_r",
+    "door_arm_l",
+    "door_arm_r",
     "fired_bits",
 )
 
@@ -80,13 +92,37 @@ class LateralEngine:
         c = (lic.c_counts_min, lic.c_counts_max, lic.c_quiet_au)
         s = (lic.s_counts_min, lic.s_counts_max, lic.s_quiet_au)
         p = (lic.p_counts_min, lic.p_counts_max, lic.p_quiet_au)
-        self.limits = {"y": c, "z": c, "sat_left": s, "sat_right": s, "gyro": p}
+        d = (lic.d_counts_min, lic.d_counts_max, lic.d_quiet_au)
+        self.limits = {
+            "y": c,
+            "z": c,
+            "sat_left": s,
+            "sat_right": s,
+            "gyro": p,
+            "door_left": d,
+            "door_right": d,
+        }
         self.fe = {
             "y": FrontEnd(lic, "y", c),  # type: ignore[arg-type]
             "z": FrontEnd(lic, "z", c),  # type: ignore[arg-type]
             "sat_left": FrontEnd(lic, "sl", s),  # type: ignore[arg-type]
             "sat_right": FrontEnd(lic, "sr", s),  # type: ignore[arg-type]
             "gyro": FrontEnd(lic, "p", p, sat_n=lic.p_sat_n),  # type: ignore[arg-type]
+            # a crash holds a door on its rail for milliseconds: neither test before 50 ms
+            "door_left": FrontEnd(
+                lic,  # type: ignore[arg-type]
+                "dl",
+                d,
+                sat_n=lic.d_sat_n,
+                stuck_n=lic.d_sat_n,
+            ),
+            "door_right": FrontEnd(
+                lic,  # type: ignore[arg-type]
+                "dr",
+                d,
+                sat_n=lic.d_sat_n,
+                stuck_n=lic.d_sat_n,
+            ),
         }
         # the per-sample path reads these attributes, not the dicts (a dict lookup per channel
         # and sample is a third of the reference engine's time)
@@ -96,8 +132,10 @@ class LateralEngine:
             self.fe["sat_right"],
             self.fe["gyro"],
         )
+        self._fe_dl, self._fe_dr = self.fe["door_left"], self.fe["door_right"]
         f = self.fitted
         self._fit = (f["y"], f["z"], f["sat_left"], f["sat_right"], f["gyro"])
+        self._fit_d = (f["door_left"], f["door_right"])
         self.k = 0
         n = lic.side_n
         self.buf_l = [0] * n
@@ -106,6 +144,12 @@ class LateralEngine:
         self.sum_l = self.sum_r = 0
         self.safe_l = self.safe_r = 0
         self.side_awake = 0
+        self.dbuf_l = [0] * lic.door_n
+        self.dbuf_r = [0] * lic.door_n
+        self.door_ring = 0
+        self.arm_l = self.arm_r = 0
+        self.dok_l = self.dok_r = 0  # trusted door samples on end (saturating)
+        self.hold_l = self.hold_r = 0
         self.phi = 0
         self.rest_run = 0
         self.roll_safe = 0
@@ -113,6 +157,7 @@ class LateralEngine:
         self.outputs: dict[str, int | None] = {o: None for o in LATERAL_OUTPUTS}
         self.fired_by: dict[str, str | None] = {o: None for o in LATERAL_OUTPUTS}
         self.side_index: dict[str, int | None] = {"left": None, "right": None}
+        self.door_index: dict[str, int | None] = {"left": None, "right": None}
         self.rollover_index: int | None = None
         self.roll_direction: str | None = None
         self.trace: list[tuple[int, ...]] | None = [] if trace else None
@@ -135,6 +180,10 @@ class LateralEngine:
         sr_ok: bool,
         raw_p: int,
         p_ok: bool,
+        raw_dl: int = 0,
+        dl_ok: bool = True,
+        raw_dr: int = 0,
+        dr_ok: bool = True,
     ) -> None:
         """One sample; ``*_ok`` False: the sample is missing (a fitted channel's timeout)."""
         lic, k = self.lic, self.k
@@ -151,6 +200,8 @@ class LateralEngine:
         a_sl, sl_t = self._fe_l.measure(raw_sl, sl_ok, side_awake, k)
         a_sr, sr_t = self._fe_r.measure(raw_sr, sr_ok, side_awake, k)
         p, _ = fe_p.measure(raw_p, p_ok, False, k)
+        a_dl, dl_t = self._fe_dl.measure(raw_dl, dl_ok, side_awake, k)
+        a_dr, dr_t = self._fe_dr.measure(raw_dr, dr_ok, side_awake, k)
         # a gyro on its rail reads at least full scale: a lower bound of the rate, so it may
         # still meet the criterion (a roll beyond +/-300 deg/s is a rollover, not a fault)
         p_t = p_ok and fe_p.fault is None
@@ -161,7 +212,10 @@ class LateralEngine:
             sr_t and f_r,
             p_t and f_p,
         )
+        f_dl, f_dr = self._fit_d
+        dl_t, dr_t = dl_t and f_dl, dr_t and f_dr
         # a channel the module does not have reads 0: whatever a caller passes for it
+        d_l, d_r = (a_dl if f_dl else 0), (a_dr if f_dr else 0)
         a_y, a_z = (a_y if f_y else 0), (a_z if f_z else 0)
         s_l, s_r, p = (-a_sl if f_l else 0), (a_sr if f_r else 0), (p if f_p else 0)
         # ---- side path ----
@@ -193,6 +247,51 @@ class LateralEngine:
             if sr_t and sum_r >= thr_s and index["right"] is None and self.safe_r > 0:
                 index["right"] = k
                 self._deploy(("thorax_right", "curtain_right"), "side")
+        # ---- door path ----
+        jd = self.door_ring
+        rise_l, rise_r = d_l - self.dbuf_l[jd], d_r - self.dbuf_r[jd]
+        self.dbuf_l[jd], self.dbuf_r[jd] = d_l, d_r
+        self.door_ring = 0 if jd + 1 == lic.door_n else jd + 1
+        full = lic.door_n + 1  # the window's samples, its oldest included
+        self.dok_l = (self.dok_l + 1 if self.dok_l < full else full) if dl_t else 0
+        self.dok_r = (self.dok_r + 1 if self.dok_r < full else full) if dr_t else 0
+        rise_au, hold_n = lic.door_rise_au, lic.door_hold_n
+        if self.dok_l == full and rise_l >= rise_au and d_l >= rise_au:
+            self.hold_l = self.hold_l + 1 if self.hold_l < hold_n else hold_n
+        else:
+            self.hold_l = 0
+        if self.dok_r == full and rise_r >= rise_au and d_r >= rise_au:
+            self.hold_r = self.hold_r + 1 if self.hold_r < hold_n else hold_n
+        else:
+            self.hold_r = 0
+        if self.hold_l >= hold_n:
+            self.arm_l = lic.door_dwell_n
+        elif self.arm_l > 0:
+            self.arm_l -= 1
+        if self.hold_r >= hold_n:
+            self.arm_r = lic.door_dwell_n
+        elif self.arm_r > 0:
+            self.arm_r -= 1
+        if lic.door_on:
+            thr_d, dindex = lic.door_sat_thr, self.door_index
+            if (
+                self.arm_l > 0
+                and dindex["left"] is None
+                and self._fe_dl.fault is None
+                and sl_t
+                and sum_l >= thr_d
+            ):
+                dindex["left"] = k
+                self._deploy(("thorax_left", "curtain_left"), "door")
+            if (
+                self.arm_r > 0
+                and dindex["right"] is None
+                and self._fe_dr.fault is None
+                and sr_t
+                and sum_r >= thr_d
+            ):
+                dindex["right"] = k
+                self._deploy(("thorax_right", "curtain_right"), "door")
         # ---- rollover path ----
         phi = self.phi + p  # 64-bit in C: both terms are 32-bit
         phi = PHI_MAX if phi > PHI_MAX else -PHI_MAX if phi < -PHI_MAX else phi
@@ -236,6 +335,8 @@ class LateralEngine:
         if not side_awake:
             self._fe_l.track()
             self._fe_r.track()
+            self._fe_dl.track()
+            self._fe_dr.track()
         if rest_run >= lic.roll_rest_n:
             self._fe_p.track()
             self._fe_y.track()
@@ -261,6 +362,10 @@ class LateralEngine:
                     thr,
                     self.roll_safe,
                     self.rest_run,
+                    d_l,
+                    d_r,
+                    self.arm_l,
+                    self.arm_r,
                     bits,
                 )
             )
@@ -279,6 +384,7 @@ class LateralEngine:
             outputs=dict(self.outputs),
             fired_by=dict(self.fired_by),
             side_index=dict(self.side_index),
+            door_index=dict(self.door_index),
             rollover_index=self.rollover_index,
             roll_direction=self.roll_direction,
             fitted=dict(self.fitted),
@@ -305,6 +411,10 @@ class LateralEngine:
                 ok["sat_right"][i],
                 cols["gyro"][i],
                 ok["gyro"][i],
+                cols["door_left"][i],
+                ok["door_left"][i],
+                cols["door_right"][i],
+                ok["door_right"][i],
             )
         return self.result(t0_index)
 

@@ -26,7 +26,7 @@ FAULT_NAMES = {v: k for k, v in LATERAL_FAULT_CODES.items()}
 N_TRACE = len(TRACE_COLUMNS)
 N_CH = len(CHANNELS)
 N_OUT = len(LATERAL_OUTPUTS)
-BY_SIDE, BY_ROLL = 1, 2
+BY_SIDE, BY_ROLL, BY_DOOR = 1, 2, 3
 
 # the packed parameters' slots
 (
@@ -56,14 +56,22 @@ BY_SIDE, BY_ROLL = 1, 2
     P_LEAK_BELOW,
     P_PSATN,
     P_SLEW,
+    P_DOOR_ON,
+    P_DOOR_N,
+    P_DOOR_RISE,
+    P_DOOR_DWELL,
+    P_DOOR_SAT,
+    P_DSATN,
+    P_DOOR_HOLD,
     P_COUNT,
-) = range(27)
+) = range(34)
 # result slots: outputs (N_OUT), fired_by (N_OUT), side left/right, rollover, direction,
 # fault code and sample per channel, max |phi|
 R_OUT = 0
 R_BY = R_OUT + N_OUT
 R_SIDE = R_BY + N_OUT
-R_ROLL = R_SIDE + 2
+R_DOOR = R_SIDE + 2
+R_ROLL = R_DOOR + 2
 R_DIR = R_ROLL + 1
 R_FAULT = R_DIR + 1
 R_FAULTK = R_FAULT + N_CH
@@ -93,6 +101,9 @@ def pack(lic: LateralIntCal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     p[P_MIN] = lic.roll_min_u
     p[P_LEAK_BELOW] = lic.roll_leak_below_au
     p[P_PSATN], p[P_SLEW] = lic.p_sat_n, lic.p_slew_max
+    p[P_DOOR_ON], p[P_DOOR_N], p[P_DOOR_RISE] = int(lic.door_on), lic.door_n, lic.door_rise_au
+    p[P_DOOR_DWELL], p[P_DOOR_SAT], p[P_DSATN] = lic.door_dwell_n, lic.door_sat_thr, lic.d_sat_n
+    p[P_DOOR_HOLD] = lic.door_hold_n
     limits = np.array(
         [
             [lic.c_counts_min, lic.c_counts_max, lic.c_quiet_au],
@@ -100,6 +111,8 @@ def pack(lic: LateralIntCal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             [lic.s_counts_min, lic.s_counts_max, lic.s_quiet_au],
             [lic.s_counts_min, lic.s_counts_max, lic.s_quiet_au],
             [lic.p_counts_min, lic.p_counts_max, lic.p_quiet_au],
+            [lic.d_counts_min, lic.d_counts_max, lic.d_quiet_au],
+            [lic.d_counts_min, lic.d_counts_max, lic.d_quiet_au],
         ],
         np.int64,
     )
@@ -130,6 +143,19 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
     safe_r = np.int64(0)
     side_awake_n = np.int64(0)
     ring = 0
+    door_n = p[P_DOOR_N]
+    dbuf_l = np.zeros(door_n, np.int64)
+    dbuf_r = np.zeros(door_n, np.int64)
+    door_ring = 0
+    arm_l = np.int64(0)
+    arm_r = np.int64(0)
+    door_l_k = -1
+    door_r_k = -1
+    dok_l = np.int64(0)
+    dok_r = np.int64(0)
+    hold_l = np.int64(0)
+    hold_r = np.int64(0)
+    door_full = door_n + 1
     phi = np.int64(0)
     rest_run = np.int64(0)
     roll_safe = np.int64(0)
@@ -152,7 +178,7 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
             raw_v = np.int64(raw[ch, k])
             pres = present[ch, k]
             awake = side_awake and ch != 4
-            sat_n = p[P_PSATN] if ch == 4 else p[P_SATN]
+            sat_n = p[P_PSATN] if ch == 4 else (p[P_DSATN] if ch >= 5 else p[P_SATN])
             cmin, cmax = limits[ch, 0], limits[ch, 1]
             clipped = False
             if not pres:
@@ -180,7 +206,8 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
             a = (raw_v << 8) - _round_shift(off[ch], 8)
             if pres and awake and raw_v == last[ch] and abs(a) >= limits[ch, 2]:
                 stuck[ch] += 1
-                if stuck[ch] >= p[P_STUCKN] and fault[ch] == 0:
+                stuck_n = p[P_DSATN] if ch >= 5 else p[P_STUCKN]
+                if stuck[ch] >= stuck_n and fault[ch] == 0:
                     fault[ch] = F_STUCK
                     fault_k[ch] = k
             else:
@@ -229,6 +256,53 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
                     if outs[o] < 0:
                         outs[o] = k
                         by[o] = BY_SIDE
+        # ---- door path ----
+        d_l = a_ch[5]
+        d_r = a_ch[6]
+        jd = door_ring
+        rise_l = d_l - dbuf_l[jd]
+        rise_r = d_r - dbuf_r[jd]
+        dbuf_l[jd] = d_l
+        dbuf_r[jd] = d_r
+        door_ring = 0 if jd + 1 == door_n else jd + 1
+        if ok_ch[5]:
+            dok_l = dok_l + 1 if dok_l < door_full else door_full
+        else:
+            dok_l = 0
+        if ok_ch[6]:
+            dok_r = dok_r + 1 if dok_r < door_full else door_full
+        else:
+            dok_r = 0
+        d_rise, d_hold = p[P_DOOR_RISE], p[P_DOOR_HOLD]
+        if dok_l == door_full and rise_l >= d_rise and d_l >= d_rise:
+            hold_l = hold_l + 1 if hold_l < d_hold else d_hold
+        else:
+            hold_l = 0
+        if dok_r == door_full and rise_r >= d_rise and d_r >= d_rise:
+            hold_r = hold_r + 1 if hold_r < d_hold else d_hold
+        else:
+            hold_r = 0
+        if hold_l >= d_hold:
+            arm_l = p[P_DOOR_DWELL]
+        elif arm_l > 0:
+            arm_l -= 1
+        if hold_r >= d_hold:
+            arm_r = p[P_DOOR_DWELL]
+        elif arm_r > 0:
+            arm_r -= 1
+        if p[P_DOOR_ON] != 0:
+            if arm_l > 0 and door_l_k < 0 and fault[5] == 0 and sl_t and sum_l >= p[P_DOOR_SAT]:
+                door_l_k = k
+                for o in (0, 1):
+                    if outs[o] < 0:
+                        outs[o] = k
+                        by[o] = BY_DOOR
+            if arm_r > 0 and door_r_k < 0 and fault[6] == 0 and sr_t and sum_r >= p[P_DOOR_SAT]:
+                door_r_k = k
+                for o in (2, 3):
+                    if outs[o] < 0:
+                        outs[o] = k
+                        by[o] = BY_DOOR
         # ---- rollover path ----
         phi = phi + pr
         if phi > I32_MAX:
@@ -272,7 +346,7 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
                         by[o] = BY_ROLL
         # ---- offsets ----
         if not side_awake:
-            for ch in (2, 3):
+            for ch in (2, 3, 5, 6):
                 off[ch] += _round_shift((last[ch] << 16) - off[ch], shift)
         if rest_run >= p[P_REST_N]:
             for ch in (4, 0, 1):
@@ -285,11 +359,13 @@ def lateral_stream(raw, present, fitted, p, limits, table, trace, do_trace, res)
             tr = trace[k]
             tr[0], tr[1], tr[2], tr[3], tr[4] = k, a_y, a_z, s_l, s_r
             tr[5], tr[6], tr[7], tr[8], tr[9] = sum_l, sum_r, safe_l, safe_r, pr
-            tr[10], tr[11], tr[12], tr[13], tr[14] = phi, thr, roll_safe, rest_run, bits
+            tr[10], tr[11], tr[12], tr[13] = phi, thr, roll_safe, rest_run
+            tr[14], tr[15], tr[16], tr[17], tr[18] = d_l, d_r, arm_l, arm_r, bits
     for o in range(N_OUT):
         res[R_OUT + o] = outs[o]
         res[R_BY + o] = by[o]
     res[R_SIDE], res[R_SIDE + 1], res[R_ROLL], res[R_DIR] = side_l_k, side_r_k, roll_k, roll_dir
+    res[R_DOOR], res[R_DOOR + 1] = door_l_k, door_r_k
     for ch in range(N_CH):
         res[R_FAULT + ch] = fault[ch]
         res[R_FAULTK + ch] = fault_k[ch]
@@ -331,7 +407,7 @@ class FastLateralEngine:
         def opt(v):
             return None if v < 0 else int(v)
 
-        names = {0: None, BY_SIDE: "side", BY_ROLL: "rollover"}
+        names = {0: None, BY_SIDE: "side", BY_ROLL: "rollover", BY_DOOR: "door"}
         faults = [
             {
                 "channel": c,
@@ -349,6 +425,7 @@ class FastLateralEngine:
             outputs={o: opt(res[R_OUT + i]) for i, o in enumerate(LATERAL_OUTPUTS)},
             fired_by={o: names[int(res[R_BY + i])] for i, o in enumerate(LATERAL_OUTPUTS)},
             side_index={"left": opt(res[R_SIDE]), "right": opt(res[R_SIDE + 1])},
+            door_index={"left": opt(res[R_DOOR]), "right": opt(res[R_DOOR + 1])},
             rollover_index=opt(res[R_ROLL]),
             roll_direction=None if d == 0 else ("right" if d > 0 else "left"),
             fitted=dict(self.fitted),

@@ -15,6 +15,9 @@ Units and formats of every signal in the lateral per-sample path (module rate fs
                              calibration refuses a rate where theta_c would not fit);
                              phi + p and the leak's rounding add are 64-bit, then saturated; leak phi -= round_shift(phi, leak_shift) while
                              |p| < leak_below (a real roll is integrated without it)
+    raw_dl, raw_dr    16     door pressure counts, DOOR_SENSOR (0.1 kPa)      10-bit code
+    d_l, d_r          32     AU_d = door LSB / 256 (kPa above the tracked ambient)
+    door rise         32     AU_d, d[k] - d[k - door_n] (no division: the threshold is AU_d)
     p_thr table       32     AU_p at every ``PHI_STEP_DEG`` of roll angle from 0 to theta_c,
                              linear between points: t[i] + c_div(dt * r, step) (C division)
     counters          32     samples
@@ -30,7 +33,7 @@ from dataclasses import dataclass
 
 from sensing.calibration import Calibration
 from sensing.kinematics import G0
-from sensing.sensor import GYRO_SENSOR, SIDE_SENSOR
+from sensing.sensor import DOOR_SENSOR, GYRO_SENSOR, SIDE_SENSOR
 
 from ..errors import FirmwareConfigError
 from ..fixedpoint import INT32_MAX
@@ -44,6 +47,12 @@ PHI_STEP_DEG = 2.0  # the critical-rate table's spacing in roll angle (p_c is sm
 # fastest trip changes 27 deg/s per ms: 120 deg/s per ms is a wire, not a roll.
 GYRO_RAIL_MS = 5000.0
 GYRO_SLEW_DPS_PER_MS = 120.0
+# A door's pressure this far off its tracked ambient is not "quiet" (the stuck test's level:
+# hardware, not calibration; a cavity at rest reads its ambient within a few hundred Pa)
+DOOR_QUIET_KPA = 1.0
+# A crash drives a door's pressure onto the rail for milliseconds (the burst membrane vents it
+# within tens): a sensor shorted to a rail stays there, so 50 ms on it is a fault
+DOOR_RAIL_MS = 50.0
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,12 @@ class LateralIntCal:
     p_quiet_au: int
     p_sat_n: int  # the gyro on a rail this many samples: saturation fault
     p_slew_max: int  # gyro counts per sample beyond which a step is implausible
+    # door pressure sensors
+    d_lsb_kpa: float
+    d_counts_min: int
+    d_counts_max: int
+    d_quiet_au: int
+    d_sat_n: int  # a door sensor on a rail this many samples: saturation fault
     off_shift: int
     sat_n: int
     stuck_n: int
@@ -78,6 +93,13 @@ class LateralIntCal:
     side_safe_dwell_n: int
     side_wake_au: int  # AU_s
     side_awake_n: int
+    # door-pressure path
+    door_on: bool
+    door_n: int  # the rise's window, samples
+    door_rise_au: int  # AU_d
+    door_hold_n: int  # the rise and the level on end, samples
+    door_dwell_n: int
+    door_sat_thr: int  # AU_s summed over side_n (the side path's window sum)
     # rollover path
     roll_on: bool
     roll_step_u: int  # the table's spacing, U_phi
@@ -109,6 +131,10 @@ class LateralIntCal:
         return self.p_lsb_dps / 256.0
 
     @property
+    def d_au_kpa(self) -> float:
+        return self.d_lsb_kpa / 256.0
+
+    @property
     def phi_unit_deg(self) -> float:
         return self.p_au_dps / self.fs_hz
 
@@ -137,7 +163,8 @@ def to_lateral_int_calibration(cal: Calibration) -> LateralIntCal:
             rounding.append(Rounding(key, value, n * unit))
         return n
 
-    sd, ro = cal.side, cal.rollover
+    sd, ro, dr = cal.side, cal.rollover, cal.door
+    d_au = DOOR_SENSOR.lsb_g / 256.0
     side_n = cal.samples(sd.window_ms)
     theta_c = math.atan(ro.track_m / (2.0 * ro.cg_height_m))
     r_edge = math.hypot(ro.track_m / 2.0, ro.cg_height_m)
@@ -177,6 +204,11 @@ def to_lateral_int_calibration(cal: Calibration) -> LateralIntCal:
         p_quiet_au=q("rollover.rest_dps (gyro quiet)", ro.rest_dps, p_au),
         p_sat_n=cal.samples(GYRO_RAIL_MS),
         p_slew_max=int(round(GYRO_SLEW_DPS_PER_MS * 1000.0 / fs / GYRO_SENSOR.lsb_g)),
+        d_lsb_kpa=DOOR_SENSOR.lsb_g,
+        d_counts_min=DOOR_SENSOR.counts_min,
+        d_counts_max=DOOR_SENSOR.counts_max,
+        d_quiet_au=q("(door quiet level)", DOOR_QUIET_KPA, d_au),
+        d_sat_n=cal.samples(DOOR_RAIL_MS),
         off_shift=cal.offset.gain_shift,
         sat_n=4,
         stuck_n=60,
@@ -188,6 +220,12 @@ def to_lateral_int_calibration(cal: Calibration) -> LateralIntCal:
         side_safe_dwell_n=cal.samples(sd.safing_dwell_ms),
         side_wake_au=q("side.wake_g", sd.wake_g, s_au),
         side_awake_n=cal.samples(sd.awake_ms),
+        door_on=dr.enabled,
+        door_n=cal.samples(dr.window_ms),
+        door_rise_au=q("door.rise_kpa", dr.rise_kpa, d_au),
+        door_hold_n=cal.samples(dr.hold_ms),
+        door_dwell_n=cal.samples(dr.dwell_ms),
+        door_sat_thr=q("door.sat_dv_kmh", dr.sat_dv_kmh, s_au * G0 / fs * 3.6),
         roll_on=ro.enabled,
         roll_step_u=q("(rollover table step)", PHI_STEP_DEG, u_phi),
         roll_thr_au=tuple(table),

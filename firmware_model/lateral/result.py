@@ -13,7 +13,7 @@ LATERAL_OUTPUTS = (
     "roll_pretensioners",
 )
 SIDES = ("left", "right")
-LATERAL_VERSION = "1.0"  # bump when the lateral arithmetic or logic changes (reports quote it)
+LATERAL_VERSION = "1.1"  # bump when the lateral arithmetic or logic changes (reports quote it)
 
 
 @dataclass
@@ -25,12 +25,14 @@ class LateralResult:
     t0_index: int
     n_samples: int
     outputs: dict[str, int | None]
-    fired_by: dict[str, str | None]  # output -> "side" / "rollover"
-    side_index: dict[str, int | None]  # side -> the side path's fire sample
+    fired_by: dict[str, str | None]  # output -> "side" / "door" / "rollover"
+    side_index: dict[str, int | None]  # side -> the side (satellite) path's fire sample
     rollover_index: int | None
     roll_direction: str | None  # "right" (right side down) / "left"
-    fitted: dict[str, bool]  # channel -> fitted (y, z, sat_left, sat_right, gyro)
+    fitted: dict[str, bool]  # channel -> fitted (y, z, sat_left, sat_right, gyro, doors)
     faults: list[dict] = field(default_factory=list)  # {"channel", "fault", "index"}
+    # side -> the door-pressure path's fire sample (None: not fired or no door sensor)
+    door_index: dict[str, int | None] = field(default_factory=lambda: dict.fromkeys(SIDES))
     max_roll_deg: float = 0.0  # the integrated roll angle's largest magnitude (diagnostic)
 
     def ms_from_t0(self, index: int | None) -> float | None:
@@ -46,6 +48,7 @@ class LateralResult:
             "outputs": {k: self.ms_from_t0(v) for k, v in self.outputs.items()},
             "fired_by": dict(self.fired_by),
             "side": {s: self.ms_from_t0(self.side_index[s]) for s in SIDES},
+            "door": {s: self.ms_from_t0(self.door_index[s]) for s in SIDES},
             "rollover_ms": self.ms_from_t0(self.rollover_index),
             "roll_direction": self.roll_direction,
             "max_roll_deg": round(self.max_roll_deg, 3),

@@ -7,7 +7,10 @@ quantity the file gives it, the values with the file's signs) and hands them to
 * **Which input a channel feeds** (``MODULE_INPUTS``): the central module's ``x``/``y``/``z``, the
   upfront satellite ``ufs`` (an X accelerometer the file places on the radiator support or crush
   zone), the B-pillar satellites ``sat_left``/``sat_right`` (a Y accelerometer the file places on
-  the left or right B-pillar) and the roll-rate gyro ``roll_rate_dps`` (an angular rate about X).
+  the left or right B-pillar), the roll-rate gyro ``roll_rate_dps`` (an angular rate about X) and
+  the door pressure sensors ``door_left``/``door_right`` (a pressure the file places in the left
+  or right front door: CSV headers and MDF4 names such as ``door_left [kPa]``,
+  ``DoorPressureRight``).
   A channel feeds only the input its own metadata names, unless the user maps it with
   ``channel=``/``as_axis=`` (``--channel``/``--as-axis``): a Y channel is never run as X, a
   B-pillar channel never as the central Y.
@@ -19,8 +22,9 @@ quantity the file gives it, the values with the file's signs) and hands them to
   going down) is the primer's sign already and is kept. A ``decel-positive`` file is in the
   project's axes and is read as it is.
 * **Units:** accelerations in g (others converted and said), roll rates in deg/s (rad/s
-  converted); a roll rate whose file states no unit is an error, since a rad/s value read as
-  deg/s is a rollover read as a parked car.
+  converted), door pressures in kPa above ambient (Pa, hPa, mbar, bar, psi converted); a roll
+  rate or a pressure whose file states no unit is an error, since a rad/s value read as deg/s
+  is a rollover read as a parked car (and Pa read as kPa a door slam read as a pole).
 * Every sample is bounded, and the X channel and the B-pillar satellites are checked for
   plausibility (``sensing.io.plausibility``: a struck side's satellite moving outboard is a file
   read in the wrong lateral axes).
@@ -90,13 +94,23 @@ _POLARITY_SPELLINGS = {
     "deceleration-positive": "decel-positive",
 }
 # The module's inputs a file's channel can feed (``sensing.sensor``'s channel names).
-MODULE_INPUTS = ("x", "y", "z", "ufs", "sat_left", "sat_right", "roll_rate_dps")
+MODULE_INPUTS = (
+    "x",
+    "y",
+    "z",
+    "ufs",
+    "sat_left",
+    "sat_right",
+    "roll_rate_dps",
+    "door_left",
+    "door_right",
+)
 AXES = MODULE_INPUTS  # --as-axis takes any of them
 # Without one of these a file without X is refused: nothing else can make a decision.
 _LATERAL_DECIDERS = ("sat_left", "sat_right", "roll_rate_dps")
 # Where a file may place a satellite (``RawChannel.location``) and the input it then feeds.
-LOCATIONS = ("central", "ufs", "bpillar_left", "bpillar_right", "other")
-QUANTITIES = ("accel", "rate")
+LOCATIONS = ("central", "ufs", "bpillar_left", "bpillar_right", "door_left", "door_right", "other")
+QUANTITIES = ("accel", "rate", "pressure")
 # The file's axis times this is the project's axis (module docstring), for each frame.
 _J211_SIGN = {("accel", "x"): -1.0, ("accel", "y"): -1.0, ("accel", "z"): -1.0, ("rate", "x"): 1.0}
 # A roll rate beyond this is not a vehicle's (a dolly rollover peaks near 700 deg/s; rate
@@ -115,6 +129,20 @@ RATE_UNIT_SCALE_TO_DPS = {
     "rps": 180.0 / math.pi,
     "1/s": 180.0 / math.pi,  # an angular rate in SI base units is rad/s
 }
+# A door cavity's pressure above ambient beyond this is not a door's (a crash's peak is tens
+# of kPa, its membrane bursts): a value in another unit (Pa as kPa)
+VEHICLE_BOUND_KPA = 500.0
+# Before the crash a door reads its ambient: a gauge pressure near 0. An absolute pressure
+# (about 101 kPa at sea level, 70 at 3,000 m) reads far above this (``check_gauge``)
+AT_REST_BOUND_KPA = 20.0
+PRESSURE_UNIT_SCALE_TO_KPA = {
+    "kpa": 1.0,
+    "pa": 1e-3,
+    "hpa": 0.1,
+    "mbar": 0.1,
+    "bar": 100.0,
+    "psi": 6.894757293168,
+}
 
 
 def module_input_of(axis: str | None, location: str | None, quantity: str) -> str | None:
@@ -122,6 +150,10 @@ def module_input_of(axis: str | None, location: str | None, quantity: str) -> st
     input reads it (a B-pillar X, a pitch rate, a channel elsewhere on the body)."""
     if quantity == "rate":
         return "roll_rate_dps" if axis == "x" and location in (None, "central") else None
+    if quantity == "pressure":
+        return location if location in ("door_left", "door_right") else None
+    if location in ("door_left", "door_right"):
+        return None  # an accelerometer in a door: no input reads it
     if location in (None, "central"):
         return axis
     if location == "ufs":
@@ -184,21 +216,35 @@ def name_placement(name: str, axis: str | None) -> tuple[str | None, str | None,
     return word_placement(tokens, axis, bool(set(tokens) & {"rate", "gyro", "angular", "dps"}))
 
 
+def is_pressure_unit(unit: str | None) -> bool:
+    return unit is not None and unit_key(unit) in PRESSURE_UNIT_SCALE_TO_KPA
+
+
 # no single letters: "accel_y_b_r" is not a right B-pillar satellite
 _LEFT_WORDS, _RIGHT_WORDS = {"left", "lh", "lhs"}, {"right", "rh", "rhs"}
 _PILLAR_WORDS = {"sat", "satellite", "pillar", "bpillar", "bpil"}
 _UPFRONT_WORDS = {"ufs", "upfront", "frontsat", "crushzone"}
 _RATE_AXES = {"roll": "x", "pitch": "y", "yaw": "z"}
+_PRESSURE_WORDS = {"pressure", "press", "pres"}
+# the module's door sensors are the front doors': a rear door's cavity feeds no input
+_REAR_WORDS = {"rear", "rr", "rl", "back", "2nd", "second"}
 
 
 def word_placement(
-    tokens: Sequence[str], axis: str | None, rate: bool
+    tokens: Sequence[str], axis: str | None, rate: bool, pressure: bool = False
 ) -> tuple[str | None, str | None, str]:
     """(axis, location, quantity) of a channel from its name's lower-case words (the CSV
     header's, an MDF4/TDMS name's), its axis word's ``axis``, and whether the caller reads it
-    as a rate: a rate's axis from roll/pitch/yaw, an upfront satellite (X), a B-pillar satellite
-    (Y) on the side its words name (on none or both: no input reads it)."""
+    as a rate (or a pressure, by its unit): a rate's axis from roll/pitch/yaw, an upfront
+    satellite (X), a B-pillar satellite (Y) on the side its words name, a pressure in the door
+    its words name (on none or both: no input reads it)."""
     words = set(tokens)
+    if pressure or words & _PRESSURE_WORDS:
+        left = bool(words & (_LEFT_WORDS | {"fl"}))
+        right = bool(words & (_RIGHT_WORDS | {"fr"}))
+        if ("door" in words or words & {"fl", "fr"}) and left != right and not words & _REAR_WORDS:
+            return None, "door_left" if left else "door_right", "pressure"
+        return None, "other", "pressure"
     if rate:
         named = [_RATE_AXES[t] for t in tokens if t in _RATE_AXES]
         return (named[0] if named else axis), None, "rate"
@@ -224,11 +270,44 @@ def names_file(path: Path, name: str) -> bool:
 
 def input_axis(name: str) -> str:
     """The vehicle axis a module input reads (its sign rule on import)."""
-    return {"ufs": "x", "sat_left": "y", "sat_right": "y", "roll_rate_dps": "x"}.get(name, name)
+    return {
+        "ufs": "x",
+        "sat_left": "y",
+        "sat_right": "y",
+        "roll_rate_dps": "x",
+        "door_left": "-",
+        "door_right": "-",
+    }.get(name, name)
 
 
 def input_quantity(name: str) -> str:
+    if name in ("door_left", "door_right"):
+        return "pressure"
     return "rate" if name == "roll_rate_dps" else "accel"
+
+
+def resolve_pressure_units(
+    stated: str | None, path: Path, what: str, line: int | None = None
+) -> tuple[float, str, str | None]:
+    """``resolve_units`` for a door pressure: (scale to kPa, "kPa", note of a conversion or
+    None). An error when the unit is not stated or is not a pressure."""
+    if stated is None or not stated.strip():
+        raise PulseFormatError(
+            path,
+            f"{what} is a pressure with no unit: state kPa (or Pa, hPa, mbar, bar, psi) in the "
+            "file (a CSV header 'door_left [kPa]')",
+            line,
+        )
+    key = unit_key(stated)
+    if key not in PRESSURE_UNIT_SCALE_TO_KPA:
+        raise PulseFormatError(
+            path,
+            f"{what}: unit {stated!r} is not a pressure ({sorted(PRESSURE_UNIT_SCALE_TO_KPA)})",
+            line,
+        )
+    scale = PRESSURE_UNIT_SCALE_TO_KPA[key]
+    note = None if scale == 1.0 else f"{what}: units {stated!r} converted to kPa"
+    return scale, "kPa", note
 
 
 def resolve_rate_units(
@@ -411,7 +490,7 @@ class RawChannel:
         elif self.axis is None and self.location in (None, "central") and self.quantity == "accel":
             what = "?"
         else:
-            q = "rate" if self.quantity == "rate" else "accel"
+            q = self.quantity
             what = f"{(self.axis or '?').upper()} {q} at {self.location or 'central'}: no input"
         return f"{self.label} ({what})"
 
@@ -477,10 +556,11 @@ def map_axes(
     if axes:
         for c, a in zip(picked, axes, strict=True):
             if c.quantity != input_quantity(a):
+                kind = {"rate": "an angular rate", "pressure": "a pressure"}.get(
+                    c.quantity, "an acceleration"
+                )
                 raise PulseAxisError(
-                    path,
-                    f"channel {c.label} is an {'angular rate' if c.quantity == 'rate' else 'acceleration'}"
-                    f": it cannot be the module's {a} input",
+                    path, f"channel {c.label} is {kind}: it cannot be the module's {a} input"
                 )
             chosen[a] = c
         used = {id(c) for c in picked}
@@ -530,9 +610,10 @@ def map_axes(
 def check_bound(path: Path, ch: RawChannel, values: np.ndarray, t0: int, fs_hz: float) -> None:
     """A sample beyond ``VEHICLE_BOUND_G`` (a rate beyond ``VEHICLE_BOUND_DPS``) is an error
     naming the sample (index, time, line)."""
-    rate = ch.quantity == "rate"
-    bound, unit = (VEHICLE_BOUND_DPS, "deg/s") if rate else (VEHICLE_BOUND_G, "g")
-    what = "a vehicle rate sensor" if rate else "a vehicle accelerometer"
+    bound, unit, what = {
+        "rate": (VEHICLE_BOUND_DPS, "deg/s", "a vehicle rate sensor"),
+        "pressure": (VEHICLE_BOUND_KPA, "kPa", "a door pressure sensor"),
+    }.get(ch.quantity, (VEHICLE_BOUND_G, "g", "a vehicle accelerometer"))
     over = np.flatnonzero(~(np.abs(values) <= bound))
     if over.size:
         k = int(over[0])
@@ -543,6 +624,21 @@ def check_bound(path: Path, ch: RawChannel, values: np.ndarray, t0: int, fs_hz: 
             f"{values[k]:.6g} {unit}, beyond the {bound:g} {unit} range of {what}"
             + (f" ({over.size} samples in all)" if over.size > 1 else ""),
             line,
+        )
+
+
+def check_gauge(path: Path, ch: RawChannel, values: np.ndarray, t0: int, fs_hz: float) -> None:
+    """A door pressure must be gauge (kPa above ambient): its median before time zero (the
+    first 10 ms where the record starts at it) within ``AT_REST_BOUND_KPA`` of 0, else the file
+    holds an absolute pressure, which the module would read as a crash (or a fault)."""
+    rest = values[:t0] if t0 > 0 else values[: max(1, int(round(0.010 * fs_hz)))]
+    level = float(np.median(rest))
+    if abs(level) > AT_REST_BOUND_KPA:
+        raise PulsePlausibilityError(
+            path,
+            f"channel {ch.label}: the door pressure reads {level:.1f} kPa at rest (before time "
+            f"zero): an absolute pressure? the module reads gauge pressure, kPa above ambient "
+            f"(subtract the ambient, or state the unit of a gauge channel)",
         )
 
 
@@ -583,8 +679,11 @@ def assemble_pulse(
         c = chosen[a]
         v = np.asarray(c.values_g, dtype=float)
         check_bound(path, c, v, t0, fs_hz)
+        if c.quantity == "pressure":
+            check_gauge(path, c, v, t0, fs_hz)
         ax = input_axis(a)
-        if j211 and _J211_SIGN[(input_quantity(a), ax)] < 0:
+        # a pressure has no direction: no frame changes its sign
+        if j211 and _J211_SIGN.get((input_quantity(a), ax), 1.0) < 0:
             if c.axis in (ax, None) or user_polarity is not None:
                 v = -v
                 negated.append(a)

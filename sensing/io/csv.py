@@ -34,14 +34,17 @@ import numpy as np
 from ..errors import PulseFormatError
 from ..pulse import Pulse, PulseMeta
 from .common import (
+    PRESSURE_UNIT_SCALE_TO_KPA,
     RATE_UNIT_SCALE_TO_DPS,
     UNIT_SCALE_TO_G,
     RawChannel,
     assemble_pulse,
     check_time_base,
+    is_pressure_unit,
     iso_placement,
     module_input_of,
     parse_float,
+    resolve_pressure_units,
     resolve_rate_units,
     resolve_units,
     t0_index,
@@ -106,7 +109,12 @@ def _cells(line: str) -> list[str]:
 
 def _is_unit(token: str) -> bool:
     k = unit_key(token)
-    return k in UNIT_SCALE_TO_G or k in TIME_UNITS or k in RATE_UNIT_SCALE_TO_DPS
+    return (
+        k in UNIT_SCALE_TO_G
+        or k in TIME_UNITS
+        or k in RATE_UNIT_SCALE_TO_DPS
+        or k in PRESSURE_UNIT_SCALE_TO_KPA
+    )
 
 
 def _placement(
@@ -122,7 +130,13 @@ def _placement(
     rate_unit = unit is not None and unit_key(unit) in RATE_UNIT_SCALE_TO_DPS
     if words & _ACCEL_ONLY:
         rate_unit = False  # "accel_x [deg/s]": an acceleration in a wrong unit, said as such
-    return word_placement(tokens, axis, bool(words & {"rate", "gyro", "angular"}) or rate_unit)
+    rate = bool(words & {"rate", "gyro", "angular"}) or rate_unit
+    # the module's own names "door_left"/"door_right" are its pressure sensors: without a unit,
+    # one whose unit is missing (an error that says so), not a column dropped without a word;
+    # other door words ("door_open") are no pressure without a pressure word or unit
+    own = tokens in (["door", "left"], ["door", "right"])
+    pressure = is_pressure_unit(unit) or (own and unit is None)
+    return word_placement(tokens, axis, rate, pressure)
 
 
 def parse_column_name(cell: str) -> Column:
@@ -262,6 +276,8 @@ def load_csv(
         what = f"column {c.label}"
         if c.quantity == "rate":
             scale, unit, note = resolve_rate_units(c.unit, path, what, first_line)
+        elif c.quantity == "pressure":
+            scale, unit, note = resolve_pressure_units(c.unit, path, what, first_line)
         else:
             scale, unit, note = resolve_units(c.unit, units, path, what, first_line)
         if note:

@@ -27,6 +27,7 @@ from .common import (
     check_time_base,
     map_axes,
     name_placement,
+    resolve_pressure_units,
     resolve_rate_units,
     resolve_units,
     t0_index,
@@ -138,6 +139,8 @@ def load_mf4(
         stated = (s.unit or "").strip()
         if c.quantity == "rate":
             scale, unit, note = resolve_rate_units(stated or None, path, f"channel {s.name}")
+        elif c.quantity == "pressure":
+            scale, unit, note = resolve_pressure_units(stated or None, path, f"channel {s.name}")
         else:
             if not stated and units is None:
                 raise PulseFormatError(
