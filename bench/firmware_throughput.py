@@ -7,7 +7,7 @@
   5,000,000); ``fast_central_only_samples_per_s``: the same stream without it;
 * ``batch_1000_s``: 1,000 library pulses of 300 ms through the fast engine (target < 1 s);
 * ``all_paths_*``: every path on, the frontal engine and the lateral module (side and
-  rollover, all five lateral channels fitted) on the side and rollover libraries: the reference
+  rollover, all seven lateral channels fitted) on the side and rollover libraries: the reference
   (target <= 10 us per sample) and the fast engines (target >= 2,000,000 samples/s);
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
@@ -112,7 +112,7 @@ def main() -> None:
 def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float) -> dict:
     """Every path on. The reference figure is the worst case of a module running both: the
     frontal engine's cost per sample on the frontal library (awake, satellite fitted:
-    ``frontal_ref_us``) plus the lateral module's with all five lateral channels fitted on the
+    ``frontal_ref_us``) plus the lateral module's with all seven lateral channels fitted on the
     side and rollover libraries (a channel a pulse lacks is fed as zeros, still computed). The
     fast figure likewise: the frontal kernel on the frontal library (``frontal_fast_sps``) and
     the lateral kernel on a long stream of the lateral libraries, one after the other."""

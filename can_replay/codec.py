@@ -323,33 +323,62 @@ def decode_samples_fd_auth(data: bytes) -> list[SampleFrame]:
     return [SampleFrame((counter + i) & 0xFFFF, alive, v[2 * i], v[2 * i + 1]) for i in range(n)]
 
 
+def _encode_rows_auth(
+    name: str, what: str, values: tuple[str, ...], per: int, body: struct.Struct, ids, args
+) -> bytes:
+    """An authenticated CAN FD frame of up to ``per`` rows of signed 16-bit ``values`` from
+    sample ``counter``: E2E profile 5, then freshness value and MAC, as ACC_SAMPLES_FD_AUTH
+    (``ids``: its E2E data ID and CAN ID; ``args``: counter, alive, samples, fv, key).
+
+    :raises ValueError: 0 or more than ``per`` rows, a value outside its signed 16-bit field"""
+    counter, alive, samples, fv, key = args
+    n = len(samples)
+    if not 1 <= n <= per:
+        raise ValueError(f"1..{per} samples per authenticated {what} frame")
+    vals: list[int] = []
+    for row in samples:
+        for vname, v in zip(values, row, strict=True):
+            if not -32768 <= v <= 32767:
+                raise ValueError(f"{name} {vname} {v}: outside its signed 16-bit field")
+            vals.append(int(v))
+    vals += [0] * (len(values) * (per - n))
+    buf = bytearray(_FD_HEAD.pack(0, alive & 0xFF, counter & 0xFFFF, n) + body.pack(*vals))
+    return _seal(buf, fv, ids[0], ids[1], key)
+
+
+def _decode_rows_auth(data: bytes, name: str, data_id: int, per: int, body, width: int):
+    """(16-bit sample counter of each row, its values) of a frame ``_encode_rows_auth`` made
+    (its CRC checked; the MAC is the node's to check). :raises FrameError:"""
+    _, counter, n = _open(data, name, data_id, per)
+    v = body.unpack_from(data, _FD_HEAD.size)
+    return [((counter + i) & 0xFFFF, v[width * i : width * i + width]) for i in range(n)]
+
+
 def encode_lat_samples_fd_auth(counter: int, alive: int, samples, fv: int, key: bytes) -> bytes:
     """LAT_SAMPLES_FD_AUTH: up to 6 lateral samples (``samples``: (z, p, sl, sr) each, from
     sample ``counter``), E2E profile 5, then freshness value and MAC, as ACC_SAMPLES_FD_AUTH.
 
     :raises ValueError: 0 or more than 6 samples, a value outside its signed 16-bit field"""
-    n = len(samples)
-    if not 1 <= n <= LAT_AUTH_SAMPLES_PER_FRAME:
-        raise ValueError("1..6 samples per authenticated lateral frame")
-    vals: list[int] = []
-    for row in samples:
-        for name, v in zip(LAT_VALUES, row, strict=True):
-            if not -32768 <= v <= 32767:
-                raise ValueError(f"LAT_SAMPLES_FD_AUTH {name} {v}: outside its signed 16-bit field")
-            vals.append(int(v))
-    vals += [0] * (4 * (LAT_AUTH_SAMPLES_PER_FRAME - n))
-    buf = bytearray(
-        _FD_HEAD.pack(0, alive & 0xFF, counter & 0xFFFF, n) + _LAT_AUTH_BODY.pack(*vals)
+    ids = (LAT_AUTH_DATA_ID, ID_LAT_SAMPLES_FD_AUTH)
+    args = (counter, alive, samples, fv, key)
+    return _encode_rows_auth(
+        "LAT_SAMPLES_FD_AUTH",
+        "lateral",
+        LAT_VALUES,
+        LAT_AUTH_SAMPLES_PER_FRAME,
+        _LAT_AUTH_BODY,
+        ids,
+        args,
     )
-    return _seal(buf, fv, LAT_AUTH_DATA_ID, ID_LAT_SAMPLES_FD_AUTH, key)
 
 
 def decode_lat_samples_fd_auth(data: bytes) -> list[LatFrame]:
     """The lateral samples of an authenticated frame, with 16-bit sample counters (its CRC
     checked; the MAC is the node's to check). :raises FrameError:"""
-    _, counter, n = _open(data, "LAT_SAMPLES_FD_AUTH", LAT_AUTH_DATA_ID, LAT_AUTH_SAMPLES_PER_FRAME)
-    v = _LAT_AUTH_BODY.unpack_from(data, _FD_HEAD.size)
-    return [LatFrame((counter + i) & 0xFFFF, *v[4 * i : 4 * i + 4]) for i in range(n)]
+    rows = _decode_rows_auth(
+        data, "LAT_SAMPLES_FD_AUTH", LAT_AUTH_DATA_ID, LAT_AUTH_SAMPLES_PER_FRAME, _LAT_AUTH_BODY, 4
+    )
+    return [LatFrame(c, *v) for c, v in rows]
 
 
 def encode_door_samples_fd_auth(counter: int, alive: int, samples, fv: int, key: bytes) -> bytes:
@@ -357,30 +386,26 @@ def encode_door_samples_fd_auth(counter: int, alive: int, samples, fv: int, key:
     sample ``counter``), E2E profile 5, then freshness value and MAC, as ACC_SAMPLES_FD_AUTH.
 
     :raises ValueError: 0 or more than 12 samples, a value outside its signed 16-bit field"""
-    n = len(samples)
-    if not 1 <= n <= DOOR_AUTH_SAMPLES_PER_FRAME:
-        raise ValueError("1..12 samples per authenticated door frame")
-    vals: list[int] = []
-    for row in samples:
-        for name, v in zip(DOOR_VALUES, row, strict=True):
-            if not -32768 <= v <= 32767:
-                raise ValueError(
-                    f"DOOR_SAMPLES_FD_AUTH {name} {v}: outside its signed 16-bit field"
-                )
-            vals.append(int(v))
-    vals += [0] * (2 * (DOOR_AUTH_SAMPLES_PER_FRAME - n))
-    buf = bytearray(_FD_HEAD.pack(0, alive & 0xFF, counter & 0xFFFF, n) + _AUTH_BODY.pack(*vals))
-    return _seal(buf, fv, DOOR_AUTH_DATA_ID, ID_DOOR_SAMPLES_FD_AUTH, key)
+    ids = (DOOR_AUTH_DATA_ID, ID_DOOR_SAMPLES_FD_AUTH)
+    args = (counter, alive, samples, fv, key)
+    return _encode_rows_auth(
+        "DOOR_SAMPLES_FD_AUTH",
+        "door",
+        DOOR_VALUES,
+        DOOR_AUTH_SAMPLES_PER_FRAME,
+        _AUTH_BODY,
+        ids,
+        args,
+    )
 
 
 def decode_door_samples_fd_auth(data: bytes) -> list[DoorFrame]:
     """The door samples of an authenticated frame, with 16-bit sample counters (its CRC
     checked; the MAC is the node's to check). :raises FrameError:"""
-    _, counter, n = _open(
-        data, "DOOR_SAMPLES_FD_AUTH", DOOR_AUTH_DATA_ID, DOOR_AUTH_SAMPLES_PER_FRAME
+    rows = _decode_rows_auth(
+        data, "DOOR_SAMPLES_FD_AUTH", DOOR_AUTH_DATA_ID, DOOR_AUTH_SAMPLES_PER_FRAME, _AUTH_BODY, 2
     )
-    v = _AUTH_BODY.unpack_from(data, _FD_HEAD.size)
-    return [DoorFrame((counter + i) & 0xFFFF, v[2 * i], v[2 * i + 1]) for i in range(n)]
+    return [DoorFrame(c, *v) for c, v in rows]
 
 
 # CRC, alive | state << 4, FaultBits, WarningLamp | UpfrontFault << 1 | the lateral channels'

@@ -280,61 +280,63 @@ def _cols(
 
 def _lat_msgs(cols: list[list[int]], gone: set) -> list:
     """One LAT_SAMPLE per sample (None where ``lat_drop`` removes it)."""
-    return [
-        None
-        if i in gone
-        else can.Message(
-            arbitration_id=ID_LAT_SAMPLE,
-            data=encode_lat_sample(i, cols[0][i], cols[1][i], cols[2][i], cols[3][i]),
-            is_extended_id=False,
-        )
-        for i in range(len(cols[0]))
-    ]
+    return _classic_msgs(
+        ID_LAT_SAMPLE, lambda i: encode_lat_sample(i, *(c[i] for c in cols)), len(cols[0]), gone
+    )
 
 
 def _door_msgs(cols: list[list[int]], gone: set) -> list:
     """One DOOR_SAMPLE per sample (None where ``door_drop`` removes it)."""
+    return _classic_msgs(
+        ID_DOOR_SAMPLE, lambda i: encode_door_sample(i, cols[0][i], cols[1][i]), len(cols[0]), gone
+    )
+
+
+def _classic_msgs(frame_id: int, encode, n: int, gone: set) -> list:
+    """One classic frame ``encode(i)`` per sample i (None where ``gone``)."""
     return [
         None
         if i in gone
-        else can.Message(
-            arbitration_id=ID_DOOR_SAMPLE,
-            data=encode_door_sample(i, cols[0][i], cols[1][i]),
-            is_extended_id=False,
-        )
-        for i in range(len(cols[0]))
+        else can.Message(arbitration_id=frame_id, data=encode(i), is_extended_id=False)
+        for i in range(n)
     ]
 
 
 def _door_auth_schedule(
     cols: list[list[int]], gone: set, period: float, fv0: int, key: bytes
 ) -> list[Scheduled]:
-    """DOOR_SAMPLES_FD_AUTH frames of 12 samples, each due when its last sample exists (none
-    holding a sample ``door_drop`` removes)."""
-    per = DOOR_AUTH_SAMPLES_PER_FRAME
-    n = len(cols[0])
-    out = []
-    for i in range(0, n, per):
-        j = min(n, i + per)
-        if any(s in gone for s in range(i, j)):
-            continue
-        rows = list(zip(cols[0][i:j], cols[1][i:j], strict=True))
-        msg = can.Message(
-            arbitration_id=ID_DOOR_SAMPLES_FD_AUTH,
-            data=encode_door_samples_fd_auth(i, i // per, rows, fv0 + i, key),
-            is_extended_id=False,
-            is_fd=True,
-            bitrate_switch=True,
-        )
-        out.append(Scheduled((j - 1) * period, msg))
-    return out
+    """DOOR_SAMPLES_FD_AUTH frames of 12 samples (none holding a sample ``door_drop`` removes)."""
+    return _auth_schedule(
+        cols,
+        gone,
+        period,
+        DOOR_AUTH_SAMPLES_PER_FRAME,
+        ID_DOOR_SAMPLES_FD_AUTH,
+        lambda i, rows: encode_door_samples_fd_auth(
+            i, i // DOOR_AUTH_SAMPLES_PER_FRAME, rows, fv0 + i, key
+        ),
+    )
 
 
 def _lat_auth_schedule(
     cols: list[list[int]], gone: set, period: float, fv0: int, key: bytes
 ) -> list[Scheduled]:
-    """LAT_SAMPLES_FD_AUTH frames of 6 samples, each due when its last sample exists."""
-    per = LAT_AUTH_SAMPLES_PER_FRAME
+    """LAT_SAMPLES_FD_AUTH frames of 6 samples (none holding a sample ``lat_drop`` removes)."""
+    return _auth_schedule(
+        cols,
+        gone,
+        period,
+        LAT_AUTH_SAMPLES_PER_FRAME,
+        ID_LAT_SAMPLES_FD_AUTH,
+        lambda i, rows: encode_lat_samples_fd_auth(
+            i, i // LAT_AUTH_SAMPLES_PER_FRAME, rows, fv0 + i, key
+        ),
+    )
+
+
+def _auth_schedule(cols, gone: set, period: float, per: int, frame_id: int, encode):
+    """Authenticated CAN FD frames of ``per`` samples of ``cols`` (``encode(i, rows)``), each
+    due when its last sample exists; a frame holding a sample in ``gone`` is not sent."""
     n = len(cols[0])
     out = []
     for i in range(0, n, per):
@@ -342,10 +344,9 @@ def _lat_auth_schedule(
         if any(s in gone for s in range(i, j)):
             continue
         rows = list(zip(*(c[i:j] for c in cols), strict=True))
-        data = encode_lat_samples_fd_auth(i, i // per, rows, fv0 + i, key)
         msg = can.Message(
-            arbitration_id=ID_LAT_SAMPLES_FD_AUTH,
-            data=data,
+            arbitration_id=frame_id,
+            data=encode(i, rows),
             is_extended_id=False,
             is_fd=True,
             bitrate_switch=True,

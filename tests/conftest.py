@@ -22,6 +22,22 @@ def nhtsa_dir():
     return folder
 
 
+@pytest.fixture(scope="module")
+def cal():
+    """The shipped calibration (a test file may define its own ``cal``)."""
+    from sensing.calibration import load_calibration
+
+    return load_calibration()
+
+
+@pytest.fixture(scope="module")
+def lic(cal):
+    """The shipped calibration's lateral part in the firmware's integers."""
+    from firmware_model.lateral import to_lateral_int_calibration
+
+    return to_lateral_int_calibration(cal)
+
+
 @pytest.fixture()
 def acu_json(capsys):
     """Run ``acu ARGS`` (which must exit 0) and parse what it printed as JSON."""

@@ -43,10 +43,9 @@ from can_replay.lateral_rx import (
 from can_replay.node import FirmwareNode
 from can_replay.offline import CollectBus, feed, stream
 from can_replay.session import ReplayOptions, _fired_by, replay_pulse
-from firmware_model.lateral import LateralEngine, to_lateral_int_calibration
+from firmware_model.lateral import LateralEngine
 from firmware_model.runner import lateral_streams, run_pulse, sample_for_module
 from sensing.analysis import get_pulse
-from sensing.calibration import load_calibration
 from sensing.pulse import Pulse
 from sensing.sensor import DOOR_SENSOR
 
@@ -58,16 +57,6 @@ MAC_AT = 60
 KEY = bytes.fromhex("2b7e151628aed2a6abf7158809cf4f3c")
 POLE = "side-pole-32kmh"  # the door path fires first (the satellite's path 4 ms later)
 SLAM = "side-misuse-door-slam"  # must not fire
-
-
-@pytest.fixture(scope="module")
-def cal():
-    return load_calibration()
-
-
-@pytest.fixture(scope="module")
-def lic(cal):
-    return to_lateral_int_calibration(cal)
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,6 @@ from firmware_model.lateral import to_lateral_int_calibration
 from firmware_model.lateral.engine import LateralEngine
 from firmware_model.lateral.fast import FastLateralEngine
 from firmware_model.runner import lateral_streams, sample_for_module
-from sensing.calibration import load_calibration
 from sensing.lateral_pulses import vehicle_frame
 from sensing.sensor import DOOR_SENSOR, SIDE_SENSOR
 from sensing.side_impact import (
@@ -34,19 +33,10 @@ from sensing.side_impact import (
     misuse,
     side_pulse,
 )
+from tests.test_import_channels import _csv
 
 FS = 2000.0
 RISE_KPA, WINDOW_MS, HOLD_MS, DWELL_MS, SAT_DV_KMH = 5.0, 1.0, 1.0, 10.0, 1.0
-
-
-@pytest.fixture(scope="module")
-def cal():
-    return load_calibration()
-
-
-@pytest.fixture(scope="module")
-def lic(cal):
-    return to_lateral_int_calibration(cal)
 
 
 def test_the_shipped_limits_are_the_ones_restated_here(cal):
@@ -328,16 +318,6 @@ def test_property_no_door_misuse_arms_or_fires(cal, lic, kind, seed):
 
 
 # ---- importers ----------------------------------------------------------------------------------------
-
-
-def _csv(path, columns: dict, fs_hz: float, t0: int):
-    n = len(next(iter(columns.values())))
-    t = (np.arange(n) - t0) / fs_hz
-    lines = [",".join(["time_s", *columns])]
-    for k in range(n):
-        lines.append(",".join([repr(float(t[k]))] + [repr(float(v[k])) for v in columns.values()]))
-    path.write_text("\n".join(lines) + "\n")
-    return path
 
 
 def test_a_door_pressure_in_pa_reads_back_to_the_same_decision(tmp_path, cal):

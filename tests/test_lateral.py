@@ -65,16 +65,6 @@ LIMITS = {
 }
 
 
-@pytest.fixture(scope="module")
-def cal():
-    return load_calibration()
-
-
-@pytest.fixture(scope="module")
-def lic(cal):
-    return to_lateral_int_calibration(cal)
-
-
 def _run_both(lic, streams, fitted, present=None, t0=0):
     ref = LateralEngine(lic, fitted, trace=True)
     r = ref.run(streams, t0, present)
