@@ -38,6 +38,8 @@ from .codec import (
     ID_DIAG_FUNCTIONAL,
     ID_DIAG_REQ,
     ID_DIAG_RESP,
+    ID_DOOR_SAMPLE,
+    ID_DOOR_SAMPLES_FD_AUTH,
     ID_LAT_SAMPLE,
     ID_LAT_SAMPLES_FD_AUTH,
     ID_SAMPLE,
@@ -77,6 +79,7 @@ class LogContent:
     skipped: int = 0  # error frames, the module's own frames and diagnostics
     ufs_frames: int = 0  # the upfront satellite's UFS_SAMPLE frames
     lat_frames: int = 0  # the lateral sensors' LAT_SAMPLE (or LAT_SAMPLES_FD_AUTH) frames
+    door_frames: int = 0  # the door pressure sensors' DOOR_SAMPLE (or DOOR_SAMPLES_FD_AUTH)
 
 
 def _copy(m: can.Message) -> can.Message:
@@ -130,6 +133,8 @@ def read_log(path: str | Path) -> LogContent:
             out.ufs_frames += 1
         elif aid in (ID_LAT_SAMPLE, ID_LAT_SAMPLES_FD_AUTH):
             out.lat_frames += 1
+        elif aid in (ID_DOOR_SAMPLE, ID_DOOR_SAMPLES_FD_AUTH):
+            out.door_frames += 1
         elif aid in SAMPLE_IDS and not m.is_remote_frame:
             frames = _decode(aid, bytes(m.data))
             for f in frames:
@@ -309,6 +314,7 @@ def replay_log(
     out["lateral_source"] = (
         f"the log's VEHICLE_STATE frames code "
         f"{', '.join(c for c, on in lat_coded.items() if on)}; {content.lat_frames} LAT frames"
+        + (f", {content.door_frames} door frames" if content.door_frames else "")
         if lateral
         else f"no lateral sensors coded in the log's VEHICLE_STATE frames "
         f"({content.lat_frames} LAT frames)"

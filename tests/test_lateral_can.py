@@ -434,9 +434,11 @@ def test_log_replay_reads_the_lateral_frames_back(cal, runs, tmp_path, suffix):
     original = replay_pulse(pulse_of("side-mdb-54kmh"), cal, vbus(f"log{suffix}"), opts)
     content = read_log(path)
     assert content.lat_frames == original["can"]["lat_frames_received"] > 0
+    assert content.door_frames == original["can"]["door_frames_received"] > 0
     back = replay_log(path, vbus(f"back{suffix}"), cal, realtime=False)
     _same_lateral(back, runs["side-mdb-54kmh"])
     assert back["lateral_source"].startswith("the log's VEHICLE_STATE frames code y, sat_left")
+    assert back["lateral_source"].endswith(f", {content.door_frames} door frames")
     assert back["rttf_ms"] is None and "X samples are all 0" in back["rttf_source"]
 
 
