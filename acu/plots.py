@@ -24,6 +24,7 @@ from matplotlib.transforms import Bbox  # noqa: E402
 from sensing.conditioning import condition  # noqa: E402
 from sensing.kinematics import G0, cumulative_integral, delta_v, occupant_displacement  # noqa: E402
 from sensing.pulse import Pulse  # noqa: E402
+from sensing.sensor import DOOR_CHANNELS  # noqa: E402
 
 KMH_PER_MPH = 1.609344
 TRAVEL_MM = 127.0  # the 5 in of the 5 in - 30 ms rule
@@ -579,9 +580,6 @@ def plot_pulse(
     plt.close(fig)
 
 
-DOORS = ("door_left", "door_right")
-
-
 def lateral_series(pulse: Pulse, cfc: float | None = 60) -> dict:
     """What ``acu show --plot`` draws for a pulse without X, from time zero less 10 ms: each
     lateral acceleration (bias removed, CFC ``cfc``; g, Y positive to the left), the
@@ -606,7 +604,7 @@ def lateral_series(pulse: Pulse, cfc: float | None = 60) -> dict:
         out["roll_deg"] = np.concatenate([np.zeros(pre), angle])
     doors = {
         n: np.asarray(pulse.channel(n), dtype=float)[t0 - pre :]
-        for n in DOORS
+        for n in DOOR_CHANNELS
         if n in pulse.channel_names
     }
     out["door_kpa"] = doors

@@ -16,7 +16,7 @@ from importlib import resources
 
 import cantools
 
-from sensing.sensor import DOOR_SENSOR, GYRO_SENSOR, SIDE_SENSOR
+from sensing.sensor import DOOR_CHANNELS, DOOR_SENSOR, GYRO_SENSOR, SIDE_SENSOR
 
 from . import secoc
 from .e2e import crc8_profile2, crc16_profile5, data_id_list
@@ -153,6 +153,8 @@ class LatFrame:
 
 
 LAT_VALUES = ("AccelZ", "RollRate", "AccelSL", "AccelSR")  # LatFrame's z, p, sl, sr
+# the lateral module's channels those values carry, in the frame's order (sender and receiver)
+LAT_FRAME_CHANNELS = ("z", "gyro", "sat_left", "sat_right")
 
 
 def _fields(frame_id: int, names: tuple[str, ...]) -> tuple[tuple[int, int], ...]:
@@ -218,6 +220,7 @@ class DoorFrame:
 
 
 DOOR_VALUES = ("DoorPressureL", "DoorPressureR")  # DoorFrame's left, right
+DOOR_FRAME_CHANNELS = DOOR_CHANNELS  # the channels DOOR_SAMPLE carries, in its order
 _DOOR_FIELDS = _fields(ID_DOOR_SAMPLE, DOOR_VALUES)
 DOOR_SAMPLE_BYTES = database().get_message_by_frame_id(ID_DOOR_SAMPLE).length
 

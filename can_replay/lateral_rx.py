@@ -52,7 +52,7 @@ import logging
 from firmware_model.lateral import LATERAL_OUTPUTS, LateralEngine, LateralIntCal
 from firmware_model.lateral.engine import CHANNELS
 
-from .codec import DoorFrame, LatFrame
+from .codec import DOOR_FRAME_CHANNELS, LAT_FRAME_CHANNELS, DoorFrame, LatFrame
 
 log = logging.getLogger(__name__)
 
@@ -84,8 +84,7 @@ FAULT_SIGNALS = {
     "door_left": "DoorFault",
     "door_right": "DoorFault",
 }
-FRAME_CHANNELS = ("z", "gyro", "sat_left", "sat_right")  # LatFrame's z, p, sl, sr
-DOOR_FRAME_CHANNELS = ("door_left", "door_right")  # DoorFrame's left, right
+FRAME_CHANNELS = LAT_FRAME_CHANNELS  # LatFrame's z, p, sl, sr
 ROLL_DIRECTIONS = {None: 0, "right": 1, "left": 2}  # ACU_DEPLOY_LAT.RollDirection
 _FRAME_COUNTS = (
     "frames",

@@ -524,73 +524,60 @@ class FirmwareNode(can.Listener):
 
     # ---- the lateral module's frames ---------------------------------------------------------
     def _on_lat(self, msg: can.Message) -> None:
-        self.processed += 1
-        self.counts["lat_frames"] += 1
-        if self.lat_verifier is not None:
-            # anyone can build a LAT_SAMPLE (public data IDs and CRC): with a key its samples
-            # would arm the rollover safing by Z without any authenticated input
-            self.counts["lat_unauthenticated"] += 1
-            return
-        try:
-            f = decode_lat_sample(bytes(msg.data))
-        except FrameError as e:
-            self.counts["lat_crc_errors" if e.kind == "crc" else "dlc_errors"] += 1
-            return
-        self.lat.on_frame(f, self._next_to_feed())
+        # anyone can build a LAT_SAMPLE (public data IDs and CRC): with a key its samples
+        # would arm the rollover safing by Z without any authenticated input
+        self._on_plain("lat", msg, decode_lat_sample, self.lat_verifier, self.lat.on_frame)
 
     def _on_lat_auth(self, msg: can.Message) -> None:
         """LAT_SAMPLES_FD_AUTH: checked as ACC_SAMPLES_FD_AUTH is (CRC, then MAC and
         freshness), its samples placed by their 16-bit counters."""
-        self.processed += 1
-        self.counts["lat_frames"] += 1
-        data = bytes(msg.data)
-        try:
-            frames = decode_lat_samples_fd_auth(data)
-        except FrameError as e:
-            if e.kind == "crc":
-                self.counts["lat_crc_errors"] += 1
-            else:
-                self._count_frame_error(e)
-            return
-        if not self._verified(self.lat_verifier, data, "lat_unauthenticated"):
-            return
-        ref = self._next_to_feed()
-        for f in frames:
-            self.lat.on_frame(f, ref, wide=True)
+        self._on_auth("lat", msg, decode_lat_samples_fd_auth, self.lat_verifier, self.lat.on_frame)
 
     def _on_door(self, msg: can.Message) -> None:
-        self.processed += 1
-        self.counts["door_frames"] += 1
-        if self.door_verifier is not None:
-            # public data IDs and CRC: with a key a forged door rise would arm the door path,
-            # which asks the B-pillar satellite but not the central safing
-            self.counts["door_unauthenticated"] += 1
-            return
-        try:
-            f = decode_door_sample(bytes(msg.data))
-        except FrameError as e:
-            self.counts["door_crc_errors" if e.kind == "crc" else "dlc_errors"] += 1
-            return
-        self.lat.on_door_frame(f, self._next_to_feed())
+        # likewise: with a key a forged door rise would arm the door path, which asks the
+        # B-pillar satellite but not the central safing
+        self._on_plain("door", msg, decode_door_sample, self.door_verifier, self.lat.on_door_frame)
 
     def _on_door_auth(self, msg: can.Message) -> None:
         """DOOR_SAMPLES_FD_AUTH: checked as LAT_SAMPLES_FD_AUTH is, with its own verifier."""
+        self._on_auth(
+            "door", msg, decode_door_samples_fd_auth, self.door_verifier, self.lat.on_door_frame
+        )
+
+    def _on_plain(self, kind: str, msg: can.Message, decode, verifier, feed) -> None:
+        """A satellite's classic sample frame (``kind`` "lat" or "door": its counts' prefix):
+        dropped and counted under a key (it cannot be authenticated), else decoded and fed."""
         self.processed += 1
-        self.counts["door_frames"] += 1
+        self.counts[f"{kind}_frames"] += 1
+        if verifier is not None:
+            self.counts[f"{kind}_unauthenticated"] += 1
+            return
+        try:
+            f = decode(bytes(msg.data))
+        except FrameError as e:
+            self.counts[f"{kind}_crc_errors" if e.kind == "crc" else "dlc_errors"] += 1
+            return
+        feed(f, self._next_to_feed())
+
+    def _on_auth(self, kind: str, msg: can.Message, decode, verifier, feed) -> None:
+        """A satellite's authenticated CAN FD frame: CRC, then MAC and freshness, its samples
+        fed by their 16-bit counters."""
+        self.processed += 1
+        self.counts[f"{kind}_frames"] += 1
         data = bytes(msg.data)
         try:
-            frames = decode_door_samples_fd_auth(data)
+            frames = decode(data)
         except FrameError as e:
             if e.kind == "crc":
-                self.counts["door_crc_errors"] += 1
+                self.counts[f"{kind}_crc_errors"] += 1
             else:
                 self._count_frame_error(e)
             return
-        if not self._verified(self.door_verifier, data, "door_unauthenticated"):
+        if not self._verified(verifier, data, f"{kind}_unauthenticated"):
             return
         ref = self._next_to_feed()
         for f in frames:
-            self.lat.on_door_frame(f, ref, wide=True)
+            feed(f, ref, wide=True)
 
     def _verified(self, verifier, data: bytes, no_key: str) -> bool:
         """An authenticated frame's MAC and freshness, counted when they fail; without a key

@@ -21,6 +21,7 @@ import numpy as np
 from . import secoc
 from .codec import (
     DOOR_AUTH_SAMPLES_PER_FRAME,
+    DOOR_FRAME_CHANNELS,
     FD_AUTH_SAMPLES_PER_FRAME,
     FD_SAMPLES_PER_FRAME,
     ID_DOOR_SAMPLE,
@@ -32,6 +33,7 @@ from .codec import (
     ID_SAMPLES_FD_AUTH,
     ID_UFS_SAMPLE,
     LAT_AUTH_SAMPLES_PER_FRAME,
+    LAT_FRAME_CHANNELS,
     encode_door_sample,
     encode_door_samples_fd_auth,
     encode_lat_sample,
@@ -254,8 +256,8 @@ def _ufs_msg(counter: int, u: int) -> can.Message:
     )
 
 
-LAT_STREAMS = ("z", "gyro", "sat_left", "sat_right")  # LAT_SAMPLE's values, in its order
-DOOR_STREAMS = ("door_left", "door_right")  # DOOR_SAMPLE's values, in its order
+LAT_STREAMS = LAT_FRAME_CHANNELS  # LAT_SAMPLE's values, in its order
+DOOR_STREAMS = DOOR_FRAME_CHANNELS  # DOOR_SAMPLE's values, in its order
 
 
 def _lat_cols(lat: dict, n_pulse: int, lead_in_n: int, loops: int) -> list[list[int]]:

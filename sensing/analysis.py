@@ -20,6 +20,7 @@ from .kinematics import (
 )
 from .library import LIBRARY, library_pulse
 from .pulse import Pulse
+from .sensor import DOOR_CHANNELS
 
 
 def get_pulse(
@@ -213,7 +214,7 @@ def summarise_lateral(pulse: Pulse, cfc: float | None = 60) -> dict:
             "max_angle_deg": float(angle[ka]),
             "t_max_angle_ms": 1000.0 * ka / fs,
         }
-    for name in ("door_left", "door_right"):
+    for name in DOOR_CHANNELS:
         if name not in pulse.channel_names:
             continue
         # unfiltered, as the gyro: the pressure sensor's own band is the sensor model's

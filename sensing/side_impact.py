@@ -478,7 +478,6 @@ def side_pulse_from(run: SideRun, lead_in_ms: float = LEAD_IN_MS) -> Pulse:
     # the struck door's pressure sensor, kPa above ambient (a pressure channel in the pulse's
     # array, as a roll rate is deg/s: ``sensing.sensor.DOOR_SENSOR`` reads it)
     door_kpa = np.concatenate([np.zeros(n_lead), door_pressure_kpa(run)])
-    extra["door_peak_kpa"] = float(door_kpa.max())
     accel = np.vstack([sensors["y"], sensors["sat_struck"], door_kpa])
     return Pulse(
         accel,

@@ -148,7 +148,8 @@ class LateralEngine:
         self.dbuf_r = [0] * lic.door_n
         self.door_ring = 0
         self.arm_l = self.arm_r = 0
-        self.dok_l = self.dok_r = 0  # trusted door samples on end (saturating)
+        self.dok_l = self.dok_r = 0  # trusted door samples on end (saturating at _door_full)
+        self._door_full = lic.door_n + 1  # the window's samples, its oldest included
         self.hold_l = self.hold_r = 0
         self.phi = 0
         self.rest_run = 0
@@ -252,7 +253,7 @@ class LateralEngine:
         rise_l, rise_r = d_l - self.dbuf_l[jd], d_r - self.dbuf_r[jd]
         self.dbuf_l[jd], self.dbuf_r[jd] = d_l, d_r
         self.door_ring = 0 if jd + 1 == lic.door_n else jd + 1
-        full = lic.door_n + 1  # the window's samples, its oldest included
+        full = self._door_full
         self.dok_l = (self.dok_l + 1 if self.dok_l < full else full) if dl_t else 0
         self.dok_r = (self.dok_r + 1 if self.dok_r < full else full) if dr_t else 0
         rise_au, hold_n = lic.door_rise_au, lic.door_hold_n

@@ -48,6 +48,7 @@ import numpy as np
 from ..errors import InputOptionError, PulseAxisError, PulseFormatError, PulsePlausibilityError
 from ..kinematics import G0
 from ..pulse import Pulse, PulseMeta
+from ..sensor import DOOR_CHANNELS
 
 log = logging.getLogger(__name__)
 
@@ -112,7 +113,13 @@ _LATERAL_DECIDERS = ("sat_left", "sat_right", "roll_rate_dps")
 LOCATIONS = ("central", "ufs", "bpillar_left", "bpillar_right", "door_left", "door_right", "other")
 QUANTITIES = ("accel", "rate", "pressure")
 # The file's axis times this is the project's axis (module docstring), for each frame.
-_J211_SIGN = {("accel", "x"): -1.0, ("accel", "y"): -1.0, ("accel", "z"): -1.0, ("rate", "x"): 1.0}
+_J211_SIGN = {
+    ("accel", "x"): -1.0,
+    ("accel", "y"): -1.0,
+    ("accel", "z"): -1.0,
+    ("rate", "x"): 1.0,
+    ("pressure", "-"): 1.0,  # a pressure has no direction
+}
 # A roll rate beyond this is not a vehicle's (a dolly rollover peaks near 700 deg/s; rate
 # sensors for crash tests reach 18,000 deg/s): a value in another unit, or garbage.
 VEHICLE_BOUND_DPS = 20000.0
@@ -151,8 +158,8 @@ def module_input_of(axis: str | None, location: str | None, quantity: str) -> st
     if quantity == "rate":
         return "roll_rate_dps" if axis == "x" and location in (None, "central") else None
     if quantity == "pressure":
-        return location if location in ("door_left", "door_right") else None
-    if location in ("door_left", "door_right"):
+        return location if location in DOOR_CHANNELS else None
+    if location in DOOR_CHANNELS:
         return None  # an accelerometer in a door: no input reads it
     if location in (None, "central"):
         return axis
@@ -281,7 +288,7 @@ def input_axis(name: str) -> str:
 
 
 def input_quantity(name: str) -> str:
-    if name in ("door_left", "door_right"):
+    if name in DOOR_CHANNELS:
         return "pressure"
     return "rate" if name == "roll_rate_dps" else "accel"
 
@@ -682,8 +689,7 @@ def assemble_pulse(
         if c.quantity == "pressure":
             check_gauge(path, c, v, t0, fs_hz)
         ax = input_axis(a)
-        # a pressure has no direction: no frame changes its sign
-        if j211 and _J211_SIGN.get((input_quantity(a), ax), 1.0) < 0:
+        if j211 and _J211_SIGN[(input_quantity(a), ax)] < 0:
             if c.axis in (ax, None) or user_polarity is not None:
                 v = -v
                 negated.append(a)
