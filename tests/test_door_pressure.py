@@ -419,3 +419,61 @@ def test_door_words_place_only_a_front_door_pressure(tmp_path, header, feeds):
     p = load_pulse(_csv(tmp_path / "w.csv", cols, 10_000.0, 20), polarity="decel-positive")
     doors = [c for c in p.channel_names if c.startswith("door")]
     assert doors == ([] if feeds is None else [feeds])
+
+
+def test_a_noisy_corner_gives_the_doors_their_own_noise():
+    """A robustness corner with accelerometer noise (in g) gives the door sensors 0.2 kPa rms
+    of their own, not the g figure read as kPa; a corner without noise gives them none."""
+    from sensing.sensor import DOOR_CORNER_NOISE_KPA, AccelerometerModel, sample
+
+    p = vehicle_frame(misuse("ball", 0).pulse())
+    quiet = sample(p, AccelerometerModel())
+    noisy = sample(p, AccelerometerModel(noise_g_rms=0.3), np.random.default_rng(1))
+    i = quiet.door.channel_names.index("door_right")  # the far door: 0 kPa, noise alone
+    assert not quiet.door.counts[i].any()
+    rms = float(np.std(noisy.door.counts[i] * noisy.door.lsb_g))
+    assert rms == pytest.approx(DOOR_CORNER_NOISE_KPA, rel=0.15)
+
+
+def test_a_slammed_door_compresses_its_cavity_first():
+    """The door stops and its outer skin carries on into the cavity: the first pressure
+    excursion beyond 0.5 kPa is a rise, then the panel rings."""
+    for seed in range(5):
+        d = misuse("door-slam", seed).pulse().channel("door_struck")
+        first = d[np.flatnonzero(np.abs(d) > 0.5)[0]]
+        assert first > 0, seed
+
+
+def test_a_door_without_a_satellite_still_runs_the_lateral_module(cal):
+    """A record with the central Y and a door pressure only: the lateral module runs (the
+    channel is not dropped unsaid) and never fires (the door path needs its satellite)."""
+    from firmware_model.runner import run_lateral
+    from sensing.pulse import Pulse, PulseMeta
+
+    lib = vehicle_frame(side_pulse("side-pole-32kmh"))
+    p = Pulse(
+        np.vstack([lib.channel("y"), lib.channel("door_left")]),
+        lib.fs_hz,
+        PulseMeta(name="door-only", source="test", kind="synthetic"),
+        t0_index=lib.t0_index,
+        channel_names=("y", "door_left"),
+    )
+    got = run_lateral(sample_for_module(p, cal), cal)
+    assert got is not None
+    r = got[0]
+    assert r.fitted["door_left"] and not r.fitted["sat_left"]
+    assert not r.deployed
+
+
+def test_the_float_reference_reads_the_door_off_its_first_sample(cal):
+    """As the firmware takes its first sample as the ambient, the float reference's door path
+    is the same on a pressure recorded 3 kPa above its ambient from the start."""
+    from sensing.lateral_reference import door_fire_index
+
+    p = vehicle_frame(side_pulse("side-pole-32kmh"))
+    sp = sample_for_module(p, cal)
+    door = sp.door.counts[sp.door.channel_names.index("door_left")] * sp.door.lsb_g
+    sat = sp.side.counts[sp.side.channel_names.index("sat_left")] * sp.side.lsb_g
+    want = door_fire_index(door, sat, sp.fs_hz, cal.door, cal.side, "left")
+    assert want is not None
+    assert door_fire_index(door + 3.0, sat, sp.fs_hz, cal.door, cal.side, "left") == want
