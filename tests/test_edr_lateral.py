@@ -156,3 +156,17 @@ def test_r160_lateral_acceleration_is_the_side_crash_s_central_y(cal, tmp_path):
     assert lat.min() <= -15  # struck on the left: pushed right, -Y; peak about -18 g
     text = image_report(img)["events"][0]
     assert text["r160_accel_g_500hz"]  # the longitudinal beside it
+
+
+@pytest.mark.parametrize("name, by", [("side-pole-32kmh", "door"), ("side-pole-24kmh", "side")])
+def test_the_record_says_which_path_fired_a_side_bag(cal, tmp_path, name, by):
+    """EDR format 5: the 32 km/h pole's thorax bag and curtain were fired by the door path, the
+    24 km/h pole's by the B-pillar path (its door never arms); the record and its report say
+    so, with the door sensors among the recorded channels."""
+    img = tmp_path / "side.bin"
+    record_pulse(get_pulse(name), cal, EdrStore(img))
+    (e,) = image_report(img)["events"]
+    lat = e["lateral"]
+    assert lat["fired_by"]["thorax_left"] == lat["fired_by"]["curtain_left"] == by
+    assert lat["fired_by"]["thorax_right"] is None
+    assert {"door_left", "door_right"} <= set(lat["channels"])
