@@ -80,12 +80,18 @@ def plot_algorithms(d: Decision, out: dict, cal, name: str, path: str) -> None:
             ],
         ),
         (
-            "STS: plateau / stiff [g]",
+            "STS: plateau / stiff / rise [g]",
             [
                 ("plateau", tr["sts_plateau_g"]),
                 ("plateau threshold", np.full_like(t, th.sts_plateau_g)),
                 ("stiff", tr["sts_short_g"]),
                 ("stiff threshold", np.full_like(t, th.sts_stiff_g)),
+                # asked only where the satellite judges (fitted, healthy, UFS on)
+                *(
+                    [("rise", tr["sts_rise_g"]), ("rise threshold", np.full_like(t, th.sts_rise_g))]
+                    if "corr_u_g" in tr and cal.ufs.enabled
+                    else []
+                ),
             ],
         ),
         (

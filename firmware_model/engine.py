@@ -78,10 +78,15 @@ class ReferenceEngine:
             for e, p in zip(self.entries, self.crash_paths, strict=True)
             if e.sensor == "upfront"
         )
+        # paths whose condition depends on the satellite's health (``satellite_ok``)
+        self._health_readers = tuple(
+            p for p in self.crash_paths if getattr(p, "reads_satellite_health", False)
+        )
         self._steps = tuple(p.step for p in self.crash_paths)
         self._on_u = tuple(e.sensor == "upfront" for e in self.entries)
         self.guard = CurveLengthGuard(ic)
         self.safing = SafingPath(ic)
+        self.u_judges = False
         self.awake = False
         self.wake_k = -1
         self.dv = self.d = self.dv_y = 0
@@ -142,7 +147,11 @@ class ReferenceEngine:
         for push in self._pushes:
             push(a)
         for push in self._u_pushes:
-            push(a_u)
+            push(a_u, u_ok)
+        # the satellite judges: fitted, unfaulted and its path on
+        self.u_judges = judges = self.upfront_fitted and self.fe_u.fault is None and self.ic.ufs_on
+        for p in self._health_readers:
+            p.satellite_ok = judges
         self.guard.push(a)
         armed = self.safing.step(a)
         if armed and self.safing_k < 0:
@@ -213,6 +222,7 @@ class ReferenceEngine:
             a_u,
             int(u_ok),
             codes.get(self.fe_u.fault, 0),
+            int(self.u_judges),
         ]
         for i, (e, p) in enumerate(zip(self.entries, self.crash_paths, strict=True)):
             row += [c.get(p) if aw or not c.awake_only else 0 for c in e.columns]

@@ -53,6 +53,7 @@ KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "a_u",
     "u_valid",
     "fault_u",
+    "u_judges",
     "mwa",
     "mwa_thr",
     "c_mwa",
@@ -64,8 +65,10 @@ KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "c_bit",
     "sts_plateau",
     "sts_short",
+    "sts_rise",
     "c_sts",
     "ufs",
+    "ufs_hold",
     "c_ufs",
 )
 KERNEL_FAULTS = {"saturation": 1, "stuck": 2, "timeout": 3}  # fault[ch] = code in the kernel
@@ -159,8 +162,11 @@ check_layout()
     P_UCMIN,
     P_UCMAX,
     P_UQUIET,
+    P_STS_RISE,
+    P_UFS_HOLD,
+    P_MWA_SATQ8,
     P_COUNT,
-) = range(55)
+) = range(58)
 
 # result vector layout
 (
@@ -246,6 +252,9 @@ def pack(ic: IntCalibration):
         P_UCMIN: ic.u_counts_min,
         P_UCMAX: ic.u_counts_max,
         P_UQUIET: ic.u_quiet_au,
+        P_STS_RISE: ic.sts_rise_au,
+        P_UFS_HOLD: ic.ufs_hold_n,
+        P_MWA_SATQ8: ic.mwa_sat_scale_q8,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -345,6 +354,7 @@ def run_stream(
     ufs_ring = np.zeros(ufs_n, np.int64)
     ufs_idx = 0
     ufs_sum = np.int64(0)
+    ufs_hold = np.int64(0)
     mwa_ring = np.zeros(mwa_n, np.int64)
     mwa_idx = 0
     mwa_sum = np.int64(0)
@@ -368,6 +378,7 @@ def run_stream(
     sts_sh_sum = np.int64(0)
     sts_plateau = np.int64(0)
     sts_stiff = np.int64(0)
+    sts_rise = np.int64(0)
     g_ring = np.zeros(guard_n, np.int64)
     g_idx = 0
     g_sum = np.int64(0)
@@ -451,6 +462,8 @@ def run_stream(
         a = a_ch[0]
         a_y = a_ch[1]
         a_u = a_ch[2]
+        # the satellite judges: fitted, no latched fault, its path on
+        judges = fitted and fault[2] == 0 and p[P_UFS_ON] != 0
         if not awake:
             if a >= p[P_WAKE]:
                 awake = True
@@ -478,6 +491,10 @@ def run_stream(
         ufs_sum = _sat32(ufs_sum + a_u - ufs_ring[ufs_idx])
         ufs_ring[ufs_idx] = a_u
         ufs_idx = ufs_idx + 1 if ufs_idx + 1 < ufs_n else 0
+        if u_ok and ufs_sum >= p[P_UFS_THR]:
+            ufs_hold = p[P_UFS_HOLD]
+        elif ufs_hold > 0:
+            ufs_hold -= 1
         mwa_sum += a - mwa_ring[mwa_idx]
         mwa_ring[mwa_idx] = a
         mwa_idx = mwa_idx + 1 if mwa_idx + 1 < mwa_n else 0
@@ -527,6 +544,9 @@ def run_stream(
                     if dv < bp[i + 1]:
                         mwa_thr = thr[i] + (((dv - bp[i]) * slope[i]) >> 16)
                         break
+            # where the satellite judges the table is scaled and the STS asks its rise
+            if judges:
+                mwa_thr = (mwa_thr * p[P_MWA_SATQ8]) >> 8
             c0 = p[P_MWA_ON] != 0 and mwa_val >= mwa_thr
             # RED
             dv_s = dv >> 10
@@ -569,14 +589,21 @@ def run_stream(
                 if sts_hist[j] < low:
                     low = sts_hist[j]
             sts_plateau = low
+            # the plateau window's newest mean, n_gap samples old; the rise is asked only where
+            # the satellite judges
+            j = sts_hist_idx - sts_gap_n
+            if j < 0:
+                j += sts_hist_n
+            sts_rise = sts_stiff - sts_hist[j]
             c4 = (
                 p[P_STS_ON] != 0
                 and sts_plateau >= p[P_STS_PLTHR]
                 and sts_stiff >= p[P_STS_STTHR]
                 and dv < p[P_STS_MAXDV]
+                and (not judges or sts_rise >= p[P_STS_RISE])
             )
-            # UFS: the satellite's window sum, the central dv gate, the satellite's health
-            c5 = p[P_UFS_ON] != 0 and ufs_sum >= p[P_UFS_THR] and dv >= p[P_UFS_MINDV] and u_ok
+            # UFS: a latched satellite hit, the central dv gate, the satellite's health
+            c5 = p[P_UFS_ON] != 0 and ufs_hold > 0 and dv >= p[P_UFS_MINDV] and u_ok
             if c0 and path_k[0] < 0:
                 path_k[0] = k
             if c1 and path_k[1] < 0:
@@ -634,20 +661,23 @@ def run_stream(
             tr[20] = a_u
             tr[21] = 1 if u_ok else 0
             tr[22] = fault[2]
-            tr[23] = mwa_val if aw else 0
-            tr[24] = mwa_thr if aw else 0
-            tr[25] = 1 if c0 else 0
-            tr[26] = red_val if aw else 0
-            tr[27] = 1 if c1 else 0
-            tr[28] = prd_val if aw else 0
-            tr[29] = 1 if c2 else 0
-            tr[30] = bit_val if aw else 0
-            tr[31] = 1 if c3 else 0
-            tr[32] = sts_plateau if aw else 0
-            tr[33] = sts_stiff
-            tr[34] = 1 if c4 else 0
-            tr[35] = ufs_sum if aw else 0
-            tr[36] = 1 if c5 else 0
+            tr[23] = 1 if judges else 0
+            tr[24] = mwa_val if aw else 0
+            tr[25] = mwa_thr if aw else 0
+            tr[26] = 1 if c0 else 0
+            tr[27] = red_val if aw else 0
+            tr[28] = 1 if c1 else 0
+            tr[29] = prd_val if aw else 0
+            tr[30] = 1 if c2 else 0
+            tr[31] = bit_val if aw else 0
+            tr[32] = 1 if c3 else 0
+            tr[33] = sts_plateau if aw else 0
+            tr[34] = sts_stiff
+            tr[35] = sts_rise if aw else 0
+            tr[36] = 1 if c4 else 0
+            tr[37] = ufs_sum if aw else 0
+            tr[38] = ufs_hold
+            tr[39] = 1 if c5 else 0
     res[R_FIRED] = fired_k
     res[R_SECOND] = second_k
     res[R_PRET] = pret_k

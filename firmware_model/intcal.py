@@ -10,17 +10,20 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     dv_acc              32     U_dv (1.12e-6 m/s at 2 kHz, 12 bit) saturates (~2400 m/s)
     d_acc               32     U_dv / fs (5.6e-10 m)               saturates at 1.2 m (after RTTF)
     mwa_sum, mwa        32     AU (sum over N, then C division by N)
-    mwa_thr             32     AU, table interpolated in dv_acc with Q16 slopes
+    mwa_thr             32     AU, table interpolated in dv_acc with Q16 slopes; where the
+                               satellite judges (thr * scale_q8) >> 8, scale Q8 (1 .. 4)
     red_e, red_kd       32     U_v**2, U_v = 1024 U_dv; e = (dv_acc >> 10)**2 >> 1; kd = k_q16 d >> 16
     few c_n             64     sum of a * sine table (Q14), then C division by W * 2**13 -> AU
     few jerk            32     Q12: AU per sample; dv second half: U_dv via Q12 weights
     prd                 64     (AU g0)**2 = 5.04e-6 m^2/s^4 at 12 bit; a**2 + ((dv >> 6) j >> 6)
     bit_s, safe_s       32     U_dv, floored at 0 (Lindley recursion)
     sts m, plateau, s   32     AU: C division of window sums; plateau = min of m over a window
+    sts rise            32     AU: s - the plateau window's newest m
     guard seg, excess   32     AU: isqrt(D**2 + da**2) - D, D = kappa dt / AU
     raw_u               16     upfront satellite counts, signed 10-bit code   -512 .. 511
     a_u                 32     AU_u = counts_u * 2**8 - off_u_q16 >> 8 (its own LSB / 256)
     ufs_sum             32     AU_u, sum over the window (no division: the threshold is a sum)
+    ufs_hold            32     samples left of a latched hit (hold_n on a hit, then down to 0)
     counters            32     samples
 
 Thresholds are rounded to the nearest integer of their unit; ``IntCalibration.rounding`` lists
@@ -97,6 +100,8 @@ class IntCalibration:
     sts_plateau_au: int
     sts_stiff_au: int
     sts_max_dv_acc: int
+    mwa_sat_scale_q8: int  # the table's scale where the satellite judges, Q8
+    sts_rise_au: int  # asked only with a healthy satellite (sensing.calibration.Sts)
     guard_on: bool
     guard_n: int
     guard_d_au: int
@@ -116,6 +121,7 @@ class IntCalibration:
     ufs_n: int
     ufs_dv_thr: int  # the window sum that fires, AU_u samples
     ufs_min_dv_acc: int
+    ufs_hold_n: int  # samples a satellite hit stays latched (its own included)
     sat_n: int = 4  # consecutive samples on a rail: saturation fault
     stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
     missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
@@ -275,6 +281,8 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         sts_plateau_au=g(f"thresholds.{belt}.sts_plateau_g", th.sts_plateau_g),
         sts_stiff_au=g(f"thresholds.{belt}.sts_stiff_g", th.sts_stiff_g),
         sts_max_dv_acc=kmh(f"thresholds.{belt}.sts_max_dv_kmh", th.sts_max_dv_kmh),
+        mwa_sat_scale_q8=q(f"thresholds.{belt}.mwa_sat_scale", th.mwa_sat_scale, 1.0 / 256),
+        sts_rise_au=g(f"thresholds.{belt}.sts_rise_g", th.sts_rise_g),
         guard_on=cal.guard.enabled,
         guard_n=cal.samples(cal.guard.window_ms),
         guard_d_au=g("guard.kappa_g_per_ms (as g per sample)", guard_d_g),
@@ -294,6 +302,7 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         ufs_n=cal.samples(cal.ufs.window_ms),
         ufs_dv_thr=q(f"thresholds.{belt}.ufs_dv_kmh", th.ufs_dv_kmh, u_au * G0 / fs * 3.6),
         ufs_min_dv_acc=kmh(f"thresholds.{belt}.ufs_min_dv_kmh", th.ufs_min_dv_kmh),
+        ufs_hold_n=cal.samples(cal.ufs.hold_ms),
         rounding=tuple(rounding),
     )
     return ic

@@ -49,6 +49,7 @@ _CORE: dict[str, tuple[str, Callable[[IntCalibration], float] | None]] = {
     "a_u": ("g", lambda ic: ic.u_au_g),
     "u_valid": ("", None),
     "fault_u": ("code", None),
+    "u_judges": ("", None),
 }
 assert tuple(_CORE) == CORE_COLUMNS, "a core trace column without its unit"
 
@@ -119,13 +120,18 @@ def _ratio_sts(c, ic):
     r = np.minimum(
         c("sts_short") / max(ic.sts_stiff_au, 1), c("sts_plateau") / max(ic.sts_plateau_au, 1)
     )
+    # where the satellite judges, the rise is asked too
+    r = np.where(c("u_judges") > 0, np.minimum(r, c("sts_rise") / max(ic.sts_rise_au, 1)), r)
     return np.where(c("dv") < ic.sts_max_dv_acc, r, 0.0)
 
 
 def _ratio_ufs(c, ic):
-    # below the central gate: scaled by it (as FEW's); an untrusted satellite sample: 0
+    # below the central gate: scaled by it (as FEW's); an untrusted satellite sample: 0; a
+    # latched hit counts as the threshold reached
     gate = np.clip(c("dv") / max(ic.ufs_min_dv_acc, 1), 0.0, 1.0)
-    return np.where(c("u_valid") > 0, c("ufs") * gate / max(ic.ufs_dv_thr, 1), 0.0)
+    window = c("ufs") / max(ic.ufs_dv_thr, 1)
+    window = np.where(c("ufs_hold") > 0, np.maximum(window, 1.0), window)
+    return np.where(c("u_valid") > 0, window * gate, 0.0)
 
 
 RATIOS: dict[str, Callable] = {

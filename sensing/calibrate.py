@@ -36,6 +36,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from .analysis import summarise
 from .calibration import Calibration, Thresholds, crash_paths, key_spec
@@ -94,6 +95,9 @@ def threshold_params(th: Thresholds) -> tuple[str, ...]:
 SEARCHED = threshold_params(Thresholds())
 # thresholds that make a fire easier when raised (the others make it harder)
 _EASIER_WHEN_RAISED: set[str] = {"sts_max_dv_kmh"}
+# scales of other thresholds: the belted start scales those already (scaling both would count
+# the belt twice)
+_NOT_BELT_SCALED: set[str] = {"mwa_sat_scale"}
 
 
 def get_param(th: Thresholds, name: str) -> float:
@@ -356,14 +360,23 @@ def closeness(d: Decision, th: Thresholds, cal: Calibration) -> float:
     if cal.few.enabled:
         gate = np.clip(dvk / max(th.few_min_dv_kmh, 1e-6), 0, 1)
         ratios.append(np.max(t["prd_kw_per_kg_s"][ok] * gate) / th.few_prd_kw_per_kg_s)
-    if cal.ufs.enabled and np.isfinite(t["ufs_dv_kmh"][ok]).any():
+    judges = "corr_u_g" in t and cal.ufs.enabled  # the float reference has no satellite faults
+    if judges and np.isfinite(t["ufs_dv_kmh"][ok]).any():
         gate = np.clip(dvk / max(th.ufs_min_dv_kmh, 1e-6), 0, 1)
-        ratios.append(np.nanmax(t["ufs_dv_kmh"][ok] * gate) / th.ufs_dv_kmh)
+        # the hit is latched: the window's largest value over the hold, against the gate now
+        w = np.nan_to_num(t["ufs_dv_kmh"], nan=-np.inf)
+        n = cal.samples(cal.ufs.hold_ms)
+        # the largest of samples i - n + 1 .. i (origin shifts the window back)
+        held = maximum_filter1d(w, n, origin=(n - 1) // 2, mode="constant", cval=-np.inf)
+        ratios.append(np.max(held[ok] * gate) / th.ufs_dv_kmh)
     if cal.sts.enabled:
         r_stiff = t["sts_short_g"][ok] / th.sts_stiff_g
         r_pl = t["sts_plateau_g"][ok] / th.sts_plateau_g if th.sts_plateau_g > 0 else np.inf
+        r = np.minimum(r_stiff, r_pl)
+        if judges and th.sts_rise_g > 0:  # the rise is asked too
+            r = np.minimum(r, t["sts_rise_g"][ok] / th.sts_rise_g)
         gate = dvk < th.sts_max_dv_kmh
-        ratios.append(np.max(np.minimum(r_stiff, r_pl)[gate], initial=0.0))
+        ratios.append(np.max(r[gate], initial=0.0))
     return float(max(ratios)) if ratios else 0.0
 
 
@@ -448,6 +461,8 @@ def with_belted(cal: Calibration) -> Calibration:
     """The belted start point: every unbelted threshold made harder by ``BELTED_FACTOR``."""
     b = cal.unbelted
     for f in threshold_params(b):
+        if f in _NOT_BELT_SCALED:
+            continue
         v = get_param(b, f)
         lo, hi = key_spec(f).range
         raised = v / BELTED_FACTOR if f.split("[")[0] in _EASIER_WHEN_RAISED else v * BELTED_FACTOR
@@ -465,6 +480,7 @@ SHARED = (
     ("sts", "plateau_ms"),
     ("sts", "window_ms"),
     ("ufs", "window_ms"),
+    ("ufs", "hold_ms"),
 )
 # Where the search may move the shared parameters: narrower than what the loader accepts, to
 # keep the result within engineering practice (an unconstrained search woke the algorithm at
@@ -480,10 +496,15 @@ SEARCH_BOUNDS = {
     "sts.window_ms": (1.0, 10.0),
     # the satellite's stop lasts a few ms; a longer window only dilutes it
     "ufs.window_ms": (1.0, 10.0),
+    # a latch longer than the crush zone's stop-to-body delay confirms unrelated later events
+    "ufs.hold_ms": (2.0, 30.0),
     # a plateau is crash loading, not braking (up to about 1 g, which the offset tracker only
     # absorbs over a few hundred ms)
     "sts_plateau_g": (1.5, 20.0),
     "sts_max_dv_kmh": (2.0, 40.0),
+    # with the satellite judging the central paths still carry what it cannot see (underride):
+    # at most twice the fallback's MWA table
+    "mwa_sat_scale": (1.0, 2.0),
 }
 # The MWA threshold table is kept non-increasing in delta-V (the classic velocity-dependent
 # threshold: high where only abuse lives, lower as the event proves itself); an unconstrained
@@ -491,6 +512,7 @@ SEARCH_BOUNDS = {
 # windows move in whole module samples (0.5 ms at 2 kHz)
 _SAMPLE_QUANTISED = {
     "ufs.window_ms",
+    "ufs.hold_ms",
     "mwa.window_ms",
     "few.window_ms",
     "sts.plateau_ms",
@@ -536,6 +558,9 @@ def _set(cal: Calibration, name: str, value: float, belt: str = "unbelted") -> C
         return replace(cal, **{sec: replace(getattr(cal, sec), **{f: min(max(value, lo), hi)})})
     base = name.split("[")[0]
     lo, hi = SEARCH_BOUNDS.get(base) or key_spec(base).range
+    if belt == "belted":  # the belt switches to harder thresholds, never to an easier one
+        u = get_param(cal.unbelted, name)
+        lo, hi = (lo, min(hi, u)) if base in _EASIER_WHEN_RAISED else (max(lo, u), hi)
     th = getattr(cal, belt)
     if base == "mwa_table_g":
         i, table = int(name[:-1].split("[")[1]), th.mwa_table_g

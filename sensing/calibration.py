@@ -108,7 +108,14 @@ class Bit:
 class Sts:
     """Soft-then-stiff (stiffening) path: the ``window_ms`` average has stayed at or above
     ``sts_plateau_g`` for ``plateau_ms``, ending ``gap_ms`` ago, and the ``short_ms`` average
-    now reaches ``sts_stiff_g``, while delta-V is still below ``sts_max_dv_kmh``."""
+    now reaches ``sts_stiff_g``, while delta-V is still below ``sts_max_dv_kmh``.
+
+    Where the upfront satellite judges (fitted, healthy, ``ufs`` on) the short average must also
+    have risen ``sts_rise_g`` above the plateau window's newest average (the ``window_ms`` mean
+    ``gap_ms`` ago): a stiffening the satellite cannot see (the bumper under a trailer's bed, the fascia round a pole) comes
+    as a step, while a front crushing progressively into a barrier ramps up, and that ramp is
+    the satellite's to judge (its hit latched for ``ufs.hold_ms``). Without a satellite, with it
+    faulted or its path off, the central paths judge the ramp too: the rise is not asked."""
 
     enabled: bool = flag("the soft-then-stiff path takes part in the fire decision")
     window_ms: float = param("ms", 0.5, 50.0, "average whose minimum is the plateau level")
@@ -124,10 +131,15 @@ class Ufs:
     crush zone's velocity change: large and early when the front meets a stiff obstacle at
     speed) reaches ``ufs_dv_kmh`` while the central delta-V has reached ``ufs_min_dv_kmh`` (the
     body itself is slowing: a deer or a curb hitting the front end alone is not a crash). Runs
-    only with a fitted, healthy satellite; the other paths are the central-only calibration."""
+    only with a fitted, healthy satellite; the other paths are the central-only calibration.
+
+    A hit (a trusted satellite sample whose window reached ``ufs_dv_kmh``) stays latched for
+    ``hold_ms``: the crush zone's shock comes first, often before the body's deceleration has
+    woken the module, and the body's delta-V confirms it milliseconds later."""
 
     enabled: bool = flag("the upfront-satellite path takes part in the fire decision")
     window_ms: float = param("ms", 0.5, 50.0, "window of the satellite's delta-V")
+    hold_ms: float = param("ms", 0.5, 100.0, "how long a satellite hit stays latched")
 
 
 @dataclass(frozen=True)
@@ -237,6 +249,10 @@ class Thresholds:
     mwa_table_g: tuple[float, ...] = param(
         "g", 0.5, 40.0, "MWA threshold at each breakpoint, linear in between, constant beyond"
     )
+    # the central-only table is the fallback's; a judging satellite takes the ramps it sees
+    mwa_sat_scale: float = param(
+        "x", 1.0, 4.0, "MWA table times this where the upfront satellite judges"
+    )
     red_slope_g: float = param("g", 0.0, 40.0, "RED line slope k: fires when dv^2/2 - k d >= e0")
     red_e0_j_per_kg: float = param("J/kg", 0.01, 50.0, "RED line offset e0")
     few_prd_kw_per_kg_s: float = param("kW/(kg s)", 0.1, 10_000.0, "FEW power-rate threshold")
@@ -247,6 +263,9 @@ class Thresholds:
     sts_stiff_g: float = param("g", 0.5, 40.0, "STS short average to reach")
     # the path judges the early part of an event only
     sts_max_dv_kmh: float = param("km/h", 0.1, 200.0, "STS fires only below this delta-V")
+    sts_rise_g: float = param(
+        "g", 0.0, 40.0, "STS short average's rise over the plateau's newest average (satellite)"
+    )
     ufs_dv_kmh: float = param("km/h", 0.5, 200.0, "upfront satellite's window delta-V to reach")
     ufs_min_dv_kmh: float = param("km/h", 0.0, 100.0, "UFS fires only above this central delta-V")
     guard_base_g: float = param("g", 0.0, 10_000.0, "guard limit at zero delta-V")

@@ -31,7 +31,8 @@ class Awake:
     """What a float reference hook reads: one awake stretch from wake index ``w``. ``corr`` is
     the whole corrected signal (g), ``a`` its awake part; ``dv`` m/s, ``d`` m, ``dv_kmh``.
     ``corr_u``: the upfront satellite's corrected signal (g), None when none is fitted;
-    ``u_valid``: where its samples are trusted."""
+    ``u_valid``: where its samples are trusted; ``u_healthy``: where the satellite is fitted
+    and not faulted (the firmware's fault latch; every sample when none is given)."""
 
     def __init__(
         self,
@@ -42,10 +43,14 @@ class Awake:
         fs: float,
         corr_u: np.ndarray | None = None,
         u_valid: np.ndarray | None = None,
+        u_healthy: np.ndarray | None = None,
     ) -> None:
         dt = 1.0 / fs
         self.corr, self.w, self.cal, self.th, self.fs = corr, w, cal, th, fs
         self.corr_u, self.u_valid = corr_u, u_valid
+        if u_healthy is None and corr_u is not None:
+            u_healthy = np.ones(corr.size, dtype=bool)
+        self.u_healthy = u_healthy
         self.a = corr[w:]
         self.dv = np.cumsum(self.a) * G0 * dt
         self.d = np.cumsum(self.dv) * dt
@@ -66,10 +71,22 @@ class PathSpec:
     sensor: str = "central"  # what it reads: "central" (tunnel X) or "upfront" (satellite)
 
 
+def satellite_judges(m: Awake) -> np.ndarray | None:
+    """Where the upfront satellite judges (fitted, healthy, its path on), per awake sample;
+    None where it never does. There the MWA table is scaled and the STS asks its rise: the
+    central-only calibration is the fallback's."""
+    if m.corr_u is None or not m.cal.ufs.enabled:
+        return None
+    return m.u_healthy[m.w :]
+
+
 def _mwa(m: Awake):
     cal, th = m.cal, m.th
     mwa = moving_average(m.corr, cal.samples(cal.mwa.window_ms), causal=True)[m.w :]
     thr = np.interp(m.dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
+    judges = satellite_judges(m)
+    if judges is not None:
+        thr = np.where(judges, thr * th.mwa_sat_scale, thr)
     return mwa >= thr, {"mwa_g": mwa, "mwa_thr_g": thr}
 
 
@@ -101,12 +118,22 @@ def _bit(m: Awake):
 def _sts(m: Awake):
     cal, th, sts = m.cal, m.th, m.cal.sts
     n_avg, n_pl = cal.samples(sts.window_ms), cal.samples(sts.plateau_ms)
-    plateau = plateau_level(m.corr, n_avg, n_pl, cal.delay_samples(sts.gap_ms))[m.w :]
-    short = stiff_level(m.corr, cal.samples(sts.short_ms))[m.w :]
+    n_gap = cal.delay_samples(sts.gap_ms)
+    plateau = plateau_level(m.corr, n_avg, n_pl, n_gap)[m.w :]
+    short = stiff_level(m.corr, cal.samples(sts.short_ms))
     cond = (
-        (plateau >= th.sts_plateau_g) & (short >= th.sts_stiff_g) & (m.dv_kmh < th.sts_max_dv_kmh)
+        (plateau >= th.sts_plateau_g)
+        & (short[m.w :] >= th.sts_stiff_g)
+        & (m.dv_kmh < th.sts_max_dv_kmh)
     )
-    return cond, {"sts_plateau_g": plateau, "sts_short_g": short}
+    # the rise over the plateau window's newest average (n_gap samples ago), asked only where the
+    # satellite judges: fitted, healthy and its path on (see ``calibration.Sts``)
+    newest = np.concatenate([np.zeros(n_gap), moving_average(m.corr, n_avg, causal=True)])
+    rise = (short - newest[: short.size])[m.w :]
+    judges = satellite_judges(m)
+    if judges is not None:
+        cond &= (rise >= th.sts_rise_g) | ~judges
+    return cond, {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
 
 
 def _ufs(m: Awake):
@@ -114,19 +141,24 @@ def _ufs(m: Awake):
     if m.corr_u is None:  # no satellite fitted: the path has nothing to judge
         nan = np.full(m.a.size, np.nan)
         return np.zeros(m.a.size, dtype=bool), {"ufs_dv_kmh": nan}
-    # the window runs continuously, asleep too (as the firmware's ring buffer)
-    wdv = trailing_sum(m.corr_u, cal.samples(cal.ufs.window_ms))[m.w :] * G0 / m.fs * 3.6
-    cond = (wdv >= th.ufs_dv_kmh) & (m.dv_kmh >= th.ufs_min_dv_kmh) & m.u_valid[m.w :]
-    return cond, {"ufs_dv_kmh": wdv}
+    # the window runs continuously, asleep too (as the firmware's ring buffer); a hit is a
+    # trusted sample whose window reached the threshold, latched for hold_ms (hold_n samples
+    # including its own)
+    wdv = trailing_sum(m.corr_u, cal.samples(cal.ufs.window_ms)) * G0 / m.fs * 3.6
+    hit = (wdv >= th.ufs_dv_kmh) & m.u_valid
+    hold_n = cal.samples(cal.ufs.hold_ms)
+    latched = np.convolve(hit, np.ones(hold_n, dtype=int))[: hit.size] > 0
+    cond = latched[m.w :] & (m.dv_kmh >= th.ufs_min_dv_kmh) & m.u_valid[m.w :]
+    return cond, {"ufs_dv_kmh": wdv[m.w :]}
 
 
 PATHS: tuple[PathSpec, ...] = (
-    PathSpec("mwa", Mwa, _mwa, ("mwa_g", "mwa_thr_g"), "1.0"),
+    PathSpec("mwa", Mwa, _mwa, ("mwa_g", "mwa_thr_g"), "1.1"),
     PathSpec("red", Red, _red, ("red_j_per_kg",), "1.0"),
     PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
-    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g"), "1.0"),
-    PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh",), "1.0", sensor="upfront"),
+    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.1"),
+    PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh",), "1.1", sensor="upfront"),
 )
 _extra: list[PathSpec] = []
 

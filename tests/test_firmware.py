@@ -128,10 +128,11 @@ BOUNDS = {
     "mwa_g": 0.002,
     "bit_kmh": 0.01,
     "guard_excess_g": 0.02,
-    "prd_kw_per_kg_s": 1.0,  # depends on the window (sine-table rounding): 0.56 at 35 samples
+    "prd_kw_per_kg_s": 1.2,  # depends on the window (sine-table rounding): 0.56 at 35, 1.07 at 29
     "red_j_per_kg": 0.05,
     "sts_plateau_g": 0.001,
     "sts_short_g": 0.001,
+    "sts_rise_g": 0.002,
     "ufs_dv_kmh": 0.01,
 }
 
@@ -148,6 +149,7 @@ def _metric_errors(d, trace, ic):
         "red_j_per_kg": ("red", (ic.u_dv_mps * 1024) ** 2),
         "sts_plateau_g": ("sts_plateau", ic.au_g),
         "sts_short_g": ("sts_short", ic.au_g),
+        "sts_rise_g": ("sts_rise", ic.au_g),
         "ufs_dv_kmh": ("ufs", ic.kmh_per_ufs_sum),
     }
     out = {}
@@ -277,6 +279,8 @@ def calibrations(draw, base):
         sts_max_dv_kmh=th.sts_max_dv_kmh * f(),
         ufs_dv_kmh=min(200.0, th.ufs_dv_kmh * f()),
         ufs_min_dv_kmh=th.ufs_min_dv_kmh * f(),
+        sts_rise_g=draw(st.sampled_from([0.0, 2.0, 4.0, 9.0])),
+        mwa_sat_scale=draw(st.sampled_from([1.0, 1.3, 1.5, 2.0, 3.99])),
     )
     cal = replace(
         base,
@@ -297,7 +301,12 @@ def calibrations(draw, base):
             gap_ms=draw(st.sampled_from([0.0, 1.0, 3.0])),
             short_ms=draw(st.sampled_from([0.5, 1.5])),
         ),
-        ufs=replace(base.ufs, window_ms=draw(st.sampled_from([0.5, 3.0, 5.0, 12.0]))),
+        ufs=replace(
+            base.ufs,
+            enabled=draw(st.sampled_from([True, True, True, False])),
+            window_ms=draw(st.sampled_from([0.5, 3.0, 5.0, 12.0])),
+            hold_ms=draw(st.sampled_from([0.5, 2.0, 15.0, 40.0])),
+        ),
     )
     return to_int_calibration(cal, draw(st.booleans()))
 

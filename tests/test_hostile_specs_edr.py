@@ -146,7 +146,7 @@ def test_f12_every_numeric_calibration_field_has_a_range():
 
 def test_f12_default_calibration_is_unchanged():
     assert load_calibration().sha256() == (
-        "df041015e3dcad2de0ccca4052d030bdbb65a2a09c41ac808402668843c051ba"
+        "b5e1e862d09265bbf2724996e133a89700d7921e9986b81a729e8f13e6f9beb8"
     )
 
 

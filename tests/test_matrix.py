@@ -115,25 +115,18 @@ def test_optional_missing_file_is_skipped_with_a_message():
     assert [c.name for c in s.cases] == ["y"] and "not found" in s.skipped[0]
 
 
-# What the shipped calibration does NOT yet achieve on the default matrix (issue 15 open): the
-# multi-mass families' 8 mph barriers and a 20 mph SUV/small-car pair fire (the soft-then-stiff
-# path), the front-loaded 16 mph and large-SUV pulses and underride fire by their RTTF but below
-# the margin. Restated here so
-# that a change in either direction is seen (and the README's known limits kept true).
+# What the shipped calibration does NOT yet achieve on the default matrix (issue 15 open): every
+# must-not-fire case holds, but underride and the front-loaded 16 mph multi-mass pulses fire by
+# their RTTF below the margin. Restated here so that a change in either direction is seen (and
+# the README's known limits kept true).
 KNOWN_FAILURES = {
+    # the trailer bed passes over the satellite: the soft-then-stiff step comes at 17-20 ms
     "underride-30mph": "thin",
     "underride-35mph": "thin",
-    "mm-small-car-8mph": "inadvertent",
+    # RTTF 14.8-14.9 ms: the crush zone stops at 12-12.5 ms, the central safing arms at 14.5
+    # (at its search bounds' floor: 1 g, 0.8 km/h)
     "mm-small-car-front-loaded-16mph": "thin",
-    "mm-midsize-8mph": "inadvertent",
     "mm-midsize-front-loaded-16mph": "thin",
-    "mm-large-suv-8mph": "inadvertent",
-    "mm-large-suv-16mph": "thin",
-    "mm-large-suv-20mph": "thin",
-    "mm-large-suv-25mph": "thin",
-    "mm-large-suv-35mph": "thin",
-    "mm-small-car-into-large-suv-20mph-struck": "inadvertent",
-    "mm-large-suv-into-small-car-20mph-striking": "inadvertent",
     # out of reach with the lumped model and the primer's conventions: the required time is
     # 1.8 ms at IIHS 60 km/h; the door path fires at 1.5 ms, 0.3 ms before it (the pole at
     # 32 km/h and IIHS at 50 km/h, late and thin on the B-pillar alone, now hold: the door)
@@ -345,7 +338,6 @@ CENTRAL_ONLY_LATE = {
     "mm-small-car-front-loaded-30mph",
     "mm-midsize-front-loaded-16mph",
     "mm-midsize-front-loaded-30mph",
-    "mm-large-suv-20mph",
 }
 
 

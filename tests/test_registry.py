@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "df041015e3dcad2de0ccca4052d030bdbb65a2a09c41ac808402668843c051ba"
+        "b5e1e862d09265bbf2724996e133a89700d7921e9986b81a729e8f13e6f9beb8"
     )
 
 
@@ -191,7 +191,7 @@ def test_calibration_show_lists_every_key(capsys):
     row = next(r for r in out["keys"] if r["key"] == "mwa.window_ms")
     assert row == {
         "key": "mwa.window_ms",
-        "value": 6.0,
+        "value": 8.0,
         "unit": "ms",
         "range": [1.0, 50.0],
         "doc": row["doc"],
@@ -211,7 +211,7 @@ def test_calibration_validate_exit_status_names_the_key(tmp_path, capsys):
 def test_calibration_diff_lists_keys_with_units_and_changed_cases(tmp_path, capsys):
     b = tmp_path / "b.toml"
     cal = c.load_calibration()
-    c.replace(cal, unbelted=c.replace(cal.unbelted, mwa_table_g=(5.0,) * 7)).save(b)
+    c.replace(cal, unbelted=c.replace(cal.unbelted, mwa_table_g=(2.5,) * 7)).save(b)
     assert main(["calibration", "diff", "default", str(b), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["changed_keys"] == [
@@ -219,11 +219,12 @@ def test_calibration_diff_lists_keys_with_units_and_changed_cases(tmp_path, caps
             "key": "thresholds.unbelted.mwa_table_g",
             "unit": "g",
             "old": list(cal.unbelted.mwa_table_g),
-            "new": [5.0] * 7,
+            "new": [2.5] * 7,
         }
     ]
     changed = {case["name"]: case for case in out["changed_cases"]}
-    # a 5 g MWA threshold fires on the 8 mph crash, which must not fire
+    # a 2.5 g MWA table (5 g where the satellite judges: mwa_sat_scale 2) fires on the 8 mph
+    # crash, which must not fire
     assert changed["frontal-8mph"]["verdict"] == ["pass", "inadvertent"]
     assert "underride-35mph" not in changed  # MWA does not decide it (RED/FEW do)
     for case in out["changed_cases"]:

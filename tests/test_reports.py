@@ -172,14 +172,15 @@ def test_html_row_shows_the_columns(data, page):
 
 def test_must_not_fire_closeness_is_the_firmware_ratio(data, page):
     """frontal-8mph stays below 80 % of every threshold (the calibration's must-not-fire
-    requirement), its closest path the MWA."""
+    requirement), its closest path the UFS (the crush zone's stop; the MWA, its table doubled
+    where the satellite judges, is at 0.3)."""
     c = _row(data, "f8")["closeness"]
-    assert c["path"] == "mwa" and 0.5 < c["peak"] < 0.8
+    assert c["path"] == "ufs" and 0.5 < c["peak"] < 0.8
     assert c["peak"] == max(v for v in c["paths"].values() if v is not None)
     ham = _row(data, "ham")["closeness"]
     assert ham["peak"] < 0.5  # a hammer blow is nowhere near
     cells = [t for t in parse(page).tables[0] if t[1] == "f8"][0]
-    assert any(x.startswith(f"{c['peak']:.2f} mwa at ") for x in cells)
+    assert any(x.startswith(f"{c['peak']:.2f} ufs at ") for x in cells)
 
 
 def _traced(name: str, engine: str = "fast", belted: bool = False):
@@ -204,7 +205,8 @@ def test_closeness_restated_on_the_reference_engine_trace():
     c = report.closeness(fast.trace, TRACE_FIELDS, fast.int_calibration, fast.result.t0_index)
     assert c["paths"]["mwa"] == pytest.approx(by_hand, abs=1e-4)
     assert c == report.closeness(ref.trace, TRACE_FIELDS, ref.int_calibration, ref.result.t0_index)
-    assert 80 < c["t_ms"] < 90  # the deceleration peaks near 85 ms, after the RTTF
+    # the closest is the satellite's window when the crush zone stops, at 35 ms
+    assert c["path"] == "ufs" and 30 < c["t_ms"] < 40
 
 
 @pytest.mark.parametrize("pulse", ["frontal-30mph", "pole-25mph", "frontal-8mph", "pothole"])

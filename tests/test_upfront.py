@@ -184,9 +184,15 @@ def test_satellite_fault_falls_back_tocentral_only(cal, fault):
     assert r.faults[0]["fault"] == fault
     assert r.sensing == "central-only (upfront faulted)"
     central = ReferenceEngine(ic).run(cx, cy)
-    # never fired on the satellite after its fault: the fire is the central-only one
+    # never fired on the satellite after its fault: the fire is a central path's
     assert r.paths["ufs"] is None or r.paths["ufs"] < r.faults[0]["index"]
-    assert r.fire_index == central.fire_index
+    assert r.fire_index in {k for name, k in r.paths.items() if name != "ufs"}
+    if r.faults[0]["index"] <= central.fire_index:  # faulted in time: the central-only decision
+        assert r.fire_index == central.fire_index
+    else:
+        # a stuck code takes 30 ms to be known: until then the satellite counts as healthy and
+        # the STS path asks its rise, which here costs one sample
+        assert fault == "stuck" and central.fire_index <= r.fire_index <= central.fire_index + 1
     col = {f: tr[:, i] for i, f in enumerate(TRACE_FIELDS)}
     after = np.arange(tr.shape[0]) >= r.faults[0]["index"]
     assert not np.any(col["c_ufs"][after]) and not np.any(col["u_valid"][after])

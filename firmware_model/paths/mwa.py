@@ -1,4 +1,8 @@
-"""Moving-window-average path: trailing mean against a velocity-dependent threshold table."""
+"""Moving-window-average path: trailing mean against a velocity-dependent threshold table.
+
+Where the upfront satellite judges (the engine's ``satellite_ok``: fitted, no latched fault, the
+UFS path on) the table's threshold is scaled: ``(thr * sat_scale_q8) >> 8`` (Q8, thr > 0: the
+shift floors; 40 g is 174763 AU, times at most 1024 fits 32 bits)."""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ from ..intcal import IntCalibration
 
 class MwaPath:
     name = "mwa"
+    reads_satellite_health = True  # the engine keeps ``satellite_ok`` current
 
     def __init__(self, ic: IntCalibration) -> None:
         self.n = ic.mwa_n
@@ -15,6 +20,8 @@ class MwaPath:
         self.thr = ic.mwa_thr_au
         self.slope = ic.mwa_slope_q16
         self.enabled = ic.mwa_on
+        self.sat_scale_q8 = ic.mwa_sat_scale_q8
+        self.satellite_ok = False
         self.ring = [0] * self.n
         self.idx = 0
         self.sum = 0
@@ -43,5 +50,6 @@ class MwaPath:
 
     def step(self, a: int, dv: int, d: int) -> bool:
         self.value = self.mean()
-        self.threshold = self.threshold_at(dv)
+        thr = self.threshold_at(dv)
+        self.threshold = (thr * self.sat_scale_q8) >> 8 if self.satellite_ok else thr
         return self.enabled and self.value >= self.threshold

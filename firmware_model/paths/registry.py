@@ -106,12 +106,16 @@ PATHS: tuple[FirmwarePath, ...] = (
         (
             Column("sts_plateau", lambda p: p.plateau_level(), unit="g", scale=_g),
             Column("sts_short", lambda p: p.stiff, awake_only=False, unit="g", scale=_g),
+            Column("sts_rise", lambda p: p.rise(), unit="g", scale=_g),
         ),
     ),
     FirmwarePath(
         "ufs",
         UfsPath,
-        (Column("ufs", _value, unit="km/h", scale=lambda ic: ic.kmh_per_ufs_sum),),
+        (
+            Column("ufs", _value, unit="km/h", scale=lambda ic: ic.kmh_per_ufs_sum),
+            Column("ufs_hold", lambda p: p.hold, awake_only=False, unit="samples"),
+        ),
     ),
 )
 _extra: list[FirmwarePath] = []
@@ -141,6 +145,7 @@ CORE_COLUMNS = (
     "a_u",
     "u_valid",
     "fault_u",
+    "u_judges",  # the satellite judges: fitted, no latched fault, the UFS path on
 )
 
 

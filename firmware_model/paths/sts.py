@@ -9,6 +9,10 @@ Three rings, all running continuously from power-up with zeros in them:
   cost more code than it saves);
 * ``short``: the last ``n_short`` corrected samples; ``s = c_div(sum, n_short)``.
 
+Where the upfront satellite judges (the engine sets ``satellite_ok`` every sample: fitted, no
+latched fault, the UFS path on) the path also asks ``stiff - newest >= rise_thr``, ``newest`` being the plateau
+window's newest mean (the ``hist`` entry ``n_gap`` samples old): a step, not a ramp.
+
 All values are AU in 32 bits (a window sum of +/-2**20 AU samples fits for windows below 2**11
 samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
 """
@@ -20,6 +24,7 @@ from ..intcal import IntCalibration
 
 class StsPath:
     name = "sts"
+    reads_satellite_health = True  # the engine keeps ``satellite_ok`` current
 
     def __init__(self, ic: IntCalibration) -> None:
         self.enabled = ic.sts_on
@@ -30,6 +35,8 @@ class StsPath:
         self.plateau_thr = ic.sts_plateau_au
         self.stiff_thr = ic.sts_stiff_au
         self.max_dv = ic.sts_max_dv_acc
+        self.rise_thr = ic.sts_rise_au
+        self.satellite_ok = False
         self.avg = [0] * self.n_avg
         self.avg_idx = 0
         self.avg_sum = 0
@@ -74,6 +81,16 @@ class StsPath:
             return min(h[i + 1 :])
         return min(h[i + 1 : n_hist + lo])
 
+    def newest(self) -> int:
+        """The plateau window's newest mean (``n_gap`` samples old)."""
+        j = self.hist_idx - self.n_gap
+        return self.hist[j + self.n_hist if j < 0 else j]
+
+    def rise(self) -> int:
+        """The short mean's rise over the plateau window's newest mean (AU, 32-bit safe: both
+        are means of 20-bit samples)."""
+        return self.stiff - self.newest()
+
     @property
     def value(self) -> int:
         return self.stiff
@@ -81,5 +98,7 @@ class StsPath:
     def step(self, a: int, dv: int, d: int) -> bool:
         # the plateau scan only where it can decide (the trace asks for it on every awake sample)
         if not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
+            return False
+        if self.satellite_ok and self.rise() < self.rise_thr:
             return False
         return self.plateau_level() >= self.plateau_thr

@@ -5,6 +5,11 @@ other paths read the tunnel's; the window sum runs every sample, asleep too, and
 a sum (the threshold is converted to AU_u samples once, at load: no division per sample).
 The engine ANDs the condition with the satellite's health: a missing, clipped or faulted
 satellite sample never fires this path, and the other paths decide alone (central-only).
+
+A hit (a trusted sample whose window sum reached the threshold) sets ``hold`` to ``hold_n``;
+every sample without one counts it down to 0; the path's window condition is ``hold > 0``:
+a hit latched for ``hold_n`` samples, its own included, asleep too (the crush zone's shock may
+come before the body's deceleration wakes the module).
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ class UfsPath:
         self.thr = ic.ufs_dv_thr
         self.min_dv = ic.ufs_min_dv_acc
         self.enabled = ic.ufs_on
+        self.hold_n = ic.ufs_hold_n
+        self.hold = 0
         self.ring = [0] * self.n
         self.idx = 0
         self.sum = 0
@@ -29,11 +36,16 @@ class UfsPath:
     def reset(self) -> None:  # the window runs continuously; nothing event-bound
         pass
 
-    def push(self, a_u: int) -> None:
+    def push(self, a_u: int, u_ok: bool) -> None:
+        """``u_ok``: this satellite sample is trusted (present, off the rails, unfaulted)."""
         self.sum = sat32(self.sum + a_u - self.ring[self.idx])
         self.ring[self.idx] = a_u
         self.idx = self.idx + 1 if self.idx + 1 < self.n else 0
+        if u_ok and self.sum >= self.thr:
+            self.hold = self.hold_n
+        elif self.hold > 0:
+            self.hold -= 1
 
     def step(self, a_u: int, dv: int, d: int) -> bool:
         self.value = self.sum
-        return self.enabled and self.value >= self.thr and dv >= self.min_dv
+        return self.enabled and self.hold > 0 and dv >= self.min_dv

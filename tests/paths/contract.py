@@ -91,6 +91,10 @@ class PathContract:
     def metric(self, p) -> int:
         return p.value
 
+    def push(self, p, a: int) -> None:
+        """One sample in (a path that reads more than the sample overrides this)."""
+        p.push(a)
+
     def excite(self, p) -> None:
         """Bring the path to a non-trivial state (for the reset tests)."""
         self.decide_at(p, self.THRESHOLD + 1)
@@ -158,15 +162,15 @@ class PathContract:
             self.excite(p)
             before = snapshot(p)
             for a in (A_MAX, -A_MAX, 12345, 0):
-                p.push(a)
+                self.push(p, a)
             assert snapshot(p) == before
             return
         # the window fills asleep (push only) exactly as awake (push and step every sample)
         awake = self.make()
         seq = list(self.WINDOW_SEQ)
         for a in seq:
-            p.push(a)
-            awake.push(a)
+            self.push(p, a)
+            self.push(awake, a)
             self.probe(awake)
         assert self.probe(p) == self.probe(awake) == self.window_metric(seq)
 
@@ -178,7 +182,7 @@ class PathContract:
         assert len(seq) > 2 * n + 1, "the sequence must wrap the ring twice"
         p = self.make()
         for i, a in enumerate(seq):
-            p.push(a)
+            self.push(p, a)
             assert self.probe(p) == self.window_metric(seq[: i + 1]), f"after push {i}"
 
     def test_saturates_at_the_32_bit_limits(self):

@@ -1,7 +1,8 @@
 """MWA: the trailing mean of the last N corrected samples (C division, truncation toward zero)
 against a threshold interpolated in dv with Q16 slopes (arithmetic shift: floor); fires at
 mean >= threshold. Threshold table restated: dv <= bp[0] -> thr[0]; bp[i] <= dv < bp[i+1] ->
-thr[i] + ((dv - bp[i]) * slope[i] >> 16); dv >= bp[-1] -> thr[-1]."""
+thr[i] + ((dv - bp[i]) * slope[i] >> 16); dv >= bp[-1] -> thr[-1]. Where the satellite judges
+(``satellite_ok``, the engine's) the threshold is (thr * scale_q8) >> 8."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ N = 4
 BP = (0, 300, 600)
 THR = (1000, 700, 650)
 SLOPE = (-43691, -10923)  # Q16: about -2/3 and -1/6 AU per dv count, not exact on purpose
+SCALE_Q8 = 385  # 1.504: (1000 * 385) >> 8 = 1503 (1503.9 floored)
 
 
 def threshold_at(dv: int) -> int:
@@ -34,7 +36,14 @@ def _ic():
 class TestMwa(PathContract):
     PATH = MwaPath
     NAME = "mwa"
-    CAL = dict(mwa_on=True, mwa_n=N, mwa_bp_acc=BP, mwa_thr_au=THR, mwa_slope_q16=SLOPE)
+    CAL = dict(
+        mwa_on=True,
+        mwa_n=N,
+        mwa_bp_acc=BP,
+        mwa_thr_au=THR,
+        mwa_slope_q16=SLOPE,
+        mwa_sat_scale_q8=SCALE_Q8,
+    )
     ENABLE = "mwa_on"
     THRESHOLD = 1000  # thr[0], at dv = 0
     WINDOW_N = N
@@ -114,3 +123,31 @@ def test_power_up_state_is_zero():
     p = MwaPath(_ic())
     assert (p.sum, p.idx, p.value, p.threshold, p.ring) == (0, 0, 0, 0, [0] * N)
     assert p.step(0, 0, 0) is False  # an empty window is a mean of 0, below 1000
+
+
+def test_where_the_satellite_judges_the_threshold_is_scaled_and_floored():
+    p = MwaPath(_ic())
+    p.satellite_ok = True
+    for a in (1503, 1503, 1503, 1503):
+        p.push(a)
+    assert p.step(0, 0, 0) is True and p.threshold == 1503
+    q = MwaPath(_ic())
+    q.satellite_ok = True
+    for a in (1502, 1502, 1502, 1502):
+        q.push(a)
+    assert q.step(0, 0, 0) is False
+
+
+@pytest.mark.parametrize("dv", [-5, 0, 1, 150, 299, 300, 301, 599, 600, 10**6])
+def test_the_scaled_threshold_is_the_table_rule_times_the_q8_scale(dv):
+    p = MwaPath(_ic())
+    p.satellite_ok = True
+    p.step(0, dv, 0)
+    assert p.threshold == (threshold_at(dv) * SCALE_Q8) >> 8
+    p.satellite_ok = False
+    p.step(0, dv, 0)
+    assert p.threshold == threshold_at(dv)
+
+
+def test_power_up_without_a_satellite():
+    assert MwaPath(_ic()).satellite_ok is False

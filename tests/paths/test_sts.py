@@ -1,7 +1,9 @@
 """Soft-then-stiff: m = trunc(sum of the last AVG_N samples / AVG_N) every sample; the plateau
 level is the minimum of m over the samples aged GAP_N .. GAP_N + PLATEAU_N - 1 (age 0 = the
 newest); s = trunc(mean of the last SHORT_N samples). Fires at s >= stiff and plateau >=
-plateau level with dv < max_dv (strict)."""
+plateau level with dv < max_dv (strict). With a healthy satellite (``satellite_ok``, the
+engine's) it also asks s - newest >= rise, newest = the m of age GAP_N (the plateau window's
+newest entry)."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from firmware_model.paths import StsPath
 from .contract import A_MAX, INT32_MAX, INT32_MIN, PathContract, intcal, trunc_div
 
 AVG_N, PLATEAU_N, GAP_N, SHORT_N = 2, 3, 1, 2
-PLATEAU, STIFF, MAX_DV = 500, 2000, 1000
+PLATEAU, STIFF, MAX_DV, RISE = 500, 2000, 1000, 800
 
 
 def _ic(**over):
@@ -46,6 +48,7 @@ class TestSts(PathContract):
         sts_plateau_au=PLATEAU,
         sts_stiff_au=STIFF,
         sts_max_dv_acc=MAX_DV,
+        sts_rise_au=RISE,
     )
     ENABLE = "sts_on"
     THRESHOLD = STIFF
@@ -119,3 +122,42 @@ def test_power_up_state():
     p = StsPath(_ic())
     assert (p.avg_sum, p.short_sum, p.stiff, p.hist_idx) == (0, 0, 0, 0)
     assert p.hist == [0] * (GAP_N + PLATEAU_N) and p.plateau_level() == 0
+
+
+def _ramp_to(p, newest: int, last: int) -> None:
+    """AVG_N = SHORT_N = 2, GAP_N = 1: newest x3 makes m = newest, then ``last``: m aged 1 is
+    ``newest`` and s = trunc((newest + last) / 2)."""
+    for a in (newest, newest, newest, last):
+        p.push(a)
+
+
+def test_with_a_healthy_satellite_the_rise_is_asked_to_the_lsb():
+    """newest = 1300: s = 2099 rises 799 (blocked), s = 2100 rises 800 (fires); without the
+    satellite's health the rise is not asked."""
+    for last, sat, fires in ((2898, True, False), (2900, True, True), (2898, False, True)):
+        p = StsPath(_ic(sts_plateau_n=2))
+        _ramp_to(p, 1300, last)
+        stiff = (1300 + last) // 2
+        assert p.newest() == 1300 and p.plateau_level() == 1300 and p.rise() == stiff - 1300
+        p.satellite_ok = sat
+        assert p.step(0, 0, 0) is fires, (stiff, sat)
+
+
+@pytest.mark.parametrize("gap_n", [0, 1, 2, 5])
+def test_newest_is_the_mean_aged_gap_n(gap_n):
+    rng = random.Random(gap_n)
+    p = StsPath(_ic(sts_gap_n=gap_n))
+    hist: list[int] = []
+    ms: list[int] = []
+    for _ in range(40):
+        a = rng.randint(-3000, 3000)
+        hist.append(a)
+        ms.append(window_mean(hist, AVG_N))
+        p.push(a)
+        aged = ([0] * (gap_n + PLATEAU_N) + ms)[::-1]
+        assert p.newest() == aged[gap_n]
+        assert p.rise() == window_mean(hist, SHORT_N) - aged[gap_n]
+
+
+def test_power_up_without_a_satellite():
+    assert StsPath(_ic()).satellite_ok is False
