@@ -355,6 +355,7 @@ def run_stream(
     ufs_idx = 0
     ufs_sum = np.int64(0)
     ufs_hold = np.int64(0)
+    ufs_trusted = np.int64(0)
     mwa_ring = np.zeros(mwa_n, np.int64)
     mwa_idx = 0
     mwa_sum = np.int64(0)
@@ -491,7 +492,12 @@ def run_stream(
         ufs_sum = _sat32(ufs_sum + a_u - ufs_ring[ufs_idx])
         ufs_ring[ufs_idx] = a_u
         ufs_idx = ufs_idx + 1 if ufs_idx + 1 < ufs_n else 0
-        if u_ok and ufs_sum >= p[P_UFS_THR]:
+        # a hit needs the whole window trusted (paths/ufs.py)
+        if u_ok:
+            ufs_trusted = ufs_trusted + 1 if ufs_trusted < ufs_n else ufs_n
+        else:
+            ufs_trusted = 0
+        if ufs_trusted == ufs_n and ufs_sum >= p[P_UFS_THR]:
             ufs_hold = p[P_UFS_HOLD]
         elif ufs_hold > 0:
             ufs_hold -= 1

@@ -305,6 +305,12 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         ufs_hold_n=cal.samples(cal.ufs.hold_ms),
         rounding=tuple(rounding),
     )
+    if max(ic.mwa_thr_au) * ic.mwa_sat_scale_q8 > INT32_MAX:  # the MWA path's product, 32 bits
+        raise FirmwareConfigError(
+            f"thresholds.{belt}.mwa_sat_scale",
+            f"{th.mwa_sat_scale} times the table's {max(th.mwa_table_g)} g does not fit 32 bits "
+            f"at {au:.3e} g per AU",
+        )
     return ic
 
 

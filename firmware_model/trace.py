@@ -131,7 +131,11 @@ def _ratio_ufs(c, ic):
     gate = np.clip(c("dv") / max(ic.ufs_min_dv_acc, 1), 0.0, 1.0)
     window = c("ufs") / max(ic.ufs_dv_thr, 1)
     window = np.where(c("ufs_hold") > 0, np.maximum(window, 1.0), window)
-    return np.where(c("u_valid") > 0, window * gate, 0.0)
+    # below the gate the ratio stays below 1 however far the window is above its threshold
+    # (a ratio of 1 is the condition), and a window below threshold with no hit held too
+    r = np.where(c("dv") < ic.ufs_min_dv_acc, np.minimum(window * gate, 0.9999), window)
+    r = np.where(c("ufs_hold") > 0, r, np.minimum(r, 0.9999))
+    return np.where(c("u_valid") > 0, r, 0.0)
 
 
 RATIOS: dict[str, Callable] = {

@@ -36,7 +36,6 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d
 
 from .analysis import summarise
 from .calibration import Calibration, Thresholds, crash_paths, key_spec
@@ -94,7 +93,7 @@ def threshold_params(th: Thresholds) -> tuple[str, ...]:
 
 SEARCHED = threshold_params(Thresholds())
 # thresholds that make a fire easier when raised (the others make it harder)
-_EASIER_WHEN_RAISED: set[str] = {"sts_max_dv_kmh"}
+_EASIER_WHEN_RAISED: set[str] = {"sts_max_dv_kmh", "guard_base_g", "guard_slope_g_per_kmh"}
 # scales of other thresholds: the belted start scales those already (scaling both would count
 # the belt twice)
 _NOT_BELT_SCALED: set[str] = {"mwa_sat_scale"}
@@ -363,12 +362,9 @@ def closeness(d: Decision, th: Thresholds, cal: Calibration) -> float:
     judges = "corr_u_g" in t and cal.ufs.enabled  # the float reference has no satellite faults
     if judges and np.isfinite(t["ufs_dv_kmh"][ok]).any():
         gate = np.clip(dvk / max(th.ufs_min_dv_kmh, 1e-6), 0, 1)
-        # the hit is latched: the window's largest value over the hold, against the gate now
-        w = np.nan_to_num(t["ufs_dv_kmh"], nan=-np.inf)
-        n = cal.samples(cal.ufs.hold_ms)
-        # the largest of samples i - n + 1 .. i (origin shifts the window back)
-        held = maximum_filter1d(w, n, origin=(n - 1) // 2, mode="constant", cval=-np.inf)
-        ratios.append(np.max(held[ok] * gate) / th.ufs_dv_kmh)
+        # the latched window (a hit before the wake-up included) against the gate now
+        held = np.maximum(t["ufs_held_kmh"][ok], t["ufs_dv_kmh"][ok])
+        ratios.append(np.max(held * gate) / th.ufs_dv_kmh)
     if cal.sts.enabled:
         r_stiff = t["sts_short_g"][ok] / th.sts_stiff_g
         r_pl = t["sts_plateau_g"][ok] / th.sts_plateau_g if th.sts_plateau_g > 0 else np.inf

@@ -19,6 +19,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from .calibration import Bit, Few, Mwa, Red, Sts, Ufs
 from .few import sliding_few, sliding_prd
@@ -32,7 +33,8 @@ class Awake:
     the whole corrected signal (g), ``a`` its awake part; ``dv`` m/s, ``d`` m, ``dv_kmh``.
     ``corr_u``: the upfront satellite's corrected signal (g), None when none is fitted;
     ``u_valid``: where its samples are trusted; ``u_healthy``: where the satellite is fitted
-    and not faulted (the firmware's fault latch; every sample when none is given)."""
+    and not faulted (every sample when none is given: the float reference's discriminator has
+    no fault latch and gives none)."""
 
     def __init__(
         self,
@@ -140,16 +142,27 @@ def _ufs(m: Awake):
     cal, th = m.cal, m.th
     if m.corr_u is None:  # no satellite fitted: the path has nothing to judge
         nan = np.full(m.a.size, np.nan)
-        return np.zeros(m.a.size, dtype=bool), {"ufs_dv_kmh": nan}
+        return np.zeros(m.a.size, dtype=bool), {"ufs_dv_kmh": nan, "ufs_held_kmh": nan}
     # the window runs continuously, asleep too (as the firmware's ring buffer); a hit is a
-    # trusted sample whose window reached the threshold, latched for hold_ms (hold_n samples
-    # including its own)
-    wdv = trailing_sum(m.corr_u, cal.samples(cal.ufs.window_ms)) * G0 / m.fs * 3.6
-    hit = (wdv >= th.ufs_dv_kmh) & m.u_valid
+    # window at the threshold whose every sample was trusted, latched for hold_ms (hold_n
+    # samples including its own)
+    n = cal.samples(cal.ufs.window_ms)
+    wdv = trailing_sum(m.corr_u, n) * G0 / m.fs * 3.6
+    whole = trailing_sum(m.u_valid.astype(float), n) >= n - 0.5
+    hit = (wdv >= th.ufs_dv_kmh) & whole
     hold_n = cal.samples(cal.ufs.hold_ms)
+    # the latched window: its largest hit value over the hold (what the search's closeness
+    # reads, asleep hits included), -inf where none is held
+    held = maximum_filter1d(
+        np.where(whole, wdv, -np.inf),
+        hold_n,
+        origin=(hold_n - 1) // 2,
+        mode="constant",
+        cval=-np.inf,
+    )
     latched = np.convolve(hit, np.ones(hold_n, dtype=int))[: hit.size] > 0
     cond = latched[m.w :] & (m.dv_kmh >= th.ufs_min_dv_kmh) & m.u_valid[m.w :]
-    return cond, {"ufs_dv_kmh": wdv[m.w :]}
+    return cond, {"ufs_dv_kmh": wdv[m.w :], "ufs_held_kmh": held[m.w :]}
 
 
 PATHS: tuple[PathSpec, ...] = (
@@ -158,7 +171,7 @@ PATHS: tuple[PathSpec, ...] = (
     PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
     PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.1"),
-    PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh",), "1.1", sensor="upfront"),
+    PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh", "ufs_held_kmh"), "1.1", sensor="upfront"),
 )
 _extra: list[PathSpec] = []
 

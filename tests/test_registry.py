@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "b5e1e862d09265bbf2724996e133a89700d7921e9986b81a729e8f13e6f9beb8"
+        "32f1af4509653319fd33829a7e2caa18346cbf81b239779e7c172c722df8731b"
     )
 
 

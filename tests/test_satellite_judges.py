@@ -9,11 +9,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firmware_model.engine import TRACE_FIELDS, ReferenceEngine
 from firmware_model.fast import FastEngine
 from firmware_model.intcal import to_int_calibration
 from firmware_model.runner import run_pulse, stream_of, upfront_of
+from sensing.calibration import load_calibration
 from sensing.discriminator import discriminate_pulse, module_model
 from sensing.filters import trailing_sum
 from sensing.kinematics import G0
@@ -21,6 +24,7 @@ from sensing.library import library_pulse
 from sensing.multimass_library import multimass_pulse
 from sensing.sensor import central_only, sample
 
+_CAL = load_calibration()
 HOLD_MS = 15.0
 WINDOW_MS = 2.5
 
@@ -108,3 +112,51 @@ def test_a_faulted_satellite_hands_the_ramp_back_to_the_central_paths(cal):
     assert r == f
     assert r.upfront == "faulted" and central.deployed
     assert r.fire_index == central.fire_index
+
+
+MISUSE = ("hammer", "curb-strike", "rough-road", "pothole", "undercarriage", "deer")
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    name=st.sampled_from((*MISUSE, "frontal-8mph", "pole-8mph", "angular30-8mph")),
+    lead=st.integers(0, 40),
+    length=st.integers(1, 3),
+    code=st.sampled_from([511, -512]),
+)
+def test_property_a_rail_glitch_on_the_satellite_is_never_a_hit(name, lead, length, code):
+    """One to three satellite samples on a rail (clipped, too few for a saturation fault) at any
+    time before the central gate opens: a window holding them is no hit, so no must-not-fire
+    case deploys (review finding: two clipped samples at +511 are 16.9 km/h in the window, and
+    a hit held for 15 ms fired the hammer). Both engines agree bit for bit."""
+    cal = _CAL
+    ic = to_int_calibration(cal)
+    sp = sample(library_pulse(name), module_model(cal))
+    cx, cy = stream_of(sp)
+    cu = upfront_of(sp).copy()
+    k0 = sp.t0_index + lead
+    cu[k0 : k0 + length] = code
+    ref = ReferenceEngine(ic, trace=True)
+    r = ref.run(cx, cy, counts_u=cu)
+    f, tr = FastEngine(ic).run(cx, cy, counts_u=cu, trace=True)
+    assert r == f and np.array_equal(np.array(ref.trace, dtype=np.int64), tr)
+    assert not r.deployed, (name, lead, length, code, r.paths)
+    col = {n: tr[:, i] for i, n in enumerate(TRACE_FIELDS)}
+    # the hold is never set from a window with an untrusted sample in it
+    n = ic.ufs_n
+    untrusted = np.convolve(col["u_valid"] == 0, np.ones(n, dtype=int))[: tr.shape[0]] > 0
+    assert not np.any((col["ufs_hold"] == ic.ufs_hold_n) & untrusted)
+
+
+def test_a_scale_that_overflows_the_mwa_product_is_refused():
+    from firmware_model.errors import FirmwareConfigError
+    from sensing.calibration import Module
+
+    cal = _CAL
+    small = replace(
+        cal,
+        module=Module(fs_hz=2000.0, range_g=10.0, bits=12),
+        unbelted=replace(cal.unbelted, mwa_sat_scale=4.0),
+    )
+    with pytest.raises(FirmwareConfigError, match="mwa_sat_scale"):
+        to_int_calibration(small)

@@ -6,7 +6,9 @@ a sum (the threshold is converted to AU_u samples once, at load: no division per
 The engine ANDs the condition with the satellite's health: a missing, clipped or faulted
 satellite sample never fires this path, and the other paths decide alone (central-only).
 
-A hit (a trusted sample whose window sum reached the threshold) sets ``hold`` to ``hold_n``;
+A hit (a window sum at the threshold whose every sample was trusted: ``trusted`` counts the
+trusted samples in a row, up to ``n``; a rail glitch inside the window is no hit, or two clipped
+samples would be held for the whole hold) sets ``hold`` to ``hold_n``;
 every sample without one counts it down to 0; the path's window condition is ``hold > 0``:
 a hit latched for ``hold_n`` samples, its own included, asleep too (the crush zone's shock may
 come before the body's deceleration wakes the module).
@@ -28,6 +30,7 @@ class UfsPath:
         self.enabled = ic.ufs_on
         self.hold_n = ic.ufs_hold_n
         self.hold = 0
+        self.trusted = 0
         self.ring = [0] * self.n
         self.idx = 0
         self.sum = 0
@@ -41,7 +44,8 @@ class UfsPath:
         self.sum = sat32(self.sum + a_u - self.ring[self.idx])
         self.ring[self.idx] = a_u
         self.idx = self.idx + 1 if self.idx + 1 < self.n else 0
-        if u_ok and self.sum >= self.thr:
+        self.trusted = (self.trusted + 1 if self.trusted < self.n else self.n) if u_ok else 0
+        if self.trusted == self.n and self.sum >= self.thr:
             self.hold = self.hold_n
         elif self.hold > 0:
             self.hold -= 1

@@ -1,7 +1,7 @@
 """UFS: the upfront satellite's window sum of the last N corrected satellite samples (AU_u, no
-division: the threshold is a sum), sat32 on every update. A hit is a push whose sample is
-trusted (``u_ok``) and whose window sum reaches the threshold: it sets the hold counter to
-HOLD_N; any other push counts it down to 0. The path decides when hold > 0 while the central
+division: the threshold is a sum), sat32 on every update. A hit is a push whose window sum
+reaches the threshold while the window's N samples were all trusted (``u_ok``; N in a row since
+power-up): it sets the hold counter to HOLD_N; any other push counts it down to 0. The path decides when hold > 0 while the central
 dv (U_dv) >= the gate: a hit latched for HOLD_N samples, its own included. The satellite's
 per-sample health is also the engine's AND (tests/test_upfront.py)."""
 
@@ -59,9 +59,14 @@ class TestUfs(PathContract):
         ]
 
 
+def _trusted_window(p, last: int) -> None:
+    for a in [0] * (p.n - 1) + [last]:
+        p.push(a, True)
+
+
 def test_the_central_gate_one_count_below_blocks():
     p = UfsPath(_ic())
-    p.push(THR, True)
+    _trusted_window(p, THR)
     assert p.step(0, GATE - 1, 0) is False and p.value == THR
     assert p.step(0, GATE, 0) is True
 
@@ -69,14 +74,14 @@ def test_the_central_gate_one_count_below_blocks():
 def test_step_reads_the_window_not_its_own_argument():
     """The sample goes in through push; step's ``a`` is not added (the engine pushes first)."""
     p = UfsPath(_ic())
-    p.push(THR - 1, True)
+    _trusted_window(p, THR - 1)
     assert p.step(10**6, GATE, 0) is False and p.value == THR - 1
 
 
 def test_d_is_not_read():
     p, q = UfsPath(_ic()), UfsPath(_ic())
-    p.push(THR, True)
-    q.push(THR, True)
+    _trusted_window(p, THR)
+    _trusted_window(q, THR)
     assert p.step(0, GATE, INT32_MIN) == q.step(0, GATE, INT32_MAX) is True
 
 
@@ -104,13 +109,20 @@ def test_a_new_hit_restarts_the_hold():
 
 def test_an_untrusted_sample_never_latches():
     """A clipped, missing or faulted satellite sample (u_ok false) with a window at the
-    threshold sets nothing, and counts a held hit down like any other sample."""
+    threshold sets nothing, and counts a held hit down like any other sample; nor does any
+    window it is still in."""
     p = UfsPath(_ic(ufs_n=1, ufs_hold_n=HOLD_N))
     p.push(THR * 10, False)
     assert p.hold == 0 and p.step(0, GATE, 0) is False
     p.push(THR, True)
     p.push(THR * 10, False)
     assert p.hold == HOLD_N - 1
+    q = UfsPath(_ic(ufs_hold_n=HOLD_N))  # N = 3
+    for a, ok in ((THR, False), (0, True), (0, True)):
+        q.push(a, ok)
+    assert q.sum == THR and q.hold == 0  # the clipped sample is still in the window
+    q.push(THR, True)
+    assert q.hold == HOLD_N  # three trusted in a row
 
 
 def test_the_hold_runs_asleep():
@@ -132,11 +144,13 @@ def test_the_hold_runs_asleep():
 )
 def test_property_held_exactly_when_a_trusted_hit_is_in_the_last_hold_n(seq, hold_n, n):
     """The rule restated on any sequence: decided at sample k iff some sample j in
-    k - hold_n + 1 .. k was trusted with its window sum >= THR."""
+    k - hold_n + 1 .. k had its window sum >= THR with samples j - n + 1 .. j all trusted (and
+    all after power-up)."""
     p = UfsPath(_ic(ufs_n=n, ufs_hold_n=hold_n))
     hits = []
     for k, (a, ok) in enumerate(seq):
         p.push(a, ok)
         window = sum(([0] * n + [x for x, _ in seq[: k + 1]])[-n:])
-        hits.append(ok and window >= THR)
+        whole = k + 1 >= n and all(o for _, o in seq[k - n + 1 : k + 1])
+        hits.append(whole and window >= THR)
         assert p.step(0, GATE, 0) == any(hits[max(0, k - hold_n + 1) :]), (k, seq)
