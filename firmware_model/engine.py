@@ -53,8 +53,25 @@ class ReferenceEngine:
         one the module decides central-only and reports no satellite fault."""
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
         self.tracing = trace
-        self.upfront_fitted = upfront
+        self._upfront_fitted = upfront
         self.power_up()
+
+    @property
+    def upfront_fitted(self) -> bool:
+        return self._upfront_fitted
+
+    @upfront_fitted.setter
+    def upfront_fitted(self, fitted: bool) -> None:
+        """The variant coding (before the first sample: ``run`` and the node set it)."""
+        self._upfront_fitted = fitted
+        self._set_judges(fitted and self.ic.ufs_on and self.fe_u.fault is None)
+
+    def _set_judges(self, judges: bool) -> None:
+        """The satellite judges (fitted, its path on, no latched fault): the paths that read its
+        health are told when this changes, not every sample."""
+        self.u_judges = judges
+        for p in self._health_readers:
+            p.satellite_ok = judges
 
     def power_up(self) -> None:
         ic = self.ic
@@ -86,7 +103,7 @@ class ReferenceEngine:
         self._on_u = tuple(e.sensor == "upfront" for e in self.entries)
         self.guard = CurveLengthGuard(ic)
         self.safing = SafingPath(ic)
-        self.u_judges = False
+        self._set_judges(self.upfront_fitted and ic.ufs_on)
         self.awake = False
         self.wake_k = -1
         self.dv = self.d = self.dv_y = 0
@@ -148,10 +165,8 @@ class ReferenceEngine:
             push(a)
         for push in self._u_pushes:
             push(a_u, u_ok)
-        # the satellite judges: fitted, unfaulted and its path on
-        self.u_judges = judges = self.upfront_fitted and self.fe_u.fault is None and self.ic.ufs_on
-        for p in self._health_readers:
-            p.satellite_ok = judges
+        if self.u_judges and self.fe_u.fault is not None:  # a fault latches: once per power-up
+            self._set_judges(False)
         self.guard.push(a)
         armed = self.safing.step(a)
         if armed and self.safing_k < 0:

@@ -126,15 +126,15 @@ def _ratio_sts(c, ic):
 
 
 def _ratio_ufs(c, ic):
-    # below the central gate: scaled by it (as FEW's); an untrusted satellite sample: 0; a
-    # latched hit counts as the threshold reached
+    # below the central gate: scaled by it (as FEW's); an untrusted satellite sample: 0
     gate = np.clip(c("dv") / max(ic.ufs_min_dv_acc, 1), 0.0, 1.0)
+    held = c("ufs_hold") > 0  # a latched hit counts as the threshold reached
     window = c("ufs") / max(ic.ufs_dv_thr, 1)
-    window = np.where(c("ufs_hold") > 0, np.maximum(window, 1.0), window)
-    # below the gate the ratio stays below 1 however far the window is above its threshold
-    # (a ratio of 1 is the condition), and a window below threshold with no hit held too
-    r = np.where(c("dv") < ic.ufs_min_dv_acc, np.minimum(window * gate, 0.9999), window)
-    r = np.where(c("ufs_hold") > 0, r, np.minimum(r, 0.9999))
+    r = np.where(held, np.maximum(window, 1.0), window) * gate
+    # a ratio of 1 is the condition: at least 1 where it holds, below 1 anywhere else (a window
+    # above threshold below the gate or without a held hit)
+    met = held & (c("dv") >= ic.ufs_min_dv_acc)
+    r = np.where(met, np.maximum(r, 1.0), np.minimum(r, 0.9999))
     return np.where(c("u_valid") > 0, r, 0.0)
 
 

@@ -32,9 +32,7 @@ class Awake:
     """What a float reference hook reads: one awake stretch from wake index ``w``. ``corr`` is
     the whole corrected signal (g), ``a`` its awake part; ``dv`` m/s, ``d`` m, ``dv_kmh``.
     ``corr_u``: the upfront satellite's corrected signal (g), None when none is fitted;
-    ``u_valid``: where its samples are trusted; ``u_healthy``: where the satellite is fitted
-    and not faulted (every sample when none is given: the float reference's discriminator has
-    no fault latch and gives none)."""
+    ``u_valid``: where its samples are trusted."""
 
     def __init__(
         self,
@@ -45,14 +43,10 @@ class Awake:
         fs: float,
         corr_u: np.ndarray | None = None,
         u_valid: np.ndarray | None = None,
-        u_healthy: np.ndarray | None = None,
     ) -> None:
         dt = 1.0 / fs
         self.corr, self.w, self.cal, self.th, self.fs = corr, w, cal, th, fs
         self.corr_u, self.u_valid = corr_u, u_valid
-        if u_healthy is None and corr_u is not None:
-            u_healthy = np.ones(corr.size, dtype=bool)
-        self.u_healthy = u_healthy
         self.a = corr[w:]
         self.dv = np.cumsum(self.a) * G0 * dt
         self.d = np.cumsum(self.dv) * dt
@@ -73,22 +67,19 @@ class PathSpec:
     sensor: str = "central"  # what it reads: "central" (tunnel X) or "upfront" (satellite)
 
 
-def satellite_judges(m: Awake) -> np.ndarray | None:
-    """Where the upfront satellite judges (fitted, healthy, its path on), per awake sample;
-    None where it never does. There the MWA table is scaled and the STS asks its rise: the
-    central-only calibration is the fallback's."""
-    if m.corr_u is None or not m.cal.ufs.enabled:
-        return None
-    return m.u_healthy[m.w :]
+def satellite_judges(m: Awake) -> bool:
+    """The upfront satellite judges (fitted and its path on; the float reference has no fault
+    latch, so a fitted satellite judges throughout). There the MWA table is scaled and the STS
+    asks its rise: the central-only calibration is the fallback's."""
+    return m.corr_u is not None and m.cal.ufs.enabled
 
 
 def _mwa(m: Awake):
     cal, th = m.cal, m.th
     mwa = moving_average(m.corr, cal.samples(cal.mwa.window_ms), causal=True)[m.w :]
     thr = np.interp(m.dv_kmh, cal.mwa.dv_breakpoints_kmh, th.mwa_table_g)
-    judges = satellite_judges(m)
-    if judges is not None:
-        thr = np.where(judges, thr * th.mwa_sat_scale, thr)
+    if satellite_judges(m):
+        thr = thr * th.mwa_sat_scale
     return mwa >= thr, {"mwa_g": mwa, "mwa_thr_g": thr}
 
 
@@ -132,9 +123,8 @@ def _sts(m: Awake):
     # satellite judges: fitted, healthy and its path on (see ``calibration.Sts``)
     newest = np.concatenate([np.zeros(n_gap), moving_average(m.corr, n_avg, causal=True)])
     rise = (short - newest[: short.size])[m.w :]
-    judges = satellite_judges(m)
-    if judges is not None:
-        cond &= (rise >= th.sts_rise_g) | ~judges
+    if satellite_judges(m):
+        cond &= rise >= th.sts_rise_g
     return cond, {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
 
 
@@ -149,10 +139,9 @@ def _ufs(m: Awake):
     n = cal.samples(cal.ufs.window_ms)
     wdv = trailing_sum(m.corr_u, n) * G0 / m.fs * 3.6
     whole = trailing_sum(m.u_valid.astype(float), n) >= n - 0.5
-    hit = (wdv >= th.ufs_dv_kmh) & whole
     hold_n = cal.samples(cal.ufs.hold_ms)
-    # the latched window: its largest hit value over the hold (what the search's closeness
-    # reads, asleep hits included), -inf where none is held
+    # the latched window: its largest trusted value over the hold (what the search's closeness
+    # reads, asleep hits included), -inf where none; a hit is held where it reaches the threshold
     held = maximum_filter1d(
         np.where(whole, wdv, -np.inf),
         hold_n,
@@ -160,8 +149,7 @@ def _ufs(m: Awake):
         mode="constant",
         cval=-np.inf,
     )
-    latched = np.convolve(hit, np.ones(hold_n, dtype=int))[: hit.size] > 0
-    cond = latched[m.w :] & (m.dv_kmh >= th.ufs_min_dv_kmh) & m.u_valid[m.w :]
+    cond = (held[m.w :] >= th.ufs_dv_kmh) & (m.dv_kmh >= th.ufs_min_dv_kmh) & m.u_valid[m.w :]
     return cond, {"ufs_dv_kmh": wdv[m.w :], "ufs_held_kmh": held[m.w :]}
 
 
