@@ -330,3 +330,17 @@ def test_a_hard_failure_is_never_bought_with_margins():
     assert fallback_late > one_fire  # the module with its satellite comes first
     assert fallback_late < score_margins(np.array([1.0, 1.0, 1.0, 1.0]), nominal, None, fb)
     assert fallback_late[3] == 0 and fallback_late[5] == 0.0  # not a main-set shortfall
+
+
+def test_a_belted_threshold_is_never_easier_than_the_unbelted_one(cal):
+    """The belt switches to harder thresholds only: a belted move below an unbelted threshold
+    stops at it, and a guard limit (easier when raised) stops at the unbelted one from above."""
+    from sensing.calibrate import _set, get_param
+
+    u = cal.unbelted
+    low = _set(cal, "sts_stiff_g", 0.6, "belted")
+    assert get_param(low.belted, "sts_stiff_g") == u.sts_stiff_g
+    guard = _set(cal, "guard_base_g", 5000.0, "belted")
+    assert get_param(guard.belted, "guard_base_g") == u.guard_base_g
+    raised = _set(cal, "sts_max_dv_kmh", 100.0, "belted")  # easier when raised
+    assert get_param(raised.belted, "sts_max_dv_kmh") == u.sts_max_dv_kmh
