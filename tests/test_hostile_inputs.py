@@ -250,9 +250,11 @@ def test_f07_tdms_first_channel_y_or_unitless_is_not_run_as_x(tmp_path, capsys):
         tmp_path / "y.tdms",
         [("TunnelY", -p.x_g, tdms_props(p)), ("TunnelX", -0.5 * p.x_g, tdms_props(p))],
     )
-    q = load_pulse(ypath)  # the X input is the X channel, not the first one
-    assert q.meta.source_channels == ("Vehicle/TunnelX",)
+    q = load_pulse(ypath)  # the X input is the X channel, not the first one; Y is the Y one
+    assert q.channel_names == ("x", "y")
+    assert q.meta.source_channels == ("Vehicle/TunnelX", "Vehicle/TunnelY")
     assert np.allclose(q.x_g, 0.5 * p.x_g)
+    assert np.allclose(q.channel("y"), p.x_g)  # J211 Y negated into the module's
     only_y = make_tdms(tmp_path / "oy.tdms", [("TunnelY", -p.x_g, tdms_props(p))])
     rc, out, err = cli(capsys, "run", only_y)
     assert_one_line_error(rc, err, "Vehicle/TunnelY (Y)")

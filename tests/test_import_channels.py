@@ -549,5 +549,8 @@ def test_tdms_default_is_the_body_x_not_a_rate_about_x(tmp_path):
             ]
         )
     p = load_pulse(tmp_path / "t.tdms")
-    assert p.channel_names == ("x",) and p.meta.source_channels == ("g/TunnelX",)
+    # every channel is read: the rate about X feeds the gyro input, never the X input
+    assert p.channel_names == ("x", "roll_rate_dps")
+    assert p.meta.source_channels == ("g/TunnelX", "g/RollRateX")
     assert p.x_g.max() == pytest.approx(25.0, rel=1e-3)
+    assert p.meta.name == "tdms-t-TunnelX"

@@ -9,7 +9,7 @@ quantity the file gives it, the values with the file's signs) and hands them to
   zone), the B-pillar satellites ``sat_left``/``sat_right`` (a Y accelerometer the file places on
   the left or right B-pillar), the roll-rate gyro ``roll_rate_dps`` (an angular rate about X) and
   the door pressure sensors ``door_left``/``door_right`` (a pressure the file places in the left
-  or right front door: CSV headers and MDF4 names such as ``door_left [kPa]``,
+  or right front door: CSV headers and MDF4/TDMS names such as ``door_left [kPa]``,
   ``DoorPressureRight``, an ISO-MME pressure code in a door such as ``10DOORLEFR00PR0P``
   (``iso_placement``), an EV5 pressure curve whose description names the door); a rear
   door's pressure, a door's on no side or on both, and a pressure elsewhere feed no input.
@@ -180,7 +180,8 @@ _ISO_CHANNEL = re.compile(
 # A pressure's code (physical dimension PR): a pressure has no direction, so position 15 is
 # any character (ISO/TS 13499 RED B gives "0", undefined/other). Matched only where
 # _ISO_CHANNEL does not match, so no accelerometer or rate code is read otherwise than before;
-# name_placement (MDF4, TDMS names) and the CSV reader still look for AC/AV codes alone.
+# name_placement (MDF4, TDMS names) and the CSV reader still look for AC/AV codes alone (the
+# TDMS reader takes a PR code only standing alone: ``sensing.io.tdms.tdms_placement``).
 _ISO_PRESSURE = re.compile(
     r"([0-9A-Z?]{2})([0-9A-Z?]{4})([0-9A-Z?]{6})(PR)([0-9A-Z?])", re.IGNORECASE
 )
@@ -262,17 +263,21 @@ def iso_placement(code: str, name: str = "") -> tuple[str | None, str | None, st
 _NAME_WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+")
 
 
-def name_placement(name: str, axis: str | None) -> tuple[str | None, str | None, str]:
+def name_placement(
+    name: str, axis: str | None, pressure: bool = False
+) -> tuple[str | None, str | None, str]:
     """(axis, location, quantity) a measurement channel's name gives (MDF4, TDMS): an ISO code in
     it, else its words: ``RollRate``/``Gyro_X`` a rate about X, ``UFS``/``Upfront`` the upfront
     satellite (X), ``SatLeft``/``BPillarRightY`` a B-pillar satellite (Y); ``axis`` is what the
-    name's axis word said."""
+    name's axis word said, ``pressure`` whether the channel's unit is a pressure (its words then
+    place it in a door, ``word_placement``)."""
     m = _ISO_CHANNEL.search(name)
     if m:
         a, loc, q = iso_placement(m.group(0), name)
         return a, loc, q or "accel"
     tokens = [w.lower() for w in _NAME_WORD.findall(name)]
-    return word_placement(tokens, axis, bool(set(tokens) & {"rate", "gyro", "angular", "dps"}))
+    rate = bool(set(tokens) & {"rate", "gyro", "angular", "dps"})
+    return word_placement(tokens, axis, rate, pressure)
 
 
 def is_pressure_unit(unit: str | None) -> bool:

@@ -1,15 +1,26 @@
 """IIHS / NI DIAdem TDMS channels, through the optional ``nptdms`` extra (``pip install .[tdms]``).
 
-A channel is named ``"group/channel"``; its waveform properties ``wf_increment`` (s) and
-``wf_start_offset`` (s, time of the first sample relative to time zero) give the time base, and
-``unit_string`` (or ``NI_UnitDescription``) the unit: a channel without one needs ``units=``
-(``--units``). A channel's axis comes from a ``Direction``/``Axis``/ISO channel-code property, else
-from its name (``TunnelX``, ``Accel_Y``, ``10TUNL000000ACXP``), and its placement from its name too
-(``SatLeft``, ``RollRate``: ``sensing.io.common.name_placement``); by default the pulse is the
-first channel that is the module's X (an X acceleration on the body), and a channel of unknown
-or another axis runs only when mapped explicitly. One channel per pulse (``--channel`` once). IIHS
-data follow SAE J211 signs, so X, Y and Z accelerations are negated unless
-``polarity="decel-positive"``; a roll rate needs its unit (deg/s, rad/s converted).
+Every numeric channel of every group is a candidate, named ``"group/channel"`` (``--channel``
+takes that or the bare channel name; repeat it, paired with ``--as-axis``, to choose and map
+several), as the MDF4 reader does: which module input each feeds is
+``sensing.io.common.map_axes``'s rule. A channel's axis comes from a ``Direction``/``Axis``/ISO
+channel-code property, else from its name (``TunnelX``, ``Accel_Y``, ``10TUNL000000ACXP``); its
+placement and quantity from an ISO code (the property's, or the name when it is one: a
+``BPIL`` satellite, an ``AV`` rate, a ``PR`` pressure in a ``DOOR`` such as
+``10DOORLEFR00PR0P``: ``iso_placement``), else from its name's words (``SatLeft``,
+``BPillarRightY``, ``UFS``, ``RollRate``, ``DoorLeftPressure``: ``name_placement``), a channel
+whose unit is a pressure being placed as one (``DoorLeft`` in kPa). So central X, Y and Z, the
+upfront satellite, the B-pillar satellites, the roll rate and the door pressures come from one
+file; a side or rollover record without X loads as ``map_axes`` allows.
+
+Each chosen channel's time base is its waveform properties ``wf_increment`` (s) and
+``wf_start_offset`` (s, time of the first sample relative to time zero; default 0): the chosen
+channels must share one (increment, start within a quarter sample, sample count). Its unit is
+``unit_string`` (or ``NI_UnitDescription``): an acceleration without one needs ``units=``
+(``--units``), a roll rate (deg/s, rad/s) and a pressure (kPa, Pa, ...) need their own. Channels
+not chosen are not checked (a unitless temperature beside the accelerations does not stop the
+load). IIHS data follow SAE J211 signs, so X, Y and Z accelerations are negated unless
+``polarity="decel-positive"``; a roll rate and a pressure keep theirs (``assemble_pulse``).
 
 nptdms reads a truncated or damaged file with only a logged warning (and fewer samples): here
 every warning nptdms logs while reading is an error.
@@ -22,7 +33,9 @@ import math
 import re
 from collections.abc import Sequence
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,8 +44,11 @@ from ..pulse import Pulse, PulseMeta
 from .common import (
     RawChannel,
     assemble_pulse,
-    module_input_of,
+    is_pressure_unit,
+    iso_placement,
+    map_axes,
     name_placement,
+    resolve_pressure_units,
     resolve_rate_units,
     resolve_units,
     t0_from_offset,
@@ -42,6 +58,8 @@ _AXIS_PROPS = ("direction", "axis", "orientation", "iso_direction")
 _CODE_PROPS = ("iso code", "iso_code", "channel code", "channel_code", "isocode")
 _ISO_CODE = re.compile(r"[0-9A-Z]{12}AC([XYZ])[0-9A-Z]?", re.IGNORECASE)
 _AXIS_WORD = re.compile(r"^(?:a|acc|accel|acceleration)?([xyz])$", re.IGNORECASE)
+# an ISO/TS 13499 channel code standing alone (upper case, as the standard writes it)
+_ISO_WORD = re.compile(r"[0-9A-Z?]{15,16}")
 
 
 class _Collect(logging.Handler):
@@ -101,7 +119,9 @@ def tdms_axis(name: str, props: dict) -> str | None:
     return None
 
 
-def _prop_float(props: dict, key: str, path: Path, label: str, default: float | None = None):
+def _prop_float(
+    props: dict, key: str, path: Path, label: str, default: float | None = None
+) -> float:
     if key not in props:
         if default is None:
             raise PulseFormatError(path, f"channel {label} has no {key}")
@@ -117,14 +137,36 @@ def _prop_float(props: dict, key: str, path: Path, label: str, default: float | 
     return v
 
 
-def load_tdms(
-    path: str | Path,
-    channel: str | Sequence[str] | None = None,
-    polarity: str | None = None,
-    as_axis: str | Sequence[str] | None = None,
-    units: str | None = None,
-) -> Pulse:
-    path = Path(path)
+def _stated_unit(props: dict) -> str | None:
+    """The channel's unit as the file states it; None when it states none (or a blank)."""
+    stated = props.get("unit_string", props.get("NI_UnitDescription"))
+    return None if stated is None or not str(stated).strip() else str(stated).strip()
+
+
+def _code_property(props: dict) -> str:
+    low = {str(k).lower(): v for k, v in props.items()}
+    return next((str(low[k]).strip() for k in _CODE_PROPS if str(low.get(k, "")).strip()), "")
+
+
+def tdms_placement(name: str, props: dict) -> tuple[str | None, str | None, str]:
+    """(axis, location, quantity) of a TDMS channel (module docstring): an ISO code, the
+    property's first, else the name's words; the axis from ``tdms_axis`` (properties first)."""
+    axis = tdms_axis(name, props)
+    # a code property, or a name that is a code: only a whole word counts, since a code's
+    # search finds one inside free text ("LeftFrontDoorPressure" holds a PR code's shape)
+    for code in (_code_property(props), name.strip()):
+        if _ISO_WORD.fullmatch(code):
+            a, location, quantity = iso_placement(code, name)
+            if quantity == "pressure":
+                return None, location, quantity  # a pressure has no direction
+            if quantity is not None:
+                return axis or a, location, quantity
+    return name_placement(name, axis, pressure=is_pressure_unit(_stated_unit(props)))
+
+
+def _read(path: Path) -> Any:
+    """The TdmsFile, or a ``PulseFormatError``: no TDSm lead-in, unreadable, or anything nptdms
+    warns about while reading (a truncated file)."""
     try:
         from nptdms import TdmsFile
     except ImportError:  # pragma: no cover - depends on the install
@@ -147,87 +189,153 @@ def load_tdms(
         raise PulseFormatError(
             path, f"damaged or truncated TDMS file (nptdms: {warned[0].rstrip('.')})"
         )
+    return f
+
+
+def _is_numeric(ch: Any, label: str, path: Path) -> bool:
+    try:
+        kind = np.dtype(ch.dtype).kind
+    except Exception as e:  # nptdms's scaling of a damaged channel: named, not a traceback
+        raise PulseFormatError(path, f"channel {label}: cannot be read: {e}") from None
+    return kind in "iuf"
+
+
+def _candidates(f: Any, path: Path) -> dict[str, tuple[RawChannel, Any]]:
+    """Every numeric channel as a RawChannel without values (the choice is made on names and
+    properties alone), with its nptdms channel, by label."""
     chans = [(g.name, c) for g in f.groups() for c in g.channels()]
     if not chans:
         raise PulseFormatError(path, "no channels")
-    names = [channel] if isinstance(channel, str) else list(channel or [])
-    if len(names) > 1:
-        raise PulseAxisError(path, "a TDMS pulse takes one --channel")
-    listing = ", ".join(
-        f"{g}/{c.name} ({(tdms_axis(c.name, c.properties) or '?').upper()})" for g, c in chans
-    )
-    if names:
-        hits = [(g, c) for g, c in chans if names[0] in (f"{g}/{c.name}", c.name)]
-        if not hits:
-            raise PulseAxisError(path, f"no channel {names[0]!r} (channels: {listing})")
-        g, ch = hits[0]
-    else:
-        # the first channel that is the module's X: an X acceleration on the body, not a roll
-        # rate about X, an upfront satellite or a dummy's head
-        xs = [
-            (g, c)
-            for g, c in chans
-            if module_input_of(*name_placement(c.name, tdms_axis(c.name, c.properties))) == "x"
-        ]
-        if not xs and not (as_axis and len(chans) == 1):
-            raise PulseAxisError(
-                path,
-                f"no X channel (channels: {listing}): the module's X input takes only an X "
-                f"channel; map one explicitly with --channel GROUP/NAME --as-axis x",
-            )
-        g, ch = xs[0] if xs else chans[0]
-    label = f"{g}/{ch.name}"
+    out: dict[str, tuple[RawChannel, Any]] = {}
+    for group, ch in chans:
+        label = f"{group}/{ch.name}"
+        if not _is_numeric(ch, label, path):
+            continue  # strings, timestamps, booleans, a channel without data: no measurement
+        axis, location, quantity = tdms_placement(ch.name, ch.properties)
+        raw = RawChannel(
+            label=label,
+            axis=axis,
+            values_g=np.zeros(0),
+            units=_stated_unit(ch.properties) or "",
+            aliases=(ch.name,),
+            location=location,
+            quantity=quantity,
+        )
+        out.setdefault(label, (raw, ch))
+    if not out:
+        raise PulseFormatError(path, "no numeric channel in the TDMS file")
+    return out
+
+
+def _samples(ch: Any, label: str, path: Path) -> tuple[float, float, np.ndarray]:
+    """(increment s, start offset s, values) of a chosen channel, each checked."""
     props = ch.properties
     dt = _prop_float(props, "wf_increment", path, label)
     if not dt > 0:
         raise PulseFormatError(path, f"channel {label}: wf_increment {dt} is not positive")
     start = _prop_float(props, "wf_start_offset", path, label, default=0.0)
-    data = np.asarray(ch[:], dtype=float)
+    try:
+        data = np.asarray(ch[:], dtype=float)
+    except (TypeError, ValueError) as e:  # a channel nptdms cannot scale: named
+        raise PulseFormatError(path, f"channel {label}: cannot be read: {e}") from None
     if data.size < 2:
         raise PulseFormatError(path, f"channel {label} has {data.size} samples")
     if not np.all(np.isfinite(data)):
         k = int(np.flatnonzero(~np.isfinite(data))[0])
         raise PulseFormatError(path, f"channel {label}: non-finite value at sample {k}")
-    stated = props.get("unit_string", props.get("NI_UnitDescription"))
-    axis, location, quantity = name_placement(ch.name, tdms_axis(ch.name, props))
-    if (stated is None or not str(stated).strip()) and units is None and quantity != "rate":
-        raise PulseFormatError(
-            path, f"channel {label} has no unit_string: state the units with --units g|m/s^2"
-        )
-    notes: list[str] = []
-    stated_text = None if stated is None else str(stated)
-    if quantity == "rate":
-        scale, unit, note = resolve_rate_units(stated_text, path, f"channel {label}")
+    return dt, start, data
+
+
+def _check_same_time_base(
+    path: Path, a: str, base_a: tuple[float, float, int], b: str, base_b: tuple[float, float, int]
+) -> None:
+    """The chosen channels are one record: same increment (the file's float, so a tight
+    relative tolerance), start offset within a quarter sample, same sample count."""
+    (dt_a, t_a, n_a), (dt_b, t_b, n_b) = base_a, base_b
+    if not math.isclose(dt_a, dt_b, rel_tol=1e-9, abs_tol=0.0):
+        why = f"wf_increment {dt_a:.9g} s and {dt_b:.9g} s"
+    elif abs(t_a - t_b) > 0.25 * dt_a:
+        why = f"wf_start_offset {t_a:.9g} s and {t_b:.9g} s"
+    elif n_a != n_b:
+        why = f"{n_a} and {n_b} samples"
     else:
-        scale, unit, note = resolve_units(stated_text, units, path, f"channel {label}")
-    if note:
-        notes.append(note)
-    t0 = t0_from_offset(start, dt, data.size, path)
-    raw = RawChannel(
-        label=label,
-        axis=axis,
-        values_g=data * scale,
-        units=unit,
-        aliases=(ch.name,),
-        location=location,
-        quantity=quantity,
-    )
+        return
+    raise PulseAxisError(path, f"channels {a} and {b} have different time bases ({why})")
+
+
+def _scale(c: RawChannel, units: str | None, path: Path) -> tuple[float, str, str | None]:
+    """(scale, unit, note) of a chosen channel, by its quantity (``resolve_*_units``)."""
+    stated = c.units or None
+    what = f"channel {c.label}"
+    if c.quantity == "rate":
+        return resolve_rate_units(stated, path, what)
+    if c.quantity == "pressure":
+        return resolve_pressure_units(stated, path, what)
+    if stated is None and units is None:
+        raise PulseFormatError(
+            path, f"{what} has no unit_string: state the units with --units g|m/s^2"
+        )
+    return resolve_units(stated, units, path, what)
+
+
+def _read_chosen(
+    path: Path,
+    chosen: Sequence[RawChannel],
+    by_label: dict[str, tuple[RawChannel, Any]],
+    units: str | None,
+    notes: list[str],
+) -> tuple[list[RawChannel], tuple[float, float, int]]:
+    """The chosen channels with their values converted (notes of conversions appended), and
+    their one time base (increment s, start offset s, sample count)."""
+    raws: list[RawChannel] = []
+    base: tuple[float, float, int] | None = None
+    for c in chosen:
+        dt, start, data = _samples(by_label[c.label][1], c.label, path)
+        if base is None:
+            base = (dt, start, data.size)
+        else:
+            _check_same_time_base(path, raws[0].label, base, c.label, (dt, start, data.size))
+        scale, unit, note = _scale(c, units, path)
+        if note:
+            notes.append(note)
+        raws.append(replace(c, values_g=data * scale, units=unit))
+    if base is None:  # pragma: no cover - map_axes chooses a channel or raises
+        raise PulseAxisError(path, "no channel chosen")
+    return raws, base
+
+
+def load_tdms(
+    path: str | Path,
+    channel: str | Sequence[str] | None = None,
+    polarity: str | None = None,
+    as_axis: str | Sequence[str] | None = None,
+    units: str | None = None,
+) -> Pulse:
+    path = Path(path)
+    by_label = _candidates(_read(path), path)
+    # the choice is made on names and properties; only the chosen channels are read and checked
+    notes: list[str] = []
+    chosen, _ = map_axes(path, [r for r, _ in by_label.values()], channel, as_axis, notes)
+    raws, (dt, start, n) = _read_chosen(path, list(chosen.values()), by_label, units, notes)
+    t0 = t0_from_offset(start, dt, n, path)
+    lead = raws[0]
     meta = PulseMeta(
-        name=f"tdms-{path.stem}-{ch.name}",
+        name=f"tdms-{path.stem}-{lead.aliases[0]}",
         source=str(path),
         kind="crash-test",
-        sensor_location=label,
-        axis=(raw.axis or "?").upper(),
-        units_in=unit,
+        sensor_location=lead.label,
+        axis=(lead.axis or "?").upper(),
+        units_in=lead.units,
     )
     return assemble_pulse(
         path,
-        [raw],
+        raws,
         1.0 / dt,
         t0,
         meta,
         file_polarity="j211",
         polarity=polarity,
+        channel=channel,
         as_axis=as_axis,
         units_explicit=units is not None,
         notes=notes,
