@@ -286,11 +286,11 @@ class ReferenceEngine:
         if self.k:
             raise RuntimeError("run() feeds a stream from power-up: call power_up() first")
         self.upfront_fitted = counts_u is not None
-        xs = as_ints(counts_x)
-        ys = [0] * len(xs) if counts_y is None else as_ints(counts_y)
-        pr = [True] * len(xs) if present is None else as_flags(present)
-        us = [0] * len(xs) if counts_u is None else as_ints(counts_u)
-        upr = [True] * len(xs) if u_present is None else as_flags(u_present)
+        xs = as_ints(counts_x, "stream x")
+        ys = [0] * len(xs) if counts_y is None else as_ints(counts_y, "stream y")
+        pr = [True] * len(xs) if present is None else as_flags(present, "stream present")
+        us = [0] * len(xs) if counts_u is None else as_ints(counts_u, "stream u")
+        upr = [True] * len(xs) if u_present is None else as_flags(u_present, "stream u_present")
         check_streams(self.ic, xs, ys, us, (("present", pr), ("u_present", upr)))
         step = self.step
         for x, y, p, u, up in zip(xs, ys, pr, us, upr, strict=True):

@@ -23,6 +23,7 @@ from .frontend import MISS_LIMIT, MISS_UP
 from .intcal import SIN_HALF, IntCalibration
 from .paths.registry import fault_name, faults, registered, trace_fields
 from .result import FirmwareResult
+from .streams import codes, flags
 
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 
@@ -818,12 +819,12 @@ class FastEngine:
         u_present=None,
     ):
         """``counts_u`` given: an upfront satellite is fitted (``u_present``: its samples)."""
-        cx = np.ascontiguousarray(counts_x, dtype=np.int64)
+        cx = codes(counts_x, "stream x")
         n = cx.size
-        cy = _ints(counts_y, n)
-        pr = _flags(present, n)
-        cu = _ints(counts_u, n)
-        upr = _flags(u_present, n)
+        cy = _ints(counts_y, n, "stream y")
+        pr = _flags(present, n, "stream present")
+        cu = _ints(counts_u, n, "stream u")
+        upr = _flags(u_present, n, "stream u_present")
         # the kernel reads every array at every sample index: a shorter one it would read past
         # its end (as garbage faults), a code beyond the ADC's range it would overflow on
         check_streams(self.ic, cx, cy, cu, (("present", pr), ("u_present", upr)))
@@ -841,10 +842,12 @@ class FastEngine:
         lengths = [len(s[0]) for s in streams]
         starts = np.zeros(len(streams) + 1, np.int64)
         starts[1:] = np.cumsum(lengths)
-        cx = np.concatenate([np.asarray(s[0], np.int64) for s in streams])
-        cy = np.concatenate([_ints(s[1], n) for s, n in zip(streams, lengths, strict=True)])
+        cx = np.concatenate([codes(s[0], "stream x") for s in streams])
+        cy = np.concatenate(
+            [_ints(s[1], n, "stream y") for s, n in zip(streams, lengths, strict=True)]
+        )
         ups = [s[2] if len(s) > 2 else None for s in streams]
-        cu = np.concatenate([_ints(u, n) for u, n in zip(ups, lengths, strict=True)])
+        cu = np.concatenate([_ints(u, n, "stream u") for u, n in zip(ups, lengths, strict=True)])
         check_streams(self.ic, cx, cy, cu)
         fitted = np.array([u is not None for u in ups], np.bool_)
         pr = np.ones(cx.size, np.bool_)
@@ -858,9 +861,9 @@ class FastEngine:
         ]
 
 
-def _ints(v, n: int) -> np.ndarray:
-    return np.zeros(n, np.int64) if v is None else np.ascontiguousarray(v, dtype=np.int64)
+def _ints(v, n: int, what: str) -> np.ndarray:
+    return np.zeros(n, np.int64) if v is None else codes(v, what)
 
 
-def _flags(v, n: int) -> np.ndarray:
-    return np.ones(n, np.bool_) if v is None else np.ascontiguousarray(v, dtype=np.bool_)
+def _flags(v, n: int, what: str) -> np.ndarray:
+    return np.ones(n, np.bool_) if v is None else flags(v, what)

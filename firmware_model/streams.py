@@ -17,19 +17,59 @@ def one_dimensional(v, what: str = "a stream") -> None:
         raise ValueError(f"{what} is one-dimensional: got an array of shape {v.shape}")
 
 
-def as_ints(v) -> list[int]:
-    """Python ints (exact at any size); an integer array converts in one call."""
-    one_dimensional(v)
-    if isinstance(v, np.ndarray) and v.dtype.kind in "iu":
-        return v.tolist()
-    return [int(x) for x in v]
+def codes(v, what: str = "a stream") -> np.ndarray:
+    """ADC codes as int64: integers, or floats that are whole numbers (``np.round``'s output).
+    Anything else is refused by name: a fraction is no code (g or m/s^2 passed for counts
+    would truncate to a quiet stream, a silent no-fire), nor is NaN, a string or a complex."""
+    a = np.asarray(v)
+    one_dimensional(a, what)
+    kind = a.dtype.kind
+    if kind in "iub":
+        return a.astype(np.int64)
+    if kind == "O":  # Python objects: integers of any size (check_codes bounds them), whole floats
+        ok = [
+            isinstance(x, int | np.integer) or (isinstance(x, float) and x.is_integer()) for x in a
+        ]
+        if not all(ok):
+            k = ok.index(False)
+            raise ValueError(f"{what}: sample {k} is {a[k]!r}, not an ADC code (an integer count)")
+        if any(not -(2**62) < int(x) < 2**62 for x in a):  # far beyond any ADC: no int64 wrap
+            raise ValueError(f"{what}: codes outside its ADC range (beyond 2**62)")
+        return np.array([int(x) for x in a], np.int64)
+    if kind != "f":
+        raise ValueError(f"{what}: {a.dtype} values are not ADC codes (integer counts)")
+    bad = ~(np.isfinite(a) & (a == np.trunc(a)))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{what}: sample {k} is {float(a[k])!r}, not an ADC code (an integer count: "
+            "counts, not g; the sensor model converts)"
+        )
+    if a.size and np.abs(a).max() >= 2.0**62:  # far beyond any ADC: no undefined float -> int64
+        raise ValueError(f"{what}: codes outside its ADC range (beyond 2**62)")
+    return a.astype(np.int64)
 
 
-def as_flags(v) -> list[bool]:
-    one_dimensional(v)
-    if isinstance(v, np.ndarray) and v.dtype.kind == "b":
-        return v.tolist()
-    return [bool(x) for x in v]
+def as_ints(v, what: str = "a stream") -> list[int]:
+    """Python ints, by ``codes``'s rule (the reference engines' per-sample arithmetic is on
+    Python integers)."""
+    return codes(v, what).tolist()
+
+
+def flags(v, what: str = "presence flags") -> np.ndarray:
+    """Presence flags as bool: booleans, or 0 and 1 (any other value is refused: 0.5 or 2 is
+    no flag, and reading it as True would count a missing sample as present)."""
+    a = np.asarray(v)
+    one_dimensional(a, what)
+    if a.dtype.kind == "b":
+        return a.astype(np.bool_)
+    if a.dtype.kind not in "iufO" or not np.all((a == 0) | (a == 1)):
+        raise ValueError(f"{what}: flags are True/False (or 1/0), got {a.dtype} values")
+    return a.astype(np.bool_)
+
+
+def as_flags(v, what: str = "presence flags") -> list[bool]:
+    return flags(v, what).tolist()
 
 
 def check_flags(v, n: int, what: str) -> None:

@@ -469,6 +469,59 @@ def _bad_inputs(ic):
     ]
 
 
+def _frontal_runs(ic):
+    """Each engine's run on a fresh engine (a reference engine runs once from power-up)."""
+    return (
+        lambda *a, **k: ReferenceEngine(ic).run(*a, **k),
+        lambda *a, **k: FastEngine(ic).run(*a, **k),
+        lambda *a, **k: _run_many(ic, *a, **k),
+    )
+
+
+def _run_many(ic, counts_x, counts_y=None, counts_u=None, **kw):
+    assert not kw
+    return FastEngine(ic).run_many([(counts_x, counts_y, counts_u)])[0]
+
+
+@given(
+    stream=st.sampled_from(["counts_x", "counts_y", "counts_u"]),
+    k=st.integers(0, 199),
+    value=st.one_of(
+        st.floats(-2000.0, 2000.0).filter(lambda v: v != int(v)),
+        st.sampled_from([float("nan"), float("inf"), -float("inf")]),
+    ),
+)
+@settings(max_examples=60, deadline=None)
+def test_a_code_that_is_no_integer_is_an_input_error_in_every_frontal_engine(cal, stream, k, value):
+    """A g value (or m/s^2, or NaN) passed where ADC counts go: the engines truncated it to a
+    code (0.37 g read as 0: a quiet stream, a silent no-fire); now an error naming the sample."""
+    ic = to_int_calibration(cal)
+    kw = {c: np.zeros(200) for c in ("counts_x", "counts_y", "counts_u")}
+    kw[stream][k] = value
+    for run in _frontal_runs(ic):
+        with pytest.raises(ValueError, match=f"sample {k} is .*not an ADC code"):
+            run(**kw)
+
+
+def test_whole_float_codes_run_as_the_same_integers_in_every_frontal_engine(cal, sampled):
+    """np.round's output (whole floats) is a code: the same result as the integers."""
+    ic = to_int_calibration(cal)
+    cx, cy = _streams(sampled["frontal-30mph"])
+    for run in _frontal_runs(ic):
+        want = run(np.asarray(cx, np.int64), counts_y=None if cy is None else np.asarray(cy))
+        got = run(np.asarray(cx, float), counts_y=None if cy is None else np.asarray(cy, float))
+        assert got == want and got.fire_index is not None
+
+
+@pytest.mark.parametrize("present", [np.full(200, 0.5), np.full(200, 2), np.array(["yes"] * 200)])
+def test_presence_flags_that_are_no_flags_are_an_input_error_in_both_engines(cal, present):
+    """0.5 or 2 is no presence flag: read as True it would count a missing sample present."""
+    ic = to_int_calibration(cal)
+    for run in (ReferenceEngine(ic).run, FastEngine(ic).run):
+        with pytest.raises(ValueError, match="flags are True/False"):
+            run(np.zeros(200, np.int64), present=present)
+
+
 @pytest.mark.parametrize("i", range(9))
 def test_a_malformed_stream_is_an_input_error_in_both_engines(cal, i):
     """The kernel read a short array past its end (garbage faults) and overflowed on codes no

@@ -624,6 +624,39 @@ def test_engines_refuse_what_no_module_can_receive(lic, engine):
         eng.run({"y": np.zeros(5, np.int64), "sat_left": np.zeros(6, np.int64)})
 
 
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+def test_a_misspelt_stream_or_presence_key_is_an_input_error(lic, engine):
+    """A misspelt key was ignored: its channel read 0 (a satellite that never fires) or every
+    sample counted as present. Now an error naming it, in both engines alike."""
+    make = LateralEngine if engine == "reference" else FastLateralEngine
+    eng = make(lic, {"y": True, "sat_left": True})
+    z = np.zeros(5, np.int64)
+    with pytest.raises(ValueError, match=r"unknown lateral stream channels \['sat_lft'\]"):
+        eng.run({"y": z, "sat_lft": z})
+    with pytest.raises(ValueError, match=r"unknown lateral presence channels \['sat_lft'\]"):
+        eng.run({"y": z, "sat_left": z}, 0, {"sat_lft": [False] * 5})
+
+
+@given(
+    channel=st.sampled_from(["y", "z", "sat_left", "sat_right", "gyro", "door_left", "door_right"]),
+    k=st.integers(0, 49),
+    value=st.one_of(
+        st.floats(-500.0, 500.0).filter(lambda v: v != int(v)),
+        st.sampled_from([float("nan"), float("inf")]),
+    ),
+)
+@settings(max_examples=40, deadline=None)
+def test_a_code_that_is_no_integer_is_an_input_error_in_both_engines(lic, channel, k, value):
+    """g, kPa or deg/s passed where counts go: truncated, a 0.4 g satellite read 0; now an
+    error naming the channel and the sample."""
+    streams = {c: np.zeros(50) for c in CHANNELS}
+    streams[channel][k] = value
+    fitted = {c: True for c in CHANNELS}
+    for eng in (LateralEngine(lic, fitted), FastLateralEngine(lic, fitted)):
+        with pytest.raises(ValueError, match=f"lateral channel {channel}: sample {k} is"):
+            eng.run(streams)
+
+
 @pytest.mark.parametrize("flags", [[True], [True] * 9, [True] * 11, [[True] * 10]])
 def test_presence_flags_of_another_length_are_an_input_error_in_both_engines(lic, flags):
     """One flag is not broadcast to a stream of them, nor a longer list cut to fit."""

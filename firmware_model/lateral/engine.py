@@ -397,8 +397,9 @@ class LateralEngine:
     def run(self, streams: dict, t0_index: int = 0, present: dict | None = None) -> LateralResult:
         """Run whole streams: ``streams`` maps fitted channels to count arrays (one length);
         ``present`` optionally maps a channel to a bool array (False: missing sample)."""
+        check_names(streams, present)
         n = _length(streams)
-        cols = {c: _col(streams.get(c), n) for c in CHANNELS}
+        cols = {c: _col(streams.get(c), n, c) for c in CHANNELS}
         check_codes(cols, self.limits, "lateral channel")
         ok = {c: _ok(present, c, n) for c in CHANNELS}
         # the step's arguments: each channel's code, then whether it came, in CHANNELS' order
@@ -417,6 +418,17 @@ def fitted_channels(fitted: dict) -> dict[str, bool]:
     return {c: bool(fitted.get(c, False)) for c in CHANNELS}
 
 
+def check_names(streams: dict, present: dict | None) -> None:
+    """Every stream and presence key a lateral channel: a misspelt one would be ignored, its
+    channel reading 0 (or every sample counted as present), a silent wrong run."""
+    for what, d in (("stream", streams), ("presence", present or {})):
+        unknown = set(d) - set(CHANNELS)
+        if unknown:
+            raise ValueError(
+                f"unknown lateral {what} channels {sorted(unknown)} (known: {CHANNELS})"
+            )
+
+
 def _length(streams: dict) -> int:
     lengths = {len(v) for v in streams.values() if v is not None}
     if len(lengths) != 1:
@@ -424,12 +436,12 @@ def _length(streams: dict) -> int:
     return lengths.pop()
 
 
-def _col(v, n: int) -> list[int]:
-    return [0] * n if v is None else as_ints(v)
+def _col(v, n: int, c: str) -> list[int]:
+    return [0] * n if v is None else as_ints(v, f"lateral channel {c}")
 
 
 def _ok(present: dict | None, c: str, n: int) -> list[bool]:
     if present is None or present.get(c) is None:
         return [True] * n
     check_flags(present[c], n, f"lateral channel {c}")
-    return as_flags(present[c])
+    return as_flags(present[c], f"lateral channel {c}")

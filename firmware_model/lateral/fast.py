@@ -14,8 +14,8 @@ from numba import njit
 
 from ..fast import _c_div, _round_shift  # the frontal kernel's C division and rounding shift
 from ..frontend import MISS_LIMIT, MISS_UP
-from ..streams import check_codes, check_flags
-from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS, fitted_channels
+from ..streams import check_codes, check_flags, codes, flags
+from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS, check_names, fitted_channels
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
@@ -382,6 +382,7 @@ class FastLateralEngine:
         self.params, self.limits, self.table = pack(lic)
 
     def run(self, streams: dict, t0_index: int = 0, present: dict | None = None, trace=False):
+        check_names(streams, present)
         n = {len(v) for v in streams.values() if v is not None}
         if len(n) != 1:
             raise ValueError(f"the lateral streams must have one length, got {sorted(n)}")
@@ -390,10 +391,10 @@ class FastLateralEngine:
         pres = np.ones((N_CH, m), np.bool_)
         for i, c in enumerate(CHANNELS):
             if streams.get(c) is not None:
-                raw[i] = np.asarray(streams[c], np.int64)
+                raw[i] = codes(streams[c], f"lateral channel {c}")
             if present is not None and present.get(c) is not None:
                 check_flags(present[c], m, f"lateral channel {c}")
-                pres[i] = np.asarray(present[c], np.bool_)
+                pres[i] = flags(present[c], f"lateral channel {c}")
         check_codes(
             {c: raw[i] for i, c in enumerate(CHANNELS)},
             dict(zip(CHANNELS, self.limits, strict=True)),
