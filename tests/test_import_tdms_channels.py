@@ -258,6 +258,11 @@ def test_a_pressure_by_its_unit_or_code_property_and_one_without_a_unit(tmp_path
         ("Tunnel", {"Direction": "Y", "ISO code": "10TUNL000000ACYP"}, ("y", None, "accel")),
         ("10TUNL000000ACXP", {}, ("x", None, "accel")),
         ("SatLeft", {}, ("y", "bpillar_left", "accel")),
+        # an angular rate's unit makes it a rate, as in the CSV reader: about X by its roll word
+        ("BodyRoll", {"unit_string": "rad/s"}, ("x", None, "rate")),
+        ("Roll", {"unit_string": "deg/s"}, ("x", None, "rate")),
+        # an acceleration's words win over a wrong unit (which resolve_units then refuses)
+        ("AccelX", {"unit_string": "deg/s"}, ("x", None, "accel")),
     ],
 )
 def test_tdms_placement_from_the_properties_then_the_name(name, props, want):

@@ -62,6 +62,31 @@ def test_mf4_channel_by_name_and_as_axis(tmp_path, crash):
     assert p.meta.source_channels == ("SledDecel",)
 
 
+def test_mf4_channels_placed_by_their_unit_as_in_the_csv_reader(tmp_path, crash):
+    """A pressure's unit places a door's channel (``DoorLeft`` in kPa: the left door's
+    pressure, not a door accelerometer), an angular rate's unit a rate (``BodyRoll`` in rad/s:
+    the roll rate, converted to deg/s), as the CSV and TDMS readers do."""
+    n = crash.n_samples
+    t = np.arange(n) / crash.fs_hz - crash.t0_index / crash.fs_hz
+    rest = np.zeros(n)
+    roll = np.full(n, 0.5)
+    _write(
+        tmp_path / "c.mf4",
+        {
+            "AccelX": (-crash.x_g * G0, "m/s^2"),
+            "AccelY": (rest, "m/s^2"),
+            "DoorLeft": (rest + 0.2, "kPa"),
+            "BodyRoll": (roll, "rad/s"),
+        },
+        t,
+    )
+    p = load_pulse(tmp_path / "c.mf4")
+    assert {"x", "door_left", "roll_rate_dps"} <= set(p.channel_names)
+    assert np.allclose(p.channel("door_left"), 0.2)
+    # a J211 roll rate (right-hand about X forward) is the primer's sign already: kept
+    assert np.allclose(p.channel("roll_rate_dps"), 0.5 * 180.0 / np.pi)
+
+
 def test_mf4_channel_without_unit_needs_units(tmp_path, crash):
     path = tmp_path / "nounit.mf4"
     _write(path, {"AccelX": (-crash.x_g, "")}, crash.time_s)

@@ -29,7 +29,7 @@ def add_input_arguments(
         "MDF4 channel); repeat it for more channels (an EV5 or MME channel adds curves of the "
         "same test); pair with --as-axis to map it (default: the file's X channel, and each "
         "other module input the file's names and codes give: Y, Z, ufs, sat_left, sat_right, "
-        "roll_rate_dps)",
+        "roll_rate_dps, door_left, door_right)",
     )
     g.add_argument(
         "--as-axis",

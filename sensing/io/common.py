@@ -263,20 +263,33 @@ def iso_placement(code: str, name: str = "") -> tuple[str | None, str | None, st
 _NAME_WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+")
 
 
+# words that say a channel is an acceleration, whatever its unit says ("accel_x [deg/s]" is an
+# acceleration in a wrong unit, an error that says so, not a rate)
+ACCEL_WORDS = {"accel", "acc", "acceleration", "decel", "deceleration"}
+
+
+def unit_says(tokens: Sequence[str], unit: str | None) -> tuple[bool, bool]:
+    """(rate, pressure): whether a channel's unit makes it an angular rate (deg/s, rad/s: unless
+    its words say acceleration) or a pressure, as the CSV reader, MDF4 and TDMS read it."""
+    rate = unit is not None and unit_key(unit) in RATE_UNIT_SCALE_TO_DPS
+    return rate and not set(tokens) & ACCEL_WORDS, is_pressure_unit(unit)
+
+
 def name_placement(
-    name: str, axis: str | None, pressure: bool = False
+    name: str, axis: str | None, unit: str | None = None
 ) -> tuple[str | None, str | None, str]:
     """(axis, location, quantity) a measurement channel's name gives (MDF4, TDMS): an ISO code in
     it, else its words: ``RollRate``/``Gyro_X`` a rate about X, ``UFS``/``Upfront`` the upfront
     satellite (X), ``SatLeft``/``BPillarRightY`` a B-pillar satellite (Y); ``axis`` is what the
-    name's axis word said, ``pressure`` whether the channel's unit is a pressure (its words then
-    place it in a door, ``word_placement``)."""
+    name's axis word said; ``unit`` the channel's stated unit (``unit_says``: a rate's or a
+    pressure's makes it one, its words then placing it, ``word_placement``)."""
     m = _ISO_CHANNEL.search(name)
     if m:
         a, loc, q = iso_placement(m.group(0), name)
         return a, loc, q or "accel"
     tokens = [w.lower() for w in _NAME_WORD.findall(name)]
-    rate = bool(set(tokens) & {"rate", "gyro", "angular", "dps"})
+    rate_unit, pressure = unit_says(tokens, unit)
+    rate = bool(set(tokens) & {"rate", "gyro", "angular", "dps"}) or rate_unit
     return word_placement(tokens, axis, rate, pressure)
 
 

@@ -40,7 +40,6 @@ from .common import (
     RawChannel,
     assemble_pulse,
     check_time_base,
-    is_pressure_unit,
     iso_placement,
     module_input_of,
     parse_float,
@@ -49,6 +48,7 @@ from .common import (
     resolve_units,
     t0_index,
     unit_key,
+    unit_says,
     word_placement,
 )
 
@@ -90,7 +90,6 @@ _AXIS_TOKEN = re.compile(r"^(?:a|acc|accel|acceleration)([xyz])$")
 _ISO_CODE = re.compile(r"^[0-9a-z]{12}ac([xyz])[0-9a-z]?$")
 _ISO_CODE_ANY = re.compile(r"^[0-9a-z?]{12}(ac|av)[xyz][0-9a-z?]?$")
 _BRACKET_UNIT = re.compile(r"^(.*?)\s*[\[(]\s*([^\])]*?)\s*[\])]\s*$")
-_ACCEL_ONLY = {"accel", "acc", "acceleration", "decel", "deceleration"}
 
 
 @dataclass(frozen=True)
@@ -127,15 +126,13 @@ def _placement(
         if _ISO_CODE_ANY.match(t):
             a, loc, q = iso_placement(t.upper())
             return a, loc, q or "accel"
-    rate_unit = unit is not None and unit_key(unit) in RATE_UNIT_SCALE_TO_DPS
-    if words & _ACCEL_ONLY:
-        rate_unit = False  # "accel_x [deg/s]": an acceleration in a wrong unit, said as such
+    rate_unit, pressure_unit = unit_says(tokens, unit)
     rate = bool(words & {"rate", "gyro", "angular"}) or rate_unit
     # the module's own names "door_left"/"door_right" are its pressure sensors: without a unit,
     # one whose unit is missing (an error that says so), not a column dropped without a word;
     # other door words ("door_open") are no pressure without a pressure word or unit
     own = tokens in (["door", "left"], ["door", "right"])
-    pressure = is_pressure_unit(unit) or (own and unit is None)
+    pressure = pressure_unit or (own and unit is None)
     return word_placement(tokens, axis, rate, pressure)
 
 

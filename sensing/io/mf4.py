@@ -107,7 +107,7 @@ def load_mf4(
     by_name = {s.name: s for s in sigs}
     probe = []
     for s in sigs:
-        axis, location, quantity = name_placement(s.name, tdms_axis(s.name, {}))
+        axis, location, quantity = name_placement(s.name, tdms_axis(s.name, {}), s.unit or None)
         probe.append(
             RawChannel(
                 label=s.name,

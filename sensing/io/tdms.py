@@ -44,7 +44,6 @@ from ..pulse import Pulse, PulseMeta
 from .common import (
     RawChannel,
     assemble_pulse,
-    is_pressure_unit,
     iso_placement,
     map_axes,
     name_placement,
@@ -161,7 +160,7 @@ def tdms_placement(name: str, props: dict) -> tuple[str | None, str | None, str]
                 return None, location, quantity  # a pressure has no direction
             if quantity is not None:
                 return axis or a, location, quantity
-    return name_placement(name, axis, pressure=is_pressure_unit(_stated_unit(props)))
+    return name_placement(name, axis, _stated_unit(props))
 
 
 def _read(path: Path) -> Any:
