@@ -24,8 +24,8 @@ def codes(v, what: str = "a stream") -> np.ndarray:
     a = np.asarray(v)
     one_dimensional(a, what)
     kind = a.dtype.kind
-    if kind in "iub":
-        return a.astype(np.int64)
+    if kind in "iub":  # no copy where it is int64 and contiguous already (the kernels' input)
+        return np.ascontiguousarray(a, dtype=np.int64)
     if kind == "O":  # Python objects: integers of any size (check_codes bounds them), whole floats
         ok = [
             isinstance(x, int | np.integer) or (isinstance(x, float) and x.is_integer()) for x in a
@@ -62,7 +62,7 @@ def flags(v, what: str = "presence flags") -> np.ndarray:
     a = np.asarray(v)
     one_dimensional(a, what)
     if a.dtype.kind == "b":
-        return a.astype(np.bool_)
+        return np.ascontiguousarray(a, dtype=np.bool_)
     if a.dtype.kind not in "iufO" or not np.all((a == 0) | (a == 1)):
         raise ValueError(f"{what}: flags are True/False (or 1/0), got {a.dtype} values")
     return a.astype(np.bool_)
