@@ -824,11 +824,14 @@ def misuse_pulse(kind: str, seed: int = 0) -> Pulse:
 # ---- the named library -------------------------------------------------------------------------------
 
 MDB_SPEEDS = (10, 12.9, 16, 20, 24, 32, 40, 54)
-# 12.9 km/h: the primer's must-not-fire boundary, where a pole's satellite comes nearest the
-# side path's threshold (6.5 km/h over 8 ms of it: 93 % of the 7.0 km/h that fires)
+# 12.9 km/h: the primer's must-not-fire boundary, where the satellite comes nearest the side
+# path's threshold (over 8 ms: the pole's 6.5 km/h, 88 % of the 7.4 km/h that fires; the
+# heavier IIHS barrier's 6.8 km/h, 92 %)
 POLE_SPEEDS = (12, 12.9, 20, 24, 32)
-IIHS_SPEEDS = (24, 40, 50, 60)
-CAR_SPEEDS = (16, 24, 32, 50)
+# the IIHS barrier and the striking car take the MDB's classes (module docstring); 12.9 km/h is
+# their must-not-fire boundary too, and the heavier IIHS barrier's 16 km/h a may-fire
+IIHS_SPEEDS = (12.9, 16, 24, 40, 50, 60)
+CAR_SPEEDS = (12.9, 16, 24, 32, 50)
 
 
 def _build() -> dict[str, Entry]:

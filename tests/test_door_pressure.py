@@ -2,7 +2,7 @@
 the path's limits restated, misuse over its seeds, and the engines alike.
 
 Limits restated (``sensing/data/default_calibration.toml`` [door]): the pressure rising
-5 kPa within 1 ms, and 5 kPa above ambient, for 1 ms on end on trusted samples, arms the path
+5.5 kPa within 1 ms, and 5.5 kPa above ambient, for 1 ms on end on trusted samples, arms the path
 for 10 ms; armed, the struck side's satellite confirming
 1 km/h over the side path's 8 ms window fires that side's thorax bag and curtain. The sensor:
 +/-51.2 kPa, 10 bit (0.1 kPa), 400 Hz.
@@ -36,7 +36,7 @@ from sensing.side_impact import (
 from tests.test_import_channels import _csv
 
 FS = 2000.0
-RISE_KPA, WINDOW_MS, HOLD_MS, DWELL_MS, SAT_DV_KMH = 5.0, 1.0, 1.0, 10.0, 1.0
+RISE_KPA, WINDOW_MS, HOLD_MS, DWELL_MS, SAT_DV_KMH = 5.5, 1.0, 1.0, 10.0, 1.0
 
 
 def test_the_shipped_limits_are_the_ones_restated_here(cal):

@@ -146,7 +146,7 @@ def test_f12_every_numeric_calibration_field_has_a_range():
 
 def test_f12_default_calibration_is_unchanged():
     assert load_calibration().sha256() == (
-        "ede05613d1f29112e515dccdeef83acde27374c60ac26808f758df4bbc56b53a"
+        "b26dacb3c6dd2c4e3c6e641fa61dddbc31f60f9c1d50d1c24bcfe229ce4516e8"
     )
 
 

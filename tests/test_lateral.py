@@ -3,7 +3,7 @@ reference (``sensing.lateral_reference``), faults, gyro drift, and the fast engi
 reference engine bit for bit (hypothesis over streams and calibrations).
 
 Limits restated from the shipped calibration (``sensing/data/default_calibration.toml``):
-side: window 8 ms, 7.0 km/h, safing 1.0 g for 20 ms; rollover: T 1.55 m, H 0.55 m, K 0.60 m,
+side: window 8 ms, 7.4 km/h, safing 1.0 g for 20 ms; rollover: T 1.55 m, H 0.55 m, K 0.60 m,
 rate margin 1.0, floor 30 deg/s, angle 40 deg, leak 4 s (realised 4.096 s: 2**13 samples).
 """
 
@@ -43,7 +43,7 @@ from sensing.side_impact import SIDE_LIBRARY, side_pulse
 ROOT = Path(__file__).resolve().parents[1]
 KNOWN = set(KNOWN_CHANNELS)
 FS = 2000.0
-SIDE_DV_KMH = 7.0
+SIDE_DV_KMH = 7.4
 SIDE_WINDOW_N = 16  # 8 ms at 2 kHz
 SAFING_G = 1.0
 C_LSB = 240.0 / 4096  # the central ADC: +/-120 g, 12 bit
@@ -78,6 +78,16 @@ def _counts(g: np.ndarray, lsb: float) -> np.ndarray:
     return np.round(np.asarray(g) / lsb).astype(np.int64)
 
 
+def test_the_shipped_side_limits_are_the_ones_restated_here(cal):
+    s = cal.side
+    assert (s.dv_kmh, s.window_ms, s.safing_g, s.safing_dwell_ms) == (
+        SIDE_DV_KMH,
+        SIDE_WINDOW_N / FS * 1000.0,
+        SAFING_G,
+        20.0,
+    )
+
+
 # ---- static: no floating point in the lateral per-sample path ------------------------------------
 
 
@@ -94,9 +104,9 @@ def test_fast_lateral_kernel_has_no_float():
 
 def test_side_threshold_is_the_window_delta_v_of_a_square_pulse(lic):
     """A square satellite pulse of A g fires at the first sample where A g0 (j + 1) / fs reaches
-    7.0 km/h; one just below the 8 ms window's full sum never fires."""
+    7.4 km/h; one just below the 8 ms window's full sum never fires."""
     n = 400
-    need_g = SIDE_DV_KMH / 3.6 / G0 / (SIDE_WINDOW_N / FS)  # the level whose full window is 7.0
+    need_g = SIDE_DV_KMH / 3.6 / G0 / (SIDE_WINDOW_N / FS)  # the level whose full window is 7.4
     for level_g, fires in ((need_g * 1.5, True), (need_g * 0.98, False)):
         sat = np.zeros(n)
         sat[100:200] = -level_g  # the left satellite pushed right: -Y, inboard
@@ -272,7 +282,7 @@ def test_missing_satellite_samples_time_out_and_never_fire(lic):
         ("rollover", "angle_fire_deg", 55.0, "angle_fire_deg", "theta_c is 54.64 deg"),
         ("rollover", "rate_floor_dps", 300.0, "rate_floor_dps", "the gyro reads 300 deg/s"),
         ("rollover", "min_angle_deg", 40.0, "min_angle_deg", "not below angle_fire_deg"),
-        ("side", "window_ms", 0.5, "dv_kmh", "one 240 g sample is 4.2 km/h, below 7.0"),
+        ("side", "window_ms", 0.5, "dv_kmh", "one 240 g sample is 4.2 km/h, below 7.4"),
     ],
 )
 def test_a_lateral_threshold_no_sensor_can_reach_is_refused(cal, section, key, value, named, why):

@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "ede05613d1f29112e515dccdeef83acde27374c60ac26808f758df4bbc56b53a"
+        "b26dacb3c6dd2c4e3c6e641fa61dddbc31f60f9c1d50d1c24bcfe229ce4516e8"
     )
 
 
