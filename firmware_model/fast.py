@@ -839,16 +839,26 @@ class FastEngine:
     def run_many(self, streams, t0_indices=None):
         """``streams``: list of (counts_x, counts_y or None[, counts_u or None]). Returns a list
         of FirmwareResult."""
-        lengths = [len(s[0]) for s in streams]
+        # each stream checked on its own: joined, a longer u beside a shorter x would pass as
+        # one length and shift every later stream's samples
+        xs, ys, us = [], [], []
+        for i, s in enumerate(streams):
+            what = f"stream {i}"
+            x = codes(s[0], f"{what} x")
+            y = _ints(s[1], x.size, f"{what} y")
+            u = _ints(s[2] if len(s) > 2 else None, x.size, f"{what} u")
+            try:
+                check_streams(self.ic, x, y, u)
+            except ValueError as e:
+                raise ValueError(f"{what}: {e}") from None
+            xs.append(x)
+            ys.append(y)
+            us.append(u)
+        lengths = [x.size for x in xs]
         starts = np.zeros(len(streams) + 1, np.int64)
         starts[1:] = np.cumsum(lengths)
-        cx = np.concatenate([codes(s[0], "stream x") for s in streams])
-        cy = np.concatenate(
-            [_ints(s[1], n, "stream y") for s, n in zip(streams, lengths, strict=True)]
-        )
+        cx, cy, cu = np.concatenate(xs), np.concatenate(ys), np.concatenate(us)
         ups = [s[2] if len(s) > 2 else None for s in streams]
-        cu = np.concatenate([_ints(u, n, "stream u") for u, n in zip(ups, lengths, strict=True)])
-        check_streams(self.ic, cx, cy, cu)
         fitted = np.array([u is not None for u in ups], np.bool_)
         pr = np.ones(cx.size, np.bool_)
         res = np.zeros((len(streams), R_COUNT), np.int64)

@@ -24,11 +24,17 @@ def codes(v, what: str = "a stream") -> np.ndarray:
     a = np.asarray(v)
     one_dimensional(a, what)
     kind = a.dtype.kind
-    if kind in "iub":  # no copy where it is int64 and contiguous already (the kernels' input)
+    if kind == "b":  # presence flags in a codes argument (counts_y given the flags)
+        raise ValueError(f"{what}: booleans are not ADC codes (integer counts)")
+    if kind == "u" and a.size and int(a.max()) >= 2**62:  # would wrap to a negative int64
+        raise ValueError(f"{what}: codes outside its ADC range (beyond 2**62)")
+    if kind in "iu":  # no copy where it is int64 and contiguous already (the kernels' input)
         return np.ascontiguousarray(a, dtype=np.int64)
     if kind == "O":  # Python objects: integers of any size (check_codes bounds them), whole floats
         ok = [
-            isinstance(x, int | np.integer) or (isinstance(x, float) and x.is_integer()) for x in a
+            (isinstance(x, int | np.integer) and not isinstance(x, bool | np.bool_))
+            or (isinstance(x, float | np.floating) and float(x).is_integer())
+            for x in a
         ]
         if not all(ok):
             k = ok.index(False)
@@ -38,6 +44,7 @@ def codes(v, what: str = "a stream") -> np.ndarray:
         return np.array([int(x) for x in a], np.int64)
     if kind != "f":
         raise ValueError(f"{what}: {a.dtype} values are not ADC codes (integer counts)")
+    a = a.astype(np.float64)  # float16 would overflow in the range test below
     bad = ~(np.isfinite(a) & (a == np.trunc(a)))
     if bad.any():
         k = int(np.flatnonzero(bad)[0])

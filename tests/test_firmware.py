@@ -513,6 +513,49 @@ def test_whole_float_codes_run_as_the_same_integers_in_every_frontal_engine(cal,
         assert got == want and got.fire_index is not None
 
 
+def test_run_many_checks_each_stream_on_its_own(cal):
+    """Joined, a u of 660 beside an x of 640 and a u of 180 beside an x of 200 made one length:
+    the second stream's samples shifted by 20 (a fire 20 samples off)."""
+    ic = to_int_calibration(cal)
+    z = np.zeros
+    with pytest.raises(ValueError, match="stream 0: stream u has 660 samples, stream x 640"):
+        FastEngine(ic).run_many(
+            [(z(640, np.int64), None, z(660, np.int64)), (z(200, np.int64), None, z(180, np.int64))]
+        )
+    with pytest.raises(ValueError, match="stream 1 x is one-dimensional"):
+        FastEngine(ic).run_many([(z(10, np.int64), None), (np.int64(3), None)])
+
+
+@pytest.mark.parametrize(
+    ("codes_x", "match"),
+    [
+        (np.zeros(200, bool), "booleans are not ADC codes"),  # flags in a codes argument
+        (np.full(200, 2**64 - 1, np.uint64), "outside its ADC range"),  # wrapped to -1 before
+        (np.array([2**70] * 200, object), "outside its ADC range"),
+        (np.array([True] * 200, object), "not an ADC code"),
+        (np.array(["1"] * 200), "not ADC codes"),
+    ],
+)
+def test_codes_no_sensor_sends_are_refused_alike_in_every_frontal_engine(cal, codes_x, match):
+    ic = to_int_calibration(cal)
+    for run in _frontal_runs(ic):
+        with pytest.raises(ValueError, match=match):
+            run(codes_x)
+
+
+def test_float16_and_float32_whole_codes_run_without_a_warning(cal, sampled):
+    import warnings
+
+    ic = to_int_calibration(cal)
+    cx, _ = _streams(sampled["frontal-30mph"])
+    want = ReferenceEngine(ic).run(np.asarray(cx, np.int64))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for dtype in (np.float16, np.float32):
+            for run in _frontal_runs(ic):
+                assert run(np.asarray(cx, dtype)) == want
+
+
 @pytest.mark.parametrize("present", [np.full(200, 0.5), np.full(200, 2), np.array(["yes"] * 200)])
 def test_presence_flags_that_are_no_flags_are_an_input_error_in_both_engines(cal, present):
     """0.5 or 2 is no presence flag: read as True it would count a missing sample present."""

@@ -667,6 +667,15 @@ def test_a_code_that_is_no_integer_is_an_input_error_in_both_engines(lic, channe
             eng.run(streams)
 
 
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+@pytest.mark.parametrize("bad", [np.int64(3), np.zeros((5, 1), np.int64)])
+def test_a_stream_that_is_no_one_dimensional_array_is_refused_as_such(lic, engine, bad):
+    make = LateralEngine if engine == "reference" else FastLateralEngine
+    eng = make(lic, {"y": True, "sat_left": True})
+    with pytest.raises(ValueError, match="lateral channel sat_left is one-dimensional"):
+        eng.run({"y": np.zeros(5, np.int64), "sat_left": bad})
+
+
 @pytest.mark.parametrize("flags", [[True], [True] * 9, [True] * 11, [[True] * 10]])
 def test_presence_flags_of_another_length_are_an_input_error_in_both_engines(lic, flags):
     """One flag is not broadcast to a stream of them, nor a longer list cut to fit."""

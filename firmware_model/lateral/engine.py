@@ -38,9 +38,11 @@ A faulted channel is never fired on; an output fires once (the first path to rea
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..fixedpoint import INT32_MAX, c_div, round_shift
 from ..frontend import FAULT_CODES, Fault, FrontEnd
-from ..streams import as_flags, as_ints, check_codes, check_flags
+from ..streams import as_flags, as_ints, check_codes, check_flags, one_dimensional
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
@@ -398,7 +400,7 @@ class LateralEngine:
         """Run whole streams: ``streams`` maps fitted channels to count arrays (one length);
         ``present`` optionally maps a channel to a bool array (False: missing sample)."""
         check_names(streams, present)
-        n = _length(streams)
+        n = stream_length(streams)
         cols = {c: _col(streams.get(c), n, c) for c in CHANNELS}
         check_codes(cols, self.limits, "lateral channel")
         ok = {c: _ok(present, c, n) for c in CHANNELS}
@@ -429,7 +431,11 @@ def check_names(streams: dict, present: dict | None) -> None:
             )
 
 
-def _length(streams: dict) -> int:
+def stream_length(streams: dict) -> int:
+    """The streams' one length (each one-dimensional: a 0-d or 2-d array is refused as such)."""
+    for c, v in streams.items():
+        if v is not None:
+            one_dimensional(np.asarray(v), f"lateral channel {c}")
     lengths = {len(v) for v in streams.values() if v is not None}
     if len(lengths) != 1:
         raise ValueError(f"the lateral streams must have one length, got {sorted(lengths)}")

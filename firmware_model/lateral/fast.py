@@ -15,7 +15,14 @@ from numba import njit
 from ..fast import _c_div, _round_shift  # the frontal kernel's C division and rounding shift
 from ..frontend import MISS_LIMIT, MISS_UP
 from ..streams import check_codes, check_flags, codes, flags
-from .engine import CHANNELS, LATERAL_FAULT_CODES, TRACE_COLUMNS, check_names, fitted_channels
+from .engine import (
+    CHANNELS,
+    LATERAL_FAULT_CODES,
+    TRACE_COLUMNS,
+    check_names,
+    fitted_channels,
+    stream_length,
+)
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
@@ -383,10 +390,7 @@ class FastLateralEngine:
 
     def run(self, streams: dict, t0_index: int = 0, present: dict | None = None, trace=False):
         check_names(streams, present)
-        n = {len(v) for v in streams.values() if v is not None}
-        if len(n) != 1:
-            raise ValueError(f"the lateral streams must have one length, got {sorted(n)}")
-        m = n.pop()
+        m = stream_length(streams)
         raw = np.zeros((N_CH, m), np.int64)
         pres = np.ones((N_CH, m), np.bool_)
         for i, c in enumerate(CHANNELS):
