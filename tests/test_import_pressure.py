@@ -394,3 +394,32 @@ def test_a_door_sill_name_still_feeds_the_central_input():
     from sensing.io.common import module_input_of, word_placement
 
     assert module_input_of(*word_placement(["door", "sill", "x"], "x", False)) == "x"
+
+
+@pytest.mark.parametrize(
+    ("header", "rate", "pressure"),
+    [
+        (["chest", "y"], False, False),
+        (["dummy", "head", "x"], False, False),
+        (["driver", "pelvis", "z"], False, False),
+        (["head", "roll", "rate"], True, False),  # a dummy's head rate: not the roll rate
+        (["driver", "door", "pressure"], False, True),  # a door on no side, and an occupant's word
+        (["atd", "abdomen", "pressure"], False, True),
+    ],
+)
+def test_an_occupant_s_sensor_in_a_name_feeds_no_input(header, rate, pressure):
+    """A dummy's chest Y was read as the module's Y (the side path's safing), its head X as the
+    central X; in a CSV header, an MDF4 or a TDMS name, an occupant's word feeds no input."""
+    from sensing.io.common import module_input_of, word_placement
+
+    axis, loc, quantity = word_placement(
+        header, header[-1] if not pressure else None, rate, pressure
+    )
+    assert loc == "other" and module_input_of(axis, loc, quantity) is None
+
+
+def test_an_occupant_s_column_in_a_csv_is_not_the_module_s_y(tmp_path):
+    from tests.test_import_channels import _csv, _quiet
+
+    path = _csv(tmp_path / "c.csv", {"accel_x [g]": -_quiet(), "chest_y [g]": _quiet(seed=1)})
+    assert load_pulse(path).channel_names == ("x",)

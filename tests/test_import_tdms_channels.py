@@ -427,3 +427,97 @@ def test_property_tdms_and_csv_loads_of_the_same_data_agree(
     for k in kinds:
         assert np.allclose(tdms.channel(k), truth[k], rtol=1e-12, atol=1e-12), k
     assert tdms.meta.polarity_inverted == csv.meta.polarity_inverted
+
+
+# --- review 25: what a group says, ambiguous names, scaling, start times, own door names ----
+
+
+def _grouped(path, channels):
+    """channels: (group, name, data, properties)."""
+    from nptdms import ChannelObject, TdmsWriter
+
+    with TdmsWriter(path) as w:
+        w.write_segment([ChannelObject(g, n, d, p) for g, n, d, p in channels])
+    return path
+
+
+@pytest.mark.parametrize(
+    ("group", "name"),
+    [("Dummy", "ChestY"), ("LeftFrontDoor", "AccelY"), ("Driver", "HeadY"), ("ATD", "AccelY")],
+)
+def test_a_dummy_or_door_group_feeds_no_vehicle_input(tmp_path, group, name):
+    """The group's words place a channel as its name's do: a dummy's chest or a door's
+    accelerometer is never the module's Y (the side path's safing)."""
+    assert tdms_placement(name, {}, group)[1] == "other"
+    path = _grouped(
+        tmp_path / "g.tdms",
+        [
+            ("Vehicle", "TunnelX", -_quiet(), _props("g")),
+            (group, name, _quiet(seed=2), _props("g")),
+        ],
+    )
+    p = load_pulse(path)
+    assert p.channel_names == ("x",), p.meta.source_channels
+
+
+def test_a_bare_name_in_two_groups_is_an_error_naming_both(tmp_path):
+    path = _grouped(
+        tmp_path / "two.tdms",
+        [
+            ("Vehicle", "AccelX", -_quiet(), _props("g")),
+            ("Sled", "AccelX", -_quiet(seed=3), _props("g")),
+        ],
+    )
+    with pytest.raises(PulseAxisError, match="'AccelX' names 2 channels.*Sled/AccelX.*full name"):
+        load_pulse(path, channel="AccelX")
+    assert load_pulse(path, channel="Vehicle/AccelX").meta.source_channels == ("Vehicle/AccelX",)
+
+
+def test_a_scaling_nptdms_cannot_apply_is_an_error_not_the_raw_values(tmp_path):
+    """nptdms logs a warning and returns the unscaled values: read, they were a quarter of the
+    crash (no deploy on a 30 mph barrier)."""
+    props = _props("g") | {
+        "NI_Number_Of_Scales": 1,
+        "NI_Scale[0]_Scale_Type": "Bogus",
+    }
+    path = _grouped(tmp_path / "s.tdms", [("Vehicle", "TunnelX", -_quiet() / 4, props)])
+    with pytest.raises(PulseFormatError, match="Vehicle/TunnelX: cannot be read as scaled"):
+        load_pulse(path)
+
+
+def test_a_lower_case_code_property_places_the_channel(tmp_path):
+    assert tdms_placement("Accel_Y", {"ISO code": "11chst0000h3acyp"})[1] == "other"
+    assert tdms_placement("Accel_Y", {"ISO code": "10bpille0000acyp"})[1] == "bpillar_left"
+
+
+def test_channels_of_different_start_times_are_an_error(tmp_path):
+    t = np.datetime64("2026-12-24T10:00:00.000000", "us")
+    path = _grouped(
+        tmp_path / "st.tdms",
+        [
+            ("Vehicle", "TunnelX", -_quiet(), _props("g", wf_start_time=t)),
+            (
+                "Vehicle",
+                "TunnelY",
+                _quiet(seed=4),
+                _props("g", wf_start_time=t + np.timedelta64(5, "ms")),
+            ),
+        ],
+    )
+    with pytest.raises(PulseAxisError, match="different time bases \\(wf_start_time"):
+        load_pulse(path)
+
+
+@pytest.mark.parametrize("unit", [None, "N/m^2"])
+def test_the_module_s_own_door_name_without_a_pressure_unit_is_an_error(tmp_path, unit):
+    """``door_left`` is the module's door sensor: without a unit, or in one no reader knows,
+    it is refused naming it (as the CSV reader does), not dropped from a side record."""
+    path = _grouped(
+        tmp_path / "d.tdms",
+        [
+            ("Vehicle", "TunnelX", -_quiet(), _props("g")),
+            ("Vehicle", "door_left", np.zeros(_quiet().size), _props(unit)),
+        ],
+    )
+    with pytest.raises(PulseFormatError, match="door_left"):
+        load_pulse(path)

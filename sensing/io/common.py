@@ -276,19 +276,27 @@ def unit_says(tokens: Sequence[str], unit: str | None) -> tuple[bool, bool]:
 
 
 def name_placement(
-    name: str, axis: str | None, unit: str | None = None
+    name: str, axis: str | None, unit: str | None = None, context: str = ""
 ) -> tuple[str | None, str | None, str]:
     """(axis, location, quantity) a measurement channel's name gives (MDF4, TDMS): an ISO code in
     it, else its words: ``RollRate``/``Gyro_X`` a rate about X, ``UFS``/``Upfront`` the upfront
-    satellite (X), ``SatLeft``/``BPillarRightY`` a B-pillar satellite (Y); ``axis`` is what the
-    name's axis word said; ``unit`` the channel's stated unit (``unit_says``: a rate's or a
-    pressure's makes it one, its words then placing it, ``word_placement``)."""
+    satellite (X), ``SatLeft``/``BPillarRightY`` a B-pillar satellite (Y), an occupant's word a
+    dummy's sensor; ``axis`` is what the name's axis word said; ``unit`` the channel's stated
+    unit (``unit_says``: a rate's or a pressure's makes it one, its words then placing it,
+    ``word_placement``); ``context`` more words that place it (a TDMS channel's group)."""
     m = _ISO_CHANNEL.search(name)
     if m:
         a, loc, q = iso_placement(m.group(0), name)
         return a, loc, q or "accel"
-    tokens = [w.lower() for w in _NAME_WORD.findall(name)]
+    own = [w.lower() for w in _NAME_WORD.findall(name)]
+    tokens = [w.lower() for w in _NAME_WORD.findall(context)] + own
     rate_unit, pressure = unit_says(tokens, unit)
+    # the module's own names are its door pressure sensors unless the unit is an
+    # acceleration's: one without a unit, or in a unit no pressure has, is then an error that
+    # names it, not a door channel dropped without a word (as the CSV reader, which reads every
+    # column, refuses it)
+    if own in (["door", "left"], ["door", "right"]):
+        pressure = pressure or unit is None or unit_key(unit) not in UNIT_SCALE_TO_G
     rate = bool(set(tokens) & {"rate", "gyro", "angular", "dps"}) or rate_unit
     return word_placement(tokens, axis, rate, pressure)
 
@@ -316,6 +324,25 @@ STRUCTURE_WORDS = {
     "opening",
 }
 _REAR_WORDS = {"rear", "rr", "rl", "back", "2nd", "second"}
+# an occupant's (a dummy's) sensor: it moves with the occupant, not with the module
+OCCUPANT_WORDS = {
+    "dummy",
+    "atd",
+    "occupant",
+    "driver",
+    "passenger",
+    "head",
+    "neck",
+    "chest",
+    "thorax",
+    "rib",
+    "spine",
+    "lumbar",
+    "abdomen",
+    "pelvis",
+    "femur",
+    "tibia",
+}
 
 
 def word_placement(
@@ -333,6 +360,8 @@ def word_placement(
         if ("door" in words or words & {"fl", "fr"}) and left != right and not words & _REAR_WORDS:
             return None, "door_left" if left else "door_right", "pressure"
         return None, "other", "pressure"
+    if words & OCCUPANT_WORDS:  # no input reads an occupant's (a dummy's) sensor
+        return axis, "other", "rate" if rate else "accel"
     if rate:
         named = [_RATE_AXES[t] for t in tokens if t in _RATE_AXES]
         return (named[0] if named else axis), None, "rate"
@@ -432,11 +461,14 @@ def unit_key(unit: str) -> str:
     return unit.strip().lower().replace(" ", "")
 
 
-def unit_scale_to_g(unit: str, path: Path, line: int | None = None) -> float:
+def unit_scale_to_g(unit: str, path: Path, line: int | None = None, what: str = "") -> float:
     key = unit_key(unit)
     if key not in UNIT_SCALE_TO_G:
+        lead = f"{what}: " if what else ""
         raise PulseFormatError(
-            path, f"unit {unit!r} is not an acceleration unit ({sorted(UNIT_SCALE_TO_G)})", line
+            path,
+            f"{lead}unit {unit!r} is not an acceleration unit ({sorted(UNIT_SCALE_TO_G)})",
+            line,
         )
     return UNIT_SCALE_TO_G[key]
 
@@ -458,7 +490,7 @@ def resolve_units(
     if option is not None:
         opt_scale = unit_scale_to_g(option, Path("--units"))
     if stated is not None and stated.strip():
-        scale = unit_scale_to_g(stated, path, line)
+        scale = unit_scale_to_g(stated, path, line, what)
         unit = stated.strip()
         if option is not None and not math.isclose(scale, opt_scale):
             # the user has looked at the data and says otherwise: their word wins, out loud
@@ -639,6 +671,16 @@ def map_axes(
         hits = [c for c in channels if c.matches(n)]
         if not hits:
             raise PulseAxisError(path, f"no channel {n!r} ({listing})")
+        by_label = [c for c in hits if c.label.lower() == n.strip().lower()]
+        if len(hits) > 1 and len(by_label) != 1:
+            # a bare TDMS name in two groups ("AccelX" in Dummy/ and Vehicle/): the first one
+            # found would be a guess
+            raise PulseAxisError(
+                path,
+                f"--channel {n!r} names {len(hits)} channels ({channel_list(hits)}): "
+                "give the one meant by its full name",
+            )
+        hits = by_label or hits
         if any(hits[0] is c for c in picked):
             raise InputOptionError(f"--channel {n!r}: that channel is named twice")
         picked.append(hits[0])

@@ -33,7 +33,7 @@ import math
 import re
 from collections.abc import Sequence
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +57,8 @@ _AXIS_PROPS = ("direction", "axis", "orientation", "iso_direction")
 _CODE_PROPS = ("iso code", "iso_code", "channel code", "channel_code", "isocode")
 _ISO_CODE = re.compile(r"[0-9A-Z]{12}AC([XYZ])[0-9A-Z]?", re.IGNORECASE)
 _AXIS_WORD = re.compile(r"^(?:a|acc|accel|acceleration)?([xyz])$", re.IGNORECASE)
-# an ISO/TS 13499 channel code standing alone (upper case, as the standard writes it)
+# an ISO/TS 13499 channel code standing alone: upper case, as the standard writes it, in a
+# name ("LeftFrontDoorPre" is words); a code property is read in any case (upper-cased first)
 _ISO_WORD = re.compile(r"[0-9A-Z?]{15,16}")
 
 
@@ -147,20 +148,22 @@ def _code_property(props: dict) -> str:
     return next((str(low[k]).strip() for k in _CODE_PROPS if str(low.get(k, "")).strip()), "")
 
 
-def tdms_placement(name: str, props: dict) -> tuple[str | None, str | None, str]:
+def tdms_placement(name: str, props: dict, group: str = "") -> tuple[str | None, str | None, str]:
     """(axis, location, quantity) of a TDMS channel (module docstring): an ISO code, the
-    property's first, else the name's words; the axis from ``tdms_axis`` (properties first)."""
+    property's first, else the words of its group's and its own name (``Dummy/ChestY`` is a
+    dummy's, ``LeftFrontDoor/AccelY`` a door's: neither the module's Y); the axis from
+    ``tdms_axis`` (properties first)."""
     axis = tdms_axis(name, props)
     # a code property, or a name that is a code: only a whole word counts, since a code's
     # search finds one inside free text ("LeftFrontDoorPressure" holds a PR code's shape)
-    for code in (_code_property(props), name.strip()):
+    for code in (_code_property(props).upper(), name.strip()):
         if _ISO_WORD.fullmatch(code):
             a, location, quantity = iso_placement(code, name)
             if quantity == "pressure":
                 return None, location, quantity  # a pressure has no direction
             if quantity is not None:
                 return axis or a, location, quantity
-    return name_placement(name, axis, _stated_unit(props))
+    return name_placement(name, axis, _stated_unit(props), context=group)
 
 
 def _read(path: Path) -> Any:
@@ -191,12 +194,23 @@ def _read(path: Path) -> Any:
     return f
 
 
+def _scaling_checked(path: Path, label: str, read: Any) -> Any:
+    """``read()`` with nptdms's warnings as errors: a scaling it does not support is a logged
+    warning, and the raw, unscaled values would be read as the measurement."""
+    with _nptdms_warnings() as warned:
+        try:
+            out = read()
+        except Exception as e:  # nptdms's scaling of a damaged channel: named, not a traceback
+            raise PulseFormatError(path, f"channel {label}: cannot be read: {e}") from None
+    if warned:
+        raise PulseFormatError(
+            path, f"channel {label}: cannot be read as scaled (nptdms: {warned[0].rstrip('.')})"
+        )
+    return out
+
+
 def _is_numeric(ch: Any, label: str, path: Path) -> bool:
-    try:
-        kind = np.dtype(ch.dtype).kind
-    except Exception as e:  # nptdms's scaling of a damaged channel: named, not a traceback
-        raise PulseFormatError(path, f"channel {label}: cannot be read: {e}") from None
-    return kind in "iuf"
+    return _scaling_checked(path, label, lambda: np.dtype(ch.dtype).kind) in "iuf"
 
 
 def _candidates(f: Any, path: Path) -> dict[str, tuple[RawChannel, Any]]:
@@ -210,7 +224,7 @@ def _candidates(f: Any, path: Path) -> dict[str, tuple[RawChannel, Any]]:
         label = f"{group}/{ch.name}"
         if not _is_numeric(ch, label, path):
             continue  # strings, timestamps, booleans, a channel without data: no measurement
-        axis, location, quantity = tdms_placement(ch.name, ch.properties)
+        axis, location, quantity = tdms_placement(ch.name, ch.properties, group)
         raw = RawChannel(
             label=label,
             axis=axis,
@@ -226,37 +240,60 @@ def _candidates(f: Any, path: Path) -> dict[str, tuple[RawChannel, Any]]:
     return out
 
 
-def _samples(ch: Any, label: str, path: Path) -> tuple[float, float, np.ndarray]:
-    """(increment s, start offset s, values) of a chosen channel, each checked."""
+def _samples(ch: Any, label: str, path: Path) -> tuple[TimeBase, np.ndarray]:
+    """(time base, values) of a chosen channel, each checked."""
     props = ch.properties
     dt = _prop_float(props, "wf_increment", path, label)
     if not dt > 0:
         raise PulseFormatError(path, f"channel {label}: wf_increment {dt} is not positive")
     start = _prop_float(props, "wf_start_offset", path, label, default=0.0)
-    try:
-        data = np.asarray(ch[:], dtype=float)
-    except (TypeError, ValueError) as e:  # a channel nptdms cannot scale: named
-        raise PulseFormatError(path, f"channel {label}: cannot be read: {e}") from None
+    data = _scaling_checked(path, label, lambda: np.asarray(ch[:], dtype=float))
     if data.size < 2:
         raise PulseFormatError(path, f"channel {label} has {data.size} samples")
     if not np.all(np.isfinite(data)):
         k = int(np.flatnonzero(~np.isfinite(data))[0])
         raise PulseFormatError(path, f"channel {label}: non-finite value at sample {k}")
-    return dt, start, data
+    return TimeBase(dt, start, data.size, _start_time(props, path, label)), data
 
 
-def _check_same_time_base(
-    path: Path, a: str, base_a: tuple[float, float, int], b: str, base_b: tuple[float, float, int]
-) -> None:
+@dataclass(frozen=True)
+class TimeBase:
+    """A channel's time base: ``wf_increment`` (s), ``wf_start_offset`` (s), its sample count
+    and its ``wf_start_time`` (the record's absolute start; None where the file has none)."""
+
+    dt_s: float
+    start_s: float
+    n: int
+    start_time: np.datetime64 | None
+
+
+def _start_time(props: dict, path: Path, label: str) -> np.datetime64 | None:
+    v = props.get("wf_start_time")
+    if v is None:
+        return None
+    try:
+        return np.datetime64(v, "ns")
+    except (TypeError, ValueError):
+        raise PulseFormatError(path, f"channel {label}: wf_start_time {v!r} is no time") from None
+
+
+def _check_same_time_base(path: Path, a: str, ta: TimeBase, b: str, tb: TimeBase) -> None:
     """The chosen channels are one record: same increment (the file's float, so a tight
-    relative tolerance), start offset within a quarter sample, same sample count."""
-    (dt_a, t_a, n_a), (dt_b, t_b, n_b) = base_a, base_b
-    if not math.isclose(dt_a, dt_b, rel_tol=1e-9, abs_tol=0.0):
-        why = f"wf_increment {dt_a:.9g} s and {dt_b:.9g} s"
-    elif abs(t_a - t_b) > 0.25 * dt_a:
-        why = f"wf_start_offset {t_a:.9g} s and {t_b:.9g} s"
-    elif n_a != n_b:
-        why = f"{n_a} and {n_b} samples"
+    relative tolerance), start offset within a quarter sample, same sample count, and, where
+    both carry one, the same absolute start time within a quarter sample."""
+    quarter_s = 0.25 * ta.dt_s
+    if not math.isclose(ta.dt_s, tb.dt_s, rel_tol=1e-9, abs_tol=0.0):
+        why = f"wf_increment {ta.dt_s:.9g} s and {tb.dt_s:.9g} s"
+    elif abs(ta.start_s - tb.start_s) > quarter_s:
+        why = f"wf_start_offset {ta.start_s:.9g} s and {tb.start_s:.9g} s"
+    elif ta.n != tb.n:
+        why = f"{ta.n} and {tb.n} samples"
+    elif (
+        ta.start_time is not None
+        and tb.start_time is not None
+        and abs((ta.start_time - tb.start_time) / np.timedelta64(1, "ns")) * 1e-9 > quarter_s
+    ):
+        why = f"wf_start_time {ta.start_time} and {tb.start_time}"
     else:
         return
     raise PulseAxisError(path, f"channels {a} and {b} have different time bases ({why})")
@@ -283,17 +320,17 @@ def _read_chosen(
     by_label: dict[str, tuple[RawChannel, Any]],
     units: str | None,
     notes: list[str],
-) -> tuple[list[RawChannel], tuple[float, float, int]]:
+) -> tuple[list[RawChannel], TimeBase]:
     """The chosen channels with their values converted (notes of conversions appended), and
-    their one time base (increment s, start offset s, sample count)."""
+    their one time base."""
     raws: list[RawChannel] = []
-    base: tuple[float, float, int] | None = None
+    base: TimeBase | None = None
     for c in chosen:
-        dt, start, data = _samples(by_label[c.label][1], c.label, path)
+        tb, data = _samples(by_label[c.label][1], c.label, path)
         if base is None:
-            base = (dt, start, data.size)
+            base = tb
         else:
-            _check_same_time_base(path, raws[0].label, base, c.label, (dt, start, data.size))
+            _check_same_time_base(path, raws[0].label, base, c.label, tb)
         scale, unit, note = _scale(c, units, path)
         if note:
             notes.append(note)
@@ -315,8 +352,9 @@ def load_tdms(
     # the choice is made on names and properties; only the chosen channels are read and checked
     notes: list[str] = []
     chosen, _ = map_axes(path, [r for r, _ in by_label.values()], channel, as_axis, notes)
-    raws, (dt, start, n) = _read_chosen(path, list(chosen.values()), by_label, units, notes)
-    t0 = t0_from_offset(start, dt, n, path)
+    raws, base = _read_chosen(path, list(chosen.values()), by_label, units, notes)
+    dt = base.dt_s
+    t0 = t0_from_offset(base.start_s, dt, base.n, path)
     lead = raws[0]
     meta = PulseMeta(
         name=f"tdms-{path.stem}-{lead.aliases[0]}",
