@@ -413,3 +413,20 @@ def test_sweep_of_lateral_cases_varies_the_gyro_and_keeps_misuse_quiet(cal):
     assert all(r["verdict"] == "pass" for r in roll)
     assert len({r["ttf_ms"] for r in roll}) > 1
     assert all(-1.0 <= r["gyro_drift_dps"] <= 1.0 for r in roll)
+
+
+def test_the_threshold_grid_scales_every_lateral_threshold():
+    """``--threshold-grid`` scales every crash-path threshold: the side path's delta-V, the door
+    path's pressure rise and satellite confirmation, the rollover rate margin (the door's two
+    were left at 1 before: a grid row claimed a door path it had not moved)."""
+    from acu.matrix.sweep import scaled_lateral
+    from sensing.calibration import load_calibration
+
+    cal = load_calibration()
+    s = scaled_lateral(cal, 1.2)
+    assert s.side.dv_kmh == pytest.approx(cal.side.dv_kmh * 1.2)
+    assert s.door.rise_kpa == pytest.approx(cal.door.rise_kpa * 1.2)
+    assert s.door.sat_dv_kmh == pytest.approx(cal.door.sat_dv_kmh * 1.2)
+    assert s.rollover.rate_margin == pytest.approx(cal.rollover.rate_margin * 1.2)
+    low = scaled_lateral(cal, 0.01)  # clipped to the schema's ranges, never refused
+    assert (low.door.rise_kpa, low.door.sat_dv_kmh, low.side.dv_kmh) == (0.5, 0.1, 0.5)

@@ -147,11 +147,17 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
 
 
 def scaled_lateral(cal: Calibration, f: float) -> Calibration:
-    """The lateral module's thresholds scaled by ``f`` (the side delta-V, the rollover rate
-    margin), clipped to their ranges."""
+    """The lateral module's thresholds scaled by ``f`` (the side delta-V, the door path's
+    pressure rise and its satellite confirmation, the rollover rate margin), clipped to their
+    ranges."""
     side = replace(cal.side, dv_kmh=min(100.0, max(0.5, cal.side.dv_kmh * f)))
+    door = replace(
+        cal.door,
+        rise_kpa=min(50.0, max(0.5, cal.door.rise_kpa * f)),
+        sat_dv_kmh=min(100.0, max(0.1, cal.door.sat_dv_kmh * f)),
+    )
     roll = replace(cal.rollover, rate_margin=min(3.0, max(0.5, cal.rollover.rate_margin * f)))
-    return replace(cal, side=side, rollover=roll)
+    return replace(cal, side=side, door=door, rollover=roll)
 
 
 def _lateral_sample(
