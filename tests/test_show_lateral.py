@@ -106,3 +106,60 @@ def test_door_pressure_figures_are_the_ramp_s_closed_form(capsys):
     assert main(["show", "side-pole-32kmh"]) == 0
     out = capsys.readouterr().out
     assert "door_left         peak +28.9 kPa" in out and "largest rise 6.9 kPa in 1 ms" in out
+
+
+# ---- acu show --algorithms: how close each lateral path came ---------------------------------
+
+
+def _lateral_cases():
+    from sensing.analysis import lateral_library_names
+
+    names = lateral_library_names()
+    side = [n for n in names if n.startswith("side-")]
+    roll = [n for n in names if n.startswith("roll-")]
+    return side + roll[::4]  # every side case, a sample of the (long) rollovers
+
+
+@pytest.mark.parametrize("name", _lateral_cases())
+def test_each_ratio_reaches_1_exactly_where_its_path_s_metric_meets_its_threshold(name):
+    """From the firmware's trace: the side ratio reaches 1 where the path fired (and its window
+    sum is the ratio's), the door ratio where the door path armed, the rollover's rate ratio
+    wherever the rate criterion fired it (the angle criterion may fire below 1)."""
+    from firmware_model.lateral import to_lateral_int_calibration
+    from firmware_model.lateral.engine import TRACE_COLUMNS
+    from firmware_model.lateral.ratios import lateral_ratios
+    from firmware_model.runner import run_pulse
+    from sensing.analysis import get_pulse
+    from sensing.calibration import load_calibration
+
+    cal = load_calibration()
+    lic = to_lateral_int_calibration(cal)
+    run = run_pulse(get_pulse(name), cal, engine="reference", trace=True)
+    lat, tr = run.lateral, run.lateral_trace
+    r = lateral_ratios(tr, lic, lat.fitted)
+    col = {c: tr[:, j] for j, c in enumerate(TRACE_COLUMNS)}
+    for side, s in (("left", "l"), ("right", "r")):
+        if r[f"side_{side}"] is not None:
+            assert r[f"side_{side}"] == pytest.approx(max(col[f"sum_{s}"].max(), 0) / lic.side_thr)
+            if lat.side_index[side] is not None:
+                assert r[f"side_{side}"] >= 1.0
+        if r[f"door_{side}"] is not None:
+            assert (r[f"door_{side}"] >= 1.0) == bool(col[f"door_arm_{s}"].any()), side
+    if lat.rollover_index is not None and r["rollover"] is not None:
+        k = lat.rollover_index
+        p, thr, phi = int(col["p"][k]), int(col["roll_thr"][k]), abs(int(col["phi"][k]))
+        if phi < lic.roll_angle_u:  # fired by the rate criterion: the ratio met there
+            assert r["rollover"] >= abs(p) / thr >= 1.0
+
+
+def test_acu_show_algorithms_says_how_close_the_iihs_12_9_kmh_barrier_came(capsys):
+    """The must-not-fire IIHS barrier at 12.9 km/h: 0.92 of the side path's 7.4 km/h, 0.79 of
+    the door path's held 5.2 kPa (4.1 kPa): what the sweep's gain tolerance can close."""
+    assert main(["show", "side-iihs-12.9kmh", "--algorithms"]) == 0
+    out = capsys.readouterr().out
+    assert "largest metric / threshold: side left 0.92, door left 0.79" in out
+    assert main(["show", "side-iihs-12.9kmh", "--algorithms", "--json"]) == 0
+    ratios = json.loads(capsys.readouterr().out)["algorithms"]["ratios"]
+    assert ratios["side_left"] == pytest.approx(0.92, abs=0.005)
+    assert ratios["door_left"] == pytest.approx(4.1 / 5.2, abs=0.005)
+    assert ratios["rollover"] is None  # no gyro in a side pulse

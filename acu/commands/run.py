@@ -255,5 +255,10 @@ def print_lateral(lat: dict, f) -> None:
         f"{o} {f(v)} ({lat['fired_by'][o]})" for o, v in lat["outputs"].items() if v is not None
     ]
     print("    outputs: " + (", ".join(fired) if fired else "none"))
+    if "ratios" in lat:  # acu show --algorithms: how close each path came
+        names = {"side_left": "side left", "side_right": "side right", "door_left": "door left"}
+        names |= {"door_right": "door right", "rollover": "rollover (rate)"}
+        parts = [f"{names[k]} {v:.2f}" for k, v in lat["ratios"].items() if v is not None]
+        print("    largest metric / threshold: " + ", ".join(parts))
     for fl in lat["faults"]:
         print(f"    FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms (never fired on)")

@@ -92,8 +92,16 @@ def _show_lateral(args, pulse) -> int:
         from firmware_model.runner import run_pulse
         from sensing.calibration import load_calibration
 
-        run = run_pulse(pulse, load_calibration(args.calibration), belted=args.belted)
+        cal = load_calibration(args.calibration)
+        run = run_pulse(pulse, cal, belted=args.belted, trace=True)
         summary["algorithms"] = run.to_json("fast").get("lateral")
+        if run.lateral is not None:
+            from firmware_model.lateral import to_lateral_int_calibration
+            from firmware_model.lateral.ratios import lateral_ratios
+
+            summary["algorithms"]["ratios"] = lateral_ratios(
+                run.lateral_trace, to_lateral_int_calibration(cal), run.lateral.fitted
+            )
     if args.json:
         print(json.dumps(summary, indent=1))
         return 0
