@@ -163,3 +163,16 @@ def test_acu_show_algorithms_says_how_close_the_iihs_12_9_kmh_barrier_came(capsy
     assert ratios["side_left"] == pytest.approx(0.92, abs=0.005)
     assert ratios["door_left"] == pytest.approx(4.1 / 5.2, abs=0.005)
     assert ratios["rollover"] is None  # no gyro in a side pulse
+
+
+def test_the_held_rise_of_a_ramp_and_of_runs_too_short_for_it():
+    """A door ramping 4 AU a sample: over a 2-sample window the rise is 8, the level from 8 up;
+    held for 3 samples on end min(rise, level) is 8. A run no longer than the window, or too
+    short for the hold, has none."""
+    from firmware_model.lateral.ratios import _held_rise
+
+    ramp = np.arange(0, 80, 4)
+    assert _held_rise(ramp, 2, 3) == 8
+    assert _held_rise(ramp[:2], 2, 3) == 0
+    assert _held_rise(ramp[:4], 2, 3) == 0
+    assert _held_rise(-ramp, 2, 1) == 0  # a falling pressure: no rise
