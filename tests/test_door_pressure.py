@@ -2,7 +2,7 @@
 the path's limits restated, misuse over its seeds, and the engines alike.
 
 Limits restated (``sensing/data/default_calibration.toml`` [door]): the pressure rising
-5.5 kPa within 1 ms, and 5.5 kPa above ambient, for 1 ms on end on trusted samples, arms the path
+5.2 kPa within 1 ms, and 5.2 kPa above ambient, for 1 ms on end on trusted samples, arms the path
 for 10 ms; armed, the struck side's satellite confirming
 1 km/h over the side path's 8 ms window fires that side's thorax bag and curtain. The sensor:
 +/-51.2 kPa, 10 bit (0.1 kPa), 400 Hz.
@@ -36,7 +36,7 @@ from sensing.side_impact import (
 from tests.test_import_channels import _csv
 
 FS = 2000.0
-RISE_KPA, WINDOW_MS, HOLD_MS, DWELL_MS, SAT_DV_KMH = 5.5, 1.0, 1.0, 10.0, 1.0
+RISE_KPA, WINDOW_MS, HOLD_MS, DWELL_MS, SAT_DV_KMH = 5.2, 1.0, 1.0, 10.0, 1.0
 
 
 def test_the_shipped_limits_are_the_ones_restated_here(cal):
@@ -144,7 +144,7 @@ def test_pressure_without_the_satellite_never_fires(lic):
 def test_the_satellite_confirms_within_the_dwell_and_not_after(lic):
     """The pressure steps at sample 100; the satellite reads 10 g from sample ``at``: inside
     the 10 ms dwell the door path fires once its window passes 1 km/h; 2 ms after the dwell
-    it does not (the side path's 7.0 km/h needs safing: the central Y reads nothing here)."""
+    it does not (the side path's 7.4 km/h needs safing: the central Y reads nothing here)."""
     n = 600
     dwell_n = int(DWELL_MS * FS / 1000.0)
     for at, fires in ((110, True), (100 + dwell_n + 4, False)):
@@ -163,7 +163,7 @@ def test_the_satellite_confirms_within_the_dwell_and_not_after(lic):
 
 
 def test_a_slow_rise_never_arms(lic):
-    """The ambient drifting 30 kPa in 2 s (a pass, a tunnel, the HVAC): far below 5 kPa per ms,
+    """The ambient drifting 30 kPa in 2 s (a pass, a tunnel, the HVAC): far below 5.2 kPa per ms,
     so the path never arms, and the offset tracker follows it: the corrected door sample lags
     by the ramp times the tracker's time constant (15 kPa/s x 2**8 samples at 2 kHz = 1.92 kPa)
     and no more, while the side path sleeps."""
@@ -255,7 +255,7 @@ def test_a_one_sample_glitch_in_a_slam_never_arms(cal, lic):
 )
 def test_a_return_from_a_dip_or_a_rail_is_no_rise(lic, dip_kpa, ms):
     """The door reading low (on its rail, an intermittent connector, a suction) then back to
-    its ambient: the return climbs more than 5 kPa in 1 ms, but the pressure is not 5 kPa above
+    its ambient: the return climbs more than 5.2 kPa in 1 ms, but the pressure is not 5.2 kPa above
     ambient (and a railed sample is not trusted): with a pillar input like a slam's (5 g for
     6 ms, 1 km/h confirmed) nothing arms."""
     n = 600
@@ -271,7 +271,7 @@ def test_a_return_from_a_dip_or_a_rail_is_no_rise(lic, dip_kpa, ms):
 
 def test_a_missing_sample_in_the_window_holds_the_arming_off(lic):
     """A crash's rise (4 kPa a sample from sample 110) arms at 112 (the rise over 1 ms and the
-    level reach 5 kPa at 111, held to 112). A missing sample at 111 (held, not trusted) puts off
+    level reach 5.2 kPa at 111, held to 112). A missing sample at 111 (held, not trusted) puts off
     the arming until the window and the hold are on delivered samples again: 113, 114 fill the
     window, 114 and 115 the hold, armed at 115."""
     n = 600
@@ -303,7 +303,7 @@ def test_a_missing_sample_in_the_window_holds_the_arming_off(lic):
 )
 def test_property_no_door_misuse_arms_or_fires(cal, lic, kind, seed):
     """Every seed of the misuse that loads the door (the hammer and the curb strike the pillar
-    and the sill: no cavity load): the pressure never rises 5 kPa in 1 ms, not even 60 % of it
+    and the sill: no cavity load): the pressure never rises 5.2 kPa in 1 ms, not even 60 % of it
     (the slam's worst over 300 seeds: 2.7 kPa), the firmware's door path never arms, and the
     module never fires."""
     p = vehicle_frame(misuse(kind, seed).pulse())

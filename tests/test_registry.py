@@ -171,7 +171,7 @@ def test_defaults_are_the_shipped_toml():
 
 def test_default_calibration_hash_is_unchanged():
     assert c.load_calibration().sha256() == (
-        "b26dacb3c6dd2c4e3c6e641fa61dddbc31f60f9c1d50d1c24bcfe229ce4516e8"
+        "f1c75723bc72f16471e7cc03399d754432300c47457b581de972b314ee0f6833"
     )
 
 
