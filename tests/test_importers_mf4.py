@@ -119,6 +119,25 @@ def test_mf4_damaged_file_is_a_one_line_error(tmp_path, crash, capsys):
     assert "cut.mf4" in err and err.count("\n") == 1
 
 
+def test_a_damaged_mf4_leaves_no_failing_object_for_the_collector(tmp_path, crash, monkeypatch):
+    """asammdf's half-built MDF4 is collected inside the loader: its failing ``__del__`` ran
+    later, at any collection, once inside ``ast.parse`` of another test (a CPython 3.11
+    SystemError, "AST constructor recursion depth mismatch")."""
+    import gc
+    import sys
+
+    path = tmp_path / "cut.mf4"
+    _write(path, {"AccelX": (-crash.x_g, "g")}, crash.time_s)
+    path.write_bytes(path.read_bytes()[:300])
+    gc.collect()
+    seen = []
+    with pytest.raises(PulseFormatError, match="not a readable MDF file"):
+        load_pulse(path)
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+    gc.collect()
+    assert seen == []
+
+
 def test_mf4_run_from_the_cli(tmp_path, crash, capsys):
     path = tmp_path / "cli.mf4"
     _write(path, {"AccelX": (-crash.x_g, "g")}, crash.time_s)

@@ -14,6 +14,8 @@ signs, so X, Y and Z accelerations are negated unless ``--polarity decel-positiv
 
 from __future__ import annotations
 
+import gc
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -47,7 +49,22 @@ def _open(path: Path):
     try:
         return MDF(str(path))
     except Exception as e:  # asammdf raises many kinds on damaged files
-        raise PulseFormatError(path, f"not a readable MDF file: {e}") from None
+        why = f"not a readable MDF file: {e}"
+    _collect_quietly()  # outside the except block: the exception held the object alive
+    raise PulseFormatError(path, why)
+
+
+def _collect_quietly() -> None:
+    """Collect the MDF4 object whose constructor gave up, here and without a word. It sits in
+    a reference cycle and its ``__del__`` fails (no ``_file``) whenever the collector finds it:
+    on stderr long after our one-line error, or inside another library's C code, where it broke
+    CPython 3.11's ``ast.parse`` ("AST constructor recursion depth mismatch") in a later test."""
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda _: None
+    try:
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
 
 
 def is_bus_log(path: str | Path) -> bool:

@@ -182,31 +182,33 @@ def _read(path: Path) -> Any:
         raise PulseFormatError(path, f"cannot read: {e.strerror or e}") from None
     if lead_in != b"TDSm":
         raise PulseFormatError(path, "not a readable TDMS file (no TDSm lead-in)")
-    with _nptdms_warnings() as warned:
-        try:
-            f = TdmsFile.read(path)
-        except Exception as e:  # nptdms raises bare ValueError/KeyError/struct.error on bad files
-            raise PulseFormatError(path, f"not a readable TDMS file: {e}") from None
-    if warned:
-        raise PulseFormatError(
-            path, f"damaged or truncated TDMS file (nptdms: {warned[0].rstrip('.')})"
-        )
-    return f
+    # nptdms raises bare ValueError/KeyError/struct.error on bad files
+    return _checked(
+        path,
+        lambda: TdmsFile.read(path),
+        "not a readable TDMS file",
+        "damaged or truncated TDMS file",
+    )
 
 
-def _scaling_checked(path: Path, label: str, read: Any) -> Any:
-    """``read()`` with nptdms's warnings as errors: a scaling it does not support is a logged
-    warning, and the raw, unscaled values would be read as the measurement."""
+def _checked(path: Path, read: Any, failed: str, warned_as: str) -> Any:
+    """``read()`` with whatever nptdms raises or logs as a ``PulseFormatError``: it reads a
+    truncated file, or a channel whose scaling it does not support, with only a logged warning
+    (fewer samples; the raw, unscaled values)."""
     with _nptdms_warnings() as warned:
         try:
             out = read()
-        except Exception as e:  # nptdms's scaling of a damaged channel: named, not a traceback
-            raise PulseFormatError(path, f"channel {label}: cannot be read: {e}") from None
+        except Exception as e:
+            raise PulseFormatError(path, f"{failed}: {e}") from None
     if warned:
-        raise PulseFormatError(
-            path, f"channel {label}: cannot be read as scaled (nptdms: {warned[0].rstrip('.')})"
-        )
+        raise PulseFormatError(path, f"{warned_as} (nptdms: {warned[0].rstrip('.')})")
     return out
+
+
+def _scaling_checked(path: Path, label: str, read: Any) -> Any:
+    return _checked(
+        path, read, f"channel {label}: cannot be read", f"channel {label}: cannot be read as scaled"
+    )
 
 
 def _is_numeric(ch: Any, label: str, path: Path) -> bool:
