@@ -47,10 +47,8 @@ SIDE_DV_KMH = 7.4
 SIDE_WINDOW_N = 16  # 8 ms at 2 kHz
 SAFING_G = 1.0
 C_LSB = 240.0 / 4096  # the central ADC: +/-120 g, 12 bit
-# out of reach with this model and the primer's conventions (see the note in README):
-# iihs-60 needs a fire before time zero, pole-32's satellite sees the pole 6 ms after the door,
-# iihs-50 fires at 2.0 ms against a 1.58 ms need
-# the model's required time is 1.8 ms: the door path fires at 1.5 ms, 0.3 ms before it (a
+# out of reach with this model and the primer's conventions (see the README's side timing):
+# IIHS 60 km/h's required time is 1.8 ms; the door path fires at 1.5 ms, 0.3 ms before it (a
 # 2 ms margin would need a decision 0.2 ms before first contact)
 SIDE_OUT_OF_REACH = {"side-iihs-60kmh"}
 # each channel's largest code (its ADC's 12 or 10 bits)
