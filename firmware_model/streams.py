@@ -63,9 +63,12 @@ def as_ints(v, what: str = "a stream") -> list[int]:
     return codes(v, what).tolist()
 
 
-def flags(v, what: str = "presence flags") -> np.ndarray:
+def flags(v, what: str = "presence flags", n: int | None = None) -> np.ndarray:
     """Presence flags as bool: booleans, or 0 and 1 (any other value is refused: 0.5 or 2 is
-    no flag, and reading it as True would count a missing sample as present)."""
+    no flag, and reading it as True would count a missing sample as present); ``n`` given,
+    exactly one flag per sample (``check_flags``)."""
+    if n is not None:
+        check_flags(v, n, what)
     a = np.asarray(v)
     one_dimensional(a, what)
     if a.dtype.kind == "b":
@@ -75,8 +78,8 @@ def flags(v, what: str = "presence flags") -> np.ndarray:
     return a.astype(np.bool_)
 
 
-def as_flags(v, what: str = "presence flags") -> list[bool]:
-    return flags(v, what).tolist()
+def as_flags(v, what: str = "presence flags", n: int | None = None) -> list[bool]:
+    return flags(v, what, n).tolist()
 
 
 def check_flags(v, n: int, what: str) -> None:

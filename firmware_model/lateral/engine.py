@@ -42,7 +42,7 @@ import numpy as np
 
 from ..fixedpoint import INT32_MAX, c_div, round_shift
 from ..frontend import FAULT_CODES, Fault, FrontEnd
-from ..streams import as_flags, as_ints, check_codes, check_flags, one_dimensional
+from ..streams import as_flags, as_ints, check_codes, one_dimensional
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
 
@@ -449,5 +449,4 @@ def _col(v, n: int, c: str) -> list[int]:
 def _ok(present: dict | None, c: str, n: int) -> list[bool]:
     if present is None or present.get(c) is None:
         return [True] * n
-    check_flags(present[c], n, f"lateral channel {c}")
-    return as_flags(present[c], f"lateral channel {c}")
+    return as_flags(present[c], f"lateral channel {c}", n)

@@ -14,7 +14,7 @@ from numba import njit
 
 from ..fast import _c_div, _round_shift  # the frontal kernel's C division and rounding shift
 from ..frontend import MISS_LIMIT, MISS_UP
-from ..streams import check_codes, check_flags, codes, flags
+from ..streams import check_codes, codes, flags
 from .engine import (
     CHANNELS,
     LATERAL_FAULT_CODES,
@@ -397,8 +397,7 @@ class FastLateralEngine:
             if streams.get(c) is not None:
                 raw[i] = codes(streams[c], f"lateral channel {c}")
             if present is not None and present.get(c) is not None:
-                check_flags(present[c], m, f"lateral channel {c}")
-                pres[i] = flags(present[c], f"lateral channel {c}")
+                pres[i] = flags(present[c], f"lateral channel {c}", m)
         check_codes(
             {c: raw[i] for i, c in enumerate(CHANNELS)},
             dict(zip(CHANNELS, self.limits, strict=True)),

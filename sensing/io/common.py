@@ -275,6 +275,15 @@ def unit_says(tokens: Sequence[str], unit: str | None) -> tuple[bool, bool]:
     return rate and not set(tokens) & ACCEL_WORDS, is_pressure_unit(unit)
 
 
+def own_door_pressure(tokens: Sequence[str], unit: str | None) -> bool:
+    """The module's own names ``door_left``/``door_right`` are its door pressure sensors unless
+    the unit is an acceleration's: one without a unit, or in a unit no reader knows, is then an
+    error that names it (``resolve_pressure_units``), not a door channel read as something
+    else or dropped without a word. The CSV, MDF4 and TDMS readers' one rule."""
+    own = list(tokens) in (["door", "left"], ["door", "right"])
+    return own and (unit is None or unit_key(unit) not in UNIT_SCALE_TO_G)
+
+
 def name_placement(
     name: str, axis: str | None, unit: str | None = None, context: str = ""
 ) -> tuple[str | None, str | None, str]:
@@ -291,12 +300,7 @@ def name_placement(
     own = [w.lower() for w in _NAME_WORD.findall(name)]
     tokens = [w.lower() for w in _NAME_WORD.findall(context)] + own
     rate_unit, pressure = unit_says(tokens, unit)
-    # the module's own names are its door pressure sensors unless the unit is an
-    # acceleration's: one without a unit, or in a unit no pressure has, is then an error that
-    # names it, not a door channel dropped without a word (as the CSV reader, which reads every
-    # column, refuses it)
-    if own in (["door", "left"], ["door", "right"]):
-        pressure = pressure or unit is None or unit_key(unit) not in UNIT_SCALE_TO_G
+    pressure = pressure or own_door_pressure(own, unit)
     rate = bool(set(tokens) & {"rate", "gyro", "angular", "dps"}) or rate_unit
     return word_placement(tokens, axis, rate, pressure)
 

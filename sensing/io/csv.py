@@ -42,6 +42,7 @@ from .common import (
     check_time_base,
     iso_placement,
     module_input_of,
+    own_door_pressure,
     parse_float,
     resolve_pressure_units,
     resolve_rate_units,
@@ -128,11 +129,8 @@ def _placement(
             return a, loc, q or "accel"
     rate_unit, pressure_unit = unit_says(tokens, unit)
     rate = bool(words & {"rate", "gyro", "angular"}) or rate_unit
-    # the module's own names "door_left"/"door_right" are its pressure sensors: without a unit,
-    # one whose unit is missing (an error that says so), not a column dropped without a word;
     # other door words ("door_open") are no pressure without a pressure word or unit
-    own = tokens in (["door", "left"], ["door", "right"])
-    pressure = pressure_unit or (own and unit is None)
+    pressure = pressure_unit or own_door_pressure(tokens, unit)
     return word_placement(tokens, axis, rate, pressure)
 
 
