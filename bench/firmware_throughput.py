@@ -8,7 +8,11 @@
 * ``batch_1000_s``: 1,000 library pulses of 300 ms through the fast engine (target < 1 s);
 * ``all_paths_*``: every path on, the frontal engine and the lateral module (side and
   rollover, all seven lateral channels fitted) on the side and rollover libraries: the reference
-  (target <= 10 us per sample) and the fast engines (target >= 2,000,000 samples/s);
+  (target <= 10 us per sample) and the fast engines (target >= 2,000,000 samples/s). The
+  reference figure twice: ``all_paths_reference_us_per_sample``, a bound no single input reaches
+  (the frontal engine's cost on frontal crashes plus the lateral module's on side impacts and
+  rollovers), and ``all_paths_reference_whole_library_us_per_sample``, both engines on every
+  pulse of the three libraries, the module's cost per sample over every crash mode;
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
 Last line: a JSON object.
@@ -71,6 +75,7 @@ def main() -> None:
     batch_s = min(_time(lambda: fast.run_many(streams)) for _ in range(3))
 
     lat = _lateral(cal, ic, ref_us, fast_sps)
+    lat.update(_whole_library(cal, ic))
     out = {
         **lat,
         "reference_us_per_sample": round(ref_us, 3),
@@ -100,6 +105,13 @@ def main() -> None:
         f"  reference      : {lat['all_paths_reference_us_per_sample']:.2f} us/sample "
         f"(frontal, awake, {ref_us:.2f} + lateral {lat['all_paths_lateral_us']:.2f}; "
         "target <= 10 us)"
+    )
+    print(
+        f"  reference, every library pulse through both engines "
+        f"({lat['whole_library_samples']} samples): "
+        f"{lat['all_paths_reference_whole_library_us_per_sample']:.2f} us/sample "
+        f"(frontal {lat['whole_library_frontal_us']:.2f} + lateral "
+        f"{lat['whole_library_lateral_us']:.2f}; target <= 10 us)"
     )
     print(
         f"  fast           : {lat['all_paths_fast_samples_per_s'] / 1e6:.2f} M samples/s "
@@ -161,6 +173,51 @@ def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float) -> dict:
         "fast_on_lateral_pulses_samples_per_s": round(m / (lat_s + front_s)),
         "lateral_fast_samples_per_s": round(m / lat_s),
         "lateral_samples": n_total,
+    }
+
+
+def _whole_library(cal, ic) -> dict:
+    """Every pulse of the frontal, side and rollover libraries through both reference engines,
+    as one module with every path on: the upfront satellite and all seven lateral channels
+    fitted, a channel a pulse lacks fed as the zero-g code (computed all the same). Per sample:
+    the two engines' time over the libraries' samples."""
+    from firmware_model.lateral import LateralEngine, to_lateral_int_calibration
+    from firmware_model.lateral.engine import CHANNELS
+    from firmware_model.runner import lateral_streams
+    from sensing.analysis import get_pulse, lateral_library_names
+
+    lic = to_lateral_int_calibration(cal)
+    fitted = {c: True for c in CHANNELS}
+    pulses = [e.pulse() for e in LIBRARY.values()]
+    pulses += [get_pulse(name) for name in lateral_library_names()]
+    runs = []
+    for pulse in pulses:
+        sp = sample_for_module(pulse, cal)
+        n = sp.n_samples
+        lat = lateral_streams(sp)
+        streams = lat[0] if lat is not None else {"y": stream_of(sp)[1]}
+        full = {
+            c: np.zeros(n, np.int64) if streams.get(c) is None else np.asarray(streams[c])
+            for c in CHANNELS
+        }
+        u = upfront_of(sp)
+        runs.append((stream_of(sp), np.zeros(n, np.int64) if u is None else u, full, n))
+    n_total = sum(r[3] for r in runs)
+    t = time.perf_counter()
+    for (cx, cy), u, _, _ in runs:
+        ReferenceEngine(ic).run(cx, cy, counts_u=u)
+    frontal_s = time.perf_counter() - t
+    t = time.perf_counter()
+    for _, _, full, _ in runs:
+        LateralEngine(lic, fitted).run(full)
+    lateral_s = time.perf_counter() - t
+    return {
+        "all_paths_reference_whole_library_us_per_sample": round(
+            (frontal_s + lateral_s) / n_total * 1e6, 3
+        ),
+        "whole_library_frontal_us": round(frontal_s / n_total * 1e6, 3),
+        "whole_library_lateral_us": round(lateral_s / n_total * 1e6, 3),
+        "whole_library_samples": n_total,
     }
 
 

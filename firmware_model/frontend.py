@@ -85,6 +85,10 @@ class FrontEnd:
         self.fault: str | None = None
         self.fault_index: int | None = None
         self.clipped = False
+        # powered, and every counter at rest (not clipped, no rail, missing or stuck run, no
+        # miss score): a present sample inside the rails then changes none of them, and
+        # ``measure`` takes its short way (most samples of every channel)
+        self.steady = False
 
     def _set_fault(self, name: str, k: int) -> None:
         if self.fault is None:
@@ -96,6 +100,16 @@ class FrontEnd:
 
     def measure(self, raw: int, present: bool, awake: bool, k: int) -> tuple[int, bool]:
         """Corrected sample (AU) and whether it may be used for a decision."""
+        # the short way: what ``_measure`` does for a steady channel's present sample inside
+        # the rails that the stuck test does not count (the long way does the counting)
+        if present and self.steady and self.cmin < raw < self.cmax:
+            a = (raw << 8) - ((self.off_q16 + 128) >> 8)
+            if not (awake and raw == self.last_raw and abs(a) >= self.quiet_au):
+                self.last_raw = raw
+                return a, self.fault is None
+        return self._measure(raw, present, awake, k)
+
+    def _measure(self, raw: int, present: bool, awake: bool, k: int) -> tuple[int, bool]:
         if not present:
             self.missing_run += 1
             self.miss_score += MISS_UP
@@ -132,9 +146,21 @@ class FrontEnd:
         elif self.stuck_run:
             self.stuck_run = 0
         self.last_raw = raw
+        self.steady = (
+            self.powered
+            and not self.clipped
+            and not (self.rail_run or self.missing_run or self.miss_score or self.stuck_run)
+        )
         return a, present and not self.clipped and self.fault is None
 
     def track(self) -> None:
         """Offset tracker step (asleep only), on the sample just measured."""
         # round_shift((raw << 16) - off_q16, shift), written out (every channel, asleep)
         self.off_q16 += ((self.last_raw << 16) - self.off_q16 + self._half) >> self.shift
+
+
+def track_all(front_ends: tuple[FrontEnd, ...]) -> None:
+    """``track`` of each front end, in one call (the lateral module tracks four or seven
+    channels a sample: a method call each is a tenth of its reference engine's time)."""
+    for fe in front_ends:
+        fe.off_q16 += ((fe.last_raw << 16) - fe.off_q16 + fe._half) >> fe.shift

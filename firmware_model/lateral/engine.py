@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..fixedpoint import INT32_MAX, c_div, round_shift
-from ..frontend import FAULT_CODES, Fault, FrontEnd
+from ..frontend import FAULT_CODES, Fault, FrontEnd, track_all
 from ..streams import as_flags, as_ints, check_codes, one_dimensional
 from .intcal import LateralIntCal
 from .result import LATERAL_OUTPUTS, LateralResult
@@ -136,6 +136,9 @@ class LateralEngine:
             self.fe["gyro"],
         )
         self._fe_dl, self._fe_dr = self.fe["door_left"], self.fe["door_right"]
+        # whose offsets track while the side path sleeps, and at rest (in this order)
+        self._side_fes = (self._fe_l, self._fe_r, self._fe_dl, self._fe_dr)
+        self._rest_fes = (self._fe_p, self._fe_y, self._fe_z)
         f = self.fitted
         self._fit = (f["y"], f["z"], f["sat_left"], f["sat_right"], f["gyro"])
         self._fit_d = (f["door_left"], f["door_right"])
@@ -337,14 +340,9 @@ class LateralEngine:
                 self._deploy(("curtain_left", "curtain_right", "roll_pretensioners"), "rollover")
         # ---- offsets: the satellites while the side path sleeps, the rest at rest ----
         if not side_awake:
-            self._fe_l.track()
-            self._fe_r.track()
-            self._fe_dl.track()
-            self._fe_dr.track()
+            track_all(self._side_fes)
         if rest_run >= lic.roll_rest_n:
-            self._fe_p.track()
-            self._fe_y.track()
-            self._fe_z.track()
+            track_all(self._rest_fes)
         if self.trace is not None:
             bits = 0
             for i, o in enumerate(LATERAL_OUTPUTS):

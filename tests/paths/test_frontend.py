@@ -13,6 +13,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from firmware_model.frontend import FAULT_CODES, FrontEnd
 
@@ -200,3 +202,52 @@ def test_power_up_state():
         None,
     )
     assert (f.rail_run, f.stuck_run, f.missing_run, f.miss_score, f.clipped) == (0,) * 4 + (False,)
+
+
+_STATE = (
+    "off_q16",
+    "last_raw",
+    "powered",
+    "rail_run",
+    "stuck_run",
+    "missing_run",
+    "miss_score",
+    "fault",
+    "fault_index",
+    "clipped",
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            # near the rails, near zero, repeats (the stuck test) and the quiet level's edge
+            st.one_of(
+                st.integers(0, 3),
+                st.integers(0, 3),
+                st.sampled_from([CMIN, CMIN + 1, CMAX - 1, CMAX]),
+                st.integers(CMIN, CMAX),
+            ),
+            st.booleans(),  # present
+            st.booleans(),  # awake
+            st.booleans(),  # track after the sample
+        ),
+        max_size=80,
+    )
+)
+# on the quiet level: the stuck test counts the third sample (the short way must not take it)
+@example([(0, True, False, False), (2, True, True, False), (2, True, True, False)])
+def test_property_the_short_way_is_the_long_way(samples):
+    """``measure`` takes a short way for a steady channel's ordinary sample: the same corrected
+    sample, validity and state after every sample as the long way (``_measure``) alone."""
+    # a quiet level of 512 AU: codes 2 apart from the offset sit on it exactly
+    short, long_ = fe(quiet_au=512), fe(quiet_au=512)
+    for k, (raw, present, awake, track) in enumerate(samples):
+        got = short.measure(raw, present, awake, k)
+        want = long_._measure(raw, present, awake, k)
+        assert got == want, k
+        assert [getattr(short, a) for a in _STATE] == [getattr(long_, a) for a in _STATE], k
+        if track:
+            short.track()
+            long_.track()
