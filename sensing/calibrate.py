@@ -129,7 +129,7 @@ class Case:
     required_ms: float = 0.0
     corner: bool = False
     base: str = ""  # the nominal case's name (a corner's ``name`` ends in ``@corner``)
-    fallback: bool = False  # the central-only copy of a must-fire case (``<name>@central``)
+    fallback: bool = False  # a central-only copy (``<name>@central``, ``<name>@central@corner``)
 
     def __post_init__(self) -> None:
         self.base = self.base or self.name.removesuffix("@corner")
@@ -312,27 +312,28 @@ def library_cases(
 
 
 def central_only_cases(cases: list[Case]) -> list[Case]:
-    """The central-only fallback (issue 15): every nominal must-fire case with a satellite,
-    again without it (``<name>@central``), required to fire by its RTTF (no margin). The
-    must-not-fire cases need no such copy: the UFS path only adds fires, so a case that does
-    not fire with the satellite does not fire without it."""
+    """The central-only fallback (issue 15): every case with a satellite, again without it.
+
+    * a nominal must-fire case (``<name>@central``) must fire by its RTTF (no margin);
+    * a must-not-fire case and its corner (``<name>@central``, ``<name>@central@corner``) must
+      not fire. Where the satellite judges, the MWA table is scaled up and the STS path asks
+      its rise (``sensing.paths.satellite_judges``): the fallback's own, lower calibration can
+      fire a case the module with its satellite keeps quiet, so these are run, not assumed.
+
+    The fallback is held to the verdict only (no margin, no ratio): the score counts its hard
+    failures in a tier of their own (``score_margins``)."""
     out = []
     for c in cases:
-        if c.expected == "must-fire" and not c.corner and c.sampled.upfront is not None:
-            sp = replace(c.sampled, upfront=None)
-            out.append(
-                Case(
-                    f"{c.name}@central",
-                    c.expected,
-                    sp,
-                    c.rttf_ms,
-                    c.family,
-                    0.0,
-                    False,
-                    c.name,
-                    True,
-                )
-            )
+        if c.sampled.upfront is None:
+            continue
+        sp = replace(c.sampled, upfront=None)
+        if c.expected == "must-fire" and not c.corner:
+            name = f"{c.name}@central"
+        elif c.expected == "must-not-fire":
+            name = f"{c.base}@central" + ("@corner" if c.corner else "")
+        else:
+            continue
+        out.append(Case(name, c.expected, sp, c.rttf_ms, c.family, 0.0, c.corner, c.base, True))
     return out
 
 
@@ -731,13 +732,15 @@ def outcome(c: Case, d: Decision, cal: Calibration, belted: bool = False) -> Out
     r = closeness(d, cal.thresholds(belted), cal)
     if d.deployed:
         return Outcome(f"FIRED (ratio {r:.2f})", "FIRED")
+    if c.fallback:  # held to the verdict only (``central_only_cases``)
+        return Outcome(f"ratio {r:.2f}", "meets")
     return Outcome(f"ratio {r:.2f}", "meets" if r < NOT_FIRE_RATIO else "short of margin")
 
 
 def _required(c: Case) -> str:
     if c.expected == "must-fire":
         return f"{c.required_ms:.1f} ms" if c.required_ms else "by RTTF"
-    return f"ratio < {NOT_FIRE_RATIO:.2f}"
+    return "no fire" if c.fallback else f"ratio < {NOT_FIRE_RATIO:.2f}"
 
 
 def _verdict(nominal: Outcome, corner: Outcome | None) -> str:
@@ -802,7 +805,9 @@ def margin_report(
         "(ratio = the largest metric/threshold). Each case is also run at its robustness corner",
         "(must-fire: 5 % slower where the class allows, 10 % softer, under-read 5 %; must-not-fire",
         "the other way; both with 0.3 g rms noise; multi-mass and NHTSA cases: the sensor only).",
-        "May-fire cases carry no requirement and are not listed.",
+        "May-fire cases carry no requirement and are not listed. A `<case>@central` row is",
+        "the central-only fallback (the upfront satellite faulted or not fitted), held to the",
+        "verdict: a must-fire case fires by its RTTF, a must-not-fire case does not fire.",
         "",
         "## Summary",
         "",

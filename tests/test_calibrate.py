@@ -344,3 +344,58 @@ def test_a_belted_threshold_is_never_easier_than_the_unbelted_one(cal):
     assert get_param(guard.belted, "guard_base_g") == u.guard_base_g
     raised = _set(cal, "sts_max_dv_kmh", 100.0, "belted")  # easier when raised
     assert get_param(raised.belted, "sts_max_dv_kmh") == u.sts_max_dv_kmh
+
+
+# ---- the central-only fallback ----------------------------------------------------------------
+
+# what the shipped calibration's central-only fallback fires that it must not (docs/calibration.md
+# lists them; README: Known limits): where the satellite judges, the MWA table is doubled and the
+# STS path asks its rise, so the module with its satellite keeps these quiet
+KNOWN_FALLBACK_FIRES = {
+    "mm-small-car-8mph@central",
+    "mm-small-car-8mph@central@corner",
+    "mm-midsize-8mph@central",
+    "mm-midsize-8mph@central@corner",
+    "mm-large-suv-8mph@central",
+    "mm-large-suv-8mph@central@corner",
+    "mm-small-car-into-large-suv-20mph-struck@central",
+    "mm-small-car-into-large-suv-20mph-struck@central@corner",
+    "mm-large-suv-into-small-car-20mph-striking@central",
+    "mm-large-suv-into-small-car-20mph-striking@central@corner",
+    "pothole@central@corner",
+}
+
+
+def test_the_fallback_runs_every_must_not_fire_case_and_its_corner_without_the_satellite(cal):
+    """A must-not-fire case is run central-only, nominal and corner, not assumed quiet (the
+    module with its satellite scales the MWA table up and asks the STS rise: its fallback is
+    the easier calibration); a must-fire case's nominal only, by RTTF."""
+    cases = single_mass_cases(cal) + multimass_cases(cal)
+    fallback = calibrate.central_only_cases(cases)
+    names = {c.name for c in fallback}
+    for c in cases:
+        if c.sampled.upfront is None or c.expected == "may-fire":
+            continue
+        if c.expected == "must-not-fire":
+            want = f"{c.base}@central" + ("@corner" if c.corner else "")
+            assert want in names, c.name
+        elif not c.corner:
+            assert f"{c.name}@central" in names
+    for c in fallback:
+        assert c.fallback and c.sampled.upfront is None and c.required_ms == 0.0
+        assert c.corner == c.name.endswith("@corner")
+    res = margins(cal, fallback)
+    fired = {c.name for c, (_, _, d) in zip(fallback, res, strict=True) if d.deployed}
+    fired &= {c.name for c in fallback if c.expected == "must-not-fire"}
+    assert fired == KNOWN_FALLBACK_FIRES
+    # the score counts them in the fallback tier, the report lists them
+    s = calibrate.score(cal, fallback)
+    late = sum(
+        outcome(c, d, cal).verdict in ("late", "missed")
+        for c, (_, _, d) in zip(fallback, res, strict=True)
+    )
+    assert s[:3] == (0, 0, -(len(KNOWN_FALLBACK_FIRES) + late))
+    md = margin_report(cal, fallback)
+    assert "| mm-small-car-8mph@central | mm-small-car | must-not-fire |" in md
+    assert "* mm-small-car-8mph@central (FIRED, corner FIRED)" in md
+    assert "| frontal-8mph@central | frontal | must-not-fire | 56.6 | no fire |" in md

@@ -337,24 +337,42 @@ CENTRAL_ONLY_LATE = {
 }
 
 
+# ... and the must-not-fire cases it fires (issue 15 asks for none; the module with its satellite
+# keeps each quiet: docs/calibration.md, tests/test_calibrate.py::KNOWN_FALLBACK_FIRES)
+CENTRAL_ONLY_FIRES = {
+    "mm-small-car-8mph",
+    "mm-midsize-8mph",
+    "mm-large-suv-8mph",
+    "mm-small-car-into-large-suv-20mph-struck",
+    "mm-large-suv-into-small-car-20mph-striking",
+}
+
+
 def test_central_only_fallback_on_the_default_matrix(spec, cal):
     from acu.matrix.run import case_pulse
     from firmware_model.runner import run_pulse
     from sensing.analysis import summarise
     from sensing.sensor import central_only
 
-    late = set()
+    late, fired = set(), set()
     for c in spec.cases:
-        if c.expected != "must-fire" or c.file is not None or is_lateral(c.pulse):
+        if c.expected == "may-fire" or c.file is not None or is_lateral(c.pulse):
             continue  # a lateral case has no upfront satellite to lose
         p = case_pulse(c)
         assert "ufs" in p.channel_names, c.name  # every library pulse has its satellite
         central = central_only(p)
         r = run_pulse(central, cal).result
-        assert r.upfront == "not fitted" and r.deployed, c.name
+        assert r.upfront == "not fitted", c.name
+        if c.expected == "must-not-fire":
+            if r.deployed:
+                fired.add(c.name)
+                assert not run_pulse(p, cal).result.deployed, c.name  # quiet with its satellite
+            continue
+        assert r.deployed, c.name
         if r.ttf_ms > summarise(p)["rttf_ms"]:
             late.add(c.name)
     assert late == CENTRAL_ONLY_LATE
+    assert fired == CENTRAL_ONLY_FIRES
 
 
 def test_default_matrix_has_side_and_rollover_cases_of_every_class(spec, local):

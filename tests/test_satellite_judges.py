@@ -77,7 +77,8 @@ def test_an_8_mph_barrier_ramp_is_the_satellites_to_judge(cal, name):
 
 def test_the_fallback_still_fires_a_ramp_the_satellite_would_judge(cal):
     """The central-only fallback, which must fire every must-fire case by RTTF, fires the 8 mph
-    small car: the fallback's known trade-off (no rule asks it not to)."""
+    small car, a must-not-fire case: a known failure of the shipped fallback calibration, in
+    ``docs/calibration.md`` (``tests/test_calibrate.py::KNOWN_FALLBACK_FIRES``)."""
     p = multimass_pulse("mm-small-car-8mph")
     r = run_pulse(central_only(p), cal).result
     assert r.deployed and r.sensing == "central-only (upfront not fitted)"
