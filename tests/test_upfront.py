@@ -249,3 +249,34 @@ def test_ufs_disabled_in_the_calibration_iscentral_only(cal):
     a = run_pulse(p, off).result
     b = run_pulse(central_only(p), cal).result
     assert a.paths["ufs"] is None and a.fire_index == b.fire_index
+
+
+def _central_csv(path, pulse) -> str:
+    """The pulse's X channel alone as a CSV crash-test file, deceleration positive (the CSV
+    reader's default polarity)."""
+    x = pulse.accel_g[pulse.channel_names.index("x")]
+    t = (np.arange(x.size) - pulse.t0_index) / pulse.fs_hz
+    rows = [f"{float(ti)!r},{float(xi)!r}" for ti, xi in zip(t, x, strict=True)]
+    path.write_text("time_s,accel_x_g\n" + "\n".join(rows) + "\n")
+    return str(path)
+
+
+def test_a_central_only_fire_is_qualified_in_acu_run(tmp_path, capsys):
+    """A file with only a central channel is decided by the fallback calibration, which fires
+    the 8 mph multi-mass small car (a must-not-fire crash the module with its satellite keeps
+    quiet): its DEPLOY carries a caution line. A fire with the satellite carries none, nor does
+    a central-only no-fire."""
+    from acu.cli import main
+
+    mm8 = multimass_pulse("mm-small-car-8mph")
+    assert main(["run", _central_csv(tmp_path / "mm8.csv", mm8)]) == 0
+    out = capsys.readouterr().out
+    assert ": DEPLOY (" in out and "sensing: central-only (upfront not fitted)" in out
+    assert "caution: decided by the central-only fallback calibration" in out
+    for args in (
+        ["frontal-35mph"],
+        ["mm-small-car-8mph"],
+        [_central_csv(tmp_path / "f8.csv", library_pulse("frontal-8mph"))],
+    ):
+        assert main(["run", *args]) == 0
+        assert "caution:" not in capsys.readouterr().out, args

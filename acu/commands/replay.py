@@ -15,7 +15,7 @@ from can_replay.session import ReplayOptions, replay_pulse
 from sensing.calibration import load_calibration
 from sensing.io import classify_replay_input
 
-from .run import add_input_arguments, load_input_pulse
+from .run import add_input_arguments, fallback_caveat, load_input_pulse
 
 
 def register(sub) -> None:
@@ -237,6 +237,8 @@ def run(args) -> int:
             )
     if out.get("sensing"):  # an in-process node's result (a remote one reports no sensing)
         print(f"  sensing: {out['sensing']}")
+        if fallback_caveat(out):
+            print(fallback_caveat(out))
     _print_lateral(out, f)
     if c.get("ufs_missing"):
         print(

@@ -213,6 +213,8 @@ def run(args) -> int:
     print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")
     if "sensing" in out:
         print(f"  sensing: {out['sensing']}")
+        if fallback_caveat(out):
+            print(fallback_caveat(out))
     for fl in out["faults"]:
         if fl["channel"] == "u":
             print(
@@ -228,6 +230,19 @@ def run(args) -> int:
     if args.edr_out:
         print(f"  {out['edr']['message']}")
     return 0
+
+
+def fallback_caveat(out: dict) -> str | None:
+    """The line that qualifies a frontal fire decided central-only: the shipped fallback
+    calibration fires crashes that must not fire it (README: Known limits), so its DEPLOY is
+    not the module-with-satellite's verdict."""
+    if not out.get("deployed") or not str(out.get("sensing", "")).startswith("central-only"):
+        return None
+    return (
+        "  caution: decided by the central-only fallback calibration, which also fires some "
+        "low-speed crashes the module with its satellite keeps quiet (docs/calibration.md, "
+        "the @central rows)"
+    )
 
 
 def print_lateral(lat: dict, f) -> None:
