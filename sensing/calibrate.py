@@ -384,7 +384,9 @@ def _case_margin(c: Case, d: Decision, th: Thresholds, cal: Calibration) -> floa
             return (c.rttf_ms - d.ttf_ms - c.required_ms) / 10.0
         # graded: how close the paths came (ratio 1 = at threshold)
         return -10.0 + min(closeness(d, th, cal), 1.0)
-    m = (NOT_FIRE_RATIO - closeness(d, th, cal)) / 0.3
+    # the central-only fallback is held to no fire: its margin runs to the threshold itself
+    limit = 1.0 if c.fallback else NOT_FIRE_RATIO
+    m = (limit - closeness(d, th, cal)) / 0.3
     return min(m, -1.0 / 0.3) - 1.0 if d.deployed else m
 
 

@@ -381,9 +381,11 @@ def test_the_fallback_runs_every_must_not_fire_case_and_its_corner_without_the_s
             assert want in names, c.name
         elif not c.corner:
             assert f"{c.name}@central" in names
+    assert len(names) == len(fallback)  # one copy a case
     for c in fallback:
         assert c.fallback and c.sampled.upfront is None and c.required_ms == 0.0
         assert c.corner == c.name.endswith("@corner")
+        assert c.expected != "may-fire" and not (c.corner and c.expected == "must-fire")
     res = margins(cal, fallback)
     fired = {c.name for c, (_, _, d) in zip(fallback, res, strict=True) if d.deployed}
     fired &= {c.name for c in fallback if c.expected == "must-not-fire"}

@@ -251,13 +251,19 @@ def test_ufs_disabled_in_the_calibration_iscentral_only(cal):
     assert a.paths["ufs"] is None and a.fire_index == b.fire_index
 
 
-def _central_csv(path, pulse) -> str:
-    """The pulse's X channel alone as a CSV crash-test file, deceleration positive (the CSV
-    reader's default polarity)."""
+def _central_csv(path, pulse, ufs_railed_from_ms: float | None = None) -> str:
+    """The pulse's X channel as a CSV crash-test file, deceleration positive (the CSV reader's
+    default polarity); ``ufs_railed_from_ms`` given: with its satellite channel, held at
+    1,000 g (beyond its rail) from that time on."""
     x = pulse.accel_g[pulse.channel_names.index("x")]
     t = (np.arange(x.size) - pulse.t0_index) / pulse.fs_hz
-    rows = [f"{float(ti)!r},{float(xi)!r}" for ti, xi in zip(t, x, strict=True)]
-    path.write_text("time_s,accel_x_g\n" + "\n".join(rows) + "\n")
+    cols, head = [t, x], "time_s,accel_x_g"
+    if ufs_railed_from_ms is not None:
+        u = pulse.accel_g[pulse.channel_names.index("ufs")].copy()
+        u[t * 1000.0 >= ufs_railed_from_ms] = 1000.0
+        cols, head = [*cols, u], head + ",ufs"
+    rows = [",".join(repr(float(v)) for v in row) for row in zip(*cols, strict=True)]
+    path.write_text(head + "\n" + "\n".join(rows) + "\n")
     return str(path)
 
 
@@ -280,3 +286,27 @@ def test_a_central_only_fire_is_qualified_in_acu_run(tmp_path, capsys):
     ):
         assert main(["run", *args]) == 0
         assert "caution:" not in capsys.readouterr().out, args
+
+
+def test_the_caution_follows_who_decided(tmp_path, capsys):
+    """A satellite crushed after the fire (railed from 15 ms; the first stage at 8.5 ms) had
+    judged: no caution, though the run ends "central-only (upfront faulted)". A satellite
+    railed before contact: the fallback decided, the caution is printed."""
+    from acu.cli import main
+    from acu.commands.run import fallback_caveat
+
+    f35 = library_pulse("frontal-35mph")
+    for railed_ms, caution in ((15.0, False), (-50.0, True)):
+        assert main(["run", _central_csv(tmp_path / "f.csv", f35, railed_ms)]) == 0
+        out = capsys.readouterr().out
+        assert "sensing: central-only (upfront faulted)" in out and ": DEPLOY (" in out
+        assert ("caution:" in out) is caution, railed_ms
+    faulted = {"deployed": True, "sensing": "central-only (upfront faulted)", "ttf_ms": 8.5}
+    u_at = [{"channel": "u", "fault": "saturation", "t_ms": 8.5}]
+    assert fallback_caveat({**faulted, "faults": u_at})  # at the fire sample: the fallback's
+    assert not fallback_caveat({**faulted, "faults": [{**u_at[0], "t_ms": 9.0}]})
+    assert not fallback_caveat({**faulted, "faults": [{**u_at[0], "channel": "x"}]})
+    assert not fallback_caveat({**faulted, "deployed": False, "faults": u_at})
+    assert not fallback_caveat({"deployed": True, "sensing": "central + upfront", "faults": []})
+    assert fallback_caveat({"deployed": True, "sensing": "central-only (upfront not fitted)"})
+    assert not fallback_caveat({"deployed": True})  # a remote node reports no sensing

@@ -237,8 +237,9 @@ def run(args) -> int:
             )
     if out.get("sensing"):  # an in-process node's result (a remote one reports no sensing)
         print(f"  sensing: {out['sensing']}")
-        if fallback_caveat(out):
-            print(fallback_caveat(out))
+        caution = fallback_caveat(out)
+        if caution:
+            print(caution)
     _print_lateral(out, f)
     if c.get("ufs_missing"):
         print(

@@ -213,8 +213,9 @@ def run(args) -> int:
     print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")
     if "sensing" in out:
         print(f"  sensing: {out['sensing']}")
-        if fallback_caveat(out):
-            print(fallback_caveat(out))
+        caution = fallback_caveat(out)
+        if caution:
+            print(caution)
     for fl in out["faults"]:
         if fl["channel"] == "u":
             print(
@@ -233,11 +234,19 @@ def run(args) -> int:
 
 
 def fallback_caveat(out: dict) -> str | None:
-    """The line that qualifies a frontal fire decided central-only: the shipped fallback
-    calibration fires crashes that must not fire it (README: Known limits), so its DEPLOY is
-    not the module-with-satellite's verdict."""
-    if not out.get("deployed") or not str(out.get("sensing", "")).startswith("central-only"):
+    """The line that qualifies a frontal fire the central-only fallback decided (no satellite
+    fitted, or its fault latched at or before the fire): the shipped fallback calibration fires
+    crashes that must not fire it (README: Known limits), so its DEPLOY is not the verdict of
+    the module with its satellite. A satellite that faults after the fire (crushed in the
+    crash) had judged: no caution."""
+    sensing = str(out.get("sensing", ""))
+    if not out.get("deployed") or not sensing.startswith("central-only"):
         return None
+    if sensing != "central-only (upfront not fitted)":
+        ttf = out.get("ttf_ms")
+        u_fault = [f.get("t_ms") for f in out.get("faults", []) if f.get("channel") == "u"]
+        if ttf is None or not any(t is not None and t <= ttf for t in u_fault):
+            return None
     return (
         "  caution: decided by the central-only fallback calibration, which also fires some "
         "low-speed crashes the module with its satellite keeps quiet (docs/calibration.md, "

@@ -232,18 +232,19 @@ _STATE = (
             st.booleans(),  # present
             st.booleans(),  # awake
             st.booleans(),  # track after the sample
+            st.integers(0, 15),  # 0: a caller latches a fault after the sample (``latch``)
         ),
         max_size=80,
     )
 )
 # on the quiet level: the stuck test counts the third sample (the short way must not take it)
-@example([(0, True, False, False), (2, True, True, False), (2, True, True, False)])
+@example([(0, True, False, False, 1), (2, True, True, False, 1), (2, True, True, False, 1)])
 def test_property_the_short_way_is_the_long_way(samples):
     """``measure`` takes a short way for a steady channel's ordinary sample: the same corrected
     sample, validity and state after every sample as the long way (``_measure``) alone."""
     # a quiet level of 512 AU: codes 2 apart from the offset sit on it exactly
     short, long_ = fe(quiet_au=512), fe(quiet_au=512)
-    for k, (raw, present, awake, track) in enumerate(samples):
+    for k, (raw, present, awake, track, latch) in enumerate(samples):
         got = short.measure(raw, present, awake, k)
         want = long_._measure(raw, present, awake, k)
         assert got == want, k
@@ -251,3 +252,6 @@ def test_property_the_short_way_is_the_long_way(samples):
         if track:
             short.track()
             long_.track()
+        if latch == 0:
+            short.latch("implausible", k)
+            long_.latch("implausible", k)
