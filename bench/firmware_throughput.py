@@ -12,7 +12,8 @@
   reference figure twice: ``all_paths_reference_us_per_sample``, a bound no single input reaches
   (the frontal engine's cost on frontal crashes plus the lateral module's on side impacts and
   rollovers), and ``all_paths_reference_whole_library_us_per_sample``, both engines on every
-  pulse of the three libraries, the module's cost per sample over every crash mode;
+  pulse of the three libraries: an average over every crash mode (83 % of its samples side and
+  rollover, where the frontal engine mostly sleeps), not the real-time figure;
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
 Last line: a JSON object.
@@ -32,7 +33,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from firmware_model.engine import ReferenceEngine  # noqa: E402
 from firmware_model.fast import FastEngine  # noqa: E402
 from firmware_model.intcal import to_int_calibration  # noqa: E402
-from firmware_model.runner import sample_for_module, stream_of, upfront_of  # noqa: E402
+from firmware_model.lateral import (  # noqa: E402
+    FastLateralEngine,
+    LateralEngine,
+    to_lateral_int_calibration,
+)
+from firmware_model.lateral.engine import CHANNELS  # noqa: E402
+from firmware_model.runner import (  # noqa: E402
+    lateral_streams,
+    sample_for_module,
+    stream_of,
+    upfront_of,
+)
+from sensing.analysis import get_pulse, lateral_library_names  # noqa: E402
 from sensing.calibration import load_calibration  # noqa: E402
 from sensing.discriminator import discriminate_sampled  # noqa: E402
 from sensing.library import LIBRARY  # noqa: E402
@@ -74,8 +87,9 @@ def main() -> None:
     fast.run_many(streams[:2])
     batch_s = min(_time(lambda: fast.run_many(streams)) for _ in range(3))
 
-    lat = _lateral(cal, ic, ref_us, fast_sps)
-    lat.update(_whole_library(cal, ic))
+    lateral_sampled = [sample_for_module(get_pulse(n), cal) for n in lateral_library_names()]
+    lat = _lateral(cal, ic, ref_us, fast_sps, lateral_sampled)
+    lat.update(_whole_library(cal, ic, sampled + lateral_sampled))
     out = {
         **lat,
         "reference_us_per_sample": round(ref_us, 3),
@@ -107,11 +121,12 @@ def main() -> None:
         "target <= 10 us)"
     )
     print(
-        f"  reference, every library pulse through both engines "
+        f"  reference, average over every library pulse through both engines "
         f"({lat['whole_library_samples']} samples): "
         f"{lat['all_paths_reference_whole_library_us_per_sample']:.2f} us/sample "
         f"(frontal {lat['whole_library_frontal_us']:.2f} + lateral "
-        f"{lat['whole_library_lateral_us']:.2f}; target <= 10 us)"
+        f"{lat['whole_library_lateral_us']:.2f}; an average: the real-time figure is the "
+        "bound above)"
     )
     print(
         f"  fast           : {lat['all_paths_fast_samples_per_s'] / 1e6:.2f} M samples/s "
@@ -121,31 +136,17 @@ def main() -> None:
     print(json.dumps(out))
 
 
-def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float) -> dict:
+def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float, sampled: list) -> dict:
     """Every path on. The reference figure is the worst case of a module running both: the
     frontal engine's cost per sample on the frontal library (awake, satellite fitted:
     ``frontal_ref_us``) plus the lateral module's with all seven lateral channels fitted on the
-    side and rollover libraries (a channel a pulse lacks is fed as zeros, still computed). The
-    fast figure likewise: the frontal kernel on the frontal library (``frontal_fast_sps``) and
-    the lateral kernel on a long stream of the lateral libraries, one after the other."""
-    from firmware_model.lateral import (
-        FastLateralEngine,
-        LateralEngine,
-        to_lateral_int_calibration,
-    )
-    from firmware_model.lateral.engine import CHANNELS
-    from firmware_model.runner import lateral_streams
-    from sensing.analysis import get_pulse, lateral_library_names
-
+    side and rollover libraries (``sampled``; a channel a pulse lacks is fed as zeros, still
+    computed). The fast figure likewise: the frontal kernel on the frontal library
+    (``frontal_fast_sps``) and the lateral kernel on a long stream of the lateral libraries,
+    one after the other."""
     lic = to_lateral_int_calibration(cal)
     fitted = {c: True for c in CHANNELS}
-    runs = []
-    for name in lateral_library_names():
-        sp = sample_for_module(get_pulse(name), cal)
-        streams, _ = lateral_streams(sp)
-        n = sp.n_samples
-        full = {c: np.asarray(streams.get(c, np.zeros(n)), np.int64) for c in CHANNELS}
-        runs.append((stream_of(sp), full, n))
+    runs = [(stream_of(sp), _lateral_inputs(sp), sp.n_samples) for sp in sampled]
     n_total = sum(r[2] for r in runs)
     t = time.perf_counter()
     for (cx, cy), _, _ in runs:
@@ -176,32 +177,20 @@ def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float) -> dict:
     }
 
 
-def _whole_library(cal, ic) -> dict:
-    """Every pulse of the frontal, side and rollover libraries through both reference engines,
-    as one module with every path on: the upfront satellite and all seven lateral channels
-    fitted, a channel a pulse lacks fed as the zero-g code (computed all the same). Per sample:
-    the two engines' time over the libraries' samples."""
-    from firmware_model.lateral import LateralEngine, to_lateral_int_calibration
-    from firmware_model.lateral.engine import CHANNELS
-    from firmware_model.runner import lateral_streams
-    from sensing.analysis import get_pulse, lateral_library_names
-
+def _whole_library(cal, ic, sampled: list) -> dict:
+    """Every pulse of the frontal, side and rollover libraries (``sampled``) through both
+    reference engines, as one module with every path on: the upfront satellite and all seven
+    lateral channels fitted, a channel a pulse lacks fed as the zero-g code (computed all the
+    same). Per sample: the two engines' time over the libraries' samples."""
     lic = to_lateral_int_calibration(cal)
     fitted = {c: True for c in CHANNELS}
-    pulses = [e.pulse() for e in LIBRARY.values()]
-    pulses += [get_pulse(name) for name in lateral_library_names()]
     runs = []
-    for pulse in pulses:
-        sp = sample_for_module(pulse, cal)
+    for sp in sampled:
         n = sp.n_samples
-        lat = lateral_streams(sp)
-        streams = lat[0] if lat is not None else {"y": stream_of(sp)[1]}
-        full = {
-            c: np.zeros(n, np.int64) if streams.get(c) is None else np.asarray(streams[c])
-            for c in CHANNELS
-        }
         u = upfront_of(sp)
-        runs.append((stream_of(sp), np.zeros(n, np.int64) if u is None else u, full, n))
+        runs.append(
+            (stream_of(sp), np.zeros(n, np.int64) if u is None else u, _lateral_inputs(sp), n)
+        )
     n_total = sum(r[3] for r in runs)
     t = time.perf_counter()
     for (cx, cy), u, _, _ in runs:
@@ -218,6 +207,18 @@ def _whole_library(cal, ic) -> dict:
         "whole_library_frontal_us": round(frontal_s / n_total * 1e6, 3),
         "whole_library_lateral_us": round(lateral_s / n_total * 1e6, 3),
         "whole_library_samples": n_total,
+    }
+
+
+def _lateral_inputs(sp) -> dict:
+    """The seven lateral channels' codes of a sampled pulse; a channel it lacks (every one but
+    Y for a frontal pulse) as the zero-g code."""
+    lat = lateral_streams(sp)
+    streams = lat[0] if lat is not None else {"y": stream_of(sp)[1]}
+    n = sp.n_samples
+    return {
+        c: np.zeros(n, np.int64) if streams.get(c) is None else np.asarray(streams[c], np.int64)
+        for c in CHANNELS
     }
 
 

@@ -21,7 +21,7 @@ from sensing.calibration import Calibration
 from .fixedpoint import INT32_MAX as I32_MAX
 from .fixedpoint import INT32_MIN as I32_MIN
 from .fixedpoint import sat32
-from .frontend import FrontEnd
+from .frontend import FrontEnd, track_all
 from .intcal import IntCalibration, to_int_calibration
 from .paths import CurveLengthGuard, SafingPath
 from .paths.registry import faults, registered, trace_fields
@@ -68,7 +68,13 @@ class ReferenceEngine:
     def upfront_fitted(self, fitted: bool) -> None:
         """The variant coding (before the first sample: ``run`` and the node set it)."""
         self._upfront_fitted = fitted
+        self._set_tracked()
         self._set_judges(fitted and self.ic.ufs_on and self.fe_u.fault is None)
+
+    def _set_tracked(self) -> None:
+        """Whose offsets track while asleep: X, Y and a fitted satellite."""
+        fes = (self.fe_x, self.fe_y)
+        self._tracked = (*fes, self.fe_u) if self._upfront_fitted else fes
 
     def _set_judges(self, judges: bool) -> None:
         """The satellite judges (fitted, its path on, no latched fault): the paths that read its
@@ -83,6 +89,7 @@ class ReferenceEngine:
         self.fe_x = FrontEnd(ic, "x")
         self.fe_y = FrontEnd(ic, "y")
         self.fe_u = FrontEnd(ic, "u")
+        self._set_tracked()
         self.entries = registered()
         self.layout = Layout(trace_fields(), {f.name: f.code for f in faults()})
         self.crash_paths = tuple(e.cls(ic) for e in self.entries)
@@ -175,10 +182,7 @@ class ReferenceEngine:
                 if len(self.events) < MAX_EVENTS:  # bounded, as in the module (and the fast engine)
                     self.events.append(self.cur_event)
             else:
-                self.fe_x.track()
-                self.fe_y.track()
-                if self._upfront_fitted:
-                    self.fe_u.track()
+                track_all(self._tracked)
         if awake:
             # sat32 written out (three calls a sample in the hot loop)
             v = self.dv + a

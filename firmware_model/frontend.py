@@ -155,12 +155,12 @@ class FrontEnd:
 
     def track(self) -> None:
         """Offset tracker step (asleep only), on the sample just measured."""
-        # round_shift((raw << 16) - off_q16, shift), written out (every channel, asleep)
-        self.off_q16 += ((self.last_raw << 16) - self.off_q16 + self._half) >> self.shift
+        track_all((self,))
 
 
 def track_all(front_ends: tuple[FrontEnd, ...]) -> None:
-    """``track`` of each front end, in one call (the lateral module tracks four or seven
-    channels a sample: a method call each is a tenth of its reference engine's time)."""
+    """The offset tracker step of each front end, in one call (the engines track two to seven
+    channels a sample: a method call each was a tenth of the lateral engine's time)."""
     for fe in front_ends:
+        # round_shift((raw << 16) - off_q16, shift), written out (every channel, asleep)
         fe.off_q16 += ((fe.last_raw << 16) - fe.off_q16 + fe._half) >> fe.shift
