@@ -44,6 +44,17 @@ class FirmwareResult(DecisionIndices):
     def sensing(self) -> str:
         return sensing_mode(self.upfront)
 
+    @property
+    def fallback_decided(self) -> bool:
+        """The first stage fired on the central-only fallback calibration: no satellite fitted,
+        or its fault latched at or before the fire. A satellite that faults after the fire
+        (crushed in the crash) had judged; no fire, nothing decided."""
+        if self.fire_index is None or self.upfront == "healthy":
+            return False
+        if self.upfront == "not fitted":
+            return True
+        return any(f["channel"] == "u" and f["index"] <= self.fire_index for f in self.faults)
+
     def to_json(self, pulse: str, rttf_ms: float | None, engine: str) -> dict:
         """The object ``acu run --json`` prints (same for both engines)."""
         ttf = self.ttf_ms
@@ -70,4 +81,5 @@ class FirmwareResult(DecisionIndices):
             "samples": self.n_samples,
             "upfront": self.upfront,
             "sensing": self.sensing,
+            "fallback_decided": self.fallback_decided,
         }

@@ -568,3 +568,60 @@ def test_matrix_report_draws_one_png_per_case(tmp_path):
         head, _, b64 = uri.partition(",")
         assert head == "data:image/png;base64"
         assert base64.b64decode(b64)[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_fire_the_central_only_fallback_decided_says_so_in_every_report(tmp_path, capsys):
+    """A crash-test file with only a central channel is decided by the fallback calibration
+    (it fires the 8 mph multi-mass small car, which the module with its satellite keeps
+    quiet): its deployed cell reads "yes (central-only fallback)" in the HTML, Markdown and
+    JUnit reports, the JSON says ``fallback_decided``, the console marks the row and adds the
+    note; a library case with its satellite reads plain "yes"."""
+    from sensing.library import library_pulse
+    from sensing.multimass_library import multimass_pulse
+
+    def central_csv(name, pulse):
+        x = pulse.accel_g[pulse.channel_names.index("x")]
+        t = (np.arange(x.size) - pulse.t0_index) / pulse.fs_hz
+        rows = "\n".join(f"{a!r},{b!r}" for a, b in zip(t.tolist(), x.tolist(), strict=True))
+        (tmp_path / name).write_text("time_s,accel_x_g\n" + rows + "\n")
+        return (tmp_path / name).as_posix()
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        '[matrix]\nname = "fallback"\n'
+        f'[[case]]\nname = "mm8-file"\nfile = "{central_csv("mm8.csv", multimass_pulse("mm-small-car-8mph"))}"\n'
+        'expected = "must-not-fire"\n'
+        f'[[case]]\nname = "f35-file"\nfile = "{central_csv("f35.csv", library_pulse("frontal-35mph"))}"\n'
+        'expected = "must-fire"\n'
+        '[[case]]\nname = "f30"\npulse = "frontal-30mph"\nexpected = "must-fire"\n'
+    )  # fmt: skip
+    o = tmp_path / "o"
+    assert main(["matrix", str(spec), "--out", str(o), "--no-figures"]) == 1  # mm8 fires
+    console = capsys.readouterr().out
+    lines = {ln.split()[0]: ln for ln in console.splitlines() if ln.split()}
+    assert lines["mm8-file"].endswith("(fired by the central-only fallback)")
+    assert lines["f35-file"].endswith("(fired by the central-only fallback)")
+    assert "fallback" not in lines["f30"]
+    assert "note: fired by the central-only fallback: the first stage fired" in console
+    data = json.loads((o / "matrix.json").read_text())
+    want = {"mm8-file": True, "f35-file": True, "f30": False}
+    assert {r["name"]: r["fallback_decided"] for r in data["cases"]} == want
+    assert {r["name"]: r["fallback_decided"] for r in data["table"]} == want
+    assert {r["name"]: r["deployed"] for r in data["cases"]} == dict.fromkeys(want, True)
+    cell = {True: "yes (central-only fallback)", False: "yes"}
+    t = parse((o / "matrix.html").read_text(encoding="utf-8"))
+    head = t.tables[0][0]
+    html = {r[head.index("case")]: r[head.index("deployed")] for r in t.tables[0][1:]}
+    assert html == {n: cell[v] for n, v in want.items()}
+    md = (o / "matrix.md").read_text()
+    for name, v in want.items():
+        row = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} |"))
+        assert row.split(" | ")[6] == cell[v], row
+    assert "Deployed yes (central-only fallback): the first stage fired" in md
+    junit = (o / "junit.xml").read_text()
+    for name, v in want.items():
+        case = ET.fromstring(junit).find(f"testcase[@name='{name}']")
+        assert f"deployed {cell[v]}, " in ET.tostring(case, encoding="unicode"), name
+    assert main(["matrix", str(spec), "--json"]) == 1
+    cases = json.loads(capsys.readouterr().out)["cases"]
+    assert {c["name"]: c["fallback_decided"] for c in cases} == want

@@ -9,6 +9,7 @@ Limits restated here (sensing.sensor.UPFRONT_SENSOR, sensing.library):
   the module decides central-only; the UFS path never fires on a sample it does not trust.
 """
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -19,10 +20,11 @@ from hypothesis import strategies as st
 from firmware_model.engine import TRACE_FIELDS, ReferenceEngine
 from firmware_model.fast import FastEngine
 from firmware_model.intcal import to_int_calibration
+from firmware_model.result import FirmwareResult
 from firmware_model.runner import run_pulse, sample_for_module, stream_of, upfront_of
 from sensing.analysis import summarise
 from sensing.calibration import load_calibration
-from sensing.discriminator import discriminate_sampled
+from sensing.discriminator import STAGES, discriminate_sampled
 from sensing.kinematics import G0
 from sensing.library import FRONT_RIGID, LIBRARY, library_pulse
 from sensing.multimass_library import multimass_pulse
@@ -301,12 +303,26 @@ def test_the_caution_follows_who_decided(tmp_path, capsys):
         out = capsys.readouterr().out
         assert "sensing: central-only (upfront faulted)" in out and ": DEPLOY (" in out
         assert ("caution:" in out) is caution, railed_ms
-    faulted = {"deployed": True, "sensing": "central-only (upfront faulted)", "ttf_ms": 8.5}
-    u_at = [{"channel": "u", "fault": "saturation", "t_ms": 8.5}]
-    assert fallback_caveat({**faulted, "faults": u_at})  # at the fire sample: the fallback's
-    assert not fallback_caveat({**faulted, "faults": [{**u_at[0], "t_ms": 9.0}]})
-    assert not fallback_caveat({**faulted, "faults": [{**u_at[0], "channel": "x"}]})
-    assert not fallback_caveat({**faulted, "deployed": False, "faults": u_at})
-    assert not fallback_caveat({"deployed": True, "sensing": "central + upfront", "faults": []})
-    assert fallback_caveat({"deployed": True, "sensing": "central-only (upfront not fitted)"})
+    # --json says it as a field: a script reads who decided without parsing the caution
+    for railed_ms, decided in ((15.0, False), (-50.0, True)):
+        assert main(["run", _central_csv(tmp_path / "f.csv", f35, railed_ms), "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert (out["deployed"], out["fallback_decided"]) == (True, decided), railed_ms
+        assert bool(fallback_caveat(out)) is decided
+
+    def result(fire, upfront, faults):
+        return FirmwareResult(
+            fs_hz=2000.0, t0_index=0, belted=False, fire_index=fire, wake_index=0,
+            stages=dict.fromkeys(STAGES),
+            paths={}, safing_index=None, events=[], faults=faults, upfront=upfront,
+        )  # fmt: skip
+
+    u_at = [{"channel": "u", "fault": "saturation", "index": 17}]
+    assert result(17, "faulted", u_at).fallback_decided  # at the fire sample: the fallback's
+    assert not result(16, "faulted", u_at).fallback_decided  # after the fire: it had judged
+    assert not result(17, "faulted", [{**u_at[0], "channel": "x"}]).fallback_decided
+    assert not result(None, "faulted", u_at).fallback_decided  # no fire, nothing decided
+    assert not result(17, "healthy", []).fallback_decided
+    assert result(17, "not fitted", []).fallback_decided
+    assert result(17, "not fitted", []).to_json("p", None, "fast")["fallback_decided"] is True
     assert not fallback_caveat({"deployed": True})  # a remote node reports no sensing

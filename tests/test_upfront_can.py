@@ -52,13 +52,15 @@ def runs(cal):
 
 
 def _same_decision(out: dict, ref) -> None:
-    """A replay's result against ``acu run``'s: decision, stage and path times, sensing."""
+    """A replay's result against ``acu run``'s: decision, stage and path times, sensing, and
+    whether the fallback decided."""
     want = ref.to_json("x", None, "fast")
     assert out["deployed"] == want["deployed"]
     assert out["ttf_ms"] == want["ttf_ms"]
     assert out["stages"] == want["stages"]
     assert out["paths"] == want["paths"]
     assert (out["upfront"], out["sensing"]) == (want["upfront"], want["sensing"])
+    assert out["fallback_decided"] == want["fallback_decided"]
 
 
 # ---- DBC and codec -------------------------------------------------------------------------

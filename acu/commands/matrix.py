@@ -11,7 +11,7 @@ import json
 import sys
 
 from acu.matrix import options
-from acu.matrix.report import write_reports
+from acu.matrix.report import FALLBACK_NOTE, write_reports
 from acu.matrix.run import resolve_calibration, run_matrix, summary
 from acu.matrix.spec import load_spec
 from can_replay.bus import add_bus_arguments, bus_config
@@ -73,7 +73,8 @@ def run(args) -> int:
     if args.out:
         paths = write_reports(args.out, spec, cal, results, summ, mode, figures=not args.no_figures)
     if args.json:
-        keys = ("name", "expected", "deployed", "ttf_ms", "rttf_ms", "margin_ms", "verdict")
+        keys = ("name", "expected", "deployed", "fallback_decided", "ttf_ms", "rttf_ms")
+        keys += ("margin_ms", "verdict")
         print(
             json.dumps(
                 {
@@ -98,6 +99,7 @@ def run(args) -> int:
             print(
                 f"{r['name']:22s} {r['expected']:14s} {f(r['ttf_ms']):>6s} {f(r['required_ms']):>6s} "
                 f"{f(r['margin_ms']):>7s} {f(r.get('required_margin_ms')):>6s}  {r['verdict']}"
+                + (" (fired by the central-only fallback)" if r.get("fallback_decided") else "")
             )
         v = summ["verdicts"]
         print(
@@ -105,6 +107,8 @@ def run(args) -> int:
             + ", ".join(f"{k} {n}" for k, n in sorted(v.items()))
             + ("" if summ["passed"] else f"; FAILED: {', '.join(summ['failed'])}")
         )
+        if any(r.get("fallback_decided") for r in results):
+            print(f"note: fired by the central-only fallback: {FALLBACK_NOTE}")
         if args.out:
             print(
                 f"report written to {paths['html']} (also {paths['markdown'].name}, {paths['json'].name}, {paths['junit'].name})"

@@ -234,19 +234,12 @@ def run(args) -> int:
 
 
 def fallback_caveat(out: dict) -> str | None:
-    """The line that qualifies a frontal fire the central-only fallback decided (no satellite
-    fitted, or its fault latched at or before the fire): the shipped fallback calibration fires
-    crashes that must not fire it (README: Known limits), so its DEPLOY is not the verdict of
-    the module with its satellite. A satellite that faults after the fire (crushed in the
-    crash) had judged: no caution."""
-    sensing = str(out.get("sensing", ""))
-    if not out.get("deployed") or not sensing.startswith("central-only"):
+    """The line that qualifies a frontal fire the central-only fallback decided
+    (``FirmwareResult.fallback_decided``: no satellite fitted, or its fault latched at or before
+    the fire): the shipped fallback calibration fires crashes that must not fire it (README:
+    Known limits), so its DEPLOY is not the verdict of the module with its satellite."""
+    if not out.get("fallback_decided"):
         return None
-    if sensing != "central-only (upfront not fitted)":
-        ttf = out.get("ttf_ms")
-        u_fault = [f.get("t_ms") for f in out.get("faults", []) if f.get("channel") == "u"]
-        if ttf is None or not any(t is not None and t <= ttf for t in u_fault):
-            return None
     return (
         "  caution: decided by the central-only fallback calibration, which also fires some "
         "low-speed crashes the module with its satellite keeps quiet (docs/calibration.md, "

@@ -197,6 +197,7 @@ def table_rows(results: list[dict], details: list[dict]) -> list[dict]:
                 "speed_kmh": kmh,
                 "speed_mph": None if kmh is None else kmh / KMH_PER_MPH,
                 "deployed": r["deployed"],
+                "fallback_decided": bool(r.get("fallback_decided")),
                 "first_path": path,
                 "ttf_ms": r["ttf_ms"],
                 "ttf_wakeup_ms": r.get("ttf_wakeup_ms"),
@@ -215,6 +216,22 @@ def table_rows(results: list[dict], details: list[dict]) -> list[dict]:
             }
         )
     return rows
+
+
+FALLBACK_NOTE = (
+    "the first stage fired on the central-only fallback "
+    "calibration (no upfront satellite in the input, or its fault latched at or before the "
+    "fire), which also fires some low-speed crashes the module with its satellite keeps quiet "
+    "(docs/calibration.md, the @central rows)."
+)
+
+
+def deployed_text(row: dict) -> str:
+    """The table's deployed cell: a fire the fallback decided says so (as ``acu run``'s
+    caution)."""
+    if not row["deployed"]:
+        return "no"
+    return "yes (central-only fallback)" if row.get("fallback_decided") else "yes"
 
 
 def _closeness_text(c: dict | None) -> str:
@@ -280,13 +297,15 @@ def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['kind']} | {r['expected']} | {_fmt(r['speed_kmh'])} | {_fmt(r['speed_mph'])} | "
-            f"{r['belt']} | {'yes' if r['deployed'] else 'no'} | {r['first_path'] or '-'} | {_fmt(r['ttf_ms'])} | "
+            f"{r['belt']} | {deployed_text(r)} | {r['first_path'] or '-'} | {_fmt(r['ttf_ms'])} | "
             f"{_fmt(r['ttf_wakeup_ms'])} | {_fmt(r['rttf_ms'])} | {_fmt(r['required_ms'])} | "
             f"{_fmt(r['margin_ms'])} | {_fmt(r['required_margin_ms'])} | "
             f"{_closeness_text(r['closeness'])} | {r['verdict']} |"
         )
     if meta["skipped"]:
         lines += ["", "Skipped: " + "; ".join(meta["skipped"])]
+    if any(r["fallback_decided"] for r in rows):
+        lines += ["", f"Deployed yes (central-only fallback): {FALLBACK_NOTE}"]
     lines += [
         "",
         "Closest (not fired): the highest metric/threshold ratio of any path where a fire was "
@@ -333,7 +352,7 @@ def junit(meta: dict, results: list[dict]) -> str:
             suite, "testcase", classname=xml_text(r["kind"]), name=xml_text(r["name"])
         )
         numbers = (
-            f"expected {r['expected']}, deployed {'yes' if r['deployed'] else 'no'}, "
+            f"expected {r['expected']}, deployed {deployed_text(r)}, "
             f"TTF {_fmt(r['ttf_ms'])} ms, required {_fmt(r['required_ms'])} ms, "
             f"margin {_fmt(r['margin_ms'])} ms, verdict {r['verdict']}"
         )
@@ -370,6 +389,7 @@ def _environment():
     )
     env.filters["num"] = _fmt
     env.filters["closeness"] = _closeness_text
+    env.filters["deployed_text"] = deployed_text
     return env
 
 
@@ -453,6 +473,7 @@ def html_page(
         summary=summ,
         rows=rows,
         figures=figs,
+        fallback_note=f"Deployed yes (central-only fallback): {FALLBACK_NOTE}",
         title=f"ACU matrix {meta['matrix']}",
     )
 

@@ -116,6 +116,8 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         "verdict": v,
         "lateral": decision.get("lateral"),
         "sensing": decision.get("sensing"),
+        # the first stage fired on the central-only fallback calibration (its caution)
+        "fallback_decided": bool(decision.get("fallback_decided")),
         "stages": decision["stages"],
         "paths": decision["paths"],
         "ttf_wakeup_ms": decision.get("ttf_wakeup_ms"),
