@@ -266,7 +266,9 @@ class CaseFigure:
                     line.set_xdata([x, x])
         self._annotate(ttf_ms, required_ms, "RTTF" if required_is_rttf else "req.")
         self.title.set_text(f"{plain(name)} [{verdict}]")
-        self.title.set_color("tab:red" if verdict in ("late", "missed", "inadvertent") else "k")
+        self.title.set_color(
+            "tab:red" if verdict in ("late", "missed", "inadvertent", "unjudged") else "k"
+        )
         return png(self.fig, dpi=CASE_DPI, close=False)
 
     def _annotate(self, ttf_ms: float | None, required_ms: float | None, req: str) -> None:

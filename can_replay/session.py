@@ -13,7 +13,7 @@ import can
 
 from firmware_model.lateral import LATERAL_OUTPUTS
 from firmware_model.runner import (
-    frontal_rttf_ms,
+    frontal_rttf,
     lateral_required_ms,
     lateral_streams,
     sample_for_module,
@@ -266,13 +266,15 @@ def replay_pulse(
     schedule = with_vehicle_frames(schedule, coding, fs)
     t0 = lead_n + sp.t0_index
     schedule = with_time_zero_marker(schedule, t0, fs)
-    rttf = frontal_rttf_ms(pulse)
+    rttf, rttf_note = frontal_rttf(pulse)
     cfg = dict(bus_config, fd=True) if fd else dict(bus_config)
     warm_up(cal)
     out, can_out, stats = play_into_module(
         schedule, cal, cfg, opts, belted=belted, t0=t0, name=pulse.meta.name, rttf=rttf, fs=fs
     )
     out["expected"] = pulse.meta.expected
+    # why a frontal input has no RTTF (a side or rollover input is judged by its own time)
+    out["rttf_note"] = rttf_note if out.get("lateral") is None else None
     if out.get("lateral") is not None:
         out["lateral"]["required_ms"] = lateral_required_ms(pulse)
     out["can"] = can_summary(bus_config, opts, fd, stats, can_out)

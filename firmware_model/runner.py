@@ -52,6 +52,9 @@ class Run:
             if "x" in self.pulse.channel_names
             else "no x channel in the pulse: X held at 0 g"
         )
+        # why a frontal input has no RTTF (a side or rollover input is judged by its own time)
+        frontal = self.rttf_ms is None and self.lateral is None
+        out["rttf_note"] = frontal_rttf(self.pulse)[1] if frontal else None
         out["lateral"] = None if self.lateral is None else self.lateral.to_json()
         if self.lateral is not None:
             out["lateral"]["required_ms"] = lateral_required_ms(self.pulse)
@@ -62,9 +65,16 @@ class Run:
 def frontal_rttf_ms(pulse: Pulse) -> float | None:
     """The 5 in - 30 ms RTTF of the pulse's X channel; None without one (a side or rollover
     pulse: its required time is its own, ``lateral_required_ms``)."""
+    return frontal_rttf(pulse)[0]
+
+
+def frontal_rttf(pulse: Pulse) -> tuple[float | None, str | None]:
+    """``frontal_rttf_ms`` and, where an X channel has none, why (``summarise``'s
+    ``rttf_note``: the record ends before the occupant travels 127 mm)."""
     if "x" not in pulse.channel_names:
-        return None
-    return summarise(pulse)["rttf_ms"]
+        return None, None
+    s = summarise(pulse)
+    return s["rttf_ms"], s.get("rttf_note")
 
 
 def lateral_required_ms(pulse: Pulse) -> float | None:

@@ -17,6 +17,7 @@ from .kinematics import (
     dynamic_crush,
     occupant_displacement,
     required_time_to_fire,
+    value_at_ms,
 )
 from .library import LIBRARY, library_pulse
 from .pulse import Pulse
@@ -146,18 +147,34 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
         "t_peak_ms": 1000.0 * k_peak / fs,
         "delta_v_max_kmh": float(dv[k_dv] * 3.6),
         "t_delta_v_max_ms": 1000.0 * k_dv / fs,
-        "delta_v_kmh_at_ms": {
-            str(ms): float(dv[min(int(round(ms * fs / 1000)), dv.size - 1)] * 3.6)
-            for ms in (10, 15, 20, 30)
-        },
+        "delta_v_kmh_at_ms": {str(ms): value_at_ms(dv * 3.6, fs, ms) for ms in (10, 15, 20, 30)},
         "occupant_displacement_max_mm": float(d.max() * 1000.0),
         "rttf_ms": None if rttf is None else 1000.0 * rttf,
+        "record_end_ms": 1000.0 * (a.size - 1) / fs,
     }
+    if rttf is None:
+        out["rttf_note"] = _no_rttf_note(out, float(a[-1]))
     if pulse.meta.impact_speed_kmh:
         crush = dynamic_crush(a, fs, pulse.meta.impact_speed_kmh / 3.6)
         out["dynamic_crush_mm"] = None if crush is None else 1000.0 * crush[0]
         out["t_dynamic_crush_ms"] = None if crush is None else 1000.0 * crush[1]
     return out
+
+
+# a record that ends with the pulse still above this (g, CFC60) was cut short mid-crash
+STILL_CRASHING_G = 2.0
+
+
+def _no_rttf_note(s: dict, a_end_g: float) -> str:
+    """Why a pulse has no RTTF: its record ends before the occupant travels 127 mm (an abuse
+    event that never moves the occupant so far, or a record cut short mid-crash)."""
+    note = (
+        f"no RTTF: the record ends {s['record_end_ms']:.1f} ms after time zero with the "
+        f"occupant's free flight at {s['occupant_displacement_max_mm']:.0f} mm of 127 mm"
+    )
+    if abs(a_end_g) >= STILL_CRASHING_G:
+        note += f", the pulse still at {a_end_g:.1f} g there (a record cut short mid-crash?)"
+    return note
 
 
 LATERAL_ACCEL = ("y", "z", "sat_left", "sat_right")
@@ -199,10 +216,7 @@ def summarise_lateral(pulse: Pulse, cfc: float | None = 60) -> dict:
         out["accel"][name] |= {
             "delta_v_max_kmh": float(dv[kv]),
             "t_delta_v_max_ms": 1000.0 * kv / fs,
-            "delta_v_kmh_at_ms": {
-                str(ms): float(dv[min(int(round(ms * fs / 1000)), dv.size - 1)])
-                for ms in (5, 10, 20)
-            },
+            "delta_v_kmh_at_ms": {str(ms): value_at_ms(dv, fs, ms) for ms in (5, 10, 20)},
         }
     if "roll_rate_dps" in pulse.channel_names:
         rate = np.asarray(pulse.channel("roll_rate_dps"), dtype=float)[t0:]

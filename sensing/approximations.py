@@ -70,7 +70,7 @@ import numpy as np
 
 from .conditioning import condition
 from .errors import AcuError, InputOptionError
-from .kinematics import G0, delta_v, dynamic_crush, required_time_to_fire
+from .kinematics import G0, delta_v, dynamic_crush, required_time_to_fire, value_at_ms
 from .library import DURATION_MS, FS_LIBRARY_HZ, LEAD_IN_MS, expected_class
 from .pulse import Pulse, PulseMeta
 
@@ -547,10 +547,7 @@ def _figures(
         crush = dynamic_crush(a_g, fs_hz, min(v0_mps, float(dv.max())))
     rttf = required_time_to_fire(a_g, fs_hz)
     return {
-        "delta_v_kmh_at_ms": {
-            str(ms): float(dv[min(int(round(ms * fs_hz / 1000)), dv.size - 1)] * 3.6)
-            for ms in DV_TIMES_MS
-        },
+        "delta_v_kmh_at_ms": {str(ms): value_at_ms(dv * 3.6, fs_hz, ms) for ms in DV_TIMES_MS},
         "delta_v_kmh": float(np.interp(crush[1], np.arange(dv.size) / fs_hz, dv)) * 3.6,
         "dynamic_crush_mm": 1000.0 * float(crush[0]),
         "t_dynamic_crush_ms": 1000.0 * float(crush[1]),
@@ -569,7 +566,8 @@ def kinematic_errors(approx: Approximation, f: PulseFeatures) -> dict:
     theirs = source_figures(f)
     err = {
         "delta_v_kmh_at_ms": {
-            k: mine["delta_v_kmh_at_ms"][k] - v for k, v in theirs["delta_v_kmh_at_ms"].items()
+            k: _diff(mine["delta_v_kmh_at_ms"][k], v)
+            for k, v in theirs["delta_v_kmh_at_ms"].items()
         },
         **{
             k: _diff(mine[k], theirs[k])

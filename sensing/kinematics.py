@@ -49,6 +49,13 @@ def occupant_displacement(a_g: np.ndarray, fs_hz: float) -> np.ndarray:
     return out
 
 
+def value_at_ms(series: np.ndarray, fs_hz: float, ms: float) -> float | None:
+    """``series`` (sampled at ``fs_hz`` from time zero) at ``ms``, the nearest sample; None
+    past the record's last sample (a last value held is not what the crash did then)."""
+    k = int(round(ms * fs_hz / 1000))
+    return float(series[k]) if k < series.size else None
+
+
 def time_to_displacement(a_g: np.ndarray, fs_hz: float, travel_mm: float) -> float | None:
     """Time (s from the first sample) at which the free-flight displacement reaches
     ``travel_mm``, interpolated linearly between samples; None if it never does."""

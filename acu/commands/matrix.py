@@ -107,6 +107,12 @@ def run(args) -> int:
             + ", ".join(f"{k} {n}" for k, n in sorted(v.items()))
             + ("" if summ["passed"] else f"; FAILED: {', '.join(summ['failed'])}")
         )
+        for r in results:
+            if r.get("unjudged_note"):
+                print(
+                    f"unjudged {r['name']}: {r['unjudged_note']}: its timing cannot be judged "
+                    "(give the case required_ms, or a record that runs on)"
+                )
         if any(r.get("fallback_decided") for r in results):
             print(f"note: fired by the central-only fallback: {FALLBACK_NOTE}")
         if args.out:

@@ -210,6 +210,8 @@ def run(args) -> int:
     if not out["deployed"] and (out.get("lateral") or {}).get("deployed"):
         head = "DEPLOY (lateral module; frontal: no deploy)"
     print(f"{out['pulse']}: {head}; first stage {f(out['ttf_ms'])} ms, RTTF {f(out['rttf_ms'])} ms")
+    if out.get("rttf_note"):
+        print(f"  {out['rttf_note']}")
     print(
         f"  bus {c.get('interface')}:{c.get('channel')} ({c.get('mode')}): sent {c['frames_sent']}, "
         f"received {c.get('frames_received')}, lost {c.get('frames_lost')}, CRC errors {c.get('crc_errors')}, "

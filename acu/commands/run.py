@@ -208,6 +208,8 @@ def run(args) -> int:
         f"  first stage {f(out['ttf_ms'])} ms from time zero, {f(out['ttf_wakeup_ms'])} ms from wake-up"
         f"; RTTF {f(out['rttf_ms'])} ms; margin {f(out['margin_ms'])} ms"
     )
+    if out.get("rttf_note"):
+        print(f"  {out['rttf_note']}")
     print("  stages: " + ", ".join(f"{k} {f(v)}" for k, v in out["stages"].items()))
     print("  paths:  " + ", ".join(f"{k} {f(v['t_ms'])}" for k, v in out["paths"].items()))
     print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")

@@ -128,7 +128,7 @@ def format_lateral_summary(s: dict) -> str:
             dv = a["delta_v_kmh_at_ms"]
             line += (
                 f"; delta-V {a['delta_v_max_kmh']:+.1f} km/h at {a['t_delta_v_max_ms']:.1f} ms "
-                f"(5/10/20 ms: {' / '.join(f'{dv[k]:+.1f}' for k in ('5', '10', '20'))})"
+                f"(5/10/20 ms: {' / '.join(_signed(dv[k]) for k in ('5', '10', '20'))})"
             )
         lines.append(line)
     if "roll" in s:
@@ -170,10 +170,16 @@ def format_summary(s: dict) -> str:
         f"  peak              {s['peak_g']:.1f} g at {s['t_peak_ms']:.1f} ms",
         f"  delta-V max       {s['delta_v_max_kmh']:.1f} km/h at {s['t_delta_v_max_ms']:.1f} ms",
         "  delta-V at 10/15/20/30 ms  "
-        + " / ".join(f"{dv[k]:.1f}" for k in ("10", "15", "20", "30"))
-        + " km/h",
+        + " / ".join(_f(dv[k]) for k in ("10", "15", "20", "30"))
+        + " km/h"
+        + (
+            ""
+            if None not in dv.values()
+            else f" (- past the record's end at {s['record_end_ms']:.1f} ms)"
+        ),
         f"  occupant travel   {s['occupant_displacement_max_mm']:.0f} mm max",
-        f"  RTTF (5 in - 30 ms)  {_f(s['rttf_ms'])} ms",
+        f"  RTTF (5 in - 30 ms)  {_f(s['rttf_ms'])} ms"
+        + (f": {s['rttf_note'].removeprefix('no RTTF: ')}" if s.get("rttf_note") else ""),
     ]
     if s.get("dynamic_crush_mm") is not None:
         lines.append(
@@ -235,7 +241,7 @@ def format_approximations(r: dict) -> str:
         f"v0 {f['v0_kmh']:.1f} km/h ({f['v0_basis']}), dynamic crush {f['dynamic_crush_mm']:.0f} mm "
         f"at {f['t_dynamic_crush_ms']:.1f} ms, centroid {f['centroid_ms']:.1f} ms",
         "    pulse:  delta-V at 10/15/20/30 ms "
-        + " / ".join(f"{dv[k]:.1f}" for k in ("10", "15", "20", "30"))
+        + " / ".join(_f(dv[k]) for k in ("10", "15", "20", "30"))
         + f" km/h, RTTF {_f(src['rttf_ms'])} ms",
         f"    {'kind':9s} {'parameters':44s} {'matches':14s} "
         f"{'dV err 10/15/20/30 km/h':25s} {'crush mm':>8s} {'tm ms':>6s} {'RTTF ms':>7s}",

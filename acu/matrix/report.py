@@ -209,6 +209,7 @@ def table_rows(results: list[dict], details: list[dict]) -> list[dict]:
                 "margin_ms": r["margin_ms"],
                 "required_margin_ms": r.get("required_margin_ms"),
                 "verdict": r["verdict"],
+                "unjudged_note": r.get("unjudged_note"),
                 "failed": r["verdict"] in FAILURES,
                 # how close it came only means something where it did not fire
                 "closeness": None if r["deployed"] else d["closeness"],
@@ -232,6 +233,12 @@ def deployed_text(row: dict) -> str:
     if not row["deployed"]:
         return "no"
     return "yes (central-only fallback)" if row.get("fallback_decided") else "yes"
+
+
+def verdict_text(row: dict) -> str:
+    """The verdict, with why where a must-fire case that fired could not be judged."""
+    note = row.get("unjudged_note")
+    return f"{row['verdict']} ({note})" if note else row["verdict"]
 
 
 def _closeness_text(c: dict | None) -> str:
@@ -300,7 +307,7 @@ def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
             f"{r['belt']} | {deployed_text(r)} | {r['first_path'] or '-'} | {_fmt(r['ttf_ms'])} | "
             f"{_fmt(r['ttf_wakeup_ms'])} | {_fmt(r['rttf_ms'])} | {_fmt(r['required_ms'])} | "
             f"{_fmt(r['margin_ms'])} | {_fmt(r['required_margin_ms'])} | "
-            f"{_closeness_text(r['closeness'])} | {r['verdict']} |"
+            f"{_closeness_text(r['closeness'])} | {verdict_text(r)} |"
         )
     if meta["skipped"]:
         lines += ["", "Skipped: " + "; ".join(meta["skipped"])]
@@ -354,7 +361,7 @@ def junit(meta: dict, results: list[dict]) -> str:
         numbers = (
             f"expected {r['expected']}, deployed {deployed_text(r)}, "
             f"TTF {_fmt(r['ttf_ms'])} ms, required {_fmt(r['required_ms'])} ms, "
-            f"margin {_fmt(r['margin_ms'])} ms, verdict {r['verdict']}"
+            f"margin {_fmt(r['margin_ms'])} ms, verdict {verdict_text(r)}"
         )
         if r["verdict"] in FAILURES:
             f = ET.SubElement(
@@ -390,6 +397,7 @@ def _environment():
     env.filters["num"] = _fmt
     env.filters["closeness"] = _closeness_text
     env.filters["deployed_text"] = deployed_text
+    env.filters["verdict_text"] = verdict_text
     return env
 
 

@@ -17,7 +17,9 @@ from sensing.errors import AcuError
 
 from .spec import Case, MatrixSpec, required_margin_ms
 
-FAILURES = ("late", "thin", "missed", "inadvertent")
+# "unjudged": a must-fire case that fired with no required time to judge its timing by (its
+# record ends before the occupant travels 127 mm, and the matrix gives none): never a pass
+FAILURES = ("late", "thin", "missed", "inadvertent", "unjudged")
 DASK_EXTRA = "pip install acu-emulator[dask]"
 
 
@@ -75,6 +77,8 @@ def verdict(
         return "inadvertent" if deployed else "pass"
     if not deployed or ttf_ms is None:  # a lateral case that fired only another output
         return "missed"
+    if required_ms is None:
+        return "unjudged"
     if required_ms is not None and ttf_ms > required_ms:
         return "late"
     if (
@@ -114,6 +118,10 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         "margin_ms": None if ttf is None or required is None else round(required - ttf, 3),
         "required_margin_ms": None if need is None else round(need, 3),
         "verdict": v,
+        # why a must-fire case that fired could not be judged (the record's end)
+        "unjudged_note": (decision.get("rttf_note") or "no required time")
+        if v == "unjudged"
+        else None,
         "lateral": decision.get("lateral"),
         "sensing": decision.get("sensing"),
         # the first stage fired on the central-only fallback calibration (its caution)
@@ -130,7 +138,7 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
     from firmware_model.lateral import to_lateral_int_calibration
-    from firmware_model.runner import frontal_rttf_ms, sample_for_module, stream_of, upfront_of
+    from firmware_model.runner import frontal_rttf, sample_for_module, stream_of, upfront_of
     from sensing.calibration import calibration_from_dict
 
     from .lateral import is_lateral, lateral_decision, lateral_run
@@ -147,8 +155,9 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
         sp = sample_for_module(p, cal)
         cx, cy = stream_of(sp)
         r = engines[case.belt].run(cx, cy, t0_index=sp.t0_index, counts_u=upfront_of(sp))
-        rttf = frontal_rttf_ms(p)
+        rttf, rttf_note = frontal_rttf(p)
         d = r.to_json(case.name, rttf, "fast")
+        d["rttf_note"] = rttf_note
         if is_lateral(case.pulse):
             lat = lateral_run(sp, lic)
             d["lateral"] = lat.to_json()

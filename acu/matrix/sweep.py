@@ -268,7 +268,7 @@ def sweep_summary(spec: MatrixSpec, rows: list[dict]) -> list[dict]:
                 continue
             fired = np.mean([r["deployed"] for r in rs])
             m = np.array([r["margin_ms"] for r in rs if r["margin_ms"] is not None])
-            bad = sum(r["verdict"] in ("late", "missed", "inadvertent") for r in rs)
+            bad = sum(r["verdict"] in ("late", "missed", "inadvertent", "unjudged") for r in rs)
             out.append(
                 {
                     "case": c.name,
