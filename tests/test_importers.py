@@ -51,7 +51,7 @@ def test_csv_units_and_polarity(tmp_path):
         ("0.0,1\n0.0001,abc\n", "not a number", 2),
         ("0.0,1\n0.0001,nan\n", "not finite", 2),
         ("0.0,1\n0.0001,inf\n", "not finite", 2),
-        ("0.0,1\n0.0002,1\n0.0001,1\n", "does not increase", 3),
+        ("0.0,1\n0.0002,1\n0.0001,1\n", r"does not increase \(0\.0002 then 0\.0001\)", 3),
         ("0.0,1\n0.0001,1\n0.0005,1\n0.0006,1\n", "non-uniform", 3),
         ("0.0,1\n0.0001,1\n0.0002\n", "truncated", 3),
         ("0.0\n0.0001\n", "expected 2 or 3 columns", 1),

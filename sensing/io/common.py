@@ -554,7 +554,7 @@ def check_time_base(t: np.ndarray, lines: Sequence[int] | LineOf | None, path: P
     if bad.size:
         k = int(bad[0]) + 1
         raise PulseFormatError(
-            path, f"time does not increase ({t[k - 1]!r} then {t[k]!r})", line_of(k)
+            path, f"time does not increase ({float(t[k - 1])!r} then {float(t[k])!r})", line_of(k)
         )
     dt = float(np.median(d))
     # in place: a long record's time base is checked without more full-length temporaries
