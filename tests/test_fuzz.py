@@ -280,7 +280,7 @@ def test_fuzz_matrix_loader(top, cases):
 
 def test_fuzz_is_not_vacuous(tmp_path):
     # the strategies do reach the success paths too
-    (tmp_path / "ok.csv").write_text("0,1\n0.0001,2\n")
-    assert load_pulse(tmp_path / "ok.csv").n_samples == 2
+    (tmp_path / "ok.csv").write_text("-0.0001,0\n0,1\n0.0001,2\n")
+    assert load_pulse(tmp_path / "ok.csv").n_samples == 3
     with pytest.raises(FrameError):
         codec.decode_sample(b"\0" * 8)

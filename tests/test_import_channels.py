@@ -86,7 +86,9 @@ def test_property_csv_header_names_feed_their_inputs_in_any_column_order(
     want = {}
     for i in order:
         name = chosen[i]
-        v = _quiet(seed=i) + i  # each channel its own values: a swap would show
+        # each channel its own values, a swap would show (within the 5 g a channel at rest may
+        # average before time zero)
+        v = _quiet(seed=i) + 0.5 * i
         cols[CSV_NAMES[name][spelling]] = v
         want[name] = v
     p = load_csv(_csv(tmp_path_factory.mktemp("c") / "p.csv", cols))

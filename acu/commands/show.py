@@ -190,7 +190,7 @@ def format_summary(s: dict) -> str:
             "  polarity          X negated on import (file records deceleration as negative)"
         )
     for note in s.get("input_notes", []):
-        if "converted to g" in note or "mapped to" in note:
+        if "converted to g" in note or "mapped to" in note or "starts at time zero" in note:
             lines.append(f"  input             {note}")
     return "\n".join(lines)
 

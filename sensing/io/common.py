@@ -778,6 +778,29 @@ def check_gauge(path: Path, ch: RawChannel, values: np.ndarray, t0: int, fs_hz: 
         )
 
 
+# A record that starts at time zero gets this much rest (0 g, 0 deg/s, 0 kPa) before it: the
+# library's lead-in (``sensing.library.LEAD_IN_MS``)
+REST_LEAD_MS = 20.0
+
+
+def with_rest_before_time_zero(pulse: Pulse) -> Pulse:
+    """A record that starts at time zero (no pre-crash sample) with ``REST_LEAD_MS`` of rest
+    before it, said in its notes; any other record as it is. The module is powered and at rest
+    before a crash, and takes its first sample as its zero-g offset: fed a record that starts at
+    contact, it would take the crash's first sample for rest (a square pulse of 20 g from time
+    zero read as 0 g: no fire)."""
+    if pulse.t0_index > 0:
+        return pulse
+    n = int(round(REST_LEAD_MS * pulse.fs_hz / 1000.0))
+    accel = np.hstack([np.zeros((pulse.accel_g.shape[0], n)), pulse.accel_g])
+    note = (
+        f"the record starts at time zero: {REST_LEAD_MS:g} ms at rest (0 g) put before it, so "
+        "the module powers up at rest as in the vehicle (its first sample is its zero-g offset)"
+    )
+    meta = replace(pulse.meta, notes=(*pulse.meta.notes, note))
+    return replace(pulse, accel_g=accel, t0_index=n, meta=meta)
+
+
 def assemble_pulse(
     path: Path,
     channels: Sequence[RawChannel],
@@ -798,7 +821,11 @@ def assemble_pulse(
     ``file_polarity`` is what the format records ("j211": deceleration negative, as NHTSA,
     ISO-MME and IIHS data; "decel-positive"); ``polarity`` the user's override (``--polarity``).
     """
-    from .plausibility import check_lateral_plausibility, check_plausibility
+    from .plausibility import (
+        check_at_rest_before_time_zero,
+        check_lateral_plausibility,
+        check_plausibility,
+    )
 
     user_polarity = normalise_polarity(polarity)
     effective = user_polarity or file_polarity
@@ -867,6 +894,8 @@ def assemble_pulse(
     )
     accel = np.vstack(rows) if len(rows) > 1 else rows[0][np.newaxis, :]
     pulse = Pulse(accel, fs_hz, meta, t0_index=t0, channel_names=tuple(names))
+    check_at_rest_before_time_zero(pulse, path)
+    pulse = with_rest_before_time_zero(pulse)
     if "sat_left" in chosen or "sat_right" in chosen:
         check_lateral_plausibility(
             pulse,

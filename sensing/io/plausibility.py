@@ -44,6 +44,34 @@ def _bias_free_window(pulse: Pulse, name: str = "x", window_s: float = WINDOW_S)
     return a[t0 : t0 + n] - bias
 
 
+# Before time zero the vehicle is at rest: an accelerometer averaging more than this there is
+# not (time zero set after first contact), or carries an offset no crash sensor has.
+REST_BIAS_G = 5.0
+ACCEL_INPUTS = ("x", "y", "z", "ufs", "sat_left", "sat_right")
+
+
+def check_at_rest_before_time_zero(pulse: Pulse, path: Path) -> None:
+    """Every acceleration channel's mean over the pre-trigger data (up to 20 ms before time
+    zero) within +/- ``REST_BIAS_G``. Beyond it, the bias removal would subtract the crash
+    itself (a barrier test read as a vehicle speeding up, a "wrong polarity" that is not), and
+    the module, whose first sample is its zero-g offset, would read the crash that much lower."""
+    t0, fs = pulse.t0_index, pulse.fs_hz
+    n_pre = min(t0, int(round(0.020 * fs)))
+    if n_pre < 1:
+        return
+    for name in ACCEL_INPUTS:
+        if name not in pulse.channel_names:
+            continue
+        bias = float(np.mean(pulse.channel(name)[t0 - n_pre : t0]))
+        if abs(bias) > REST_BIAS_G:
+            raise PulsePlausibilityError(
+                path,
+                f"{name} averages {bias:+.1f} g over the {1000.0 * n_pre / fs:.1f} ms before "
+                f"time zero: not a vehicle at rest (is time zero after first contact, or the "
+                f"channel's offset that large?); the module's offset would take the crash in",
+            )
+
+
 def _finder(path: Path, warnings: list[str]):
     """A finding is an error, unless the user stated the option that decides it: then a logged
     warning, kept in ``warnings``."""
