@@ -167,8 +167,16 @@ def sample(
     channel, if any, through the upfront satellite's model, in ``upfront``)."""
     model = model or AccelerometerModel()
     if pulse.fs_hz < model.fs_hz:
+        # a crash record sampled below 1 kHz is rare; a time base in ms read as s is not
+        hint = (
+            f" (a time base in ms read as s? {pulse.fs_hz * 1000.0:g} Hz if so: name the CSV "
+            "column time_ms)"
+            if pulse.fs_hz * 1000.0 >= model.fs_hz and pulse.fs_hz < 1000.0
+            else ""
+        )
         raise PulseDataError(
-            f"{pulse.meta.name}: input rate {pulse.fs_hz} Hz is below the module rate {model.fs_hz}"
+            f"{pulse.meta.name}: input rate {pulse.fs_hz:g} Hz is below the module rate "
+            f"{model.fs_hz:g} Hz{hint}"
         )
     names = pulse.channel_names
     unknown = [n for n in names if n not in KNOWN_CHANNELS]

@@ -310,3 +310,19 @@ def test_tdms_garbage_and_unknown_channel(tmp_path):
     path = make_tdms(tmp_path / "t.tdms", np.ones(10), {"wf_increment": 1e-4})
     with pytest.raises(PulseFormatError, match="no channel 'nope'"):
         load_tdms(path, channel="nope")
+
+
+def test_a_time_base_in_ms_read_as_s_is_named(tmp_path, capsys):
+    """Milliseconds in a column the header calls seconds make a 10 kHz record 10 Hz: below the
+    module's 2 kHz, an error that says what the likely mistake is and how to state it."""
+    from acu.cli import main
+
+    t_ms = np.arange(-10, 150) / 10.0  # 10 kHz, in ms
+    rows = "\n".join(f"{t!r},{(5.0 if t >= 0 else 0.0)!r}" for t in t_ms.tolist())
+    path = write(tmp_path / "ms.csv", "time_s,accel_x_g\n" + rows + "\n")
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "input rate 10 Hz is below the module rate 2000 Hz" in err
+    assert "(a time base in ms read as s? 10000 Hz if so: name the CSV column time_ms)" in err
+    fixed = write(tmp_path / "ms2.csv", "time_ms,accel_x_g\n" + rows + "\n")
+    assert main(["run", str(fixed)]) == 0
