@@ -2,8 +2,8 @@
 long before the crash, takes its first sample as its zero-g offset.
 
 Limits restated: a record that starts at time zero gets 20 ms of rest (0 g) before it
-(``sensing.io.common.REST_LEAD_MS``, the library's lead-in); an acceleration channel that
-averages beyond +/-5 g over the 20 ms before time zero is refused
+(``sensing.io.common.REST_LEAD_MS``, the library's lead-in); an X channel that averages
+beyond +/-5 g over the 20 ms before time zero is refused
 (``sensing.io.plausibility.REST_BIAS_G``)."""
 
 from __future__ import annotations

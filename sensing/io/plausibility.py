@@ -44,22 +44,24 @@ def _bias_free_window(pulse: Pulse, name: str = "x", window_s: float = WINDOW_S)
     return a[t0 : t0 + n] - bias
 
 
-# Before time zero the vehicle is at rest: an accelerometer averaging more than this there is
-# not (time zero set after first contact), or carries an offset no crash sensor has.
+# Before time zero the vehicle is at rest: an X channel averaging more than this there is not
+# (time zero set after first contact), or carries an offset no crash sensor has.
 REST_BIAS_G = 5.0
-ACCEL_INPUTS = ("x", "y", "z", "ufs", "sat_left", "sat_right")
 
 
 def check_at_rest_before_time_zero(pulse: Pulse, path: Path) -> None:
-    """Every acceleration channel's mean over the pre-trigger data (up to 20 ms before time
-    zero) within +/- ``REST_BIAS_G``. Beyond it, the bias removal would subtract the crash
-    itself (a barrier test read as a vehicle speeding up, a "wrong polarity" that is not), and
-    the module, whose first sample is its zero-g offset, would read the crash that much lower."""
+    """The X channel's mean over the pre-trigger data (up to 20 ms before time zero) within
+    +/- ``REST_BIAS_G``. Beyond it, the bias removal would subtract the crash itself (a barrier
+    test read as a vehicle speeding up, a "wrong polarity" that is not), and the module, whose
+    first sample is its zero-g offset, would read the crash that much lower. Only X: the
+    plausibility checks and the RTTF are X's, and a satellite on its rail before the crash is a
+    sensor fault the module must meet (its fault latch and the central-only fallback), not a
+    file to refuse."""
     t0, fs = pulse.t0_index, pulse.fs_hz
     n_pre = min(t0, int(round(0.020 * fs)))
     if n_pre < 1:
         return
-    for name in ACCEL_INPUTS:
+    for name in ("x",):
         if name not in pulse.channel_names:
             continue
         bias = float(np.mean(pulse.channel(name)[t0 - n_pre : t0]))
