@@ -4,6 +4,7 @@ import json
 import tomllib
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 
 from acu.cli import main
@@ -12,6 +13,7 @@ from acu.matrix.lateral import is_lateral
 from acu.matrix.run import FAILURES, resolve_calibration, run_matrix, verdict
 from acu.matrix.spec import MatrixSpecError, default_spec_toml, load_spec, spec_from_dict
 from acu.matrix.sweep import run_sweep, sweep_summary
+from sensing.calibration import load_calibration
 
 
 @pytest.fixture(scope="module")
@@ -448,3 +450,41 @@ def test_the_threshold_grid_scales_every_lateral_threshold():
     assert s.rollover.rate_margin == pytest.approx(cal.rollover.rate_margin * 1.2)
     low = scaled_lateral(cal, 0.01)  # clipped to the schema's ranges, never refused
     assert (low.door.rise_kpa, low.door.sat_dv_kmh, low.side.dv_kmh) == (0.5, 0.1, 0.5)
+
+
+def test_relative_paths_in_a_spec_are_the_spec_s_own_directory_s(tmp_path, monkeypatch, capsys):
+    """``file`` and ``[matrix] calibration`` given relative are read beside the spec file, as a
+    config file's paths are: run from another directory that holds a same-named file (here a
+    must-not-fire 8 mph crash under the name of the spec's 35 mph one), the spec's own is read,
+    not that one."""
+    from sensing.library import library_pulse
+
+    def csv(path, pulse):
+        x = pulse.accel_g[0]
+        t = (np.arange(x.size) - pulse.t0_index) / pulse.fs_hz
+        rows = "\n".join(f"{a!r},{b!r}" for a, b in zip(t.tolist(), x.tolist(), strict=True))
+        path.write_text("time_s,accel_x_g\n" + rows + "\n")
+
+    spec_dir, elsewhere = tmp_path / "spec", tmp_path / "elsewhere"
+    (spec_dir / "data").mkdir(parents=True)
+    elsewhere.mkdir()
+    (elsewhere / "data").mkdir()
+    csv(spec_dir / "data" / "crash.csv", library_pulse("frontal-35mph"))
+    csv(elsewhere / "data" / "crash.csv", library_pulse("frontal-8mph"))
+    (spec_dir / "cal.toml").write_text(load_calibration().to_toml().replace(
+        'name = "default"', 'name = "beside-the-spec"', 1))  # fmt: skip
+    spec = spec_dir / "m.toml"
+    spec.write_text(
+        '[matrix]\nname = "rel"\ncalibration = "cal.toml"\n'
+        '[[case]]\nname = "c"\nfile = "data/crash.csv"\nexpected = "must-fire"\n'
+    )
+    monkeypatch.chdir(elsewhere)
+    loaded = load_spec(spec)
+    assert loaded.cases[0].file == str(spec_dir.resolve() / "data" / "crash.csv")
+    assert resolve_calibration(loaded, None).name == "beside-the-spec"
+    assert main(["matrix", str(spec), "--json"]) == 0
+    case = json.loads(capsys.readouterr().out)["cases"][0]
+    assert case["verdict"] == "pass" and case["deployed"]  # the 35 mph crash, not the 8 mph
+    # nhtsa: names and absolute paths as they are; a spec given as a table keeps the cwd
+    nhtsa = [c.file for c in load_spec(None).cases if c.file is not None]
+    assert nhtsa and all(f.startswith("nhtsa:") for f in nhtsa)

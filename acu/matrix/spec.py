@@ -244,7 +244,9 @@ def _flag(where: str, v: object) -> bool:
     return v
 
 
-def _case(i: int, raw: dict, default_belt: str, default_margin: bool = False) -> Case:
+def _case(
+    i: int, raw: dict, default_belt: str, default_margin: bool = False, base: Path | None = None
+) -> Case:
     where = f"case {i + 1}" + (
         f" ({raw['name']})"
         if isinstance(raw.get("name"), str) and raw["name"].isprintable()
@@ -267,6 +269,7 @@ def _case(i: int, raw: dict, default_belt: str, default_margin: bool = False) ->
         _check_generated(f"{where}.pulse", pulse)
     if file is not None:
         file = _text(f"{where}.file", file, "a file path (string)")
+        file = _beside(file, base)
     params: dict = {}
     if "params" in raw:
         if file is not None or pulse not in LIBRARY:
@@ -290,7 +293,19 @@ def _case(i: int, raw: dict, default_belt: str, default_margin: bool = False) ->
     return Case(name, expected, belt, pulse, params, file, polarity, req, optional, margin)
 
 
-def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
+def _beside(path: str, base: Path | None) -> str:
+    """A relative path in a spec file is the spec's own directory's (as a config file's paths
+    are), not the working directory's: run from elsewhere, a same-named file there would be
+    read instead, silently. ``nhtsa:`` names and absolute paths as they are; a spec given as a
+    table (``base`` None) keeps the working directory."""
+    if base is None or path.startswith("nhtsa:") or Path(path).is_absolute():
+        return path
+    return str(base / path)
+
+
+def spec_from_dict(data: dict, source: str = "<spec>", base: Path | None = None) -> MatrixSpec:
+    """``base``: the directory relative ``file`` and ``calibration`` paths are in (the spec
+    file's; None: the working directory)."""
     if not isinstance(data, dict):
         raise MatrixSpecError(source, "not a table")
     for k in data:
@@ -310,6 +325,8 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
     calibration = _text(
         "matrix.calibration", m.get("calibration", "default"), '"default" or a calibration path'
     )
+    if calibration != "default":
+        calibration = _beside(calibration, base)
     raw_cases = data.get("case", [])
     if not isinstance(raw_cases, list) or not raw_cases:
         raise MatrixSpecError(source, "no [[case]] entries")
@@ -317,7 +334,7 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> MatrixSpec:
     for i, raw in enumerate(raw_cases):
         if not isinstance(raw, dict):
             raise MatrixSpecError(f"case {i + 1}", "must be a table")
-        c = _case(i, raw, belt, margin)
+        c = _case(i, raw, belt, margin, base)
         if c.name in seen:
             raise MatrixSpecError(f"case {i + 1} ({c.name}).name", "duplicate case name")
         seen.add(c.name)
@@ -340,10 +357,12 @@ def _is_file(p: Path) -> bool:
 
 def load_spec(path: str | Path | None = None) -> MatrixSpec:
     """Load a matrix TOML; ``None`` loads the default matrix shipped in the package."""
+    base = None
     if path is None:
         text = resources.files("acu").joinpath("data/default_matrix.toml").read_text()
         source = "default_matrix.toml"
     else:
+        base = Path(path).resolve().parent
         try:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as e:
@@ -353,7 +372,7 @@ def load_spec(path: str | Path | None = None) -> MatrixSpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise MatrixSpecError(source, f"not valid TOML: {e}") from None
-    return spec_from_dict(data, source)
+    return spec_from_dict(data, source, base)
 
 
 # ---- the default matrix -------------------------------------------------------------------------
