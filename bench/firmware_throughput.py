@@ -13,7 +13,10 @@
   (the frontal engine's cost on frontal crashes plus the lateral module's on side impacts and
   rollovers), and ``all_paths_reference_whole_library_us_per_sample``, both engines on every
   pulse of the three libraries: an average over every crash mode (83 % of its samples side and
-  rollover, where the frontal engine mostly sleeps), not the real-time figure;
+  rollover, where the frontal engine mostly sleeps), not the real-time figure; and per crash
+  mode, ``all_paths_reference_frontal_library_us_per_sample`` and ``..._lateral_library_...``:
+  both engines on the frontal library, then on the side and rollover libraries (the frontal
+  one is the costlier: there the frontal engine is awake and the lateral module runs beside it);
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
 Last line: a JSON object.
@@ -90,6 +93,13 @@ def main() -> None:
     lateral_sampled = [sample_for_module(get_pulse(n), cal) for n in lateral_library_names()]
     lat = _lateral(cal, ic, ref_us, fast_sps, lateral_sampled)
     lat.update(_whole_library(cal, ic, sampled + lateral_sampled))
+    # per crash mode: the same module on one library at a time (the worst one is what a module
+    # with every path on costs in the crash mode that costs most)
+    for mode, sps in (("frontal", sampled), ("lateral", lateral_sampled)):
+        part = _whole_library(cal, ic, sps)
+        lat[f"all_paths_reference_{mode}_library_us_per_sample"] = part[
+            "all_paths_reference_whole_library_us_per_sample"
+        ]
     out = {
         **lat,
         "reference_us_per_sample": round(ref_us, 3),
@@ -127,6 +137,12 @@ def main() -> None:
         f"(frontal {lat['whole_library_frontal_us']:.2f} + lateral "
         f"{lat['whole_library_lateral_us']:.2f}; an average: the real-time figure is the "
         "bound above)"
+    )
+    print(
+        "  reference, per crash mode (both engines, every path on): frontal library "
+        f"{lat['all_paths_reference_frontal_library_us_per_sample']:.2f} us/sample, side and "
+        f"rollover libraries {lat['all_paths_reference_lateral_library_us_per_sample']:.2f} "
+        "(target <= 10 us)"
     )
     print(
         f"  fast           : {lat['all_paths_fast_samples_per_s'] / 1e6:.2f} M samples/s "
