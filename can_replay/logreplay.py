@@ -80,6 +80,10 @@ class LogContent:
     ufs_frames: int = 0  # the upfront satellite's UFS_SAMPLE frames
     lat_frames: int = 0  # the lateral sensors' LAT_SAMPLE (or LAT_SAMPLES_FD_AUTH) frames
     door_frames: int = 0  # the door pressure sensors' DOOR_SAMPLE (or DOOR_SAMPLES_FD_AUTH)
+    # time zero's counter unwrapped against the sample frame read just before it: the 16-bit
+    # counter wraps every 32.768 s at 2 kHz, and a 20 s pre-crash buffer puts time zero more
+    # than half a wrap after the first sample (None: no sample frame came before it)
+    t0_unwrapped: int | None = None
 
 
 def _copy(m: can.Message) -> can.Message:
@@ -129,6 +133,8 @@ def read_log(path: str | Path) -> LogContent:
             if int(ev["EventCode"]) == EVENT_TIME_ZERO:
                 out.t0_counter = int(ev["SampleCounter"])
                 out.fs_hz = float(ev["SampleRate"]) or None
+                if last is not None:
+                    out.t0_unwrapped = last + _signed16(out.t0_counter - last)
         elif aid == ID_UFS_SAMPLE:
             out.ufs_frames += 1
         elif aid in (ID_LAT_SAMPLE, ID_LAT_SAMPLES_FD_AUTH):
@@ -163,6 +169,9 @@ def time_zero_index(content: LogContent) -> tuple[int, str]:
     first = content.first_counter or 0
     if content.t0_counter is None:
         return first, "first sample frame"
+    if content.t0_unwrapped is not None:
+        return content.t0_unwrapped, "time zero (TEST_EVENT frame)"
+    # the marker came before any sample frame: it is near the first one
     return first + _signed16(content.t0_counter - first), "time zero (TEST_EVENT frame)"
 
 

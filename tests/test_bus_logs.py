@@ -278,3 +278,37 @@ def test_direction_comes_from_what_the_replay_sent_not_the_bus_flag(tmp_path):
     d(echo)
     d(reply)
     assert [m.is_rx for m in got] == [False, True]
+
+
+@pytest.mark.parametrize("t0_sample", [100, 32_000, 36_000, 70_000])
+def test_time_zero_far_into_a_log_is_unwrapped_against_the_sample_before_it(tmp_path, t0_sample):
+    """The 16-bit sample counter wraps every 32.768 s at 2 kHz; a 20 s pre-crash buffer puts
+    time zero more than half a wrap after the first sample. Unwrapped against the first sample
+    it came out 32.768 s early (fire times off by that much, said to be from the log's time
+    zero); against the sample frame just before it, it is where the replay put it."""
+    from can_replay.codec import EVENT_TIME_ZERO, encode_message, encode_sample
+    from can_replay.logreplay import time_zero_index
+
+    path = tmp_path / "long.blf"
+    first = 5  # the log starts at sample counter 5
+    with can.Logger(str(path)) as w:
+        for k in range(first, t0_sample + 200):
+            ts = k / 2000.0
+            if k == t0_sample:
+                data = encode_message(
+                    ID_TEST_EVENT,
+                    0,
+                    EventCode=EVENT_TIME_ZERO,
+                    SampleCounter=k & 0xFFFF,
+                    SampleRate=2000,
+                )
+                w(
+                    can.Message(
+                        timestamp=ts, arbitration_id=ID_TEST_EVENT, data=data, is_extended_id=False
+                    )
+                )
+            frame = encode_sample(k, k, 0, 0)
+            w(can.Message(timestamp=ts, arbitration_id=ID_SAMPLE, data=frame, is_extended_id=False))
+    content = read_log(path)
+    assert content.first_counter == first
+    assert time_zero_index(content) == (t0_sample, "time zero (TEST_EVENT frame)")
