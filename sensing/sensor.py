@@ -166,7 +166,9 @@ def sample(
     """Run ``pulse`` through the accelerometer model; return module-rate counts (the ``ufs``
     channel, if any, through the upfront satellite's model, in ``upfront``)."""
     model = model or AccelerometerModel()
-    if pulse.fs_hz < model.fs_hz:
+    # the rate a file's time column gives is its span over its samples: a 2 kHz record written
+    # with 4 decimals comes to 1999.9999999999998 Hz, the module's rate all the same
+    if pulse.fs_hz < model.fs_hz * (1.0 - 1e-9):
         # a crash record sampled below 1 kHz is rare; a time base in ms read as s is not
         hint = (
             f" (a time base in ms read as s? {pulse.fs_hz * 1000.0:g} Hz if so: name the CSV "

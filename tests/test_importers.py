@@ -326,3 +326,16 @@ def test_a_time_base_in_ms_read_as_s_is_named(tmp_path, capsys):
     assert "(a time base in ms read as s? 10000 Hz if so: name the CSV column time_ms)" in err
     fixed = write(tmp_path / "ms2.csv", "time_ms,accel_x_g\n" + rows + "\n")
     assert main(["run", str(fixed)]) == 0
+
+
+def test_a_2_khz_record_with_rounded_times_is_at_the_module_rate(tmp_path, capsys):
+    """Times written with 4 decimals make a 2 kHz record's span-over-samples rate
+    1999.9999999999998 Hz: that is the module's rate, not a rate below it (helper 27)."""
+    from acu.cli import main
+
+    k = np.arange(536) - 40
+    rows = "\n".join(f"{t:.4f},{(20.0 if 0 <= t < 0.1 else 0.0)!r}" for t in (k / 2000.0).tolist())
+    path = write(tmp_path / "f2000.csv", "time_s,accel_x_g\n" + rows + "\n")
+    assert load_csv(path).fs_hz < 2000.0  # the span says so; the module takes it
+    assert main(["run", str(path)]) == 0
+    assert ": DEPLOY (" in capsys.readouterr().out
