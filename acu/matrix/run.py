@@ -104,6 +104,11 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         from .lateral import lateral_verdict  # the firmware is imported where a case runs
 
         v = lateral_verdict(v, lat)
+    elif case.expected == "must-not-fire" and (decision.get("lateral") or {}).get("deployed"):
+        # a case judged on its frontal decision (a crash-test file) whose lateral module fired:
+        # inadvertent whichever bags fired. A must-fire or may-fire one keeps its frontal
+        # verdict, the lateral outputs reported beside it (no struck side, no required time)
+        deployed, v = True, "inadvertent"
     return {
         "name": case.name,
         "kind": case.kind,
@@ -138,7 +143,13 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
     from firmware_model.lateral import to_lateral_int_calibration
-    from firmware_model.runner import frontal_rttf, sample_for_module, stream_of, upfront_of
+    from firmware_model.runner import (
+        frontal_rttf,
+        run_lateral,
+        sample_for_module,
+        stream_of,
+        upfront_of,
+    )
     from sensing.calibration import calibration_from_dict
 
     from .lateral import is_lateral, lateral_decision, lateral_run
@@ -162,6 +173,11 @@ def run_batch(cases: list[dict], cal_dict: dict) -> list[dict]:
             lat = lateral_run(sp, lic)
             d["lateral"] = lat.to_json()
             d["lateral_decision"] = lateral_decision(p, lat, r.deployed)
+        else:
+            # a crash-test file with side satellites, a gyro or door sensors: the lateral
+            # module runs on them as in the vehicle (judged in ``case_result``)
+            got = run_lateral(sp, lic)
+            d["lateral"] = None if got is None else got[0].to_json()
         out.append(case_result(case, d, rttf, p.meta.impact_speed_kmh))
     return out
 

@@ -81,7 +81,8 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
     """Items: (case dict, case index, sample index, threshold scale). One picklable task."""
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
-    from firmware_model.runner import stream_of, upfront_of
+    from firmware_model.lateral import to_lateral_int_calibration
+    from firmware_model.runner import run_lateral, stream_of, upfront_of
     from sensing.analysis import summarise
     from sensing.calibration import calibration_from_dict
     from sensing.discriminator import module_model
@@ -130,16 +131,24 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
         rttf = summarise(p)["rttf_ms"]
         req = case.required_ms if case.required_ms is not None else rttf
         ttf = r.ttf_ms
+        deployed, v = r.deployed, verdict(case.expected, r.deployed, ttf, req)
+        if case.expected == "must-not-fire":
+            # a file with side sensors: the lateral module runs on them (as in ``acu matrix``)
+            if "lat" not in lics:
+                lics["lat"] = to_lateral_int_calibration(base)
+            got = run_lateral(sp, lics["lat"])
+            if got is not None and got[0].deployed:
+                deployed, v = True, "inadvertent"
         out.append(
             {
                 "case": case.name,
                 "sample": si,
                 "scale": scale,
-                "deployed": r.deployed,
+                "deployed": deployed,
                 "ttf_ms": ttf,
                 "required_ms": req,
                 "margin_ms": None if ttf is None or req is None else req - ttf,
-                "verdict": verdict(case.expected, r.deployed, ttf, req),
+                "verdict": v,
                 **{k: d[k] for k in VARIATION},
             }
         )
