@@ -1,7 +1,11 @@
 """Importers: good files and every kind of bad file, for CSV, EV5, ISO-MME and TDMS."""
 
+import re
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sensing import load_pulse
 from sensing.conditioning import condition
@@ -339,3 +343,35 @@ def test_a_2_khz_record_with_rounded_times_is_at_the_module_rate(tmp_path, capsy
     assert load_csv(path).fs_hz < 2000.0  # the span says so; the module takes it
     assert main(["run", str(path)]) == 0
     assert ": DEPLOY (" in capsys.readouterr().out
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    unit=st.sampled_from(["m/s^2", "m/s2", "ms2", "mps2", "ft/s^2", "g", "mg", "km/h/ms"]),
+    form=st.sampled_from(
+        ["accel_x [{u}]", "Accel X ({u}) CFC60", "accel_x [{u}] filtered", "accel_x {{{u}}}",
+         "accel_x_{u}", "accel_x_{u}_cfc60", "ax ({u})"]
+    ),
+)  # fmt: skip
+def test_property_a_unit_in_a_header_is_read_wherever_it_stands(tmp_path_factory, unit, form):
+    """A unit stated anywhere in a header cell (a bracket mid-name, braces, a word before a
+    filter note) is the column's unit: converted and said, or an error naming it. Never g
+    assumed (helper 27: an 8 mph crash in m/s^2 under 'Accel X (m/s^2) CFC60' fired)."""
+    from sensing.io.common import UNIT_SCALE_TO_G, unit_key
+
+    header = form.format(u=unit)
+    if "_{u}" in form and "/" in unit:
+        return  # a quotient is not a word of an underscored name ("accel_x_m/s^2_cfc60")
+    t = np.arange(-20, 300) / 10_000.0
+    v = np.where(t >= 0, 3.0, 0.0)
+    body = "\n".join(f"{a!r},{b!r}" for a, b in zip(t.tolist(), v.tolist(), strict=True))
+    path = write(tmp_path_factory.mktemp("u") / "u.csv", f"time_s,{header}\n{body}\n")
+    scale = UNIT_SCALE_TO_G.get(unit_key(unit))
+    if scale is None:
+        with pytest.raises(PulseFormatError, match=f"unit '{re.escape(unit)}' is not"):
+            load_csv(path)
+        return
+    p = load_csv(path)
+    assert p.x_g[-1] == pytest.approx(3.0 * scale, rel=1e-12), header
+    if unit != "g":
+        assert any("converted to g" in n for n in p.meta.notes), header

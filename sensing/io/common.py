@@ -82,6 +82,7 @@ UNIT_SCALE_TO_G = {
     "m*s^-2": _MS2,
     "mps2": _MS2,
     "mpss": _MS2,
+    "ms2": _MS2,  # "accel_x_ms2": m/s^2 as headers abbreviate it
     "ft/s^2": 0.3048 / G0,
     "ft/s**2": 0.3048 / G0,
     "ft/s2": 0.3048 / G0,

@@ -3,7 +3,10 @@
 The header says what each column is: a time column (``time``, ``t``; units ``s``/``ms``/``us``)
 and acceleration columns whose names carry the axis (``accel_x``, ``ax``, ``accel_y_g``,
 ``lateral``, ``accel_z``; a lone ``accel_g`` is the longitudinal one, the README's format) and
-the units (``accel_x_g``, ``accel_x [m/s^2]``, ``accel_x (g)``, or a units row under the header).
+the units (``accel_x_g``, ``accel_x [m/s^2]``, ``accel_x (g)``, ``Accel X (m/s^2) CFC60``,
+``accel_x_m_s^2``, or a units row under the header: a bracket anywhere in the name, or a word
+that can only be a unit, such as ``ms2`` or ``mg``, is the stated unit, and one the reader cannot
+map is an error, never g assumed).
 The satellites and the gyro are named too: ``ufs`` / ``upfront`` (the upfront satellite's X),
 ``sat_left`` / ``bpillar_left`` and ``sat_right`` / ``bpillar_right`` (the B-pillar satellites'
 Y), ``roll_rate_dps`` / ``roll_rate [rad/s]`` / ``gyro_x`` (the roll rate, whose unit must be
@@ -90,7 +93,12 @@ _AXIS_WORDS = {
 _AXIS_TOKEN = re.compile(r"^(?:a|acc|accel|acceleration)([xyz])$")
 _ISO_CODE = re.compile(r"^[0-9a-z]{12}ac([xyz])[0-9a-z]?$")
 _ISO_CODE_ANY = re.compile(r"^[0-9a-z?]{12}(ac|av)[xyz][0-9a-z?]?$")
-_BRACKET_UNIT = re.compile(r"^(.*?)\s*[\[(]\s*([^\])]*?)\s*[\])]\s*$")
+# a bracketed group anywhere in a header cell: "accel_x [m/s^2]", "Accel X (m/s^2) CFC60"
+_BRACKET = re.compile(r"[\[({]\s*([^\])}]*?)\s*[\])}]")
+# a word that can only be a unit: a quotient or power ("m/s^2", "s^2"), or m/s^2 or milli-g
+# written without one ("ms2", "mps2", "mg"); read as the stated unit, so that one the reader
+# cannot map is an error rather than g assumed (an 8 mph crash in m/s^2 read as g fires)
+_UNITISH = re.compile(r"[/^*\u00b2]|^(m|mm|cm|km|ft|in)p?s(ec)?-?2$|^[mu]g$")
 
 
 @dataclass(frozen=True)
@@ -138,9 +146,13 @@ def parse_column_name(cell: str) -> Column:
     """What a header cell says: role, axis and unit (see the module docstring)."""
     label = cell.strip()
     base, unit = label, None
-    m = _BRACKET_UNIT.match(label)
-    if m and m.group(2):
-        base, unit = m.group(1), m.group(2)
+    groups = [g for g in _BRACKET.finditer(label) if g.group(1)]
+    if groups:
+        # the group that is a unit, else the first (a word in brackets that is no unit is
+        # then named as one the reader does not know)
+        g = next((g for g in groups if _is_unit(g.group(1))), groups[0])
+        base, unit = label[: g.start()] + " " + label[g.end() :], g.group(1)
+    base = re.sub(r"[\[\](){}]", " ", base)
     tokens = [t for t in re.split(r"[_\s.\-]+", base.strip().lower()) if t]
     if unit is None and len(tokens) > 2 and tokens[-2] in ("deg", "rad") and tokens[-1] == "s":
         unit, tokens = f"{tokens[-2]}/s", tokens[:-2]  # "roll_rate_deg_s"
@@ -149,6 +161,13 @@ def parse_column_name(cell: str) -> Column:
     # "m/s^2" split on nothing stays whole; "accel_x_m/s^2" ends in it
     if unit is None and tokens and "/" in tokens[-1] and _is_unit(tokens[-1]):
         unit, tokens = tokens[-1], tokens[:-1]
+    if unit is None and len(tokens) > 2 and _is_unit(f"{tokens[-2]}/{tokens[-1]}"):
+        unit, tokens = f"{tokens[-2]}/{tokens[-1]}", tokens[:-2]  # "accel_x_m_s^2"
+    if unit is None:
+        # a unit-only word anywhere: the stated unit, known or not ("accel_x_ms2_cfc60")
+        k = next((i for i, t in enumerate(tokens) if i > 0 and _UNITISH.search(t)), None)
+        if k is not None:
+            unit, tokens = tokens[k], tokens[:k] + tokens[k + 1 :]
     words = set(tokens)
     if words & _TIME_WORDS or (unit is not None and unit_key(unit) in TIME_UNITS):
         return Column(label, "time", None, unit)
