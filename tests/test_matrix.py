@@ -541,3 +541,36 @@ def test_the_sweep_judges_a_side_file_s_lateral_module_too(tmp_path):
     rows_ = run_sweep(sp, load_calibration(), 3)
     assert [r["verdict"] for r in rows_] == ["inadvertent"] * 3
     assert sweep_summary(sp, rows_)[0]["failures"] == 3
+
+
+@pytest.mark.parametrize("polarity", ["inverted", "j211"])
+def test_a_file_case_s_polarity_reaches_the_importer(tmp_path, capsys, polarity):
+    """A CSV that records deceleration as negative (J211) fails the importer's polarity check
+    as it is; the case's polarity ("inverted": the other of the format's own, or "j211" as
+    --polarity names it) is the importer's option, so the case runs (helper 27: "inverted" was
+    applied after the import, which had already refused the file)."""
+    from sensing.library import library_pulse
+
+    p = library_pulse("frontal-35mph")
+    t = (np.arange(p.n_samples) - p.t0_index) / p.fs_hz
+    rows = "\n".join(f"{a!r},{-b!r}" for a, b in zip(t.tolist(), p.x_g.tolist(), strict=True))
+    f = tmp_path / "j211.csv"
+    f.write_text("time_s,accel_x_g\n" + rows + "\n")
+    spec = tmp_path / "s.toml"
+    case = f'[[case]]\nname = "c"\nfile = "{f.as_posix()}"\nexpected = "must-fire"\n'
+    spec.write_text('[matrix]\nname = "pol"\n' + case)
+    assert main(["matrix", str(spec), "--json"]) == 2
+    assert "wrong polarity" in capsys.readouterr().err
+    spec.write_text('[matrix]\nname = "pol"\n' + case + f'polarity = "{polarity}"\n')
+    assert main(["matrix", str(spec), "--json"]) == 0
+    c = json.loads(capsys.readouterr().out)["cases"][0]
+    assert (c["verdict"], c["ttf_ms"]) == ("pass", run_pulse_ttf("frontal-35mph"))
+
+
+def run_pulse_ttf(name: str) -> float:
+    """The library pulse's first stage, central-only (the CSV carries X alone)."""
+    from firmware_model.runner import run_pulse
+    from sensing.library import library_pulse
+    from sensing.sensor import central_only
+
+    return run_pulse(central_only(library_pulse(name)), load_calibration()).result.ttf_ms

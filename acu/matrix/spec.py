@@ -18,7 +18,7 @@ margin = false                 # optional: this case need only fire by its requi
 [[case]]
 name = "nhtsa-10146-093"
 file = "nhtsa:v10146.093"      # a crash-test file; "nhtsa:" = the NHTSA data folder
-polarity = "file"              # "file" (the importer's convention) or "inverted"
+polarity = "file"              # "file" (the format's), "inverted", "j211", "decel-positive"
 optional = true                # skipped, with a message, where the file is absent
 
 Every field is checked for type and range; an error names the case and the key
@@ -43,6 +43,8 @@ from sensing.library import LIBRARY
 
 EXPECTED = ("must-fire", "must-not-fire", "may-fire")
 BELTS = ("unbelted", "belted")
+# a file case's polarity: the format's own, the other one, or one named as ``--polarity`` names it
+POLARITY_CHOICES = ("file", "inverted", "j211", "decel-positive")
 CASE_KEYS = {
     "name",
     "pulse",
@@ -278,7 +280,7 @@ def _case(
     req = raw.get("required_ms")
     if req is not None:
         req = float(_number(f"{where}.required_ms", req, 0.0, REQUIRED_MS_MAX, False))
-    polarity = _choice(f"{where}.polarity", raw.get("polarity", "file"), ("file", "inverted"))
+    polarity = _choice(f"{where}.polarity", raw.get("polarity", "file"), POLARITY_CHOICES)
     optional = _flag(f"{where}.optional", raw.get("optional", False))
     # options that only mean something for a file: refuse them on a library pulse rather than
     # accept and ignore them
