@@ -556,3 +556,22 @@ def test_tdms_default_is_the_body_x_not_a_rate_about_x(tmp_path):
     assert p.meta.source_channels == ("g/TunnelX", "g/RollRateX")
     assert p.x_g.max() == pytest.approx(25.0, rel=1e-3)
     assert p.meta.name == "tdms-t-TunnelX"
+
+
+@pytest.mark.parametrize(
+    "header, match",
+    [
+        ("roll_rate_dps [rad/s]", r"rad/s \(and 'dps' in the name\)"),
+        ("roll_rate [rps]", "'rps' is not an angular rate"),
+    ],
+)
+def test_a_roll_rate_with_two_units_or_revolutions_is_refused(tmp_path, header, match):
+    """A name that says deg/s with a bracket that says rad/s states two units: neither wins
+    unsaid (helper 28: 'dps' won, rad/s read as deg/s, a curb-trip rollover at 2.6 deg). 'rps'
+    (revolutions per second as often as radians) is no unit the reader guesses."""
+    from sensing.io import load_csv
+
+    n = 400
+    cols = {header: _quiet(n), "accel_y_g": _quiet(n, seed=1)}
+    with pytest.raises(PulseFormatError, match=match):
+        load_csv(_csv(tmp_path / "r.csv", cols))

@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_model.runner import run_pulse
+from sensing.calibration import load_calibration
 from sensing.errors import PulseAxisError, PulseFormatError, PulsePlausibilityError
 from sensing.io import load_ev5, load_mme, load_pulse
 from sensing.io.common import PRESSURE_UNIT_SCALE_TO_KPA, is_pressure_unit, iso_placement
@@ -423,3 +424,37 @@ def test_an_occupant_s_column_in_a_csv_is_not_the_module_s_y(tmp_path):
 
     path = _csv(tmp_path / "c.csv", {"accel_x [g]": -_quiet(), "chest_y [g]": _quiet(seed=1)})
     assert load_pulse(path).channel_names == ("x",)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "mf4"])
+def test_a_door_pressure_named_by_its_iso_code_feeds_its_door(tmp_path, fmt):
+    """A CSV header or an MDF4 channel named by the door's ISO/TS 13499 pressure code
+    ("10DOORLEFR00PR0P [kPa]") is that door's pressure, as in TDMS and ISO-MME (helper 28: CSV
+    and MDF4 dropped it unsaid, and the pole crash fired by the satellite alone, 4.5 ms later);
+    the pole crash so read decides as the library pulse does."""
+    fs, t0, x, y, sat, door = _record(_pole())
+    t = (np.arange(x.size) - t0) / fs
+    cols = {"accel_x_g": (x, "g"), "accel_y_g": (y, "g"), "sat_left_g": (sat, "g")}
+    cols["10DOORLEFR00PR0P"] = (door, "kPa")
+    if fmt == "csv":
+        head = ",".join(["time_s", *(k if k != "10DOORLEFR00PR0P" else k + " [kPa]" for k in cols)])
+        rows = zip(t.tolist(), *(v.tolist() for v, _ in cols.values()), strict=True)
+        path = tmp_path / "door.csv"
+        path.write_text(head + "\n" + "\n".join(",".join(repr(c) for c in r) for r in rows) + "\n")
+        p = load_pulse(path, polarity="decel-positive")
+    else:
+        asammdf = pytest.importorskip("asammdf", reason="MDF4 needs the mf4 extra (asammdf)")
+        mdf = asammdf.MDF(version="4.10")
+        names = {"accel_x_g": "AccelX", "accel_y_g": "AccelY", "sat_left_g": "SatLeftY"}
+        mdf.append(
+            [asammdf.Signal(v, t, name=names.get(k, k), unit=u) for k, (v, u) in cols.items()]
+        )
+        path = tmp_path / "door.mf4"
+        mdf.save(str(path), overwrite=True)
+        mdf.close()
+        p = load_pulse(path, polarity="decel-positive")
+    assert "door_left" in p.channel_names, p.channel_names
+    lib = run_pulse(_pole(), load_calibration()).lateral
+    got = run_pulse(p, load_calibration()).lateral
+    assert got.door_index["left"] is not None
+    assert got.outputs["thorax_left"] == lib.outputs["thorax_left"]

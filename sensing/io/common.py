@@ -136,7 +136,6 @@ RATE_UNIT_SCALE_TO_DPS = {
     "deg*s^-1": 1.0,
     "rad/s": 180.0 / math.pi,
     "rad/sec": 180.0 / math.pi,
-    "rps": 180.0 / math.pi,
     "1/s": 180.0 / math.pi,  # an angular rate in SI base units is rad/s
 }
 # A door cavity's pressure above ambient beyond this is not a door's (a crash's peak is tens
@@ -298,6 +297,12 @@ def name_placement(
     if m:
         a, loc, q = iso_placement(m.group(0), name)
         return a, loc, q or "accel"
+    for w in re.split(r"[\s_\[\](){}]+", name):
+        # a pressure's code standing as a word of the name ("10DOORLEFR00PR0P [kPa]"), as the
+        # TDMS reader takes one: a door pressure so named is one, not a channel dropped
+        if len(w) in (15, 16) and _ISO_PRESSURE.match(w):
+            a, loc, q = iso_placement(w, name)
+            return a, loc, q or "accel"
     own = [w.lower() for w in _NAME_WORD.findall(name)]
     tokens = [w.lower() for w in _NAME_WORD.findall(context)] + own
     rate_unit, pressure = unit_says(tokens, unit)

@@ -92,7 +92,8 @@ _AXIS_WORDS = {
 }
 _AXIS_TOKEN = re.compile(r"^(?:a|acc|accel|acceleration)([xyz])$")
 _ISO_CODE = re.compile(r"^[0-9a-z]{12}ac([xyz])[0-9a-z]?$")
-_ISO_CODE_ANY = re.compile(r"^[0-9a-z?]{12}(ac|av)[xyz][0-9a-z?]?$")
+# an accelerometer's, a rate's or a pressure's ISO/TS 13499 code as a header word
+_ISO_CODE_ANY = re.compile(r"^[0-9a-z?]{12}((ac|av)[xyz]|pr[0-9a-z?])[0-9a-z?]?$")
 # a bracketed group anywhere in a header cell: "accel_x [m/s^2]", "Accel X (m/s^2) CFC60"
 _BRACKET = re.compile(r"[\[({]\s*([^\])}]*?)\s*[\])}]")
 # a word that can only be a unit: a quotient or power ("m/s^2", "s^2"), or m/s^2 or milli-g
@@ -181,7 +182,13 @@ def parse_column_name(cell: str) -> Column:
             axis = a
             break
     if tokens[-1:] == ["dps"]:  # "roll_rate_dps": the project's own name, unit in it
-        unit, tokens = "deg/s", tokens[:-1]
+        if unit is not None and unit_key(unit) not in ("deg/s", "dps"):
+            # "roll_rate_dps [rad/s]": two units; neither may win unsaid (rad/s read as deg/s
+            # is a rollover read as a parked car)
+            unit = f"{unit} (and 'dps' in the name)"
+        else:
+            unit = "deg/s"
+        tokens = tokens[:-1]
     axis, location, quantity = _placement(tokens, axis, unit)
     return Column(label, "accel", axis, unit, location, quantity)
 
