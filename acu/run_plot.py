@@ -98,6 +98,11 @@ def plot_run(run: Run, path: str | Path, result: dict) -> None:
         ax.legend(loc="upper left", fontsize=7, ncol=2)
     margin = result.get("margin_ms")
     verdict = "DEPLOY" if result.get("deployed") else "no deploy"
+    lat = result.get("lateral") or {}
+    if lat.get("deployed") and not result.get("deployed"):
+        # the traces drawn are the frontal module's: say who fired (helper 28: a side crash's
+        # figure said "no deploy")
+        verdict = "DEPLOY by the lateral module (frontal: no deploy)"
     sub = f"margin {margin:.1f} ms" if margin is not None else "no margin (no fire or no RTTF)"
     fig.suptitle(f"{result.get('pulse')}: {verdict} ({result.get('belt')}), {sub}", fontsize=11)
     fig.tight_layout()

@@ -56,6 +56,10 @@ class Run:
         frontal = self.rttf_ms is None and self.lateral is None
         out["rttf_note"] = frontal_rttf(self.pulse)[1] if frontal else None
         out["lateral"] = None if self.lateral is None else self.lateral.to_json()
+        # "deployed" is the frontal first stage's; this, whether the module fired anything
+        out["module_deployed"] = self.result.deployed or bool(
+            self.lateral is not None and self.lateral.deployed
+        )
         if self.lateral is not None:
             out["lateral"]["required_ms"] = lateral_required_ms(self.pulse)
             out["lateral"]["struck_side"] = self.pulse.extra.get("struck_side")

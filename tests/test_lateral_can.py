@@ -1041,3 +1041,27 @@ def test_frames_before_sync_older_than_a_counter_wrap_are_stale():
     # sample 310 never came; its counter's slot held sample 54 (310 - 256): not used
     assert not link.has(310)
     assert counts.get("lat_conflicts", 0) == 0
+
+
+def test_a_side_crash_says_the_module_deployed_in_json_and_figure(tmp_path, capsys, monkeypatch):
+    """``acu run --json``'s "deployed" is the frontal first stage's; "module_deployed" says
+    whether the module fired anything, and the --plot figure of a side crash says who fired
+    (helper 28: "deployed": false and a figure titled "no deploy" for a side crash that fired
+    the thorax bag and curtain at 1.5 ms)."""
+    import json
+
+    from acu import run_plot
+    from acu.cli import main
+
+    titles = []
+    monkeypatch.setattr(
+        run_plot.plt.Figure, "suptitle", lambda self, t, **kw: titles.append(t), raising=True
+    )
+    assert main(["run", "side-mdb-54kmh", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["deployed"], out["module_deployed"]) == (False, True)
+    assert main(["run", "frontal-8mph", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["deployed"], out["module_deployed"]) == (False, False)
+    assert main(["run", "side-mdb-54kmh", "--plot", str(tmp_path / "s.png")]) == 0
+    assert titles and "DEPLOY by the lateral module (frontal: no deploy)" in titles[-1]
