@@ -44,19 +44,6 @@ def connect_scheduler(address: str):
         raise SchedulerError(f"--scheduler {address}: cannot connect: {e}") from None
 
 
-def file_polarity_option(case: Case) -> str | None:
-    """The importer's ``polarity`` (``--polarity``) for a file case: None for "file" (the
-    format's convention); "j211" or "decel-positive" as given; "inverted", the other of the
-    format's own (a CSV is decel-positive, every other format SAE J211). Given to the importer,
-    not applied after it: a file that needs it would fail the importer's polarity check first,
-    and the importer negates what J211 negates (X, Y, Z, the satellites), never a pressure."""
-    if case.polarity == "file":
-        return None
-    if case.polarity == "inverted":
-        return "j211" if case.file_path().suffix.lower() == ".csv" else "decel-positive"
-    return case.polarity
-
-
 def case_pulse(case: Case):
     from sensing.io import load_pulse
     from sensing.library import LIBRARY, library_pulse
@@ -68,7 +55,12 @@ def case_pulse(case: Case):
 
         p = get_pulse(case.pulse)
     else:
-        p = load_pulse(case.file_path(), polarity=file_polarity_option(case))
+        # the importer's option, not a negation after it: a file that needs it would fail the
+        # importer's polarity check first, and the importer negates what J211 negates, never a
+        # pressure ("inverted": the other of the format's own convention)
+        p = load_pulse(
+            case.file_path(), polarity=None if case.polarity == "file" else case.polarity
+        )
     meta = replace(p.meta, name=case.name, expected=case.expected)
     return p.with_accel(p.accel_g, meta=meta)
 

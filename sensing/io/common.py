@@ -833,6 +833,9 @@ def assemble_pulse(
         check_plausibility,
     )
 
+    if isinstance(polarity, str) and polarity.strip().lower() == "inverted":
+        # the other of the format's own convention (a matrix case's "inverted")
+        polarity = "j211" if file_polarity == "decel-positive" else "decel-positive"
     user_polarity = normalise_polarity(polarity)
     effective = user_polarity or file_polarity
     all_notes = list(notes)
