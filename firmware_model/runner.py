@@ -42,6 +42,7 @@ class Run:
     # satellite and no gyro
     lateral: LateralResult | None = None
     lateral_trace: np.ndarray | None = None
+    rttf_note: str | None = None  # why an X channel has no RTTF (``frontal_rttf``)
 
     def to_json(self, engine: str) -> dict:
         out = self.result.to_json(self.pulse.meta.name, self.rttf_ms, engine)
@@ -53,8 +54,7 @@ class Run:
             else "no x channel in the pulse: X held at 0 g"
         )
         # why a frontal input has no RTTF (a side or rollover input is judged by its own time)
-        frontal = self.rttf_ms is None and self.lateral is None
-        out["rttf_note"] = frontal_rttf(self.pulse)[1] if frontal else None
+        out["rttf_note"] = self.rttf_note if self.lateral is None else None
         out["lateral"] = None if self.lateral is None else self.lateral.to_json()
         # "deployed" is the frontal first stage's; this, whether the module fired anything
         out["module_deployed"] = self.result.deployed or bool(
@@ -173,15 +173,17 @@ def run_pulse(
         out = FastEngine(ic).run(cx, cy, t0_index=sp.t0_index, trace=trace, counts_u=cu)
         res, tr = out if trace else (out, None)
     lat = run_lateral(sp, cal, engine, trace)
+    rttf, rttf_note = frontal_rttf(pulse)
     return Run(
         pulse,
         sp,
         res,
-        frontal_rttf_ms(pulse),
+        rttf,
         tr,
         ic,
         None if lat is None else lat[0],
         None if lat is None else lat[1],
+        rttf_note,
     )
 
 

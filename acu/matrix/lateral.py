@@ -44,6 +44,18 @@ def lateral_run(sp: SampledPulse, lic: LateralIntCal) -> LateralResult:
     return got[0]
 
 
+def file_case_verdict(
+    expected: str, deployed: bool, v: str, lateral_deployed: bool
+) -> tuple[bool, str]:
+    """A case judged on its frontal decision (a crash-test file) whose lateral module fired:
+    a must-not-fire case is inadvertent whichever bags fired. A must-fire or may-fire one keeps
+    its frontal verdict, the lateral outputs reported beside it (no struck side, no required
+    time). ``(deployed, verdict)``."""
+    if expected == "must-not-fire" and lateral_deployed:
+        return True, "inadvertent"
+    return deployed, v
+
+
 def lateral_verdict(v: str, decision: dict) -> str:
     """A lateral case's verdict from the plain one: the far side's bags or the frontal bags
     firing is inadvertent whatever the class."""

@@ -107,11 +107,11 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         from .lateral import lateral_verdict  # the firmware is imported where a case runs
 
         v = lateral_verdict(v, lat)
-    elif case.expected == "must-not-fire" and (decision.get("lateral") or {}).get("deployed"):
-        # a case judged on its frontal decision (a crash-test file) whose lateral module fired:
-        # inadvertent whichever bags fired. A must-fire or may-fire one keeps its frontal
-        # verdict, the lateral outputs reported beside it (no struck side, no required time)
-        deployed, v = True, "inadvertent"
+    else:
+        from .lateral import file_case_verdict
+
+        lat_fired = bool((decision.get("lateral") or {}).get("deployed"))
+        deployed, v = file_case_verdict(case.expected, deployed, v, lat_fired)
     return {
         "name": case.name,
         "kind": case.kind,

@@ -21,7 +21,7 @@ import numpy as np
 from sensing.calibration import Calibration
 from sensing.errors import AcuError
 
-from .lateral import is_lateral
+from .lateral import file_case_verdict, is_lateral
 from .run import _progress, case_pulse
 from .spec import Case, MatrixSpec
 
@@ -137,8 +137,8 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
             if "lat" not in lics:
                 lics["lat"] = to_lateral_int_calibration(base)
             got = run_lateral(sp, lics["lat"])
-            if got is not None and got[0].deployed:
-                deployed, v = True, "inadvertent"
+            lat_fired = got is not None and got[0].deployed
+            deployed, v = file_case_verdict(case.expected, deployed, v, lat_fired)
         out.append(
             {
                 "case": case.name,

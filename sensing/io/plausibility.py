@@ -59,19 +59,16 @@ def check_at_rest_before_time_zero(pulse: Pulse, path: Path) -> None:
     file to refuse."""
     t0, fs = pulse.t0_index, pulse.fs_hz
     n_pre = min(t0, int(round(0.020 * fs)))
-    if n_pre < 1:
+    if n_pre < 1 or "x" not in pulse.channel_names:
         return
-    for name in ("x",):
-        if name not in pulse.channel_names:
-            continue
-        bias = float(np.mean(pulse.channel(name)[t0 - n_pre : t0]))
-        if abs(bias) > REST_BIAS_G:
-            raise PulsePlausibilityError(
-                path,
-                f"{name} averages {bias:+.1f} g over the {1000.0 * n_pre / fs:.1f} ms before "
-                f"time zero: not a vehicle at rest (is time zero after first contact, or the "
-                f"channel's offset that large?); the module's offset would take the crash in",
-            )
+    bias = float(np.mean(pulse.x_g[t0 - n_pre : t0]))
+    if abs(bias) > REST_BIAS_G:
+        raise PulsePlausibilityError(
+            path,
+            f"x averages {bias:+.1f} g over the {1000.0 * n_pre / fs:.1f} ms before time zero: "
+            f"not a vehicle at rest (is time zero after first contact, or the channel's offset "
+            f"that large?); the module's offset would take the crash in",
+        )
 
 
 def _finder(path: Path, warnings: list[str]):
