@@ -490,21 +490,30 @@ def test_relative_paths_in_a_spec_are_the_spec_s_own_directory_s(tmp_path, monke
     assert nhtsa and all(f.startswith("nhtsa:") for f in nhtsa)
 
 
+def _side_csv(path, doors: bool):
+    """side-mdb-54kmh as a crash-test CSV: X at 0 g, the central Y, both satellites and, with
+    ``doors``, both door pressures."""
+    from sensing.analysis import get_pulse
+
+    p = get_pulse("side-mdb-54kmh")
+    head = {"y": "accel_y_g", "sat_left": "sat_left_g", "sat_right": "sat_right_g"}
+    if doors:
+        head |= {"door_left": "door_left [kPa]", "door_right": "door_right [kPa]"}
+    cols = [p.time_s, np.zeros(p.n_samples)] + [p.channel(n) for n in head]
+    rows = "\n".join(",".join(repr(float(v)) for v in r) for r in zip(*cols, strict=True))
+    path.write_text("time_s,accel_x_g," + ",".join(head.values()) + "\n" + rows + "\n")
+    return path
+
+
 def test_a_crash_test_file_with_side_sensors_is_judged_by_both_modules(tmp_path, capsys):
     """A file case is judged on its frontal decision, but the lateral module runs on the side
     satellites, doors and gyro the file carries, as in the vehicle: its fire makes a
     must-not-fire case inadvertent (helper 27: it passed, the side bags fired unseen), fast
     engine and over CAN alike; a must-fire case keeps its frontal verdict, the lateral
     outputs reported beside it."""
-    from sensing.analysis import get_pulse
 
-    p = get_pulse("side-mdb-54kmh")  # fires the left thorax bag and curtain at 1.5 ms
-    head = {"y": "accel_y_g", "sat_left": "sat_left_g", "sat_right": "sat_right_g"}
-    head |= {"door_left": "door_left [kPa]", "door_right": "door_right [kPa]"}
-    cols = [p.time_s, np.zeros(p.n_samples)] + [p.channel(n) for n in head]
-    rows = "\n".join(",".join(repr(float(v)) for v in r) for r in zip(*cols, strict=True))
-    f = tmp_path / "side.csv"
-    f.write_text("time_s,accel_x_g," + ",".join(head[n] for n in head) + "\n" + rows + "\n")
+    # side-mdb-54kmh fires the left thorax bag and curtain at 1.5 ms
+    f = _side_csv(tmp_path / "side.csv", doors=True)
     spec = tmp_path / "s.toml"
     spec.write_text(
         '[matrix]\nname = "side-file"\n'
@@ -524,14 +533,8 @@ def test_a_crash_test_file_with_side_sensors_is_judged_by_both_modules(tmp_path,
 def test_the_sweep_judges_a_side_file_s_lateral_module_too(tmp_path):
     """The sweep's samples of a must-not-fire file case with side sensors count the lateral
     module's fires: inadvertent in every sample of a crash that fires the side bags."""
-    from sensing.analysis import get_pulse
 
-    p = get_pulse("side-mdb-54kmh")
-    head = {"y": "accel_y_g", "sat_left": "sat_left_g", "sat_right": "sat_right_g"}
-    cols = [p.time_s, np.zeros(p.n_samples)] + [p.channel(n) for n in head]
-    rows = "\n".join(",".join(repr(float(v)) for v in r) for r in zip(*cols, strict=True))
-    f = tmp_path / "side.csv"
-    f.write_text("time_s,accel_x_g," + ",".join(head.values()) + "\n" + rows + "\n")
+    f = _side_csv(tmp_path / "side.csv", doors=False)
     spec = tmp_path / "s.toml"
     spec.write_text(
         '[matrix]\nname = "side-sweep"\n'
