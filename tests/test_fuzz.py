@@ -11,7 +11,7 @@ import time
 from contextlib import contextmanager
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from acu.matrix.spec import MatrixSpecError, spec_from_dict
@@ -54,6 +54,7 @@ csv_lines = st.lists(
 
 @FUZZ
 @given(csv_lines, st.booleans())
+@example(["0.0,0.0", "2.982439642767603e-196,0.0"], True)  # CI found it: 3.4e195 Hz
 def test_fuzz_csv(tmp_path, lines, newline):
     p = tmp_path / "f.csv"
     p.write_text("\n".join(lines) + ("\n" if newline else ""))

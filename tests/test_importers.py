@@ -332,6 +332,26 @@ def test_a_time_base_in_ms_read_as_s_is_named(tmp_path, capsys):
     assert main(["run", str(fixed)]) == 0
 
 
+@settings(max_examples=30, deadline=None)
+@given(step_s=st.floats(min_value=1e-300, max_value=0.99e-7), starts_at_zero=st.booleans())
+def test_property_a_rate_no_record_has_is_refused_by_name(tmp_path_factory, step_s, starts_at_zero):
+    """A time step under 0.1 us (above MAX_INPUT_RATE_HZ, 10 MHz) is a time base in the wrong
+    unit or a corrupt file: a clear error naming the rate, never an array too big to allocate
+    (CI's fuzz found 3.4e195 Hz reaching the 20 ms rest lead before time zero as a ValueError)."""
+    k = np.arange(4) - (0 if starts_at_zero else 1)
+    rows = "\n".join(f"{t!r},0.0" for t in (k * step_s).tolist())
+    path = write(tmp_path_factory.mktemp("fast") / "fast.csv", "time_s,accel_x_g\n" + rows + "\n")
+    with pytest.raises(PulseFormatError, match=r"sample rate .* Hz is not a crash record's"):
+        load_csv(path)
+
+
+def test_a_1_mhz_record_is_read(tmp_path):
+    """The bound leaves room for a shock rig's 1 MHz."""
+    rows = "\n".join(f"{t!r},0.0" for t in ((np.arange(3000) - 1000) / 1e6).tolist())
+    path = write(tmp_path / "mhz.csv", "time_s,accel_x_g\n" + rows + "\n")
+    assert load_csv(path).fs_hz == pytest.approx(1e6)
+
+
 def test_a_2_khz_record_with_rounded_times_is_at_the_module_rate(tmp_path, capsys):
     """Times written with 4 decimals make a 2 kHz record's span-over-samples rate
     1999.9999999999998 Hz: that is the module's rate, not a rate below it (helper 27)."""

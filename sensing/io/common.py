@@ -56,6 +56,10 @@ log = logging.getLogger(__name__)
 
 # Relative tolerance on the sample interval: files store time with few digits (e.g. 0.000080).
 DT_RTOL = 0.02
+# The fastest input rate read. Crash-test data acquisition samples at 10-100 kHz (shock rigs up to
+# 1 MHz); a rate far above that is a time base in the wrong unit or a corrupt header, and would
+# otherwise reach the resampler (or the rest lead before time zero) as an array too big to exist.
+MAX_INPUT_RATE_HZ = 10e6
 
 # A vehicle accelerometer's range: crush-zone sensors have about 2000 g (domain primer), those in
 # the compartment 750 g. A vehicle channel sample beyond it is not a measurement.
@@ -833,6 +837,12 @@ def assemble_pulse(
         check_plausibility,
     )
 
+    if not (math.isfinite(fs_hz) and 0 < fs_hz <= MAX_INPUT_RATE_HZ):
+        raise PulseFormatError(
+            path,
+            f"sample rate {fs_hz:.6g} Hz is not a crash record's (at most "
+            f"{MAX_INPUT_RATE_HZ:.0f} Hz): a time base in the wrong unit, or a corrupt header?",
+        )
     if isinstance(polarity, str) and polarity.strip().lower() == "inverted":
         # the other of the format's own convention (a matrix case's "inverted")
         polarity = "j211" if file_polarity == "decel-positive" else "decel-positive"
