@@ -57,7 +57,9 @@ so a replay from a file, the virtual bus or vcan gives the same decision):
 **The upfront satellite** (``UFS_SAMPLE``, its own node) is variant coding first: the
 ``UpfrontFitted`` bit of VEHICLE_STATE, taken while no sample has been fed since power-up
 (later changes are counted, ``variant_refused``, and ignored: the coding cannot change under
-a running algorithm). Not coded: central-only, UFS frames counted (``ufs_unexpected``) and
+a running algorithm). The driver's belt (``BeltDriver``) selects the thresholds the same way
+when the node takes its belt from the bus (``belted=None``, ``acu node``'s default): taken
+before the first sample, later changes counted (``belt_refused``) and ignored until power-up. Not coded: central-only, UFS frames counted (``ufs_unexpected``) and
 ignored, no satellite fault. Coded: each satellite frame is checked (length, CRC, its own alive
 counter against its sample counter) and kept by sample counter, from the next central sample
 to be fed up to ``UFS_AHEAD`` ahead (``ufs_late`` behind it, ``ufs_outliers`` beyond). When
@@ -242,6 +244,7 @@ COUNTS = (
     "ufs_missing",
     "ufs_unexpected",
     "variant_refused",
+    "belt_refused",
     "lat_deploy_sent",
     *lateral_rx.COUNTS,
 )
@@ -269,7 +272,7 @@ class FirmwareNode(can.Listener):
         self,
         bus: can.BusABC,
         cal: Calibration | IntCalibration,
-        belted: bool = False,
+        belted: bool | None = False,
         status_every: int = 20,
         log: IO[str] | None = None,
         watch_timeouts: bool = False,
@@ -280,9 +283,19 @@ class FirmwareNode(can.Listener):
     ) -> None:
         """``cal``: a Calibration (the lateral module's integers come from it too), or an
         IntCalibration with ``lateral_cal`` for a lateral variant (without it, a coding of
-        lateral sensors is an internal fault: the module has no lateral calibration)."""
+        lateral sensors is an internal fault: the module has no lateral calibration).
+        ``belted``: the thresholds' belt, fixed (True, False), or None: the driver's belt as
+        VEHICLE_STATE's ``BeltDriver`` says, taken as the variant coding is (before the first
+        sample, fixed until power-up; unbelted until a frame says otherwise), which needs a
+        Calibration (an IntCalibration has one belt's thresholds)."""
         self.bus = bus
-        self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, belted)
+        if belted is None and isinstance(cal, IntCalibration):
+            raise ValueError("belted=None (the bus's belt) needs a Calibration, not one belt's")
+        self._cal = None if isinstance(cal, IntCalibration) else cal
+        self.belt_from_bus = belted is None
+        self.belt_source = "the bus (VEHICLE_STATE BeltDriver)" if belted is None else "fixed"
+        self._trace = trace
+        self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, bool(belted))
         if lateral_cal is None and not isinstance(cal, IntCalibration):
             lateral_cal = to_lateral_int_calibration(cal)
         # trace: every internal signal; the satellite is fitted once VEHICLE_STATE codes it
@@ -324,6 +337,7 @@ class FirmwareNode(can.Listener):
         self._stopping = False
         self.uds = None
         self._variant_locked = False  # a sample was fed: the variant coding is fixed
+        self._belt_said = False  # a fixed belt's disagreement with the bus was logged
         # the lateral module: built when VEHICLE_STATE codes its sensors
         self.lat = lateral_rx.LateralLink(lateral_cal, self.counts, trace=trace)
         self._reset_stream()
@@ -476,6 +490,7 @@ class FirmwareNode(can.Listener):
             if self.recorder is not None:
                 self.recorder.vehicle_frame(self.engine.k, self.vehicle)
             self._variant(bool(int(self.vehicle.get("UpfrontFitted", 0))))
+            self._belt(bool(int(self.vehicle.get("BeltDriver", 0))))
             # may raise (a lateral coding without a lateral calibration): an internal fault,
             # counted by the caller; the frame still counts as handled for flow control
             self._lat_variant(lateral_rx.coding_from_vehicle(self.vehicle))
@@ -502,6 +517,44 @@ class FirmwareNode(can.Listener):
         # no sample stepped yet: the same as building the engine with ``upfront=fitted``
         eng.upfront_fitted = fitted
         log.info("variant coding: upfront satellite %s", "fitted" if fitted else "not fitted")
+
+    def _belt(self, buckled: bool) -> None:
+        """The driver's belt from VEHICLE_STATE: with the bus's belt, the thresholds' belt,
+        taken before the first sample and fixed afterwards (a threshold change under a running
+        algorithm could fire on a pulse judged against the other table); with a fixed belt, a
+        bus that disagrees is said (once a power-up), never silently recorded by the EDR
+        against the other thresholds."""
+        if buckled == self.ic.belted:
+            return
+        if not self.belt_from_bus:
+            if not self._belt_said:
+                self._belt_said = True
+                log.warning(
+                    "VEHICLE_STATE says the driver's belt is %s; the module's thresholds are "
+                    "fixed %s (the EDR records the bus's belt)",
+                    "buckled" if buckled else "unbuckled",
+                    "belted" if self.ic.belted else "unbelted",
+                )
+            return
+        if self._variant_locked:
+            self.counts["belt_refused"] += 1
+            n = self.counts["belt_refused"]
+            (log.warning if n & (n - 1) == 0 else log.debug)(
+                "VEHICLE_STATE says the driver's belt is %s while the algorithm runs: the "
+                "%s thresholds are kept until power-up (%d such frames)",
+                "buckled" if buckled else "unbuckled",
+                "belted" if self.ic.belted else "unbelted",
+                n,
+            )
+            return
+        # no sample stepped yet: the same as building the node with this belt
+        self.ic = to_int_calibration(self._cal, buckled)
+        self.engine = ReferenceEngine(
+            self.ic, trace=self._trace, upfront=self.engine.upfront_fitted
+        )
+        log.info(
+            "driver's belt from VEHICLE_STATE: %s thresholds", "belted" if buckled else "unbelted"
+        )
 
     def _lat_variant(self, fitted: dict[str, bool]) -> None:
         """The lateral coding: as the upfront one, taken before the first sample only."""
@@ -680,6 +733,7 @@ class FirmwareNode(can.Listener):
             self.recorder.power_cycle()
         self.engine.power_up()
         self._variant_locked = False
+        self._belt_said = False
         self._reset_stream()
         self.internal_fault = None
         self.deploy_events = []

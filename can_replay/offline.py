@@ -64,6 +64,7 @@ def stream(
     upfront: bool = True,
     pulse: Pulse | None = None,
     lateral: bool = True,
+    belted: bool = False,
     **kw,
 ) -> Stream:
     """A library pulse's frames (or ``pulse``'s) as the replayer would send them, stamped with
@@ -71,7 +72,7 @@ def stream(
     satellite channel and ``vehicle`` (the coding that fits it rides on the VEHICLE_STATE
     frames: a stream without them is central frames only, and runs central-only). ``lateral``
     likewise: the LAT_SAMPLE frames and their coding, when the pulse has side satellites or a
-    gyro."""
+    gyro. ``belted``: the driver's belt the VEHICLE_STATE frames carry."""
     p = pulse or library_pulse(name)
     sp = sample_for_module(p, cal)
     cx, cy = stream_of(sp)
@@ -91,7 +92,7 @@ def stream(
         **kw,
     )
     if vehicle:
-        coding = coded_vehicle_signals(p, False, cu is not None, None if lat is None else lat[1])
+        coding = coded_vehicle_signals(p, belted, cu is not None, None if lat is None else lat[1])
         sched = with_vehicle_frames(sched, coding, sp.fs_hz)
     msgs = []
     for s in sched:

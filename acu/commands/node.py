@@ -25,7 +25,23 @@ def register(sub) -> None:
     p = sub.add_parser("node", help="run the emulated module as a CAN node")
     add_bus_arguments(p)
     p.add_argument("--calibration", metavar="FILE.toml", help="default: the shipped calibration")
-    p.add_argument("--belted", action="store_true", help="belted thresholds (default: unbelted)")
+    belt = p.add_mutually_exclusive_group()
+    belt.add_argument(
+        "--belted",
+        dest="belted",
+        action="store_const",
+        const=True,
+        default=None,
+        help="belted thresholds, whatever the bus says (default: the driver's belt as "
+        "VEHICLE_STATE says before the first sample, unbelted without one)",
+    )
+    belt.add_argument(
+        "--unbelted",
+        dest="belted",
+        action="store_const",
+        const=False,
+        help="unbelted thresholds, whatever the bus says",
+    )
     p.add_argument("--log-json", metavar="FILE", help="JSON lines (default: standard output)")
     p.add_argument(
         "--idle-exit",
@@ -100,6 +116,7 @@ def run(args) -> int:
             summary = {
                 "event": "summary",
                 "result": node.result().to_json("node", None, "reference"),
+                "belt_source": node.belt_source,
                 "lateral": None if lat is None else lat.to_json(),
                 "can": node.can_stats(),
             }
