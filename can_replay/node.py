@@ -125,6 +125,7 @@ from sensing.calibration import Calibration
 
 from . import lateral_rx, secoc
 from .codec import (
+    EVENT_TIME_ZERO,
     ID_DEPLOY,
     ID_DEPLOY_LAT,
     ID_DIAG_FUNCTIONAL,
@@ -338,6 +339,10 @@ class FirmwareNode(can.Listener):
         self.uds = None
         self._variant_locked = False  # a sample was fed: the variant coding is fixed
         self._belt_said = False  # a fixed belt's disagreement with the bus was logged
+        self._t0_counter: int | None = None  # the TEST_EVENT time zero's sample counter
+        # the firmware's sample index at time zero (None: no marker, or its sample not fed yet)
+        self.time_zero_sample: int | None = None
+        self._k_of: list[tuple[int, int] | None] = [None] * RECENT  # counter & 63 -> (c, k)
         # the lateral module: built when VEHICLE_STATE codes its sensors
         self.lat = lateral_rx.LateralLink(lateral_cal, self.counts, trace=trace)
         self._reset_stream()
@@ -470,6 +475,8 @@ class FirmwareNode(can.Listener):
                 # (their stacks answer them; they are not in any replay schedule)
                 if aid not in DIAG_IDS:
                     self.processed += 1
+                if aid == ID_TEST_EVENT:
+                    self._on_time_zero(msg)
                 return
             self.counts["foreign_ids"] += 1
             self.processed += 1
@@ -498,6 +505,33 @@ class FirmwareNode(can.Listener):
             self._count_frame_error(e)
         finally:
             self.processed += 1
+
+    def _on_time_zero(self, msg: can.Message) -> None:
+        """The test rig's time-zero marker: not for the algorithm (it never sees it), only for
+        the times a summary gives from first contact. The first marker after power-up counts;
+        its sample is found among the samples fed (the marker follows its sample's frame) or
+        when it is fed."""
+        if self._t0_counter is not None:
+            return
+        try:
+            ev = decode_message(ID_TEST_EVENT, bytes(msg.data))
+        except FrameError as e:
+            log.warning("a corrupt TEST_EVENT frame is ignored: %s", e)
+            return
+        if int(ev["EventCode"]) != EVENT_TIME_ZERO:
+            return
+        c = int(ev["SampleCounter"]) & 0xFFFF
+        self._t0_counter = c
+        seen = self._k_of[c & (RECENT - 1)]
+        if seen is not None and seen[0] == c:
+            self.time_zero_sample = seen[1]
+
+    def _note_counter(self, counter: int) -> None:
+        """The sample of ``counter`` is about to be fed as the firmware's sample index k."""
+        k = self.engine.k
+        self._k_of[counter & (RECENT - 1)] = (counter, k)
+        if counter == self._t0_counter and self.time_zero_sample is None:
+            self.time_zero_sample = k
 
     def _variant(self, fitted: bool) -> None:
         """The coding from VEHICLE_STATE: taken before the first sample, fixed afterwards."""
@@ -734,6 +768,8 @@ class FirmwareNode(can.Listener):
         self.engine.power_up()
         self._variant_locked = False
         self._belt_said = False
+        self._t0_counter = self.time_zero_sample = None
+        self._k_of = [None] * RECENT
         self._reset_stream()
         self.internal_fault = None
         self.deploy_events = []
@@ -862,6 +898,7 @@ class FirmwareNode(can.Listener):
                 for j in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing
                     c = (E + j) & 0xFFFF
                     u, u_ok = self._take_ufs(c)
+                    self._note_counter(c)
                     self._step(0, 0, False, rx_ts, u, u_ok, self._take_lat(c))
             else:
                 self.counts["restarts"] += 1
@@ -976,6 +1013,7 @@ class FirmwareNode(can.Listener):
         lo, hi = ic.counts_min, ic.counts_max
         for f in frames:
             self._hist[f.counter & (RECENT - 1)] = (f.counter, f.x, f.y)
+            self._note_counter(f.counter)
             ok_range = lo <= f.x <= hi and lo <= f.y <= hi
             ok = ok_range and not invalid and self.stream_fault is None
             if self._invalid_next:

@@ -16,6 +16,7 @@ from can_replay.e2e import crc8_profile2, crc16_profile5
 from can_replay.errors import FrameError, InjectSpecError
 from can_replay.inject import parse_inject
 from can_replay.node import FirmwareNode
+from can_replay.offline import CollectBus, feed, stream
 from can_replay.session import ReplayOptions, replay_pulse
 from firmware_model.runner import run_pulse
 from sensing import library_pulse
@@ -325,3 +326,46 @@ def test_node_counts_a_long_gap_and_resyncs_after_a_sender_restart(cal):
     node.flush()
     assert node.counts["restarts"] == 1 and node.counts["frames_lost"] == 2990
     assert node.counts["samples_fed"] == 10 + 64 + 3 + 3
+
+
+def test_the_node_s_times_are_from_the_replay_s_time_zero_marker(cal):
+    """A node elsewhere on the bus (``acu node``) knows first contact only from the replay's
+    TEST_EVENT frame: its summary's times are from it, and without one they say they are not
+    (helper 28: ``acu node``'s summary gave times from the stream's first sample as ``ttf_ms``)."""
+    from acu.commands.node import time_zero_text
+
+    p = library_pulse("frontal-30mph")
+    ref = run_pulse(p, cal).result
+    bus = can.Bus(interface="virtual", channel="test-t0")
+    node = FirmwareNode(bus, cal)
+    notifier = can.Notifier(bus, [node], timeout=0.05)
+    try:
+        replay_pulse(p, cal, vbus("t0"), ReplayOptions(realtime=False, node=False))
+    finally:
+        notifier.stop()
+        bus.shutdown()
+    t0 = node.time_zero_sample
+    lead = int(round(20.0 * ref.fs_hz / 1000.0))  # the library's 20 ms before time zero
+    assert t0 is not None and t0 >= lead
+    assert node.result(t0).ttf_ms == ref.ttf_ms
+    assert node.result(0).ttf_ms != ref.ttf_ms  # the label would be wrong without the marker
+    assert time_zero_text(t0).startswith("first contact: the TEST_EVENT time-zero frame")
+    node.call(node.power_cycle)  # a new power-up waits for a new marker
+    assert node.time_zero_sample is None
+    assert "the times are not from first contact" in time_zero_text(None)
+
+
+def test_a_time_zero_marker_after_its_sample_was_fed_still_finds_it(cal):
+    s = stream("frontal-30mph", cal)
+    marker = can.Message(
+        arbitration_id=codec.ID_TEST_EVENT,
+        data=codec.encode_message(
+            codec.ID_TEST_EVENT, 0, EventCode=1, SampleCounter=s.t0, SampleRate=2000
+        ),
+        is_extended_id=False,
+    )
+    samples = [i for i, m in enumerate(s.msgs) if m.arbitration_id == codec.ID_SAMPLE]
+    late = samples[s.t0 + 5]  # five sample frames after time zero's
+    node = FirmwareNode(CollectBus(), cal)
+    feed(node, [*s.msgs[:late], marker, *s.msgs[late:]])
+    assert node.time_zero_sample == s.t0

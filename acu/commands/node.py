@@ -112,10 +112,12 @@ def run(args) -> int:
             node.stop()
             if recorder is not None:
                 recorder.flush()
-            lat = node.lateral_result()
+            t0 = node.time_zero_sample
+            lat = node.lateral_result(t0 or 0)
             summary = {
                 "event": "summary",
-                "result": node.result().to_json("node", None, "reference"),
+                "result": node.result(t0 or 0).to_json("node", None, "reference"),
+                "time_zero": time_zero_text(t0),
                 "belt_source": node.belt_source,
                 "lateral": None if lat is None else lat.to_json(),
                 "can": node.can_stats(),
@@ -123,6 +125,16 @@ def run(args) -> int:
             out.write(json.dumps(summary, default=str) + "\n")
             out.flush()
     return 0
+
+
+def time_zero_text(t0_sample: int | None) -> str:
+    """What the summary's times (every ``*_ms`` from time zero) are measured from."""
+    if t0_sample is None:
+        return (
+            "sample counter 0 of the stream: no TEST_EVENT time-zero frame reached the node, so "
+            "the times are not from first contact"
+        )
+    return f"first contact: the TEST_EVENT time-zero frame, at the module's sample {t0_sample}"
 
 
 def _serve(args, cfg: dict, node: FirmwareNode, out, stop: threading.Event) -> None:
