@@ -408,42 +408,47 @@ def edr_snapshot(path: str | Path) -> Header | None:
 
 def recording_outcome(path: str | Path, before: Header | None) -> dict:
     """What a recording did to the image at ``path`` (counts ``before`` from ``edr_snapshot``):
-    ``stored`` and a one-line ``message``. A full memory says the event was NOT recorded, rather
-    than "image written" as if it had been."""
+    ``stored``, ``records`` (each record it added: slot and event id, a dolly rollover writes
+    several) and a one-line ``message`` naming every one. A full memory says the events it could
+    not keep were NOT recorded, rather than "image written" as if they had been."""
     st = analyse_image(read_image_file(path), str(path))
     b = before or Header()
     h = st.header.header
-    if h.events_not_recorded_full > b.events_not_recorded_full:
-        n = h.events_not_recorded_full - b.events_not_recorded_full
-        return {
-            "stored": False,
-            "message": f"EDR memory full: this event was NOT recorded (every slot holds a locked "
-            f"record); {path} counts {n} more event(s) not recorded "
-            f"({h.events_not_recorded_full} in all)",
-        }
-    new = [
-        (i, s.record)
-        for i, s in enumerate(st.slots, start=1)
-        if s.record is not None and s.record.event_id > b.events_seen
-    ]
+    new = sorted(
+        (
+            (i, s.record)
+            for i, s in enumerate(st.slots, start=1)
+            if s.record is not None and s.record.event_id > b.events_seen
+        ),
+        key=lambda t: t[1].event_id,
+    )
+    lost = h.events_not_recorded_full - b.events_not_recorded_full
+    records = [{"slot": i, "event_id": r.event_id} for i, r in new]
+    parts = []
     if new:
-        i, r = max(new, key=lambda t: t[1].event_id)
-        over = ", overwriting the oldest non-deployment record" if r.has(FLAG_MEMORY_FULL) else ""
-        return {
-            "stored": True,
-            "message": f"EDR record written to {path} (slot {i}, event id {r.event_id}"
-            f"{over}; acu edr show {path})",
-        }
-    if h.events_seen > b.events_seen:
-        return {
-            "stored": False,
-            "message": f"EDR event counted in {path} but its record cannot be read back "
-            f"(acu edr show {path})",
-        }
-    return {
-        "stored": False,
-        "message": f"no EDR record: the event did not trigger the recorder (nothing added to {path})",
-    }
+        each = "; ".join(
+            f"slot {i}: event id {r.event_id}"
+            + (", overwriting the oldest non-deployment record" if r.has(FLAG_MEMORY_FULL) else "")
+            for i, r in new
+        )
+        what = "EDR record" if len(new) == 1 else f"{len(new)} EDR records"
+        parts.append(f"{what} written to {path} ({each}; acu edr show {path})")
+    if lost > 0:
+        parts.append(
+            f"EDR memory full: {lost} event(s) NOT recorded (every slot holds a locked record); "
+            f"{path} counts {h.events_not_recorded_full} in all"
+        )
+    unread = h.events_seen - b.events_seen - len(new) - max(lost, 0)
+    if unread > 0:
+        parts.append(
+            f"{unread} EDR event(s) counted in {path} but their records cannot be read back "
+            f"(acu edr show {path})"
+        )
+    if not parts:
+        parts.append(
+            f"no EDR record: the event did not trigger the recorder (nothing added to {path})"
+        )
+    return {"stored": bool(new), "records": records, "message": "; ".join(parts)}
 
 
 def _fmt_count(v) -> str:

@@ -170,3 +170,35 @@ def test_the_record_says_which_path_fired_a_side_bag(cal, tmp_path, name, by):
     assert lat["fired_by"]["thorax_left"] == lat["fired_by"]["curtain_left"] == by
     assert lat["fired_by"]["thorax_right"] is None
     assert {"door_left", "door_right"} <= set(lat["channels"])
+
+
+@pytest.mark.parametrize("command", ["run", "replay"])
+def test_every_record_a_dolly_rollover_writes_is_named(tmp_path, capsys, command):
+    """A dolly rollover writes three records (helper 28: ``--edr-out`` named only the last, and
+    ``acu replay --edr-out`` said nothing of what it wrote); each is named by slot and event id,
+    in the line and in the JSON, and they are the records ``acu edr`` reads back."""
+    import json
+
+    from acu.cli import main
+
+    img = tmp_path / "dolly.img"
+    fast = ["--fast"] if command == "replay" else []
+    assert main([command, "roll-dolly-48kmh", *fast, "--edr-out", str(img), "--json"]) == 0
+    edr = json.loads(capsys.readouterr().out)["edr"]
+    slots = enumerate(EdrStore(img).slots(), start=1)
+    stored = {(i, s.record.event_id) for i, s in slots if s.record is not None}
+    assert edr["stored"] and {(r["slot"], r["event_id"]) for r in edr["records"]} == stored
+    assert len(stored) == 3
+    assert edr["message"] == (
+        f"3 EDR records written to {img} (slot 1: event id 1; slot 2: event id 2; slot 3: event "
+        f"id 3; acu edr show {img})"
+    )
+
+
+def test_replay_edr_out_without_an_in_process_module_is_refused(tmp_path, capsys):
+    from acu.cli import main
+
+    img = tmp_path / "x.img"
+    assert main(["replay", "frontal-35mph", "--fast", "--no-node", "--edr-out", str(img)]) == 2
+    assert "with --no-node the module is elsewhere" in capsys.readouterr().err
+    assert not img.exists()

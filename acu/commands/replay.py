@@ -154,6 +154,16 @@ def run(args) -> int:
     cal = load_calibration(args.calibration)
     cfg = bus_config(args)
     key = load_key(args.secoc_key) if args.secoc_key else None
+    edr_before = None
+    if args.edr_out:
+        if args.no_node:
+            raise ReplayOptionError(
+                f"--edr-out {args.edr_out}: the EDR is the in-process module's; with --no-node "
+                "the module is elsewhere (give that acu node --edr IMAGE)"
+            )
+        from acu.edr_report import edr_snapshot
+
+        edr_before = edr_snapshot(args.edr_out)
     # by content, not suffix: a .csv may be a pulse or a python-can log
     if classify_replay_input(args.pulse) == "log":
         pulse_only = [
@@ -201,6 +211,10 @@ def run(args) -> int:
         out = replay_pulse(pulse, cal, cfg, opts, belted=args.belted)
     if priority is not None:
         out["can"]["realtime_priority"] = priority
+    if args.edr_out:  # what the recording did (a full memory stores nothing)
+        from acu.edr_report import recording_outcome
+
+        out["edr"] = recording_outcome(args.edr_out, edr_before)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
         return 0
@@ -260,4 +274,6 @@ def run(args) -> int:
             print(f"  FAULT {fl['channel']}: {fl['fault']} at {f(fl['t_ms'])} ms: never fired on")
     if c.get("log"):
         print(f"  bus log written to {c['log']}")
+    if out.get("edr"):
+        print(f"  {out['edr']['message']}")
     return 0
