@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
-from sensing.conditioning import condition  # noqa: E402
+from sensing.conditioning import condition, remove_pretrigger_bias  # noqa: E402
 from sensing.kinematics import G0, cumulative_integral, delta_v, occupant_displacement  # noqa: E402
 from sensing.pulse import Pulse  # noqa: E402
 from sensing.sensor import DOOR_CHANNELS  # noqa: E402
@@ -599,7 +599,9 @@ def lateral_series(pulse: Pulse, cfc: float | None = 60) -> dict:
             if name != "z":  # a vertical specific force integrates gravity (``summarise_lateral``)
                 out["dv_kmh"][name] = np.concatenate([np.zeros(pre), delta_v(a[pre:], fs) * 3.6])
     if "roll_rate_dps" in pulse.channel_names:
-        rate = np.asarray(pulse.channel("roll_rate_dps"), dtype=float)[t0 - pre :]
+        # bias removed, unfiltered: the summary's roll (``summarise_lateral``)
+        rest = remove_pretrigger_bias(pulse)
+        rate = np.asarray(rest.channel("roll_rate_dps"), dtype=float)[t0 - pre :]
         r = rate[pre:]
         angle = cumulative_integral(r, fs)
         out["roll_rate_dps"] = rate

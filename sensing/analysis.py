@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .approximations import approximation_pulse, is_approximation_name
-from .conditioning import condition
+from .conditioning import condition, remove_pretrigger_bias
 from .errors import InputOptionError, PulseDataError, PulseFormatError, UnknownPulseError
 from .io import load_pulse
 from .kinematics import (
@@ -185,8 +185,8 @@ def summarise_lateral(pulse: Pulse, cfc: float | None = 60) -> dict:
     acceleration (Y, Z, the B-pillar satellites: bias removed, CFC ``cfc``) its largest
     magnitude (signed, g) and, but for Z (a vertical specific force in a roll integrates gravity,
     not a velocity change), its delta-V (signed km/h, the project's axes: Y positive to the
-    left) at 5 / 10 / 20 ms and at most; the roll rate's peak (deg/s, unfiltered: the gyro's
-    own band is the sensor model's) and the roll angle integrated from time zero (deg); each door
+    left) at 5 / 10 / 20 ms and at most; the roll rate's peak (deg/s, bias removed, unfiltered:
+    the gyro's own band is the sensor model's) and the roll angle integrated from time zero (deg); each door
     pressure's peak and largest rise within 1 ms (kPa, unfiltered). Times are
     ms from the crash's time zero; the model's own figures (required time, theta_c, the struck
     side) where the pulse carries them."""
@@ -219,7 +219,10 @@ def summarise_lateral(pulse: Pulse, cfc: float | None = 60) -> dict:
             "delta_v_kmh_at_ms": {str(ms): value_at_ms(dv, fs, ms) for ms in (5, 10, 20)},
         }
     if "roll_rate_dps" in pulse.channel_names:
-        rate = np.asarray(pulse.channel("roll_rate_dps"), dtype=float)[t0:]
+        # bias removed as the accelerometers' (a gyro's zero-rate offset integrates to an angle
+        # growing with time: 4 deg/s is 0.4 deg per 100 ms), unfiltered
+        rest = remove_pretrigger_bias(pulse)
+        rate = np.asarray(rest.channel("roll_rate_dps"), dtype=float)[t0:]
         angle = cumulative_integral(rate, fs)
         k, ka = int(np.argmax(np.abs(rate))), int(np.argmax(np.abs(angle)))
         out["roll"] = {

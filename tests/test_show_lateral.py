@@ -11,6 +11,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from acu.cli import main
 from sensing.analysis import summarise_lateral
@@ -46,6 +48,21 @@ def test_lateral_summary_of_a_square_pulse_is_its_closed_form():
     # 90 deg/s on 1000 samples: 999 steps of 0.1 ms
     assert s["roll"]["max_angle_deg"] == pytest.approx(90.0 * 999e-4, rel=1e-12)
     assert s["roll"]["peak_rate_dps"] == 90.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(offset_dps=st.floats(min_value=-20.0, max_value=20.0, allow_nan=False))
+def test_property_a_gyro_offset_is_removed_before_the_roll_angle(offset_dps):
+    """The gyro's zero-rate offset, there at rest before time zero, is removed as the
+    accelerometers' bias is: the angle is the square pulse's closed form whatever the offset
+    (helper 28: acu show integrated a 4 deg/s offset into 31.8 deg where the firmware had 23.2)."""
+    p = _square_side_pulse()
+    k = p.channel_names.index("roll_rate_dps")
+    accel = p.accel_g.copy()
+    accel[k] += offset_dps
+    s = summarise_lateral(p.with_accel(accel), cfc=None)
+    assert s["roll"]["max_angle_deg"] == pytest.approx(90.0 * 999e-4, rel=1e-9)
+    assert s["roll"]["peak_rate_dps"] == pytest.approx(90.0, rel=1e-9)
 
 
 def test_acu_show_of_a_side_pulse_prints_its_figures_and_the_lateral_decision(capsys):
