@@ -50,6 +50,7 @@ from firmware_model.edr.record import (
     ROLL_DIRECTIONS,
     ROLL_NO_RAIL,
     ROLL_PRE,
+    SPEED_NOT_AVAILABLE,
     T0_CAUSES,
     EventRecord,
 )
@@ -203,7 +204,10 @@ def event_json(r: EventRecord, ignition_at_download: int | None = None) -> dict:
                 round(-(len(r.precrash_speed) - 1 - i) * r.precrash_period_ms / 1000.0, 2)
                 for i in range(len(r.precrash_speed))
             ],
-            "speed_kmh": [v / 100.0 for v in r.precrash_speed],
+            # None: not available (the module had no speed)
+            "speed_kmh": [
+                None if v == SPEED_NOT_AVAILABLE else v / 100.0 for v in r.precrash_speed
+            ],
             "accelerator_pct": [v / 2.0 for v in r.precrash_accel],
             "service_brake": list(r.precrash_brake),
         },
@@ -385,7 +389,7 @@ LIMITATIONS = [
     "(algorithm wake-up); it is not the vehicle's barrier-equivalent velocity.",
     "Values after the end of the event + 30 ms are not recorded (shown as -).",
     "Pre-crash data come from the vehicle-signal frames the module received; in offline runs they are "
-    "synthetic (cruising at the impact speed).",
+    "synthetic (cruising at the impact speed; speed not available when the input gives none).",
     "A record flagged incomplete holds what was written when the event triggered: the end-of-capture "
     "write did not happen (power loss before the end of the capture) or, where the slot state says "
     "so, its copy is unreadable.",
@@ -507,7 +511,7 @@ def text_report(rep: dict) -> str:
         pc = e["precrash"]
         lines.append(
             f"  pre-crash speed km/h ({pc['t_s'][0] if pc['t_s'] else 0} .. 0 s): "
-            + " ".join(f"{v:.0f}" for v in pc["speed_kmh"])
+            + " ".join("n/a" if v is None else f"{v:.0f}" for v in pc["speed_kmh"])
         )
         lines.append(
             f"  belt driver at -1 s: {'buckled' if e['belt_driver_buckled_at_minus_1s'] else 'unbuckled'}; "
@@ -592,9 +596,9 @@ def _ms_text(v: float | None, missing: str = "not recorded") -> str:
     return missing if v is None else f"{_num(v)} ms"
 
 
-def _speed_pair(kmh: float | None) -> tuple[str, str]:
+def _speed_pair(kmh: float | None, missing: str = "-") -> tuple[str, str]:
     """(mph, km/h), both to 0.1 as shown."""
-    return _num(mph(kmh)), _num(kmh)
+    return _num(mph(kmh), missing=missing), _num(kmh, missing=missing)
 
 
 def _png_uri(fig) -> str:
@@ -757,7 +761,7 @@ def _event_view(e: dict, rep: dict) -> dict:
         dv_rows.append((str(10 * i), *_speed_pair(_neg(lo)), *_speed_pair(la)))
     pc = e["precrash"]
     pre_rows = [
-        (_num(t, 1), *_speed_pair(v), _num(a, 1), "On" if b else "Off")
+        (_num(t, 1), *_speed_pair(v, "n/a"), _num(a, 1), "On" if b else "Off")
         for t, v, a, b in zip(
             pc["t_s"], pc["speed_kmh"], pc["accelerator_pct"], pc["service_brake"], strict=True
         )
@@ -782,8 +786,12 @@ def _event_view(e: dict, rep: dict) -> dict:
         ),
         (
             "Speed at 0 s",
-            "not recorded" if v0 is None else f"{v0[0]} mph",
-            "" if v0 is None else f"[{v0[1]} km/h]",
+            "not recorded"
+            if v0 is None
+            else "not available"
+            if pc["speed_kmh"][-1] is None
+            else f"{v0[0]} mph",
+            "" if v0 is None or pc["speed_kmh"][-1] is None else f"[{v0[1]} km/h]",
         ),
         (
             "Belts at -1.0 s",

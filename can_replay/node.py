@@ -117,6 +117,7 @@ from typing import IO, Any
 
 import can
 
+from firmware_model.edr.record import SPEED_NOT_AVAILABLE_KMH
 from firmware_model.engine import ReferenceEngine, upfront_status
 from firmware_model.intcal import IntCalibration, to_int_calibration
 from firmware_model.lateral import LateralIntCal, LateralResult, to_lateral_int_calibration
@@ -756,7 +757,8 @@ class FirmwareNode(can.Listener):
             return "algorithm awake"
         if self.recorder is not None and self.recorder.capturing:
             return "EDR capture in progress"
-        if float(self.vehicle.get("VehicleSpeed", 0.0) or 0.0) > 0.0:
+        # 0xFFFF is "not available" (no speed known), not a speed
+        if 0.0 < float(self.vehicle.get("VehicleSpeed", 0.0) or 0.0) < SPEED_NOT_AVAILABLE_KMH:
             return "vehicle moving"
         return None
 

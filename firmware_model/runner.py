@@ -14,6 +14,7 @@ from sensing.discriminator import module_model
 from sensing.pulse import Pulse
 from sensing.sensor import SampledPulse, sample
 
+from .edr.record import SPEED_NOT_AVAILABLE_KMH
 from .engine import ReferenceEngine
 from .fast import FastEngine
 from .intcal import IntCalibration, to_int_calibration
@@ -214,9 +215,12 @@ EDR_TAIL_S = 0.4  # lets a capture started near the end of the data run its 300 
 
 
 def vehicle_signals(pulse: Pulse, belted: bool) -> dict:
-    """Pre-crash vehicle signals for a pulse that has none: cruising at the impact speed."""
+    """Pre-crash vehicle signals for a pulse that has none: cruising at the impact speed, or
+    the speed "not available" when the input does not give one (an EDR saying 0 km/h would be a
+    plausible wrong value: a parked vehicle)."""
+    v = pulse.meta.impact_speed_kmh
     return {
-        "VehicleSpeed": float(pulse.meta.impact_speed_kmh or 0.0),
+        "VehicleSpeed": SPEED_NOT_AVAILABLE_KMH if v is None else float(v),
         "Accelerator": 15.0,
         "ServiceBrake": 0,
         "BeltDriver": int(belted),

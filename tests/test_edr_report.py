@@ -466,3 +466,55 @@ def test_slot_states_and_data_lost_on_the_page(synthetic, tmp_path):
     assert states["slot 3"] == "erased"
     assert "DATA LOST:" in page.visible and "OLDER COPY" in page.visible
     assert rep["data_lost"]
+
+
+# ---- a speed the module was not given ------------------------------------------------------------
+
+
+def test_a_pulse_without_an_impact_speed_records_the_speed_not_available(tmp_path, cal, capsys):
+    """A crash file that states no impact speed: the pre-crash speed is "not available" in the
+    record (0xFFFF, as on the bus) and in every report, never 0 km/h (helper 28: the record said
+    the vehicle stood still at 0 km/h). A pulse with its speed keeps it."""
+    from firmware_model.edr.record import SPEED_NOT_AVAILABLE
+    from firmware_model.runner import vehicle_signals
+
+    p = library_pulse("frontal-30mph")
+    nameless = p.__class__(
+        p.accel_g,
+        p.fs_hz,
+        p.meta.__class__(name="no-speed", source="test", kind="test"),
+        t0_index=p.t0_index,
+        channel_names=p.channel_names,
+    )
+    assert nameless.meta.impact_speed_kmh is None
+    img = tmp_path / "nospeed.img"
+    record_pulse(nameless, cal, EdrStore(img, fsync=False))
+    (rec,) = EdrStore(img).records()
+    assert rec.precrash_speed and set(rec.precrash_speed) == {SPEED_NOT_AVAILABLE}
+    assert main(["edr", "show", str(img), "--json"]) == 0
+    (ev,) = json.loads(capsys.readouterr().out)["events"]
+    assert ev["precrash"]["speed_kmh"] == [None] * len(rec.precrash_speed)
+    assert main(["edr", "show", str(img)]) == 0
+    text = capsys.readouterr().out
+    assert "pre-crash speed km/h (-5.0 .. 0 s): " + " ".join(["n/a"] * 11) in text
+    page = _html(tmp_path, img).read_text()
+    assert "not available" in page and ">0.0</" not in page.split("Pre-crash")[-1][:2000]
+    # the library pulse, 30 mph: 48.3 km/h on the bus and in the record
+    assert vehicle_signals(p, False)["VehicleSpeed"] == pytest.approx(48.28, abs=0.01)
+    img2 = tmp_path / "speed.img"
+    record_pulse(p, cal, EdrStore(img2, fsync=False))
+    assert set(EdrStore(img2).records()[0].precrash_speed) == {4828}
+
+
+def test_speed_not_available_on_the_bus_is_not_a_moving_vehicle(cal):
+    from can_replay import codec
+    from can_replay.node import FirmwareNode
+    from can_replay.offline import CollectBus
+    from firmware_model.edr.record import SPEED_NOT_AVAILABLE_KMH
+
+    node = FirmwareNode(CollectBus(), cal)
+    for kmh, refused in ((SPEED_NOT_AVAILABLE_KMH, None), (0.0, None), (5.0, "vehicle moving")):
+        node.vehicle = codec.decode_message(
+            codec.ID_VEHICLE, codec.encode_message(codec.ID_VEHICLE, 1, VehicleSpeed=kmh)
+        )
+        assert node.reset_refusal() == refused

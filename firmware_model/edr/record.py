@@ -55,6 +55,11 @@ PRECRASH_MAX = 201  # 20 s at 10 Hz (the 2024 amendment); 11 used for 5 s at 2 H
 R160_POINTS = 126  # 0 .. 250 ms at 500 Hz
 NOT_RECORDED = -32768
 NO_TIME = 0xFFFF
+# a pre-crash speed the module was not given (no VEHICLE_STATE frame yet, or an input without an
+# impact speed): the all-ones "not available" of the 16-bit 0.01 km/h field, as on the bus
+# (VEHICLE_STATE.VehicleSpeed raw 0xFFFF); never shown as a speed
+SPEED_NOT_AVAILABLE = 0xFFFF
+SPEED_NOT_AVAILABLE_KMH = SPEED_NOT_AVAILABLE / 100.0
 MAGIC = b"EDRv5\0"
 UPFRONT_STATES = ("not fitted", "healthy", "faulted")  # stored as the index
 # what set the EDR time zero (49 CFR 563.5 "time zero"), stored as the index

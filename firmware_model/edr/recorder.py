@@ -56,6 +56,8 @@ from .record import (
     NO_TIME,
     R160_POINTS,
     ROLL_POINTS,
+    SPEED_NOT_AVAILABLE,
+    SPEED_NOT_AVAILABLE_KMH,
     T0_LONG_DV,
     T0_WAKE,
     UPFRONT_STATES,
@@ -124,7 +126,7 @@ class Recorder:
         self.history_s = (self.pre_n - 1) * self.pre_ms / 1000.0 + 1.0
         self.ring: deque = deque(maxlen=self.pre_n + int(round(1000 / self.pre_ms)) + 1)
         self.vehicle = {
-            "VehicleSpeed": 0.0,
+            "VehicleSpeed": SPEED_NOT_AVAILABLE_KMH,  # until a VEHICLE_STATE frame says
             "Accelerator": 0.0,
             "ServiceBrake": 0,
             "BeltDriver": 0,
@@ -166,7 +168,7 @@ class Recorder:
             )
             self.ring.append(
                 (
-                    int(round(v["VehicleSpeed"] * 100)),
+                    min(SPEED_NOT_AVAILABLE, int(round(v["VehicleSpeed"] * 100))),
                     int(round(v["Accelerator"] * 2)),
                     int(v["ServiceBrake"]),
                     int(v["BeltDriver"]),
