@@ -481,13 +481,48 @@ def test_two_x_channels_are_an_error_also_when_another_input_is_mapped(tmp_path)
             load_csv(path, **kw)
 
 
-def test_one_satellite_alone_is_not_judged(tmp_path):
+def test_one_satellite_alone_is_not_judged_but_its_reading_is_said(tmp_path):
     """The far side's satellite moves outboard with the body: alone it cannot tell the struck
-    side, so a file with only the far one (and Y) loads."""
+    side, so a file with only the far one (and Y) loads, with a note that reads it as a crash
+    on the other side and names the mirrored-axes alternative (helper 28: a lone satellite read
+    in mirrored axes gave no deploy without a word). The struck side's alone has no note."""
     for name in ("side-mdb-54kmh", "side-pole-24kmh"):
         lib = get_pulse(name)
         far = {"accel_y_g": lib.channel("y"), "sat_right": lib.channel("sat_right")}
-        load_pulse(_csv(tmp_path / f"{name}.csv", far, fs_hz=lib.fs_hz, t0=lib.t0_index))
+        p = load_pulse(_csv(tmp_path / f"{name}.csv", far, fs_hz=lib.fs_hz, t0=lib.t0_index))
+        (note,) = [n for n in p.meta.notes if "only B-pillar satellite" in n]
+        assert note.startswith("the only B-pillar satellite, the right, moves outboard (")
+        assert note.endswith(
+            "read as a crash on the left side; if the right side was struck, the lateral axes "
+            "are mirrored (--polarity)"
+        )
+        near = {"accel_y_g": lib.channel("y"), "sat_left": lib.channel("sat_left")}
+        p = load_pulse(_csv(tmp_path / f"n{name}.csv", near, fs_hz=lib.fs_hz, t0=lib.t0_index))
+        assert not [n for n in p.meta.notes if "only B-pillar satellite" in n]
+
+
+@pytest.mark.parametrize("name", ["side-mdb-54kmh", "side-pole-24kmh", "side-iihs-24kmh"])
+@pytest.mark.parametrize("flipped", ["sat_left", "sat_right", "accel_y_g"])
+def test_a_satellite_and_the_central_y_moving_opposite_ways_is_an_error(tmp_path, name, flipped):
+    """The body is rigid between the module and a B-pillar: one channel's sign flipped (which
+    no --polarity can fix, it turns them all) is an error naming the pair, with one satellite
+    or two; with --polarity stated it is a warning, the file read as it is."""
+    lib = get_pulse(name)
+    cols = {
+        "accel_y_g": np.asarray(lib.channel("y")),
+        "sat_left": np.asarray(lib.channel("sat_left")),
+        "sat_right": np.asarray(lib.channel("sat_right")),
+    }
+    cols[flipped] = -cols[flipped]
+    path = _csv(tmp_path / "f.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index)
+    with pytest.raises(PulsePlausibilityError, match="move opposite ways over the first 30 ms"):
+        load_pulse(path)
+    p = load_pulse(path, polarity="decel-positive")
+    assert np.array_equal(p.channel("sat_left"), cols["sat_left"])
+    one = {"accel_y_g": cols["accel_y_g"], "sat_left": cols["sat_left"]}
+    if flipped != "sat_right":
+        with pytest.raises(PulsePlausibilityError, match="the left B-pillar satellite and the"):
+            load_pulse(_csv(tmp_path / "one.csv", one, fs_hz=lib.fs_hz, t0=lib.t0_index))
 
 
 def test_a_long_record_resting_on_its_side_is_no_units_error(tmp_path):

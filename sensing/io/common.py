@@ -835,6 +835,7 @@ def assemble_pulse(
         check_at_rest_before_time_zero,
         check_lateral_plausibility,
         check_plausibility,
+        single_satellite_note,
     )
 
     if not (math.isfinite(fs_hz) and 0 < fs_hz <= MAX_INPUT_RATE_HZ):
@@ -923,6 +924,9 @@ def assemble_pulse(
             polarity_explicit=user_polarity is not None,
             units_explicit=units_explicit,
         )
+        lone = single_satellite_note(pulse)
+        if lone:
+            pulse = replace(pulse, meta=replace(pulse.meta, notes=(*pulse.meta.notes, lone)))
     if "x" in chosen:
         check_plausibility(
             pulse,

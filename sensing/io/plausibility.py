@@ -159,6 +159,26 @@ def _window_dv_kmh(pulse: Pulse, name: str, window_s: float) -> np.ndarray:
     return delta_v(w, pulse.fs_hz) * 3.6 if w.size >= 2 else np.zeros(1)
 
 
+def single_satellite_note(pulse: Pulse) -> str | None:
+    """What a lone B-pillar satellite moving outboard means: a crash on the far side, as
+    read; with the other satellite absent nothing tells it from a struck side read in mirrored
+    lateral axes (its bag would then stay quiet), so the reading is said, not judged."""
+    sats = [s for s in ("left", "right") if f"sat_{s}" in pulse.channel_names]
+    if len(sats) != 1:
+        return None
+    side = sats[0]
+    dv_kmh = float(_window_dv_kmh(pulse, f"sat_{side}", SIDE_WINDOW_S)[-1])
+    inboard = -1.0 if side == "left" else 1.0
+    if dv_kmh * inboard > -SIDE_DV_KMH:
+        return None
+    far = "right" if side == "left" else "left"
+    return (
+        f"the only B-pillar satellite, the {side}, moves outboard ({dv_kmh:+.1f} km/h over "
+        f"{1000 * SIDE_WINDOW_S:g} ms, Y positive to the left): read as a crash on the {far} "
+        f"side; if the {side} side was struck, the lateral axes are mirrored (--polarity)"
+    )
+
+
 def check_lateral_plausibility(
     pulse: Pulse, path: Path, *, polarity: str, polarity_explicit: bool, units_explicit: bool
 ) -> list[str]:
@@ -190,6 +210,22 @@ def check_lateral_plausibility(
         dv = _window_dv_kmh(pulse, name, SIDE_WINDOW_S)
         on = np.flatnonzero(np.abs(dv) >= SIDE_ONSET_KMH)
         seen[side] = (dv, int(on[0]) if on.size else None)
+    if "y" in pulse.channel_names:
+        # the body is rigid between the central module and a B-pillar: over the side pulse
+        # both move the same way (near side and far side alike), so opposite delta-Vs mean
+        # one channel's sign is wrong, which no --polarity fixes (it turns every lateral one)
+        y_kmh = float(_window_dv_kmh(pulse, "y", SIDE_WINDOW_S)[-1])
+        for side, (dv, _) in seen.items():
+            s_kmh = float(dv[-1])
+            if min(abs(y_kmh), abs(s_kmh)) >= SIDE_DV_KMH and y_kmh * s_kmh < 0:
+                finding(
+                    f"the {side} B-pillar satellite and the central Y move opposite ways over "
+                    f"the first {1000 * SIDE_WINDOW_S:g} ms ({s_kmh:+.1f} and {y_kmh:+.1f} "
+                    f"km/h, Y positive to the left): the body between them is rigid, so one of "
+                    f"the two channels is read with the wrong sign (check each channel's "
+                    f"orientation; --polarity {polarity} accepts the file as it is)",
+                    polarity_explicit,
+                )
     if len(seen) < 2:
         return warnings
     onsets = {s: k for s, (_, k) in seen.items() if k is not None}
