@@ -295,11 +295,13 @@ def record_pulse(
     for i in range(len(xs_l)):
         step(i)
     rec.roll_data(False)  # what follows is the module at rest, not the input's vehicle
-    # the module keeps sampling after the data end: the frontal engine on the last sample (as
-    # before), the lateral module on the first, the vehicle at rest again (a side pulse ends
-    # with its satellite still reading a few g: held for 0.4 s it would be a stuck sensor)
+    # the module keeps sampling after the data end, on the first sample: the vehicle at rest
+    # again. Never the last one held: a record ending on 3 g of ringing (NHTSA 10146 cut at
+    # 100 ms, helper 29) held for 0.4 s added 12 km/h the test does not have, latched an x
+    # stuck fault and started a second event; a side pulse's satellite still at a few g did
+    # the same. A record that ends mid-crash is refused before (``acu run --edr-out``).
     for _ in range(int(EDR_TAIL_S * ic.fs_hz)):
-        step(len(xs_l) - 1, 0)
+        step(0)
     if recorder is None:
         # the end of the data is the module's power-down (its own recorder: no later event can
         # follow): a record still taking roll points keeps what it has, as the node's does

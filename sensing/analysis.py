@@ -151,6 +151,10 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
         "occupant_displacement_max_mm": float(d.max() * 1000.0),
         "rttf_ms": None if rttf is None else 1000.0 * rttf,
         "record_end_ms": 1000.0 * (a.size - 1) / fs,
+        "record_end_g": float(a[-1]),  # CFC60
+        # and its mean over the last 5 ms: a crash going on holds its level there, a vibration
+        # (rough road) or a crash's ringing does not
+        "record_end_5ms_g": float(np.mean(a[-max(1, int(round(0.005 * fs))) :])),
     }
     if rttf is None:
         out["rttf_note"] = _no_rttf_note(out, float(a[-1]))
@@ -163,6 +167,24 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
 
 # a record that ends with the pulse still above this (g, CFC60) was cut short mid-crash
 STILL_CRASHING_G = 2.0
+
+
+def cut_mid_crash(pulse: Pulse) -> str | None:
+    """Why the record's X ends mid-crash (its CFC60 level at the end, and its mean over the
+    last 5 ms, at or beyond ``STILL_CRASHING_G`` with one sign), None when it ends at rest or has no X. What follows the data is not
+    known: an EDR record, which the module keeps capturing after the data end, would show a
+    crash the data do not have."""
+    if "x" not in pulse.channel_names:
+        return None
+    s = summarise(pulse)
+    end, held = s["record_end_g"], s["record_end_5ms_g"]
+    if min(abs(end), abs(held)) < STILL_CRASHING_G or end * held < 0:
+        return None
+    return (
+        f"the record ends {s['record_end_ms']:.1f} ms after time zero with the pulse still at "
+        f"{end:.1f} g ({held:.1f} g over its last 5 ms, CFC60; {STILL_CRASHING_G:g} g or more "
+        f"held is a crash going on): a record cut short mid-crash?"
+    )
 
 
 def _no_rttf_note(s: dict, a_end_g: float) -> str:

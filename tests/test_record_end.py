@@ -119,3 +119,45 @@ def test_a_matrix_case_cut_short_is_unjudged_and_fails_unless_the_matrix_gives_a
     assert case.find("failure") is not None
     assert "verdict unjudged (no RTTF" in ET.tostring(case, encoding="unicode")
     assert "unjudged (no RTTF: the record ends" in (o / "matrix.html").read_text()
+
+
+# ---- the EDR of a record that ends early --------------------------------------------------------
+
+
+@settings(max_examples=8, deadline=None)
+@given(end_ms=st.floats(min_value=3.0, max_value=60.0))
+def test_property_no_edr_record_of_a_crash_cut_mid_pulse(tmp_path_factory, end_ms):
+    """frontal-35mph cut where its pulse is still at 2 g or more (held over the last 5 ms): an
+    EDR record would be made up past the data end, so ``--edr-out`` is an error that says so
+    and writes nothing; cut where it is not, the record is written."""
+    from sensing.analysis import cut_mid_crash
+
+    cut = _cut(FULL, end_ms)
+    tmp = tmp_path_factory.mktemp("cut")
+    path, img = _csv(tmp / "cut.csv", cut), tmp / "e.img"
+    s = summarise(cut)
+    held = min(abs(s["record_end_g"]), abs(s["record_end_5ms_g"])) >= STILL_CRASHING_G
+    assert (cut_mid_crash(cut) is not None) == held
+    code = main(["run", path, "--edr-out", str(img)])
+    assert code == (2 if held else 0)
+    assert img.exists() is (not held)
+
+
+def test_the_edr_after_the_data_end_is_the_vehicle_at_rest(tmp_path, capsys, nhtsa_dir):
+    """NHTSA 10146 cut at 100 ms ends on 3 g of ringing, the crash over (65.7 of 65.9 km/h):
+    the module after the data end is fed the vehicle at rest, not the last sample held (helper
+    29: held for 0.4 s it recorded 77.9 km/h at 300 ms, an x stuck fault and a second event)."""
+    from sensing.io import load_pulse
+
+    p = load_pulse(nhtsa_dir / "v10146.093")
+    cut = _cut(p, 100.0)
+    assert abs(summarise(cut)["record_end_g"]) >= STILL_CRASHING_G  # the ringing at the end
+    img = tmp_path / "e.img"
+    assert main(["run", _csv(tmp_path / "c.csv", cut), "--edr-out", str(img)]) == 0
+    capsys.readouterr()
+    assert main(["edr", "show", str(img), "--json"]) == 0
+    (ev,) = json.loads(capsys.readouterr().out)["events"]
+    assert not ev["faults_during_event"]
+    dv = summarise(cut)["delta_v_max_kmh"]
+    # the module's own accelerometer, from its wake-up: within 1 km/h of the data's
+    assert abs(ev["max_delta_v_long_kmh"]) == pytest.approx(dv, abs=1.0)

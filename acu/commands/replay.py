@@ -208,6 +208,10 @@ def run(args) -> int:
         pulse = load_input_pulse(
             args, "replay", read_as="taken as a crash-pulse file by its content, not a CAN log"
         )
+        if args.edr_out:
+            from .run import refuse_edr_of_a_cut_record
+
+            refuse_edr_of_a_cut_record(pulse, args.edr_out)
         out = replay_pulse(pulse, cal, cfg, opts, belted=args.belted)
     if priority is not None:
         out["can"]["realtime_priority"] = priority

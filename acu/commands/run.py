@@ -7,7 +7,7 @@ import sys
 
 from acu.outputs import OutputOptionError, check_figure_path, check_suffix
 from firmware_model.runner import ENGINES, TRACE_SUFFIXES, run_pulse, write_trace
-from sensing.analysis import get_pulse
+from sensing.analysis import cut_mid_crash, get_pulse
 from sensing.calibration import load_calibration
 from sensing.errors import PulseFormatError
 from sensing.io import reporting_warnings
@@ -161,6 +161,8 @@ def run(args) -> int:
     check_output_options(args)
     cal = load_calibration(args.calibration)
     pulse = load_input_pulse(args, "run")
+    if args.edr_out:
+        refuse_edr_of_a_cut_record(pulse, args.edr_out)
     want_trace = bool(args.trace or args.plot)
     r = run_pulse(pulse, cal, belted=args.belted, engine=args.engine, trace=want_trace)
     if args.trace:
@@ -234,6 +236,20 @@ def run(args) -> int:
     if args.edr_out:
         print(f"  {out['edr']['message']}")
     return 0
+
+
+def refuse_edr_of_a_cut_record(pulse, edr_out: str) -> None:
+    """``--edr-out`` of a record that ends mid-crash is an error: the module keeps capturing
+    after the data end (fed the last sample, or nothing on a bus), so its record would show a
+    delta-V, faults and events the data do not have (helper 29: NHTSA 10146 cut at 100 ms
+    recorded 77.9 km/h at 300 ms, an x stuck fault and a second event; the test's own maximum is
+    66.4 km/h at 107.5 ms)."""
+    why = cut_mid_crash(pulse)
+    if why:
+        raise OutputOptionError(
+            f"--edr-out {edr_out}: not recorded: {why} An EDR record would hold a crash the data "
+            "do not have; give the whole record"
+        )
 
 
 def fallback_caveat(out: dict) -> str | None:
