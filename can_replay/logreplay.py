@@ -27,7 +27,7 @@ from pathlib import Path
 import can
 import numpy as np
 
-from sensing.analysis import summarise
+from sensing.analysis import cut_mid_crash, summarise
 from sensing.calibration import Calibration
 from sensing.pulse import Pulse, PulseMeta
 
@@ -84,6 +84,13 @@ class LogContent:
     # counter wraps every 32.768 s at 2 kHz, and a 20 s pre-crash buffer puts time zero more
     # than half a wrap after the first sample (None: no sample frame came before it)
     t0_unwrapped: int | None = None
+    # every time-zero marker's sample counter (16 bit), in log order: two that disagree leave
+    # first contact unknown
+    t0_counters: list[int] = field(default_factory=list)
+    # sample counters for which the log's sample frames hold two different X values (two
+    # senders interleaved, or a forged frame): such samples are no one stream's
+    sample_conflicts: int = 0
+    first_sample_pos: int | None = None  # schedule index of the first sample frame
 
 
 def _copy(m: can.Message) -> can.Message:
@@ -124,13 +131,16 @@ def read_log(path: str | Path) -> LogContent:
         if m.is_extended_id:
             continue
         aid = m.arbitration_id
-        if aid == ID_TEST_EVENT and out.t0_counter is None:
+        if aid == ID_TEST_EVENT:
             try:
                 ev = decode_message(ID_TEST_EVENT, bytes(m.data))
             except FrameError as e:
                 log.warning("%s: a corrupt TEST_EVENT frame is ignored: %s", path, e)
                 continue
-            if int(ev["EventCode"]) == EVENT_TIME_ZERO:
+            if int(ev["EventCode"]) != EVENT_TIME_ZERO:
+                continue
+            out.t0_counters.append(int(ev["SampleCounter"]))
+            if out.t0_counter is None:
                 out.t0_counter = int(ev["SampleCounter"])
                 out.fs_hz = float(ev["SampleRate"]) or None
                 if last is not None:
@@ -143,11 +153,14 @@ def read_log(path: str | Path) -> LogContent:
             out.door_frames += 1
         elif aid in SAMPLE_IDS and not m.is_remote_frame:
             frames = _decode(aid, bytes(m.data))
+            if frames and out.first_sample_pos is None:
+                out.first_sample_pos = len(out.schedule) - 1
             for f in frames:
                 c = f.counter if last is None else last + _signed16(f.counter - last)
                 if out.first_counter is None:
                     out.first_counter = c
-                out.samples.setdefault(c, f.x)
+                if out.samples.setdefault(c, f.x) != f.x:
+                    out.sample_conflicts += 1
                 last = c
     return out
 
@@ -164,21 +177,37 @@ def _signed16(d: int) -> int:
     return d - 0x10000 if d >= 0x8000 else d
 
 
-def time_zero_index(content: LogContent) -> tuple[int, str]:
-    """The firmware sample index of the time reference, and which reference it is."""
+def time_zero_index(content: LogContent, path: str | Path = "the log") -> tuple[int, str]:
+    """The firmware sample index of the time reference, and which reference it is.
+    :raises ReplayOptionError: time-zero markers that disagree, or one outside the log's
+    samples (every fire time would be measured from a point that is not first contact)."""
     first = content.first_counter or 0
     if content.t0_counter is None:
         return first, "first sample frame"
+    if len(set(content.t0_counters)) > 1:
+        raise ReplayOptionError(
+            f"{path}: its TEST_EVENT time-zero frames disagree (sample counters "
+            f"{', '.join(str(c) for c in dict.fromkeys(content.t0_counters))}): which one is "
+            "first contact is not known, so no time would be from it"
+        )
     if content.t0_unwrapped is not None:
-        return content.t0_unwrapped, "time zero (TEST_EVENT frame)"
-    # the marker came before any sample frame: it is near the first one
-    return first + _signed16(content.t0_counter - first), "time zero (TEST_EVENT frame)"
+        t0 = content.t0_unwrapped
+    else:  # the marker came before any sample frame: it is near the first one
+        t0 = first + _signed16(content.t0_counter - first)
+    if content.samples and not min(content.samples) <= t0 <= max(content.samples):
+        raise ReplayOptionError(
+            f"{path}: its TEST_EVENT time zero (sample counter {content.t0_counter}) is outside "
+            f"the log's samples (counters {min(content.samples) & 0xFFFF} .. "
+            f"{max(content.samples) & 0xFFFF}): the times would be from a point the log does "
+            "not hold"
+        )
+    return t0, "time zero (TEST_EVENT frame)"
 
 
 def log_pulse(content: LogContent, fs_hz: float, name: str, t0_index: int) -> Pulse | None:
     """The X acceleration the log's sample frames hold, in g by the DBC's scale, as a pulse with
     its time zero; None where the samples do not make a gapless stream from the reference."""
-    if not content.samples:
+    if not content.samples or content.sample_conflicts:
         return None
     lo, hi = min(content.samples), max(content.samples)
     if hi - lo + 1 != len(content.samples) or not lo <= t0_index <= hi or hi - lo < 2:
@@ -202,8 +231,8 @@ def log_upfront(content: LogContent) -> bool | None:
 
 def log_lateral(content: LogContent) -> dict[str, bool] | None:
     """The lateral channels the log's first readable VEHICLE_STATE frame codes (None: no such
-    frame)."""
-    for item in content.schedule:
+    frame before the first sample frame)."""
+    for item in _before_samples(content):
         m = item.msg
         if not m.is_extended_id and m.arbitration_id == ID_VEHICLE:
             try:
@@ -213,8 +242,16 @@ def log_lateral(content: LogContent) -> dict[str, bool] | None:
     return None
 
 
+def _before_samples(content: LogContent) -> list[Scheduled]:
+    end = content.first_sample_pos
+    return content.schedule if end is None else content.schedule[:end]
+
+
 def _first_vehicle_signal(content: LogContent, name: str) -> bool | None:
-    for item in content.schedule:
+    """The signal in the first readable VEHICLE_STATE frame before the first sample frame
+    (the module takes its coding and belt before its first sample; a later frame codes
+    nothing): None without one."""
+    for item in _before_samples(content):
         m = item.msg
         if not m.is_extended_id and m.arbitration_id == ID_VEHICLE:
             try:
@@ -262,9 +299,13 @@ def replay_log(
         )
     in_log = log_belt(content)
     belt = in_log if belted is None else belted
-    belt_source = "--belted/--unbelted" if belted is not None else "the log's VEHICLE_STATE frames"
+    belt_source = (
+        "--belted/--unbelted"
+        if belted is not None
+        else "the log's VEHICLE_STATE frame before its first sample"
+    )
     if belt is None:
-        belt, belt_source = False, "unbelted: the log has no VEHICLE_STATE frame"
+        belt, belt_source = False, "unbelted: no VEHICLE_STATE frame before the log's first sample"
     fd = any(s.msg.is_fd for s in content.schedule)
     cfg = dict(bus_config, fd=True) if fd else dict(bus_config)
     opts = ReplayOptions(
@@ -276,21 +317,44 @@ def replay_log(
         edr_out=edr_out,
         settle_s=settle_s,
     )
-    fs = content.fs_hz or float(cal.module.fs_hz)
-    t0, reference = time_zero_index(content)
+    # the module steps every sample at its own rate: samples the log says were taken at
+    # another rate would put the RTTF (from the log's rate) and the fire time (from the
+    # module's) on two time bases
+    fs = float(cal.module.fs_hz)
+    if content.fs_hz is not None and abs(content.fs_hz - fs) > 0.5:
+        raise ReplayOptionError(
+            f"{path}: its TEST_EVENT frame says the samples are at {content.fs_hz:g} Hz; the "
+            f"module samples at {fs:g} Hz (the calibration's module.fs_hz): replayed, every "
+            "time would be off by their ratio"
+        )
+    t0, reference = time_zero_index(content, path)
     name = Path(path).name
     pulse = log_pulse(content, fs, name, t0)
     lat_coded = log_lateral(content) or {}
     lateral = lateral_active(lat_coded)
     x_silent = pulse is not None and lateral and not np.any(pulse.x_g)
     # a lateral replay's log holds X at 0 counts: no frontal RTTF (as acu run has none)
-    rttf = None if pulse is None or x_silent else summarise(pulse)["rttf_ms"]
+    rttf, rttf_note = None, None
+    if content.sample_conflicts:
+        rttf_note = (
+            f"no RTTF: the log's sample frames give two X values for {content.sample_conflicts} "
+            "sample counter(s) (two streams interleaved, or forged frames): no one pulse"
+        )
+    elif pulse is not None and not x_silent:
+        s = summarise(pulse)
+        rttf, rttf_note = s["rttf_ms"], s.get("rttf_note")
+        if edr_out and node and cut_mid_crash(pulse):
+            raise ReplayOptionError(
+                f"--edr-out {edr_out}: not recorded: {path}: {cut_mid_crash(pulse)} An EDR "
+                "record would hold a crash the log does not have; give the whole log"
+            )
     out, can_out, stats = play_into_module(
         content.schedule,
         cal,
         cfg,
         opts,
-        belted=belt,
+        # the in-process module reads its belt from the log's VEHICLE_STATE as in the vehicle
+        belted=belted if node else belt,
         t0=t0,
         name=name,
         rttf=rttf,
@@ -298,9 +362,16 @@ def replay_log(
         timing_is_real=not compressed,
     )
     out["time_reference"] = reference
+    out["rttf_note"] = rttf_note
+    if node and belted is None:  # the module's own reading of the bus
+        belt = out["belt"] == "belted"
+        belt_source = (
+            "the module's reading of the log's VEHICLE_STATE (taken before its first sample)"
+        )
     out["belt"] = "belted" if belt else "unbelted"
     out["belt_source"] = belt_source
-    coded = bool(log_upfront(content))
+    # the in-process module's own coding; a module elsewhere's as the log codes it
+    coded = out["upfront"] != "not fitted" if "upfront" in out else bool(log_upfront(content))
     if content.ufs_frames and not coded:
         log.warning(
             "%s holds %d upfront satellite frames but no VEHICLE_STATE frame codes a satellite: "

@@ -287,7 +287,7 @@ def play_into_module(
     cfg: dict,
     opts: ReplayOptions,
     *,
-    belted: bool,
+    belted: bool | None,
     t0: int,
     name: str,
     rttf: float | None,

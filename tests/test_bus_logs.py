@@ -221,7 +221,10 @@ def test_belted_log_round_trips_with_the_belt_the_log_carries(tmp_path, cal, cra
     )
     assert original["stages"]["pretensioner"] is not None
     back = replay_log(path, _bus("belt2"), cal, realtime=False)
-    assert (back["belt"], back["belt_source"]) == ("belted", "the log's VEHICLE_STATE frames")
+    assert (back["belt"], back["belt_source"]) == (
+        "belted",
+        "the module's reading of the log's VEHICLE_STATE (taken before its first sample)",
+    )
     assert back["stages"] == original["stages"] and back["ttf_ms"] == original["ttf_ms"]
 
 
