@@ -288,3 +288,42 @@ def test_edr_records_the_faults_active_during_the_event(cal, tmp_path, capsys):
     capsys.readouterr()
     assert main(["edr", "show", str(clean), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["events"][0]["faults_during_event"] == []
+
+
+def test_r160_points_are_500_hz_at_any_module_rate(tmp_path):
+    """The R160 longitudinal acceleration is sampled at 500 Hz whatever the module's rate
+    (helper 29: it took every 4th sample, so at 4 kHz its 'at 500 Hz' points were 1 kHz data
+    over 0-125 ms, the time axis stretched twice); a rate that is no multiple of 500 Hz is
+    refused by name."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from firmware_model.edr import EdrStore, Recorder
+    from firmware_model.errors import EdrStorageError
+    from firmware_model.runner import record_pulse
+    from sensing import library_pulse
+    from sensing.calibration import load_calibration
+
+    cal = load_calibration()
+    crossing_ms = {}
+    for fs in (2000.0, 4000.0):
+        c = replace(cal, module=replace(cal.module, fs_hz=fs))
+        img = tmp_path / f"r{fs:g}.img"
+        _, _, t0 = record_pulse(
+            library_pulse("frontal-30mph"), c, EdrStore(img, fsync=False), r160=True
+        )
+        (rec,) = EdrStore(img).records()
+        a = np.abs(np.asarray(rec.r160_accel_g))
+        assert len(a) == 126
+        # from the crash's time zero: the record's points are 2 ms apart from its own time zero
+        start_ms = 1000.0 * (rec.wake_sample - t0) / fs
+        crossing_ms[fs] = start_ms + 2.0 * int(np.argmax(a >= 20))
+    # the same crash at both rates: 20 g reached at the same time, within one 2 ms point
+    assert abs(crossing_ms[4000.0] - crossing_ms[2000.0]) <= 2.0, crossing_ms
+    with pytest.raises(EdrStorageError, match="multiple of 500 Hz"):
+        Recorder(
+            EdrStore(tmp_path / "x.img"),
+            replace(cal, module=replace(cal.module, fs_hz=1750.0)),
+            r160=True,
+        )

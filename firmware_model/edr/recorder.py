@@ -41,6 +41,7 @@ from math import isqrt
 from sensing.calibration import Calibration
 
 from ..engine import upfront_status
+from ..errors import EdrStorageError
 from ..fixedpoint import c_div, sat32
 from ..intcal import to_int_calibration
 from ..paths.registry import fault_code, fault_status_bit
@@ -117,6 +118,14 @@ class Recorder:
         self.dv_q28 = int(round(ic.u_dv_mps * 3.6 * 10 * (1 << 28)))
         self.au_per_g = int(round(1.0 / ic.au_g))
         self.r160 = r160
+        # the R160 points are every n-th sample: 500 Hz exactly only at a multiple of 500 Hz
+        # (it was every 4th whatever the rate: 1 kHz data over 0-125 ms at 4 kHz, said 500 Hz)
+        self.r160_every = int(round(fs / 500.0))
+        if r160 and abs(fs - 500.0 * self.r160_every) > 1e-9:
+            raise EdrStorageError(
+                f"UN R160 recording needs a module rate that is a multiple of 500 Hz (its points "
+                f"are 500 Hz samples); the calibration's module.fs_hz is {fs:g} Hz"
+            )
         if precrash == "2024":
             self.pre_period, self.pre_n = ms(100), 201
         else:
@@ -221,7 +230,7 @@ class Recorder:
                 cap["max"], rec.t_max_dv_long = cap["dv"], j
             if abs(cap["dv_y"]) > abs(cap["max_y"]):
                 cap["max_y"], rec.t_max_dv_lat = cap["dv_y"], j
-        if self.r160 and j % 4 == 0 and j // 4 < R160_POINTS:  # 500 Hz at 2 kHz
+        if self.r160 and j % self.r160_every == 0 and j // self.r160_every < R160_POINTS:
             rec.r160_accel_g.append(self._r160_g(eng.last_a))
             rec.r160_lat_g.append(self._r160_g(a_y))  # the lateral delta-V's acceleration
         for attr, idx in (
