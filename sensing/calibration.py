@@ -241,13 +241,19 @@ class Rollover:
 
 
 # 40 g: a threshold above what any crash averages over a window is a switch-off, not a threshold
+MWA_SWITCH_OFF_G = 40.0
+
+
 @dataclass(frozen=True)
 @shipped("thresholds.unbelted")
 class Thresholds:
     """The belt-dependent thresholds; each is named after its path (``<path>_...``)."""
 
     mwa_table_g: tuple[float, ...] = param(
-        "g", 0.5, 40.0, "MWA threshold at each breakpoint, linear in between, constant beyond"
+        "g",
+        0.5,
+        MWA_SWITCH_OFF_G,
+        "MWA threshold at each breakpoint, linear in between, constant beyond",
     )
     # the central-only table is the fallback's; a judging satellite takes the ramps it sees
     mwa_sat_scale: float = param(
@@ -255,7 +261,10 @@ class Thresholds:
     )
     red_slope_g: float = param("g", 0.0, 40.0, "RED line slope k: fires when dv^2/2 - k d >= e0")
     red_e0_j_per_kg: float = param("J/kg", 0.01, 50.0, "RED line offset e0")
-    few_prd_kw_per_kg_s: float = param("kW/(kg s)", 0.1, 10_000.0, "FEW power-rate threshold")
+    # from 10: the library's pothole reaches 12 kW/(kg s) and its rough road 27, crashes of 30
+    # mph and more 880-1500; the shipped 145-154 written in MW/(kg s) (0.145) read 1000 times
+    # low and fired every 8 mph crash (helper 29)
+    few_prd_kw_per_kg_s: float = param("kW/(kg s)", 10.0, 10_000.0, "FEW power-rate threshold")
     few_min_dv_kmh: float = param("km/h", 0.0, 100.0, "FEW fires only above this delta-V")
     bit_bias_g: float = param("g", 0.0, 40.0, "eBIT integrator bias")
     bit_dv_kmh: float = param("km/h", 0.1, 40.0, "eBIT integrator level that fires")
@@ -473,6 +482,7 @@ def _check_across(cal: Calibration) -> None:
             )
     if cal.few.window_ms * cal.module.fs_hz / 1000.0 < 2 * cal.few.n_terms:
         raise CalibrationError("few.window_ms", "window holds too few samples for n_terms")
+    _check_reach(cal)
     _check_lateral(cal)
     names = crash_paths()
     if not any(cal.section(p).enabled for p in names):
@@ -481,6 +491,34 @@ def _check_across(cal: Calibration) -> None:
             ", ".join(f"{p}.enabled" for p in names),
             "every crash path is disabled: the module could never deploy; enable at least one",
         )
+
+
+def _check_reach(cal: Calibration) -> None:
+    """The frontal paths' acceleration thresholds against the central accelerometer's full
+    scale, as ``_check_lateral`` does for the side: a level the sensor cannot read switches its
+    path off without saying so (helper 29: module.range_g = 10 passed, and MWA and eBIT never
+    fired). The MWA table's switch-off value (``MWA_SWITCH_OFF_G``) is meant to be unreachable."""
+    full_g = cal.module.range_g
+    for belt in BELTS:
+        th = getattr(cal, belt)
+        levels: list[tuple[str, float]] = []
+        if cal.mwa.enabled:
+            levels += [
+                (f"mwa_table_g[{i}]", v)
+                for i, v in enumerate(th.mwa_table_g)
+                if v < MWA_SWITCH_OFF_G
+            ]
+        if cal.bit.enabled:
+            levels.append(("bit_bias_g", th.bit_bias_g))
+        if cal.sts.enabled:
+            levels += [("sts_plateau_g", th.sts_plateau_g), ("sts_stiff_g", th.sts_stiff_g)]
+        for key, v in levels:
+            if v >= full_g:
+                raise CalibrationError(
+                    f"module.range_g, thresholds.{belt}.{key}",
+                    f"{v:g} g is not below the central accelerometer's {full_g:g} g full scale "
+                    f"(module.range_g): its path could never fire",
+                )
 
 
 def _check_lateral(cal: Calibration) -> None:

@@ -666,3 +666,35 @@ def test_f14_recording_into_a_foreign_file_is_refused(tmp_path, capsys):
     with pytest.raises(EdrStorageError, match="not an EDR image"):
         EdrStore(p)
     assert p.read_bytes() == blob
+
+
+@pytest.mark.parametrize("range_g", [10.0, 11.0, 12.0, 13.0, 20.0])
+def test_f12_a_threshold_beyond_the_accelerometer_s_full_scale_is_an_error(range_g):
+    """A central accelerometer of 10 g passed with the shipped thresholds (MWA 11.8 g, eBIT
+    bias 12.3 g), and those paths were silently off (helper 29); every level an enabled path
+    must reach is checked, the MWA table's 40 g switch-off apart."""
+    d = Calibration().to_dict()
+    d["module"]["range_g"] = range_g
+    th = load_calibration()
+    levels = [
+        *[v for v in th.unbelted.mwa_table_g if v < 40.0],
+        th.unbelted.bit_bias_g,
+        th.unbelted.sts_stiff_g,
+        *[v for v in th.belted.mwa_table_g if v < 40.0],
+        th.belted.bit_bias_g,
+    ]
+    if max(levels) < range_g:
+        calibration_from_dict(d)
+        return
+    with pytest.raises(CalibrationError, match="full scale") as e:
+        calibration_from_dict(d)
+    assert e.value.key.startswith("module.range_g, thresholds.")
+
+
+def test_f12_a_power_rate_written_in_mw_is_refused():
+    """0.1449 (MW/(kg s)) for 144.9 kW/(kg s) fired every 8 mph crash; 10 is below any crash
+    and the library's pothole (12) alike."""
+    d = Calibration().to_dict()
+    d["thresholds"]["unbelted"]["few_prd_kw_per_kg_s"] = 0.1449
+    with pytest.raises(CalibrationError, match="outside 10.0"):
+        calibration_from_dict(d)
