@@ -577,3 +577,54 @@ def run_pulse_ttf(name: str) -> float:
     from sensing.sensor import central_only
 
     return run_pulse(central_only(library_pulse(name)), load_calibration()).result.ttf_ms
+
+
+def test_the_threshold_grid_scales_every_frontal_threshold_and_says_what_it_held(capsys):
+    """Every belt threshold is scaled or named as not a level to reach (helper 29: x10 left the
+    UFS, STS plateau and rise, eBIT bias, RED slope and both delta-V gates at x1, and clipped
+    the MWA table at 40 g, about x3.4, unsaid: frontal-14mph 'not fragile' at x10). A value held
+    at its schema bound is reported; the MWA table's 40 g switch-off stays switched off."""
+    from dataclasses import fields
+
+    from acu.matrix.sweep import (
+        NOT_SCALED,
+        SCALED_DOWN,
+        SCALED_UP,
+        scaled_thresholds,
+        threshold_scale_limits,
+    )
+    from sensing.calibration import Thresholds, load_calibration
+
+    names = [f.name for f in fields(Thresholds)]
+    assert sorted(names) == sorted((*SCALED_UP, *SCALED_DOWN, *NOT_SCALED))
+    cal = load_calibration()
+    for f in (0.9, 1.2):
+        s = scaled_thresholds(cal, f)
+        for belt in ("unbelted", "belted"):
+            a, b = getattr(cal, belt), getattr(s, belt)
+            for k in SCALED_UP:
+                if k == "mwa_table_g":
+                    for v, w in zip(a.mwa_table_g, b.mwa_table_g, strict=True):
+                        assert w == (v if v >= 40.0 else pytest.approx(v * f))
+                else:
+                    assert getattr(b, k) == pytest.approx(getattr(a, k) * f), k
+            assert b.sts_max_dv_kmh == pytest.approx(a.sts_max_dv_kmh / f)
+            for k in NOT_SCALED:
+                assert getattr(b, k) == getattr(a, k)
+        assert threshold_scale_limits(cal, f) == []
+    held = threshold_scale_limits(cal, 10.0)
+    assert "thresholds.unbelted.mwa_table_g[2] 118 held at 40" in held
+    assert any(h.startswith("side.dv_kmh") for h in held) or cal.side.dv_kmh * 10 <= 100.0
+
+
+def test_acu_sweep_says_which_thresholds_a_factor_could_not_scale(tmp_path, capsys):
+    from acu.cli import main
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[[case]]\nname = "f"\npulse = "frontal-14mph"\nexpected = "must-fire"\n')
+    assert main(["sweep", str(spec), "--samples", "1", "--threshold-grid", "1,10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "thresholds.unbelted.mwa_table_g[2] 118 held at 40" in out["thresholds_held"]["10"]
+    assert "1" not in out["thresholds_held"]
+    assert main(["sweep", str(spec), "--samples", "1", "--threshold-grid", "1,10"]) == 0
+    assert "x10: " in capsys.readouterr().out

@@ -10,7 +10,7 @@ from acu.matrix import options
 from acu.matrix.report import report_meta
 from acu.matrix.run import resolve_calibration
 from acu.matrix.spec import load_spec
-from acu.matrix.sweep import run_sweep, sweep_html, sweep_summary
+from acu.matrix.sweep import run_sweep, sweep_html, sweep_summary, threshold_scale_limits
 
 
 def register(sub) -> None:
@@ -28,7 +28,7 @@ def register(sub) -> None:
         "--threshold-grid",
         metavar="F,F,...",
         type=options.scale_grid,
-        help="also scale every threshold, e.g. 0.9,1,1.1 (each factor 0.1 .. 10; "
+        help="also scale every frontal fire threshold (levels and delta-V gates times F, delta-V ceilings divided; each held within its calibration range, said when it is) and the lateral ones, e.g. 0.9,1,1.1 (each factor 0.1 .. 10; "
         "default: 1, the calibration as it is)",
     )
     p.add_argument(
@@ -73,6 +73,8 @@ def run(args) -> int:
         progress=not args.json and sys.stderr.isatty(),
     )
     summ = sweep_summary(spec, rows)
+    held = {f: threshold_scale_limits(cal, f) for f in grid if f != 1.0}
+    held = {f: h for f, h in held.items() if h}
     fragile = [s for s in summ if s["fragile"]]
     if args.out:
         out = Path(args.out)
@@ -85,6 +87,7 @@ def run(args) -> int:
                     "calibration_sha256": cal.sha256(),
                     "meta": meta,
                     "summary": summ,
+                    "thresholds_held": {f"{f:g}": h for f, h in held.items()},
                     "samples": rows,
                 },
                 default=float,
@@ -108,12 +111,20 @@ def run(args) -> int:
             sweep_html(spec, summ, rows, meta, args.samples), encoding="utf-8"
         )
     if args.json:
-        print(json.dumps({"summary": summ}, indent=1, default=float))
+        out_json = {"summary": summ, "thresholds_held": {f"{f:g}": h for f, h in held.items()}}
+        print(json.dumps(out_json, indent=1, default=float))
     else:
         for s in summ:
             print(
                 f"{s['case']:22s} {s['expected']:14s} x{s['threshold_scale']:<4} P(fire) {s['fire_probability']:.2f}"
                 f"  failures {s['failures']:3d}{'  FRAGILE' if s['fragile'] else ''}"
             )
-        print(f"\n{len(rows)} samples; fragile: {', '.join(s['case'] for s in fragile) or 'none'}")
+        print(
+            f"\n{len(rows)} samples; fragile: {', '.join(dict.fromkeys(s['case'] for s in fragile)) or 'none'}"
+        )
+        for f, h in held.items():
+            print(
+                f"x{f:g}: {len(h)} threshold(s) held at their calibration range, scaled less "
+                f"than x{f:g}: " + "; ".join(h)
+            )
     return 0

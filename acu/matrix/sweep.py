@@ -63,18 +63,80 @@ def draw(case_index: int, sample_index: int) -> dict:
     }
 
 
-def scaled_thresholds(cal: Calibration, f: float) -> Calibration:
-    def s(th):
-        return replace(
-            th,
-            mwa_table_g=tuple(min(40.0, v * f) for v in th.mwa_table_g),
-            red_e0_j_per_kg=min(50.0, th.red_e0_j_per_kg * f),
-            few_prd_kw_per_kg_s=th.few_prd_kw_per_kg_s * f,
-            bit_dv_kmh=min(40.0, th.bit_dv_kmh * f),
-            sts_stiff_g=min(40.0, th.sts_stiff_g * f),
-        )
+# How each belt threshold moves when the grid scales "every threshold" by f (f > 1: harder to
+# fire). A level a path's metric must reach, or a delta-V it must exceed, is multiplied; a
+# delta-V it must stay below is divided. Not scaled: mwa_sat_scale (it multiplies the scaled
+# table) and the guard's limits (a plausibility bound on samples, not a level to reach).
+SCALED_UP = (
+    "mwa_table_g",
+    "red_slope_g",
+    "red_e0_j_per_kg",
+    "few_prd_kw_per_kg_s",
+    "few_min_dv_kmh",
+    "bit_bias_g",
+    "bit_dv_kmh",
+    "sts_plateau_g",
+    "sts_stiff_g",
+    "sts_rise_g",
+    "ufs_dv_kmh",
+    "ufs_min_dv_kmh",
+)
+SCALED_DOWN = ("sts_max_dv_kmh",)
+NOT_SCALED = ("mwa_sat_scale", "guard_base_g", "guard_slope_g_per_kmh")
 
-    return replace(cal, unbelted=s(cal.unbelted), belted=s(cal.belted))
+
+def _scaled(th, f: float, held: list[str], belt: str):
+    from sensing.calibration import MWA_SWITCH_OFF_G, key_spec
+
+    def one(key: str, v: float, g: float) -> float:
+        spec = key_spec(key)
+        out = min(spec.hi, max(spec.lo, v * g))
+        if out != v * g:
+            held.append(f"thresholds.{belt}.{key} {v * g:.4g} held at {out:g}")
+        return out
+
+    kw = {k: one(k, getattr(th, k), f) for k in SCALED_UP if k != "mwa_table_g"}
+    kw |= {k: one(k, getattr(th, k), 1.0 / f) for k in SCALED_DOWN}
+    # the table's switch-off entries stay switched off (x0.9 made 40 g a 36 g threshold)
+    kw["mwa_table_g"] = tuple(
+        v if v >= MWA_SWITCH_OFF_G else one(f"mwa_table_g[{i}]", v, f)
+        for i, v in enumerate(th.mwa_table_g)
+    )
+    return replace(th, **kw)
+
+
+def scaled_thresholds(cal: Calibration, f: float) -> Calibration:
+    """Every frontal fire threshold of both belts scaled by ``f`` (``SCALED_UP``,
+    ``SCALED_DOWN``), each held within its schema range (``threshold_scale_limits`` says
+    which were)."""
+    return scaled_thresholds_held(cal, f)[0]
+
+
+def scaled_thresholds_held(cal: Calibration, f: float) -> tuple[Calibration, list[str]]:
+    held: list[str] = []
+    out = replace(
+        cal,
+        unbelted=_scaled(cal.unbelted, f, held, "unbelted"),
+        belted=_scaled(cal.belted, f, held, "belted"),
+    )
+    return out, held
+
+
+def threshold_scale_limits(cal: Calibration, f: float) -> list[str]:
+    """The thresholds a factor could not scale fully (held at their schema bound): x10 on an
+    MWA table of 11.8 g is 40 g, about x3.4, and a sweep must say so rather than report the
+    x10 it did not run."""
+    held = scaled_thresholds_held(cal, f)[1]
+    lat = scaled_lateral(cal, f)
+    for key, v, got in (
+        ("side.dv_kmh", cal.side.dv_kmh, lat.side.dv_kmh),
+        ("door.rise_kpa", cal.door.rise_kpa, lat.door.rise_kpa),
+        ("door.sat_dv_kmh", cal.door.sat_dv_kmh, lat.door.sat_dv_kmh),
+        ("rollover.rate_margin", cal.rollover.rate_margin, lat.rollover.rate_margin),
+    ):
+        if got != v * f:
+            held.append(f"{key} {v * f:.4g} held at {got:g}")
+    return held
 
 
 def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -> list[dict]:
