@@ -14,6 +14,7 @@ from acu.matrix.run import FAILURES, resolve_calibration, run_matrix, verdict
 from acu.matrix.spec import MatrixSpecError, default_spec_toml, load_spec, spec_from_dict
 from acu.matrix.sweep import run_sweep, sweep_summary
 from sensing.calibration import load_calibration
+from sensing.library import library_pulse
 
 
 @pytest.fixture(scope="module")
@@ -144,12 +145,26 @@ def test_default_matrix_results(local, nhtsa_dir):
         assert by[n]["margin_ms"] > 0
 
 
+def _library_csv(path, name: str):
+    """A library pulse as a crash-test CSV (X and its satellite): a file case, which the
+    library's classes do not bind."""
+    p = library_pulse(name)
+    head = {"x": "accel_x_g", "ufs": "ufs_accel_x_g"}
+    cols = [p.time_s] + [p.channel(c) for c in p.channel_names]
+    rows = "\n".join(",".join(repr(float(v)) for v in r) for r in zip(*cols, strict=True))
+    path.write_text("time_s," + ",".join(head[c] for c in p.channel_names) + "\n" + rows + "\n")
+    return path
+
+
 def test_wrong_expectations_fail_with_the_right_verdict_and_exit_status(tmp_path, capsys):
+    # a library case's class may not contradict the primer's: the wrong ones are files
+    _library_csv(tmp_path / "low.csv", "frontal-8mph")
+    _library_csv(tmp_path / "hard.csv", "frontal-35mph")
     spec = tmp_path / "wrong.toml"
     spec.write_text(
         '[matrix]\nname = "wrong"\n'
-        '[[case]]\nname = "low"\npulse = "frontal-8mph"\nexpected = "must-fire"\n'
-        '[[case]]\nname = "hard"\npulse = "frontal-35mph"\nexpected = "must-not-fire"\n'
+        '[[case]]\nname = "low"\nfile = "low.csv"\nexpected = "must-fire"\n'
+        '[[case]]\nname = "hard"\nfile = "hard.csv"\nexpected = "must-not-fire"\n'
         '[[case]]\nname = "tight"\npulse = "frontal-30mph"\nexpected = "must-fire"\nrequired_ms = 5.0\n'
         '[[case]]\nname = "ok"\npulse = "hammer"\nexpected = "must-not-fire"\n'
     )
@@ -628,3 +643,36 @@ def test_acu_sweep_says_which_thresholds_a_factor_could_not_scale(tmp_path, caps
     assert "1" not in out["thresholds_held"]
     assert main(["sweep", str(spec), "--samples", "1", "--threshold-grid", "1,10"]) == 0
     assert "x10: " in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "pulse,params,belt,expected,refused",
+    [
+        ("frontal-35mph", {}, "unbelted", "must-not-fire", True),
+        ("frontal-8mph", {"speed_kmh": 56.3}, "unbelted", "must-not-fire", True),
+        ("frontal-8mph", {}, "unbelted", "must-fire", True),
+        ("pothole", {}, "unbelted", "must-fire", True),  # an abuse event never must fire
+        ("frontal-35mph", {}, "unbelted", "may-fire", False),  # narrowing: left unjudged
+        ("frontal-14mph", {}, "belted", "must-not-fire", False),  # belted: may-fire < 16 mph
+        ("frontal-16mph", {}, "belted", "must-not-fire", True),
+        ("pole-15mph", {}, "unbelted", "must-not-fire", False),  # pole: must-fire from 20 mph
+    ],
+)
+def test_a_library_case_s_class_may_not_contradict_the_primer_s(
+    pulse, params, belt, expected, refused
+):
+    """helper 29: frontal-35mph called may-fire and an 8 mph barrier at 56.3 km/h called
+    must-not-fire made a calibration that missed both pass; the second contradicts the primer's
+    classes (restated in the error) and is refused, the first narrows nothing and is allowed."""
+    from sensing.library import LIBRARY
+
+    if pulse not in LIBRARY:
+        pytest.skip(f"{pulse} is not in this library")
+    case = {"name": "c", "pulse": pulse, "expected": expected, "belt": belt}
+    if params:
+        case["params"] = params
+    if refused:
+        with pytest.raises(MatrixSpecError, match="contradicts the primer's class"):
+            spec_from_dict({"case": [case]})
+    else:
+        spec_from_dict({"case": [case]})

@@ -292,7 +292,30 @@ def _case(
     if "margin" in raw and expected != "must-fire":
         raise MatrixSpecError(f"{where}.margin", "applies to must-fire cases only")
     margin = margin and expected == "must-fire"
+    if pulse in LIBRARY:
+        _check_class(where, expected, belt, pulse, params)
     return Case(name, expected, belt, pulse, params, file, polarity, req, optional, margin)
+
+
+def _check_class(where: str, expected: str, belt: str, pulse: str, params: dict) -> None:
+    """A library case's class may narrow the primer's (a may-fire case judged either way) but
+    not contradict it: a 35 mph barrier called must-not-fire, or an 8 mph one must-fire, made
+    a calibration that missed both pass its audit (helper 29)."""
+    from sensing.library import expected_class, expected_class_belted
+
+    entry = LIBRARY[pulse]
+    kmh = float(params.get("speed_kmh", entry.speed_kmh))
+    if entry.kind.startswith("abuse"):
+        primer = "must-not-fire"
+    else:
+        primer = (expected_class_belted if belt == "belted" else expected_class)(entry.kind, kmh)
+    if {expected, primer} == {"must-fire", "must-not-fire"}:
+        raise MatrixSpecError(
+            f"{where}.expected",
+            f"{expected} contradicts the primer's class of {pulse} at {kmh:g} km/h {belt} "
+            f"({primer}: <= 8 mph BEV must-not-fire, >= 14 mph must-fire, 16 mph belted, 20 mph "
+            f"for a pole); say may-fire to leave it unjudged",
+        )
 
 
 def _beside(path: str, base: Path | None) -> str:
