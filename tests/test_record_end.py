@@ -136,7 +136,8 @@ def test_property_no_edr_record_of_a_crash_cut_mid_pulse(tmp_path_factory, end_m
     tmp = tmp_path_factory.mktemp("cut")
     path, img = _csv(tmp / "cut.csv", cut), tmp / "e.img"
     s = summarise(cut)
-    held = min(abs(s["record_end_g"]), abs(s["record_end_5ms_g"])) >= STILL_CRASHING_G
+    end, last_5ms = s["record_end_g"], s["record_end_5ms_g"]
+    held = min(abs(end), abs(last_5ms)) >= STILL_CRASHING_G and end * last_5ms > 0
     assert (cut_mid_crash(cut) is not None) == held
     code = main(["run", path, "--edr-out", str(img)])
     assert code == (2 if held else 0)
@@ -161,3 +162,31 @@ def test_the_edr_after_the_data_end_is_the_vehicle_at_rest(tmp_path, capsys, nht
     dv = summarise(cut)["delta_v_max_kmh"]
     # the module's own accelerometer, from its wake-up: within 1 km/h of the data's
     assert abs(ev["max_delta_v_long_kmh"]) == pytest.approx(dv, abs=1.0)
+
+
+def test_a_fire_before_time_zero_is_unjudged_and_said(tmp_path, capsys):
+    """A record whose time zero is 200 ms late (the crash before it, the rest before that
+    zero at rest): the module fires some 190 ms 'before time zero'. That is no pass of a must-fire
+    case (its RTTF, also from that zero, means nothing): unjudged, with why, and acu run says
+    it (it passed before with any required time, the margin huge)."""
+    p = FULL
+    t = (np.arange(p.n_samples) - p.t0_index) / p.fs_hz - 0.2
+    x = p.accel_g[p.channel_names.index("x")]
+    rows = "\n".join(f"{a!r},{b!r}" for a, b in zip(t.tolist(), x.tolist(), strict=True))
+    path = tmp_path / "late.csv"
+    path.write_text("time_s,accel_x_g\n" + rows + "\n")
+    assert main(["run", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "caution: fired " in out and "before time zero: no crash is sensed" in out
+    assert verdict("must-fire", True, -187.5, 30.0) == "unjudged"
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        f'[[case]]\nname = "late"\nfile = "{path.name}"\nexpected = "must-fire"\nrequired_ms = 30.0\n'
+    )
+    assert main(["matrix", str(spec), "--json"]) == 1
+    (case,) = json.loads(capsys.readouterr().out)["cases"]
+    assert case["verdict"] == "unjudged"
+    assert main(["matrix", str(spec)]) == 1
+    out = capsys.readouterr().out
+    assert "unjudged late: fired " in out and " ms before time zero: no crash is sensed" in out
+    assert "(check the record's time zero)" in out

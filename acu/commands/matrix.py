@@ -109,9 +109,14 @@ def run(args) -> int:
         )
         for r in results:
             if r.get("unjudged_note"):
+                fix = (
+                    "check the record's time zero"
+                    if r["ttf_ms"] is not None and r["ttf_ms"] < 0
+                    else "give the case required_ms, or a record that runs on"
+                )
                 print(
                     f"unjudged {r['name']}: {r['unjudged_note']}: its timing cannot be judged "
-                    "(give the case required_ms, or a record that runs on)"
+                    f"({fix})"
                 )
         if any(r.get("fallback_decided") for r in results):
             print(f"note: fired by the central-only fallback: {FALLBACK_NOTE}")

@@ -230,6 +230,10 @@ def run(args) -> int:
     print(f"{out['pulse']}: {head}; first stage {f(out['ttf_ms'])} ms, RTTF {f(out['rttf_ms'])} ms")
     if out.get("rttf_note"):
         print(f"  {out['rttf_note']}")
+    if out.get("ttf_ms") is not None and out["ttf_ms"] < 0:
+        from acu.matrix.run import before_time_zero_note
+
+        print(f"  caution: {before_time_zero_note(out['ttf_ms'])}")
     print(
         f"  bus {c.get('interface')}:{c.get('channel')} ({c.get('mode')}): sent {c['frames_sent']}, "
         f"received {c.get('frames_received')}, lost {c.get('frames_lost')}, CRC errors {c.get('crc_errors')}, "

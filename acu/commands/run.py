@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
+from acu.matrix.run import before_time_zero_note
 from acu.outputs import OutputOptionError, check_figure_path, check_suffix
 from firmware_model.runner import ENGINES, TRACE_SUFFIXES, run_pulse, write_trace
 from sensing.analysis import cut_mid_crash, get_pulse
@@ -213,6 +214,8 @@ def run(args) -> int:
     )
     if out.get("rttf_note"):
         print(f"  {out['rttf_note']}")
+    if out["ttf_ms"] is not None and out["ttf_ms"] < 0:
+        print(f"  caution: {before_time_zero_note(out['ttf_ms'])}")
     print("  stages: " + ", ".join(f"{k} {f(v)}" for k, v in out["stages"].items()))
     print("  paths:  " + ", ".join(f"{k} {f(v['t_ms'])}" for k, v in out["paths"].items()))
     print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")

@@ -18,7 +18,9 @@ from sensing.errors import AcuError
 from .spec import Case, MatrixSpec, required_margin_ms
 
 # "unjudged": a must-fire case that fired with no required time to judge its timing by (its
-# record ends before the occupant travels 127 mm, and the matrix gives none): never a pass
+# record ends before the occupant travels 127 mm, and the matrix gives none), or that fired
+# before its time zero (no crash is sensed before first contact: the record's time zero is
+# not first contact, and every time from it is wrong): never a pass
 FAILURES = ("late", "thin", "missed", "inadvertent", "unjudged")
 DASK_EXTRA = "pip install acu-emulator[dask]"
 
@@ -80,7 +82,7 @@ def verdict(
         return "inadvertent" if deployed else "pass"
     if not deployed or ttf_ms is None:  # a lateral case that fired only another output
         return "missed"
-    if required_ms is None:
+    if required_ms is None or ttf_ms < 0:
         return "unjudged"
     if required_ms is not None and ttf_ms > required_ms:
         return "late"
@@ -91,6 +93,13 @@ def verdict(
     ):
         return "thin"
     return "pass"
+
+
+def before_time_zero_note(ttf_ms: float) -> str:
+    return (
+        f"fired {-ttf_ms:.1f} ms before time zero: no crash is sensed before first contact, so "
+        "the record's time zero is not first contact and no time from it can be judged"
+    )
 
 
 def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) -> dict:
@@ -127,7 +136,11 @@ def case_result(case: Case, decision: dict, rttf_ms: float | None, speed_kmh) ->
         "required_margin_ms": None if need is None else round(need, 3),
         "verdict": v,
         # why a must-fire case that fired could not be judged (the record's end)
-        "unjudged_note": (decision.get("rttf_note") or "no required time")
+        "unjudged_note": (
+            before_time_zero_note(ttf)
+            if ttf is not None and ttf < 0
+            else (decision.get("rttf_note") or "no required time")
+        )
         if v == "unjudged"
         else None,
         "lateral": decision.get("lateral"),
