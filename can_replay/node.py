@@ -534,19 +534,24 @@ class FirmwareNode(can.Listener):
         if counter == self._t0_counter and self.time_zero_sample is None:
             self.time_zero_sample = k
 
+    def _refused(self, count: str, message: str, *args) -> None:
+        """A VEHICLE_STATE change the running algorithm cannot take: counted, and said at
+        once, then at 2, 4, 8, ... such frames (a sender repeats it at 10 Hz)."""
+        self.counts[count] += 1
+        n = self.counts[count]
+        (log.warning if n & (n - 1) == 0 else log.debug)(message, *args, n)
+
     def _variant(self, fitted: bool) -> None:
         """The coding from VEHICLE_STATE: taken before the first sample, fixed afterwards."""
         eng = self.engine
         if fitted == eng.upfront_fitted:
             return
         if self._variant_locked:
-            self.counts["variant_refused"] += 1
-            n = self.counts["variant_refused"]
-            (log.warning if n & (n - 1) == 0 else log.debug)(
+            self._refused(
+                "variant_refused",
                 "VEHICLE_STATE codes the upfront satellite %s while the algorithm runs: "
                 "ignored until power-up (%d such frames)",
                 "fitted" if fitted else "not fitted",
-                n,
             )
             return
         # no sample stepped yet: the same as building the engine with ``upfront=fitted``
@@ -572,14 +577,12 @@ class FirmwareNode(can.Listener):
                 )
             return
         if self._variant_locked:
-            self.counts["belt_refused"] += 1
-            n = self.counts["belt_refused"]
-            (log.warning if n & (n - 1) == 0 else log.debug)(
+            self._refused(
+                "belt_refused",
                 "VEHICLE_STATE says the driver's belt is %s while the algorithm runs: the "
                 "%s thresholds are kept until power-up (%d such frames)",
                 "buckled" if buckled else "unbuckled",
                 "belted" if self.ic.belted else "unbelted",
-                n,
             )
             return
         # no sample stepped yet: the same as building the node with this belt
@@ -596,12 +599,10 @@ class FirmwareNode(can.Listener):
         if fitted == self.lat.fitted:
             return
         if self._variant_locked:
-            self.counts["variant_refused"] += 1
-            n = self.counts["variant_refused"]
-            (log.warning if n & (n - 1) == 0 else log.debug)(
+            self._refused(
+                "variant_refused",
                 "VEHICLE_STATE codes other lateral sensors while the algorithm runs: ignored "
                 "until power-up (%d such frames)",
-                n,
             )
             return
         self.lat.code(fitted, self.engine.k)

@@ -25,11 +25,6 @@ FS_HZ = 2000
 
 
 @pytest.fixture(scope="module")
-def cal():
-    return load_calibration()
-
-
-@pytest.fixture(scope="module")
 def base(tmp_path_factory, cal):
     """frontal-30mph replayed once into a log: (its frames, the replay's result)."""
     path = tmp_path_factory.mktemp("base") / "base.asc"
