@@ -673,6 +673,25 @@ def _check_lat_layout(db) -> None:
 _check_layouts()
 
 
+def check_central_scale(lsb_g: float, what: str = "the calibration's") -> None:
+    """The central accelerometer's LSB against ACC_SAMPLE.AccelX's factor in the DBC. The
+    module's counts go on the bus as they are, so a calibration of another range or ADC width
+    would put frames on the bus that every DBC tool (and ``acu replay LOG``) reads at the wrong
+    scale (helper 30: module.range_g = 60 sent counts of 0.0293 g that the DBC reads as 0.0586,
+    twice the acceleration; the log's RTTF came out 11.1 ms for 22.3). :raises BusConfigError:"""
+    from .errors import BusConfigError
+
+    sig = database().get_message_by_frame_id(ID_SAMPLE).get_signal_by_name("AccelX")
+    if abs(lsb_g - sig.scale) > 1e-12 * sig.scale:
+        raise BusConfigError(
+            f"{what} central accelerometer is {lsb_g:.8g} g per count; the bus's "
+            f"ACC_SAMPLE.AccelX is {sig.scale:.8g} g per count (acu.dbc, a +/-120 g 12-bit "
+            f"sensor): its frames, and any log of them, would read {sig.scale / lsb_g:.3g} "
+            "times the acceleration. The bus carries the DBC's sensor only (module.range_g = "
+            "120, module.bits = 12)"
+        )
+
+
 def frame_bits(dlc: int, extended: bool = False) -> tuple[int, int]:
     """Bits on the wire of a classic data frame: (without stuffing, worst-case stuffing), with
     the 3-bit interframe space. Standard frame: 44 + 8 dlc + 3; stuffing adds up to

@@ -143,6 +143,7 @@ from .codec import (
     ID_TEST_EVENT,
     ID_UFS_SAMPLE,
     ID_VEHICLE,
+    check_central_scale,
     decode_door_sample,
     decode_door_samples_fd_auth,
     decode_lat_sample,
@@ -165,6 +166,11 @@ GAP_FEED_MAX = 64  # missing samples fed for a confirmed forward jump (timeout l
 RESTART_MAX = 64  # a sender restart starts again below this counter
 CONFLICT_UP, CONFLICT_LIMIT = 8, 16
 IDLE_FLUSH_S = 0.005
+# A sample stream silent this long while the EDR captures has ended (a replay that stopped, a
+# sensor that died): the capture is committed with what it holds, as at the end of a replay's
+# data, so a retrieval tool never waits for, or downloads, a slot still being written (helper
+# 30). The record is the same whenever this happens: it holds only the samples received.
+CAPTURE_SILENCE_S = 1.0
 FAULT_BIT_STREAM = 128
 # satellite samples kept ahead of the next central sample to feed: a held CAN FD frame (14
 # samples) and the next frame's satellite samples arriving before it, with margin (< RECENT)
@@ -298,6 +304,7 @@ class FirmwareNode(can.Listener):
         self.belt_source = "the bus (VEHICLE_STATE BeltDriver)" if belted is None else "fixed"
         self._trace = trace
         self.ic = cal if isinstance(cal, IntCalibration) else to_int_calibration(cal, bool(belted))
+        check_central_scale(self.ic.lsb_g)
         if lateral_cal is None and not isinstance(cal, IntCalibration):
             lateral_cal = to_lateral_int_calibration(cal)
         # trace: every internal signal; the satellite is fitted once VEHICLE_STATE codes it
@@ -412,10 +419,18 @@ class FirmwareNode(can.Listener):
     def _run(self) -> None:
         get = self._inbox.get
         while True:
+            capturing = self.recorder is not None and self.recorder.capturing
+            wait = IDLE_FLUSH_S if self._held is not None else (0.1 if capturing else None)
             try:
-                item = get(timeout=IDLE_FLUSH_S) if self._held is not None else get()
+                item = get(timeout=wait) if wait is not None else get()
             except queue.Empty:  # the bus went quiet: feed the held frame
-                self._guarded(self._idle_flush)
+                if self._held is not None:
+                    self._guarded(self._idle_flush)
+                elif capturing and (
+                    self.last_rx_wall is None
+                    or time.time() - self.last_rx_wall >= CAPTURE_SILENCE_S
+                ):
+                    self._guarded(self._end_capture)
                 continue
             if item is None:
                 if self._stopping:
@@ -994,6 +1009,13 @@ class FirmwareNode(can.Listener):
     def flush(self) -> None:
         """Feed a held frame now (the bus went quiet, or the node stops)."""
         self._feed_held()
+
+    def _end_capture(self) -> None:
+        self.recorder.flush()
+        log.info(
+            "no sample for %.1f s during an EDR capture: committed with what it holds",
+            CAPTURE_SILENCE_S,
+        )
 
     def _idle_flush(self) -> None:
         """The bus went quiet: feed the held frame, unless a fitted satellite's sample for it

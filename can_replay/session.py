@@ -37,6 +37,7 @@ from .codec import (
     ID_TEST_EVENT,
     ID_UFS_SAMPLE,
     ID_VEHICLE,
+    check_central_scale,
     decode_message,
     encode_message,
 )
@@ -299,6 +300,8 @@ def play_into_module(
     status frames are read back; the bus traffic logged when ``opts.log_path``. The one wiring
     of a pulse replay and a log replay. Returns (decision JSON, the node's CAN figures, the
     replayer's statistics); times from sample ``t0``."""
+    # before any frame: the bus's sample frames are the DBC's sensor (a remote module too)
+    check_central_scale(2.0 * cal.module.range_g / (1 << cal.module.bits))
     logger = open_logger(opts.log_path) if opts.log_path else None
     # the log is what the replaying bus sees: its own frames as the bus hands them back (stamped
     # by the bus at hand-over, on the same clock as the module's replies, under the bus's

@@ -21,7 +21,7 @@ Services and their security:
 |---|---|---|---|
 | 0x10 DiagnosticSessionControl 01/03 | any | none | default and extended session; S3 timeout 5 s |
 | 0x3E TesterPresent 00 | any | none | also functional; 0x80 (suppress) gets no response |
-| 0x22 ReadDataByIdentifier | any | none | F190 also functional |
+| 0x22 ReadDataByIdentifier | any | none | F190 also functional; the EDR header and slots: NRC 0x22 while the EDR captures |
 | 0x11 ECUReset 01 (hard) | any | none | NRC 0x22 while awake, deployed, capturing or moving |
 | 0x27 SecurityAccess 01/02 (level 1) | extended | - | seed 4 bytes; key = AES-128 CMAC(secret, seed)[:4] |
 | 0x31 RoutineControl 01 0x0E01 | extended | level 1 | clear the unlocked EDR records (locked kept) |
@@ -63,6 +63,7 @@ log = logging.getLogger(__name__)
 
 DID_IDENT, DID_HEADER, DID_IGNITION = 0xF190, 0xFA00, 0xFA10
 DID_SLOTS = tuple(0xFA01 + i for i in range(2 * SLOTS))
+EDR_DIDS = frozenset({DID_HEADER, *DID_SLOTS})
 RID_CLEAR_UNLOCKED, RID_CLEAR_ALL = 0x0E01, 0x0E02
 DEV_SECURITY_SECRET = bytes.fromhex("00112233445566778899aabbccddeeff")
 SECURITY_ATTEMPTS = 3
@@ -238,6 +239,12 @@ class Diagnostics:
         if svc is services.ReadDataByIdentifier:
             if len(data) == 0 or len(data) % 2:
                 return Response(svc, Code.IncorrectMessageLengthOrInvalidFormat).get_payload()
+            dids = [int.from_bytes(data[i : i + 2], "big") for i in range(0, len(data), 2)]
+            rec = self.node.recorder
+            if rec is not None and rec.capturing and any(d in EDR_DIDS for d in dids):
+                # a slot being written: its newest copy is half an event, which a retrieval
+                # tool would report as a power loss (helper 30); the capture ends on its own
+                return Response(svc, Code.ConditionsNotCorrect).get_payload()
             out = bytearray()
             for i in range(0, len(data), 2):
                 did = int.from_bytes(data[i : i + 2], "big")
@@ -377,13 +384,29 @@ def _client(bus: can.BusABC, notifier: can.Notifier) -> Client:
     )
 
 
-def download_image(bus: can.BusABC, out: str | Path) -> dict:
-    """Read the EDR image like a retrieval tool: header and every slot copy, byte for byte."""
+# how long a retrieval waits for a capture in progress to end (NRC 0x22 on the EDR's DIDs):
+# the node ends one after its stream has been silent for ``node.CAPTURE_SILENCE_S``
+CAPTURE_WAIT_S = 10.0
+
+
+def download_image(bus: can.BusABC, out: str | Path, wait_s: float = CAPTURE_WAIT_S) -> dict:
+    """Read the EDR image like a retrieval tool: header and every slot copy, byte for byte.
+    While the module captures an event it answers the EDR's DIDs with NRC 0x22: the download
+    starts again, for up to ``wait_s``, so it is always one image, never half an event."""
+    deadline = time.monotonic() + wait_s
     with can.Notifier(bus, [], timeout=0.05) as notifier, _client(bus, notifier) as client:
         ident = client.read_data_by_identifier(DID_IDENT).service_data.values[DID_IDENT]
-        parts = [client.read_data_by_identifier(DID_HEADER).service_data.values[DID_HEADER]]
-        for did in DID_SLOTS:
-            parts.append(client.read_data_by_identifier(did).service_data.values[did])
+        while True:
+            try:
+                parts = [
+                    client.read_data_by_identifier(did).service_data.values[did]
+                    for did in (DID_HEADER, *DID_SLOTS)
+                ]
+                break
+            except udsoncan.exceptions.NegativeResponseException as e:
+                if e.response.code != Code.ConditionsNotCorrect or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)  # the module is capturing an event
         ign = client.read_data_by_identifier(DID_IGNITION).service_data.values[DID_IGNITION]
     image = b"".join(parts)
     Path(out).write_bytes(image)

@@ -8,7 +8,8 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     off_q16             32     offset, counts * 2**16              tracks while asleep
     a (corrected)       32     AU = counts * 2**8 - off_q16 >> 8   +/- 2**20
     dv_acc              32     U_dv (1.12e-6 m/s at 2 kHz, 12 bit) saturates (~2400 m/s)
-    d_acc               32     U_dv / fs (5.6e-10 m)               saturates at 1.2 m (after RTTF)
+    d_acc               32     U_dv / fs (5.6e-10 m)               saturates at 1.2 m (modules whose
+                                                                   ceiling is under 254 mm refused)
     mwa_sum, mwa        32     AU (sum over N, then C division by N)
     mwa_thr             32     AU, table interpolated in dv_acc with Q16 slopes; where the
                                satellite judges (thr * scale_q8) >> 8, scale Q8 (1 .. 4)
@@ -44,6 +45,15 @@ from .fixedpoint import INT32_MAX, INT64_MAX
 
 SINE_Q = 14
 RED_SHIFT = 10
+# What the 32-bit formats must hold for a module rate and ADC width (helper 30: a valid
+# module.bits = 16 or fs_hz = 8000 clamped the occupant travel at 75 mm, under the 127 mm the
+# 5 in - 30 ms rule is built on, and RED fired 5 ms early or never, unsaid):
+# - d_acc (U_dv / fs): twice the 127 mm point, so every fire that can be in time (the occupant
+#   still short of 127 mm) sees d exact, and a late one is never made early;
+# - RED's e ((dv >> RED_SHIFT)**2 >> 1, U_v**2): a delta-V of 100 km/h, beyond any crash's (a
+#   56 km/h barrier test's delta-V, rebound included, is about 65 km/h).
+D_CEILING_MIN_M = 2 * 0.127
+RED_DV_CEILING_MIN_KMH = 100.0
 Q16 = 16
 Q12 = 12
 
@@ -180,6 +190,23 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
     u_v = u_dv * (1 << RED_SHIFT)
     th = cal.thresholds(belted)
     rounding: list[Rounding] = []
+    what = f"module.fs_hz {fs:g} Hz, module.bits {m.bits}, module.range_g {m.range_g:g} g"
+    d_ceiling_m = INT32_MAX * u_d
+    if d_ceiling_m < D_CEILING_MIN_M:
+        raise FirmwareConfigError(
+            "module.fs_hz, module.bits",
+            f"{what}: the occupant-travel integer saturates at {1000 * d_ceiling_m:.0f} mm, "
+            f"under {1000 * D_CEILING_MIN_M:.0f} mm (twice the 5 in point of the RTTF); a "
+            "lower rate or fewer bits hold it",
+        )
+    red_ceiling_kmh = math.sqrt(2.0 * INT32_MAX) * u_v * 3.6
+    if cal.red.enabled and red_ceiling_kmh < RED_DV_CEILING_MIN_KMH:
+        raise FirmwareConfigError(
+            "module.fs_hz, module.bits",
+            f"{what}: the residual-energy integer saturates at a delta-V of "
+            f"{red_ceiling_kmh:.0f} km/h, under {RED_DV_CEILING_MIN_KMH:g} km/h; a lower rate or "
+            "fewer bits hold it (or red.enabled = false)",
+        )
 
     def q(key: str, value: float, unit: float, limit: int = INT32_MAX) -> int:
         n = int(round(value / unit))

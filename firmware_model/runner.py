@@ -44,6 +44,7 @@ class Run:
     lateral: LateralResult | None = None
     lateral_trace: np.ndarray | None = None
     rttf_note: str | None = None  # why an X channel has no RTTF (``frontal_rttf``)
+    lateral_int_calibration: LateralIntCal | None = None  # the lateral trace's units
 
     def to_json(self, engine: str) -> dict:
         out = self.result.to_json(self.pulse.meta.name, self.rttf_ms, engine)
@@ -185,6 +186,7 @@ def run_pulse(
         None if lat is None else lat[0],
         None if lat is None else lat[1],
         rttf_note,
+        None if lat is None else to_lateral_int_calibration(cal),
     )
 
 
@@ -197,16 +199,22 @@ def write_trace(run: Run, path: str | Path, raw: bool = False) -> Path:
     the path written (asammdf writes an ``.MF4`` name as ``.mf4``)."""
     from . import trace as tr
 
+    data, cols = run.trace, None
+    if run.lateral_trace is not None:  # the lateral module's signals beside the frontal ones
+        data, cols = tr.with_lateral(
+            run.trace, run.int_calibration, run.lateral_trace, run.lateral_int_calibration
+        )
     suffix = Path(path).suffix.lower()
     if suffix == ".mf4":
         return tr.write_trace_mf4(
-            run.trace,
+            data,
             run.int_calibration,
             run.sampled.t0_index,
             path,
             comment=f"acu firmware trace of {run.pulse.meta.name}",
+            columns=cols,
         )
-    tr.write_trace_csv(run.trace, run.int_calibration, run.sampled.t0_index, path, raw=raw)
+    tr.write_trace_csv(data, run.int_calibration, run.sampled.t0_index, path, raw=raw, columns=cols)
     return Path(path)
 
 

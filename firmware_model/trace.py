@@ -74,14 +74,63 @@ def trace_columns(ic: IntCalibration) -> tuple[TraceColumn, ...]:
     return tuple(out)
 
 
+# the lateral module's trace columns (``lateral.engine.TRACE_COLUMNS``, ``k`` apart: the same
+# samples as the frontal trace), each with its unit from ``lateral.intcal``; in the files their
+# names take ``lat_``. Counters are the dwell and rest runs, in samples.
+_LATERAL: dict[str, tuple[str, Callable | None]] = {
+    "a_y": ("g", lambda lic: lic.c_au_g),
+    "a_z": ("g", lambda lic: lic.c_au_g),
+    "s_l": ("g", lambda lic: lic.s_au_g),  # inboard-positive (the left one: -Y)
+    "s_r": ("g", lambda lic: lic.s_au_g),
+    "sum_l": ("km/h", lambda lic: lic.side_dv_unit_kmh),  # the side window's delta-V
+    "sum_r": ("km/h", lambda lic: lic.side_dv_unit_kmh),
+    "safe_l": ("samples", None),  # the side safing's dwell left
+    "safe_r": ("samples", None),
+    "p": ("deg/s", lambda lic: lic.p_au_dps),
+    "phi": ("deg", lambda lic: lic.phi_unit_deg),
+    "roll_thr": ("deg/s", lambda lic: lic.p_au_dps),  # 0 where the rate is below the floor
+    "roll_safe": ("samples", None),
+    "rest_run": ("samples", None),
+    "d_l": ("kPa", lambda lic: lic.d_au_kpa),
+    "d_r": ("kPa", lambda lic: lic.d_au_kpa),
+    "door_arm_l": ("samples", None),
+    "door_arm_r": ("samples", None),
+    "fired_bits": ("bits", None),  # bit i: LATERAL_OUTPUTS[i] fired
+}
+
+
+def lateral_trace_columns(lic) -> tuple[TraceColumn, ...]:
+    """The lateral trace's columns but ``k``, in its order, named ``lat_...`` with units."""
+    from .lateral.engine import TRACE_COLUMNS
+
+    if TRACE_COLUMNS[1:] != tuple(_LATERAL):  # a lateral column must say its unit
+        raise AssertionError(f"lateral trace columns {TRACE_COLUMNS} differ from {tuple(_LATERAL)}")
+    return tuple(
+        TraceColumn(f"lat_{n}", u, None if f is None else f(lic)) for n, (u, f) in _LATERAL.items()
+    )
+
+
+def with_lateral(
+    trace: np.ndarray, ic: IntCalibration, lateral_trace: np.ndarray, lic
+) -> tuple[np.ndarray, tuple[TraceColumn, ...]]:
+    """The frontal trace with the lateral module's columns beside it, row for row (both step
+    on the same samples: a run with side or rollover sensors has both)."""
+    lat = np.asarray(lateral_trace, dtype=np.int64)
+    if lat.shape[0] != trace.shape[0] or not np.array_equal(lat[:, 0], trace[:, 0]):
+        raise AssertionError("the lateral trace's samples differ from the frontal trace's")
+    return np.hstack([trace, lat[:, 1:]]), trace_columns(ic) + lateral_trace_columns(lic)
+
+
 def time_ms(trace: np.ndarray, t0_index: int, fs_hz: float) -> np.ndarray:
     """ms from the crash's time zero, per trace row (column ``k`` is the sample index)."""
     return 1000.0 * (trace[:, 0].astype(np.float64) - t0_index) / fs_hz
 
 
-def physical(trace: np.ndarray, ic: IntCalibration) -> tuple[tuple[TraceColumn, ...], np.ndarray]:
+def physical(
+    trace: np.ndarray, ic: IntCalibration, columns: tuple[TraceColumn, ...] | None = None
+) -> tuple[tuple[TraceColumn, ...], np.ndarray]:
     """The trace with each scaled column in its unit (float64)."""
-    cols = trace_columns(ic)
+    cols = columns or trace_columns(ic)
     out = trace.astype(np.float64)
     for j, c in enumerate(cols):
         if c.scale is not None:
@@ -167,11 +216,17 @@ def path_ratios(
 
 
 def write_trace_csv(
-    trace: np.ndarray, ic: IntCalibration, t0_index: int, path: str | Path, raw: bool = False
+    trace: np.ndarray,
+    ic: IntCalibration,
+    t0_index: int,
+    path: str | Path,
+    raw: bool = False,
+    columns: tuple[TraceColumn, ...] | None = None,
 ) -> None:
     """CSV: a header row, a units row, then a row per sample; ``raw``: the firmware's integers
-    (the units row then gives what one integer step is, e.g. ``4.04e-06 km/h``)."""
-    cols = trace_columns(ic)
+    (the units row then gives what one integer step is, e.g. ``4.04e-06 km/h``). ``columns``:
+    the trace's (``with_lateral``), default the frontal engine's."""
+    cols = columns or trace_columns(ic)
     t = time_ms(trace, t0_index, ic.fs_hz)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
@@ -184,21 +239,26 @@ def write_trace_csv(
                 w.writerow([f"{ti:.1f}", *(int(v) for v in row)])
             return
         w.writerow(["ms", *(c.unit for c in cols)])
-        _, phys = physical(trace, ic)
+        _, phys = physical(trace, ic, cols)
         fmt = ["%d" if c.scale is None else "%.6g" for c in cols]
         for ti, row in zip(t, phys, strict=True):
             w.writerow([f"{ti:.1f}", *(fm % v for fm, v in zip(fmt, row, strict=True))])
 
 
 def write_trace_mf4(
-    trace: np.ndarray, ic: IntCalibration, t0_index: int, path: str | Path, comment: str = ""
+    trace: np.ndarray,
+    ic: IntCalibration,
+    t0_index: int,
+    path: str | Path,
+    comment: str = "",
+    columns: tuple[TraceColumn, ...] | None = None,
 ) -> Path:
     """MDF4 with asammdf: each column a channel holding the firmware's integer with a linear
     conversion to its unit (raw values stay available in MDF tools), time in s from time zero.
     :raises ImportError: without asammdf (the ``mf4`` extra)."""
     from asammdf import MDF, Signal
 
-    cols = trace_columns(ic)
+    cols = columns or trace_columns(ic)
     t_s = time_ms(trace, t0_index, ic.fs_hz) / 1000.0
     mdf = MDF(version="4.10")
     sigs = []

@@ -369,3 +369,22 @@ def test_a_time_zero_marker_after_its_sample_was_fed_still_finds_it(cal):
     node = FirmwareNode(CollectBus(), cal)
     feed(node, [*s.msgs[:late], marker, *s.msgs[late:]])
     assert node.time_zero_sample == s.t0
+
+
+@pytest.mark.parametrize("range_g,bits", [(60.0, 12), (120.0, 13), (240.0, 12)])
+def test_a_calibration_of_another_central_sensor_cannot_use_the_bus(cal, range_g, bits):
+    """ACC_SAMPLE carries the module's counts at the DBC's 0.0586 g: a calibration of another
+    range or ADC width would write frames every DBC tool reads at the wrong scale (helper 30:
+    range_g = 60 read twice the acceleration, and its log's RTTF was 11.1 ms for 22.3). Refused
+    for a replay, a module elsewhere and a node, before any frame."""
+    from dataclasses import replace
+
+    from can_replay.errors import BusConfigError
+
+    other = replace(cal, module=replace(cal.module, range_g=range_g, bits=bits))
+    with pytest.raises(BusConfigError, match="the bus's ACC_SAMPLE.AccelX is 0.05859375 g"):
+        replay_pulse(
+            library_pulse("frontal-30mph"), other, vbus("scale"), ReplayOptions(realtime=False)
+        )
+    with pytest.raises(BusConfigError, match="times the acceleration"):
+        FirmwareNode(CollectBus(), other)

@@ -19,7 +19,7 @@ from can_replay.node import FirmwareNode
 from can_replay.session import ReplayOptions, replay_pulse
 from can_replay.uds import UdsServer, download_image
 from firmware_model.edr import EdrStore, Recorder
-from firmware_model.edr.record import FLAG_LOCKED, RECORD_SIZE
+from firmware_model.edr.record import FLAG_COMPLETE, FLAG_LOCKED, RECORD_SIZE
 from firmware_model.edr.storage import HEADER_SIZE
 from firmware_model.runner import record_pulse, sample_for_module
 from sensing import library_pulse, load_pulse
@@ -327,3 +327,43 @@ def test_r160_points_are_500_hz_at_any_module_rate(tmp_path):
             replace(cal, module=replace(cal.module, fs_hz=1750.0)),
             r160=True,
         )
+
+
+def test_a_download_during_a_capture_waits_for_its_end_and_is_the_whole_event(
+    cal, tmp_path, monkeypatch
+):
+    """A replay into a node elsewhere stops mid-capture (the capture runs past the data): the
+    node commits the capture once its stream has been silent CAPTURE_SILENCE_S, and until then
+    answers the EDR's DIDs with NRC 0x22, so a retrieval never takes the half-written slot
+    (helper 30: it did, reported 'power lost', no second stage, 1.6 km/h, and the module
+    refused resets and clears for as long as it ran)."""
+    import can_replay.node as node_mod
+    from can_replay.offline import stream
+
+    monkeypatch.setattr(node_mod, "CAPTURE_SILENCE_S", 0.3)
+    img = tmp_path / "node.bin"
+    bus = can.Bus(interface="virtual", channel="edr-capture")
+    tool = can.Bus(interface="virtual", channel="edr-capture")
+    rec = Recorder(EdrStore(img), cal)
+    node = FirmwareNode(bus, cal, recorder=rec).start()
+    notifier = can.Notifier(bus, [node], timeout=0.05)
+    srv = UdsServer(bus, notifier, node).start()
+    try:
+        for m in stream("frontal-30mph", cal).msgs:
+            node.on_message_received(m)
+        node.call(lambda: None)  # every frame handled
+        assert node.call(lambda: rec.capturing)
+        assert srv.handle(bytes([0x22, 0xFA, 0x01])) == bytes([0x7F, 0x22, 0x22])
+        info = download_image(tool, tmp_path / "dl.bin")  # waits for the capture's end
+        assert not node.call(lambda: rec.capturing)
+        assert (tmp_path / "dl.bin").read_bytes() == img.read_bytes()
+        assert info["bytes"] == img.stat().st_size
+        (r,) = EdrStore(img).records()
+        assert r.t_second != 0xFFFF and r.has(FLAG_COMPLETE)
+        assert r.max_dv_long_dkmh > 400  # the whole event: about 54 km/h
+    finally:
+        srv.stop()
+        notifier.stop()
+        node.stop()
+        bus.shutdown()
+        tool.shutdown()

@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_model import fast
@@ -84,3 +84,47 @@ def test_numba_shift_and_saturation_equal_python(x, n):
     assert fast._round_shift(x, n) == round_shift(x, n)
     assert fast._sat32(x) == sat32(x)
     assert (x >> n) == asr(x, n)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    bits=st.integers(8, 16),
+    fs_hz=st.sampled_from([500.0, 1000.0, 2000.0, 4000.0, 8000.0, 20000.0]),
+    range_g=st.sampled_from([10.0, 50.0, 120.0, 250.0, 1000.0]),
+)
+def test_property_a_module_whose_integers_cannot_hold_the_crash_is_refused(bits, fs_hz, range_g):
+    """A calibration the schema accepts but whose 32-bit formats would clamp the occupant
+    travel under twice the 127 mm point, or RED's energy under a 100 km/h delta-V, is refused
+    (helper 30: module.bits = 16 clamped d at 75 mm and RED never fired, unsaid); one that is
+    taken holds both."""
+    from dataclasses import replace
+
+    from firmware_model.errors import FirmwareConfigError
+    from firmware_model.intcal import (
+        D_CEILING_MIN_M,
+        INT32_MAX,
+        RED_DV_CEILING_MIN_KMH,
+        to_int_calibration,
+    )
+    from sensing.calibration import load_calibration
+
+    cal = load_calibration()
+    cal = replace(cal, module=replace(cal.module, bits=bits, fs_hz=fs_hz, range_g=range_g))
+    try:
+        ic = to_int_calibration(cal)
+    except FirmwareConfigError as e:
+        assert "module.fs_hz, module.bits" in e.key or "thresholds" in e.key
+        return
+    assert INT32_MAX * ic.u_d_m >= D_CEILING_MIN_M
+    assert (2.0 * INT32_MAX) ** 0.5 * ic.u_v_mps * 3.6 >= RED_DV_CEILING_MIN_KMH
+
+
+def test_the_helper_s_16_bit_module_is_refused_by_validate(tmp_path, capsys):
+    from acu.cli import main
+    from sensing.calibration import load_calibration
+
+    text = load_calibration().to_toml().replace("bits = 12", "bits = 16")
+    p = tmp_path / "b16.toml"
+    p.write_text(text)
+    assert main(["calibration", "validate", str(p)]) == 2
+    assert "the occupant-travel integer saturates at 75 mm, under 254 mm" in capsys.readouterr().err

@@ -134,3 +134,38 @@ def test_bad_output_options_are_one_line_errors(tmp_path, capsys, argv, words):
     assert main(["run", "frontal-30mph", *argv]) == 2
     err = capsys.readouterr().err
     assert words in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("name", ["side-mdb-54kmh", "roll-curb-28kmh"])
+def test_a_side_or_rollover_trace_holds_the_lateral_module_too(tmp_path, capsys, name):
+    """helper 30: the trace of a side crash held only the frontal module (every deploy column
+    0 while the side bags fired at 1.5 ms). The lateral module's signals stand beside the
+    frontal ones, in their units: its outputs' bits rise where its result says they fired, and
+    the side window's delta-V is the satellite's own, summed."""
+    from firmware_model.lateral import LATERAL_OUTPUTS
+    from firmware_model.trace import lateral_trace_columns
+    from sensing.analysis import get_pulse
+
+    cal = load_calibration()
+    run = run_pulse(get_pulse(name), cal, trace=True)
+    assert run.lateral is not None and run.lateral.deployed
+    out = tmp_path / "t.csv"
+    assert main(["run", name, "--trace", str(out)]) == 0
+    head, units, rows = _read_csv(out)
+    cols = lateral_trace_columns(run.lateral_int_calibration)
+    assert [c.name for c in cols] == head[-len(cols) :]
+    assert dict(zip(head, units, strict=True))["lat_phi"] == "deg"
+    t = rows[:, 0]
+    bits = rows[:, head.index("lat_fired_bits")].astype(int)
+    for i, o in enumerate(LATERAL_OUTPUTS):
+        fired = run.lateral.ms_from_t0(run.lateral.outputs[o])
+        on = np.flatnonzero(bits & (1 << i))
+        if fired is None:
+            assert on.size == 0, o
+        else:
+            assert t[on[0]] == pytest.approx(fired), o
+    mf4 = tmp_path / "t.mf4"
+    assert main(["run", name, "--trace", str(mf4)]) == 0
+    with asammdf.MDF(str(mf4)) as m:
+        sig = m.get("lat_fired_bits")
+        assert np.array_equal(sig.samples.astype(int), bits)

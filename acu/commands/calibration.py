@@ -60,6 +60,11 @@ def run_show(args) -> int:
 
 def run_validate(args) -> int:
     cal = load_calibration(args.file)  # a CalibrationError names the key; the CLI exits 2
+    # and what the firmware's integer formats cannot hold (FirmwareConfigError is one too)
+    from firmware_model.intcal import to_int_calibration
+
+    for belted in (False, True):
+        to_int_calibration(cal, belted)
     print(f"{args.file}: valid ({cal.name}, sha256 {cal.sha256()})")
     return 0
 

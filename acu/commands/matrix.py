@@ -91,6 +91,9 @@ def run(args) -> int:
         )
     else:
         f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+        # margins to 0.01 ms: a thin case's margin and its need (2.153 and 2.215) both read
+        # "2.2" at 0.1 (helper 30)
+        f2 = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
         print(
             f"{'case':22s} {'expected':14s} {'TTF':>6s} {'req.':>6s} {'margin':>7s} "
             f"{'needed':>6s}  verdict"
@@ -98,7 +101,7 @@ def run(args) -> int:
         for r in results:
             print(
                 f"{r['name']:22s} {r['expected']:14s} {f(r['ttf_ms']):>6s} {f(r['required_ms']):>6s} "
-                f"{f(r['margin_ms']):>7s} {f(r.get('required_margin_ms')):>6s}  {r['verdict']}"
+                f"{f2(r['margin_ms']):>7s} {f2(r.get('required_margin_ms')):>6s}  {r['verdict']}"
                 + (" (fired by the central-only fallback)" if r.get("fallback_decided") else "")
             )
         v = summ["verdicts"]

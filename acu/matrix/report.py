@@ -306,7 +306,7 @@ def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
             f"| {r['name']} | {r['kind']} | {r['expected']} | {_fmt(r['speed_kmh'])} | {_fmt(r['speed_mph'])} | "
             f"{r['belt']} | {deployed_text(r)} | {r['first_path'] or '-'} | {_fmt(r['ttf_ms'])} | "
             f"{_fmt(r['ttf_wakeup_ms'])} | {_fmt(r['rttf_ms'])} | {_fmt(r['required_ms'])} | "
-            f"{_fmt(r['margin_ms'])} | {_fmt(r['required_margin_ms'])} | "
+            f"{_fmt(r['margin_ms'], '.2f')} | {_fmt(r['required_margin_ms'], '.2f')} | "
             f"{_closeness_text(r['closeness'])} | {verdict_text(r)} |"
         )
     if meta["skipped"]:
@@ -361,7 +361,13 @@ def junit(meta: dict, results: list[dict]) -> str:
         numbers = (
             f"expected {r['expected']}, deployed {deployed_text(r)}, "
             f"TTF {_fmt(r['ttf_ms'])} ms, required {_fmt(r['required_ms'])} ms, "
-            f"margin {_fmt(r['margin_ms'])} ms, verdict {verdict_text(r)}"
+            f"margin {_fmt(r['margin_ms'], '.2f')} ms"
+            + (
+                ""
+                if r.get("required_margin_ms") is None
+                else f" (needed {_fmt(r['required_margin_ms'], '.2f')})"
+            )
+            + f", verdict {verdict_text(r)}"
         )
         if r["verdict"] in FAILURES:
             f = ET.SubElement(
