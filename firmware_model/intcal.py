@@ -190,23 +190,6 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
     u_v = u_dv * (1 << RED_SHIFT)
     th = cal.thresholds(belted)
     rounding: list[Rounding] = []
-    what = f"module.fs_hz {fs:g} Hz, module.bits {m.bits}, module.range_g {m.range_g:g} g"
-    d_ceiling_m = INT32_MAX * u_d
-    if d_ceiling_m < D_CEILING_MIN_M:
-        raise FirmwareConfigError(
-            "module.fs_hz, module.bits",
-            f"{what}: the occupant-travel integer saturates at {1000 * d_ceiling_m:.0f} mm, "
-            f"under {1000 * D_CEILING_MIN_M:.0f} mm (twice the 5 in point of the RTTF); a "
-            "lower rate or fewer bits hold it",
-        )
-    red_ceiling_kmh = math.sqrt(2.0 * INT32_MAX) * u_v * 3.6
-    if cal.red.enabled and red_ceiling_kmh < RED_DV_CEILING_MIN_KMH:
-        raise FirmwareConfigError(
-            "module.fs_hz, module.bits",
-            f"{what}: the residual-energy integer saturates at a delta-V of "
-            f"{red_ceiling_kmh:.0f} km/h, under {RED_DV_CEILING_MIN_KMH:g} km/h; a lower rate or "
-            "fewer bits hold it (or red.enabled = false)",
-        )
 
     def q(key: str, value: float, unit: float, limit: int = INT32_MAX) -> int:
         n = int(round(value / unit))
@@ -337,6 +320,24 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
             f"thresholds.{belt}.mwa_sat_scale",
             f"{th.mwa_sat_scale} times the table's {max(th.mwa_table_g)} g does not fit 32 bits "
             f"at {au:.3e} g per AU",
+        )
+    # the module's formats as a whole, once every key has been checked on its own
+    what = f"module.fs_hz {fs:g} Hz, module.bits {m.bits}, module.range_g {m.range_g:g} g"
+    d_ceiling_m = INT32_MAX * u_d
+    if d_ceiling_m < D_CEILING_MIN_M:
+        raise FirmwareConfigError(
+            "module.fs_hz, module.bits",
+            f"{what}: the occupant-travel integer saturates at {1000 * d_ceiling_m:.0f} mm, "
+            f"under {1000 * D_CEILING_MIN_M:.0f} mm (twice the 5 in point of the RTTF); a "
+            "lower rate or fewer bits hold it",
+        )
+    red_ceiling_kmh = math.sqrt(2.0 * INT32_MAX) * u_v * 3.6
+    if cal.red.enabled and red_ceiling_kmh < RED_DV_CEILING_MIN_KMH:
+        raise FirmwareConfigError(
+            "module.fs_hz, module.bits",
+            f"{what}: the residual-energy integer saturates at a delta-V of "
+            f"{red_ceiling_kmh:.0f} km/h, under {RED_DV_CEILING_MIN_KMH:g} km/h; a lower rate or "
+            "fewer bits hold it (or red.enabled = false)",
         )
     return ic
 
