@@ -343,9 +343,10 @@ def replay_log(
     elif pulse is not None and not x_silent:
         s = summarise(pulse)
         rttf, rttf_note = s["rttf_ms"], s.get("rttf_note")
-        if edr_out and node and cut_mid_crash(pulse):
+        why = cut_mid_crash(pulse, s) if edr_out and node else None
+        if why:
             raise ReplayOptionError(
-                f"--edr-out {edr_out}: not recorded: {path}: {cut_mid_crash(pulse)} An EDR "
+                f"--edr-out {edr_out}: not recorded: {path}: {why} An EDR "
                 "record would hold a crash the log does not have; give the whole log"
             )
     out, can_out, stats = play_into_module(

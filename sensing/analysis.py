@@ -169,14 +169,14 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
 STILL_CRASHING_G = 2.0
 
 
-def cut_mid_crash(pulse: Pulse) -> str | None:
+def cut_mid_crash(pulse: Pulse, summary: dict | None = None) -> str | None:
     """Why the record's X ends mid-crash (its CFC60 level at the end, and its mean over the
     last 5 ms, at or beyond ``STILL_CRASHING_G`` with one sign), None when it ends at rest or has no X. What follows the data is not
     known: an EDR record, which the module keeps capturing after the data end, would show a
-    crash the data do not have."""
+    crash the data do not have. ``summary``: the pulse's ``summarise``, where one is at hand."""
     if "x" not in pulse.channel_names:
         return None
-    s = summarise(pulse)
+    s = summary or summarise(pulse)
     end, held = s["record_end_g"], s["record_end_5ms_g"]
     if min(abs(end), abs(held)) < STILL_CRASHING_G or end * held < 0:
         return None
