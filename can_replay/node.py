@@ -240,6 +240,7 @@ COUNTS = (
     "freshness_errors",
     "unauthenticated",
     "internal_errors",
+    "time_zero_ignored",  # time-zero markers after the first since power-up, at another sample
     "edr_errors",
     "ufs_frames",
     "ufs_crc_errors",
@@ -350,6 +351,7 @@ class FirmwareNode(can.Listener):
         self._t0_counter: int | None = None  # the TEST_EVENT time zero's sample counter
         # the firmware's sample index at time zero (None: no marker, or its sample not fed yet)
         self.time_zero_sample: int | None = None
+        self.time_zero_ignored = 0  # later markers at another sample, since power-up
         self._k_of: list[tuple[int, int] | None] = [None] * RECENT  # counter & 63 -> (c, k)
         # the lateral module: built when VEHICLE_STATE codes its sensors
         self.lat = lateral_rx.LateralLink(lateral_cal, self.counts, trace=trace)
@@ -527,8 +529,6 @@ class FirmwareNode(can.Listener):
         the times a summary gives from first contact. The first marker after power-up counts;
         its sample is found among the samples fed (the marker follows its sample's frame) or
         when it is fed."""
-        if self._t0_counter is not None:
-            return
         try:
             ev = decode_message(ID_TEST_EVENT, bytes(msg.data))
         except FrameError as e:
@@ -537,6 +537,19 @@ class FirmwareNode(can.Listener):
         if int(ev["EventCode"]) != EVENT_TIME_ZERO:
             return
         c = int(ev["SampleCounter"]) & 0xFFFF
+        if self._t0_counter is not None:
+            if c != self._t0_counter:
+                # a second replay into a module that was not power-cycled: the summary's times
+                # stay from the first marker, and the summary says so (time_zero_ignored)
+                self.counts["time_zero_ignored"] += 1
+                self.time_zero_ignored += 1
+                log.warning(
+                    "a second time-zero marker (sample counter %d) is ignored: the times stay "
+                    "from the first one after power-up (counter %d)",
+                    c,
+                    self._t0_counter,
+                )
+            return
         self._t0_counter = c
         seen = self._k_of[c & (RECENT - 1)]
         if seen is not None and seen[0] == c:
@@ -787,6 +800,7 @@ class FirmwareNode(can.Listener):
         self._variant_locked = False
         self._belt_said = False
         self._t0_counter = self.time_zero_sample = None
+        self.time_zero_ignored = 0
         self._k_of = [None] * RECENT
         self._reset_stream()
         self.internal_fault = None

@@ -355,6 +355,41 @@ def test_the_node_s_times_are_from_the_replay_s_time_zero_marker(cal):
     assert "the times are not from first contact" in time_zero_text(None)
 
 
+def _time_zero_marker(counter: int) -> can.Message:
+    return can.Message(
+        arbitration_id=codec.ID_TEST_EVENT,
+        data=codec.encode_message(
+            codec.ID_TEST_EVENT, 0, EventCode=1, SampleCounter=counter, SampleRate=2000
+        ),
+        is_extended_id=False,
+    )
+
+
+def test_a_second_replay_s_marker_is_ignored_and_the_summary_says_so(cal):
+    """A node not power-cycled between two replays keeps the first replay's time zero: the
+    summary's times are from it, and it says a later marker was ignored (they read as the
+    second replay's times from first contact before)."""
+    from acu.commands.node import time_zero_text
+
+    s = stream("frontal-30mph", cal)
+    node = FirmwareNode(CollectBus(), cal)
+    feed(node, [_time_zero_marker(s.t0), *s.msgs])
+    first = node.time_zero_sample
+    assert first == s.t0 and node.time_zero_ignored == 0
+    assert "ignored" not in time_zero_text(first, node.time_zero_ignored)
+    feed(node, [_time_zero_marker(s.t0)])  # the same marker again is no second replay
+    assert node.time_zero_ignored == 0
+    later = _time_zero_marker(s.t0 + 700)
+    feed(node, [later, later])
+    assert node.time_zero_sample == first
+    assert node.time_zero_ignored == 2 and node.counts["time_zero_ignored"] == 2
+    text = time_zero_text(first, node.time_zero_ignored)
+    assert "2 later time-zero frame(s)" in text and "not from a later replay" in text
+    node.power_cycle()  # not started: this thread owns the module
+    assert node.time_zero_ignored == 0 and node.time_zero_sample is None
+    assert node.counts["time_zero_ignored"] == 2  # the counts run over power cycles
+
+
 def test_a_time_zero_marker_after_its_sample_was_fed_still_finds_it(cal):
     s = stream("frontal-30mph", cal)
     marker = can.Message(

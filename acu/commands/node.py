@@ -117,7 +117,7 @@ def run(args) -> int:
             summary = {
                 "event": "summary",
                 "result": node.result(t0 or 0).to_json("node", None, "reference"),
-                "time_zero": time_zero_text(t0),
+                "time_zero": time_zero_text(t0, node.time_zero_ignored),
                 "belt_source": node.belt_source,
                 "lateral": None if lat is None else lat.to_json(),
                 "can": node.can_stats(),
@@ -127,14 +127,24 @@ def run(args) -> int:
     return 0
 
 
-def time_zero_text(t0_sample: int | None) -> str:
-    """What the summary's times (every ``*_ms`` from time zero) are measured from."""
+def time_zero_text(t0_sample: int | None, later_markers: int = 0) -> str:
+    """What the summary's times (every ``*_ms`` from time zero) are measured from;
+    ``later_markers``: time-zero frames at other samples after the first since power-up (a
+    second replay into a module that was not power-cycled: its times are not from its own
+    first contact, and the module's decisions are those of one power-up)."""
     if t0_sample is None:
         return (
             "sample counter 0 of the stream: no TEST_EVENT time-zero frame reached the node, so "
             "the times are not from first contact"
         )
-    return f"first contact: the TEST_EVENT time-zero frame, at the module's sample {t0_sample}"
+    text = f"first contact: the TEST_EVENT time-zero frame, at the module's sample {t0_sample}"
+    if later_markers:
+        text += (
+            f"; {later_markers} later time-zero frame(s) at other samples were ignored: the "
+            "times are from the first one since power-up, not from a later replay's first "
+            "contact (restart the node between replays, or power-cycle it with UDS ECUReset)"
+        )
+    return text
 
 
 def _serve(args, cfg: dict, node: FirmwareNode, out, stop: threading.Event) -> None:
