@@ -193,3 +193,49 @@ def test_the_held_rise_of_a_ramp_and_of_runs_too_short_for_it():
     assert _held_rise(ramp[:2], 2, 3) == 0
     assert _held_rise(ramp[:4], 2, 3) == 0
     assert _held_rise(-ramp, 2, 1) == 0  # a falling pressure: no rise
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(-50, 400), min_size=1, max_size=40),
+    st.integers(1, 6),
+    st.integers(1, 5),
+)
+def test_property_the_held_rise_peak_is_a_brute_force_scan_s(d, window_n, hold_n):
+    """``held_rise_peak`` against a scan written out: at row i (i >= window_n) the door path's
+    quantity is min(d[i] - d[i - window_n], d[i]); the held value ending at row e is the least
+    of the hold_n quantities up to e; the peak is the largest (floor 0), first where tied."""
+    from firmware_model.lateral.ratios import held_rise_peak
+
+    q = {i: min(d[i] - d[i - window_n], d[i]) for i in range(window_n, len(d))}
+    ends = [e for e in range(window_n + hold_n - 1, len(d))]
+    value, row = held_rise_peak(np.array(d), window_n, hold_n)
+    if not ends:
+        assert (value, row) == (0, None)
+        return
+    held = {e: min(q[j] for j in range(e - hold_n + 1, e + 1)) for e in ends}
+    best = max(held.values())
+    assert value == max(best, 0)
+    assert row == min(e for e in ends if held[e] == best)
+
+
+def test_the_matrix_s_closest_path_of_a_door_slam_is_the_door_s():
+    """A door slam never arms the side path's safing, so its closeness was 'no fire possible';
+    the door path it tests is ranked now, with the ratio ``acu show --algorithms`` gives and the
+    time where the hold peaked (helper 30: the matrix ranked the side and rollover paths only)."""
+    from acu.matrix.report import lateral_details
+    from firmware_model.lateral import to_lateral_int_calibration
+    from firmware_model.lateral.ratios import lateral_ratios
+    from firmware_model.runner import run_pulse
+    from sensing.analysis import get_pulse
+    from sensing.calibration import load_calibration
+
+    cal = load_calibration()
+    p = get_pulse("side-misuse-door-slam")
+    run = run_pulse(p, cal, trace=True)
+    c = lateral_details(p, run, {"deployed": False}, cal)["closeness"]
+    ratios = lateral_ratios(run.lateral_trace, to_lateral_int_calibration(cal), run.lateral.fitted)
+    assert c["path"] == "door_left"
+    assert c["peak"] == pytest.approx(ratios["door_left"], abs=1e-4) and 0.1 < c["peak"] < 0.8
+    assert c["paths"]["side_left"] is None  # safing never allowed the side path a fire
+    assert 0.0 <= c["t_ms"] <= 100.0

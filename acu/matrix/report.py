@@ -129,12 +129,15 @@ def case_details(spec: MatrixSpec, cal: Calibration, results: list[dict]) -> lis
 def lateral_details(pulse, run, r: dict, cal: Calibration) -> dict:
     """A side or rollover case's figure data and closeness (from the lateral trace): the side
     paths' window delta-V over its threshold, the rollover's roll rate over its critical rate,
-    over the samples where safing allowed a fire."""
+    over the samples where safing allowed a fire; a fitted door sensor's path, its held rise
+    over its arming rise (``firmware_model.lateral.ratios``: the satellite's confirmation it
+    also asks is not in it, so a door slam's closeness is the door's own)."""
     from acu.plots import lateral_kinematics
     from firmware_model.lateral.engine import TRACE_COLUMNS
     from firmware_model.lateral.intcal import to_lateral_int_calibration
+    from firmware_model.lateral.ratios import door_peak
 
-    lic = to_lateral_int_calibration(cal)
+    lic = run.lateral_int_calibration or to_lateral_int_calibration(cal)
     tr = run.lateral_trace
     col = {n: i for i, n in enumerate(TRACE_COLUMNS)}
     ratios: dict[str, tuple[float, int] | None] = {}
@@ -148,6 +151,9 @@ def lateral_details(pulse, run, r: dict, cal: Calibration) -> dict:
     possible |= ok
     rate = np.abs(tr[ok, col["p"]]) / np.maximum(tr[ok, col["roll_thr"]], 1)
     ratios["rollover"] = _peak(rate, tr[ok, col["k"]])
+    for side in ("left", "right"):
+        if run.lateral.fitted.get(f"door_{side}") and lic.door_on:
+            ratios[f"door_{side}"] = door_peak(tr, lic, side)
     best = max((v for v in ratios.values() if v is not None), default=None, key=lambda v: v[0])
     best_name = next((n for n, v in ratios.items() if v is best), None) if best else None
     lat = run.lateral

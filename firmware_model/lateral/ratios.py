@@ -32,14 +32,30 @@ def _col(trace: np.ndarray, name: str) -> np.ndarray:
 def _held_rise(d: np.ndarray, window_n: int, hold_n: int) -> int:
     """The largest value the door path's qualifying quantity min(rise, level) keeps for
     ``hold_n`` samples on end (AU_d); 0 when the run is shorter than the window."""
+    return held_rise_peak(d, window_n, hold_n)[0]
+
+
+def held_rise_peak(d: np.ndarray, window_n: int, hold_n: int) -> tuple[int, int | None]:
+    """``_held_rise`` and the trace row where that hold completes (None: no row qualifies)."""
     if d.size <= window_n:
-        return 0
+        return 0, None
     rise = d[window_n:] - d[:-window_n]
     q = np.minimum(rise, d[window_n:])
     if q.size < hold_n:
-        return 0
+        return 0, None
     held = np.lib.stride_tricks.sliding_window_view(q, hold_n).min(axis=1)
-    return int(max(held.max(), 0))
+    j = int(np.argmax(held))
+    # held[j] is min(q[j .. j + hold_n - 1]); q[i] is row i + window_n's quantity
+    return int(max(held[j], 0)), j + hold_n - 1 + window_n
+
+
+def door_peak(trace: np.ndarray, lic: LateralIntCal, side: str) -> tuple[float, int] | None:
+    """The door path's ratio (module docstring) on ``side`` ("left", "right") and the sample
+    ``k`` where it peaks; None where the run is too short for one hold."""
+    held, row = held_rise_peak(_col(trace, f"d_{side[0]}"), lic.door_n, lic.door_hold_n)
+    if row is None:
+        return None
+    return held / lic.door_rise_au, int(trace[row, TRACE_COLUMNS.index("k")])
 
 
 def lateral_ratios(
