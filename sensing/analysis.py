@@ -158,6 +158,10 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
     }
     if rttf is None:
         out["rttf_note"] = _no_rttf_note(out, float(a[-1]))
+    else:
+        spread = offset_spread(pulse)
+        if spread is not None:
+            out.update(_rttf_range(a, fs, rttf, *spread))
     if pulse.meta.impact_speed_kmh:
         crush = dynamic_crush(a, fs, pulse.meta.impact_speed_kmh / 3.6)
         out["dynamic_crush_mm"] = None if crush is None else 1000.0 * crush[0]
@@ -167,6 +171,71 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
 
 # a record that ends with the pulse still above this (g, CFC60) was cut short mid-crash
 STILL_CRASHING_G = 2.0
+
+
+# The pre-trigger bias is the mean over this much before time zero
+# (``conditioning.remove_pretrigger_bias``); a record with less says how far its RTTF depends
+# on it
+BIAS_WINDOW_MS = 20.0
+# An RTTF range narrower than this (ms) is not worth a note: a tenth of a 2 kHz module's sample
+RTTF_RANGE_NOTE_MS = 0.05
+
+
+def offset_spread(pulse: Pulse) -> tuple[float, int, float | None] | None:
+    """How well the X offset is known, for a record with less than ``BIAS_WINDOW_MS`` of its
+    own data before time zero: (pre-trigger ms, samples in the bias window, the standard error
+    of their mean in g: None for a single sample); None for a record with the whole window (or
+    none at all: an importer's rest lead has no offset to estimate)."""
+    n_full = int(round(BIAS_WINDOW_MS * pulse.fs_hz / 1000.0))
+    n = pulse.t0_index
+    if n >= n_full or n == 0 or "x" not in pulse.channel_names:
+        return None
+    pre = pulse.accel_g[pulse.channel_names.index("x"), :n]
+    se = float(np.std(pre, ddof=1) / np.sqrt(effective_samples(pre))) if n > 1 else None
+    return 1000.0 * n / pulse.fs_hz, n, se
+
+
+def effective_samples(x: np.ndarray) -> float:
+    """Independent samples' worth of ``x`` for its mean, AR(1) noise: n (1 - r) / (1 + r) with r
+    its lag-1 autocorrelation (floored at 0; at most n, at least 1). A sensor's noise is not
+    white at 10 kHz: n alone made the offset's standard error too small by half."""
+    n = x.size
+    if n < 3:
+        return float(n)
+    d = x - x.mean()
+    den = float(d @ d)
+    r = 0.0 if den == 0.0 else max(0.0, float(d[1:] @ d[:-1]) / den)
+    return float(min(n, max(1.0, n * (1.0 - r) / (1.0 + r))))
+
+
+def _rttf_range(
+    a: np.ndarray, fs: float, rttf_s: float, pre_ms: float, n: int, se_g: float | None
+) -> dict:
+    """The RTTF with the offset removed 3 standard errors either way (a constant passes the CFC
+    filter unchanged, so the conditioned pulse is shifted), and a note when that range is wide
+    enough to matter or one sample cannot give it."""
+    if se_g is None:
+        return {
+            "rttf_range_ms": None,
+            "rttf_note": (
+                f"caution: one sample ({pre_ms:.2f} ms) before time zero: the offset removed "
+                "is that sample, and how far the RTTF depends on it cannot be told (the bias "
+                f"window is {BIAS_WINDOW_MS:g} ms)"
+            ),
+        }
+    delta = 3.0 * se_g
+    ends = [required_time_to_fire(a + s * delta, fs) for s in (-1.0, 1.0)]
+    ends = [1000.0 * (rttf_s if e is None else e) for e in ends]
+    lo, hi = min(ends), max(ends)
+    out: dict = {"rttf_range_ms": [lo, hi]}
+    if hi - lo >= RTTF_RANGE_NOTE_MS:
+        out["rttf_note"] = (
+            f"caution: only {pre_ms:.1f} ms ({n} samples) before time zero: the offset removed "
+            f"is their mean, known to {delta:.2f} g (3 standard errors), which moves the RTTF "
+            f"over {lo:.1f}-{hi:.1f} ms: a margin is only as good as that "
+            f"({BIAS_WINDOW_MS:g} ms of pre-trigger data fix it)"
+        )
+    return out
 
 
 def cut_mid_crash(pulse: Pulse, summary: dict | None = None) -> str | None:

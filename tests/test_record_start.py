@@ -109,3 +109,89 @@ def test_time_zero_after_contact_is_refused_not_called_a_polarity_error(tmp_path
         e.value
     )
     assert "polarity" not in str(e.value)
+
+
+# ---- a short pre-trigger: the CFC filter's start and the offset's estimate ----------------
+
+
+@settings(max_examples=20, deadline=None)
+@given(level_g=st.floats(5.0, 25.0), pre_ms=st.sampled_from([0.1, 0.3, 1.0, 5.0, 12.0]))
+def test_property_a_short_pre_trigger_filters_as_the_whole_rest_would(level_g, pre_ms):
+    """The CFC filter's odd-reflection start reflected the crash itself into a short
+    pre-trigger: a noise-free square pulse with 0.1 ms before time zero had its RTTF 0.4 ms off
+    the same pulse's with 20 ms. The pre-trigger is now made up to 20 ms of rest
+    (``sensing.conditioning.FILTER_REST_MS``) before the filter: the RTTF is the same."""
+    from sensing.analysis import summarise
+    from sensing.conditioning import FILTER_REST_MS
+    from sensing.pulse import Pulse, PulseMeta
+
+    assert FILTER_REST_MS == 20.0
+
+    def rttf(pre):
+        t, x = _square(level_g, 120.0, pre)
+        p = Pulse(x[None, :], FS, PulseMeta(name="square"), int(round(pre * FS / 1000.0)))
+        return summarise(p)["rttf_ms"]
+
+    assert rttf(pre_ms) == pytest.approx(rttf(20.0), abs=1e-9)
+
+
+def _cut(p, pre_ms: float, start: int | None = None):
+    """``p`` with ``pre_ms`` of pre-trigger data (taken from ``start`` samples into the
+    record's pre-trigger: another noise realisation), then its data from time zero."""
+    from dataclasses import replace
+
+    n = int(round(pre_ms * p.fs_hz / 1000.0))
+    s = p.t0_index - n if start is None else start
+    pre = p.accel_g[:, s : s + n]
+    return replace(p, accel_g=np.hstack([pre, p.accel_g[:, p.t0_index :]]), t0_index=n)
+
+
+def test_an_offset_from_a_short_pre_trigger_gives_an_rttf_range_and_says_so(nhtsa_dir):
+    """A real record cut to 0.5 ms before time zero: its offset is the mean of 6 noisy samples,
+    and its RTTF moved 1.7 ms (27.2 to 25.5 ms) without a word. The summary now gives the RTTF
+    for the offset 3 standard errors either way (AR(1) effective samples), and a caution that
+    `acu run` prints; the whole 20 ms window gives none."""
+    from sensing.analysis import summarise
+
+    p = load_pulse(str(nhtsa_dir / "v07292.145"))
+    full = summarise(p)
+    assert "rttf_range_ms" not in full and "rttf_note" not in full
+    s = summarise(_cut(p, 0.5))
+    lo, hi = s["rttf_range_ms"]
+    assert lo <= s["rttf_ms"] <= hi and hi - lo > 1.0
+    assert s["rttf_note"].startswith("caution: only 0.5 ms (6 samples) before time zero")
+    assert f"{lo:.1f}-{hi:.1f} ms" in s["rttf_note"]
+    # over other noise realisations of a 1 ms pre-trigger, the range holds the full-window RTTF
+    # in most (the estimate is not a bound: 14 of 15 at the time of writing, kept at 12)
+    held = 0
+    for start in range(0, 150, 10):
+        lo, hi = summarise(_cut(p, 1.0, start))["rttf_range_ms"]
+        held += lo - 0.01 <= full["rttf_ms"] <= hi + 0.01
+    assert held >= 12
+    one = summarise(_cut(p, 0.08))
+    assert one["rttf_range_ms"] is None and "cannot be told" in one["rttf_note"]
+
+
+def test_acu_run_prints_the_caution_of_a_short_pre_trigger(tmp_path, capsys):
+    t, x = _square(15.0, 120.0, 1.0)
+    rng = np.random.default_rng(7)
+    x = x + rng.normal(0.0, 0.8, x.size)  # a noisy sensor: the 10 samples' mean is uncertain
+    assert main(["run", _csv(tmp_path / "short.csv", t, x)]) == 0
+    out = capsys.readouterr().out
+    assert "caution: only 1.0 ms (10 samples) before time zero" in out
+
+
+def test_the_rttf_range_of_a_known_offset_error_is_its_closed_form():
+    """A constant offset error e over a constant deceleration A: the free flight is
+    (A + e) t^2 / 2, so the 127 mm point is at sqrt(2 d / (A + e)): the range's ends are the
+    closed form's at e = -/+ 3 standard errors (pure white noise, r = 0 by construction)."""
+    from sensing.analysis import _rttf_range
+
+    fs, a_g = 10_000.0, 10.0
+    a = np.full(int(0.2 * fs), a_g)
+    se = 0.1
+    rttf0 = np.sqrt(2 * 0.127 / (a_g * 9.80665)) - 0.030
+    lo, hi = _rttf_range(a, fs, rttf0, 1.0, 10, se)["rttf_range_ms"]
+    for end, e in ((lo, 3 * se), (hi, -3 * se)):
+        closed = 1000.0 * (np.sqrt(2 * 0.127 / ((a_g + e) * 9.80665)) - 0.030)
+        assert end == pytest.approx(closed, abs=0.01)  # the sampled integral's error
