@@ -167,9 +167,11 @@ RESTART_MAX = 64  # a sender restart starts again below this counter
 CONFLICT_UP, CONFLICT_LIMIT = 8, 16
 IDLE_FLUSH_S = 0.005
 # A sample stream silent this long while the EDR captures has ended (a replay that stopped, a
-# sensor that died): the capture is committed with what it holds, as at the end of a replay's
-# data, so a retrieval tool never waits for, or downloads, a slot still being written (helper
-# 30). The record is the same whenever this happens: it holds only the samples received.
+# sensor that died) when a diagnostic request asks (``settle_capture``): the capture is then
+# committed with what it holds, as at the end of a replay's data, so a retrieval tool never
+# waits for, or downloads, a slot still being written (helper 30). Only a request does it: a
+# pause in the stream alone never cuts one event in two (helper 31: a 1.5 s delivery gap
+# mid-crash made a 'complete' record of the first 50 ms and a second event of the rest).
 CAPTURE_SILENCE_S = 1.0
 FAULT_BIT_STREAM = 128
 # satellite samples kept ahead of the next central sample to feed: a held CAN FD frame (14
@@ -421,18 +423,12 @@ class FirmwareNode(can.Listener):
     def _run(self) -> None:
         get = self._inbox.get
         while True:
-            capturing = self.recorder is not None and self.recorder.capturing
-            wait = IDLE_FLUSH_S if self._held is not None else (0.1 if capturing else None)
+            wait = IDLE_FLUSH_S if self._held is not None else None
             try:
                 item = get(timeout=wait) if wait is not None else get()
             except queue.Empty:  # the bus went quiet: feed the held frame
                 if self._held is not None:
                     self._guarded(self._idle_flush)
-                elif capturing and (
-                    self.last_rx_wall is None
-                    or time.time() - self.last_rx_wall >= CAPTURE_SILENCE_S
-                ):
-                    self._guarded(self._end_capture)
                 continue
             if item is None:
                 if self._stopping:
@@ -1024,10 +1020,19 @@ class FirmwareNode(can.Listener):
         """Feed a held frame now (the bus went quiet, or the node stops)."""
         self._feed_held()
 
-    def _end_capture(self) -> None:
-        self.recorder.flush()
+    def settle_capture(self) -> None:
+        """Before a diagnostic request reads, clears or resets: an EDR capture whose sample
+        stream has been silent ``CAPTURE_SILENCE_S`` is committed with what it holds (on the
+        module thread: the UDS server's handler runs there)."""
+        rec = self.recorder
+        if rec is None or not rec.capturing:
+            return
+        if self.last_rx_wall is not None and time.time() - self.last_rx_wall < CAPTURE_SILENCE_S:
+            return
+        rec.flush()
         log.info(
-            "no sample for %.1f s during an EDR capture: committed with what it holds",
+            "no sample for %.1f s during an EDR capture and a diagnostic request: committed "
+            "with what it holds",
             CAPTURE_SILENCE_S,
         )
 

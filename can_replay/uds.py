@@ -213,6 +213,9 @@ class Diagnostics:
             return None
         if svc.use_subfunction() and len(payload) < 2:
             return self._neg(svc, Code.IncorrectMessageLengthOrInvalidFormat, functional)
+        settle = getattr(self.node, "settle_capture", None)
+        if settle is not None:  # a silent stream's capture has ended: commit it before reading
+            settle()
         out = self._dispatch(svc, req, payload, functional)
         if out is None:
             return None
@@ -385,7 +388,7 @@ def _client(bus: can.BusABC, notifier: can.Notifier) -> Client:
 
 
 # how long a retrieval waits for a capture in progress to end (NRC 0x22 on the EDR's DIDs):
-# the node ends one after its stream has been silent for ``node.CAPTURE_SILENCE_S``
+# a request ends one whose stream has been silent for ``node.CAPTURE_SILENCE_S``
 CAPTURE_WAIT_S = 10.0
 
 

@@ -329,6 +329,37 @@ def test_r160_points_are_500_hz_at_any_module_rate(tmp_path):
         )
 
 
+def test_a_pause_in_the_stream_mid_crash_does_not_cut_the_event_in_two(cal, tmp_path, monkeypatch):
+    """A sender or host stall longer than CAPTURE_SILENCE_S at 60 ms into a crash, no request
+    meanwhile: the capture goes on with the samples that follow, one event of the whole crash
+    (helper 31: the stall committed a 'complete' record of 31.6 km/h whose delta-V stopped
+    after 50 ms, and the rest of the crash made a second, phantom event)."""
+    import can_replay.node as node_mod
+    from can_replay.offline import CollectBus, stream
+
+    monkeypatch.setattr(node_mod, "CAPTURE_SILENCE_S", 0.2)
+    img = tmp_path / "node.bin"
+    rec = Recorder(EdrStore(img), cal)
+    node = FirmwareNode(CollectBus(), cal, recorder=rec).start()
+    s = stream("frontal-30mph", cal)
+    pause_at = (s.t0 + 0.060 * s.fs_hz) / s.fs_hz  # due time of the sample 60 ms after t0
+    try:
+        paused = False
+        for m in s.msgs:
+            if not paused and m.timestamp >= pause_at:
+                node.call(lambda: None)  # every frame so far handled, then the stall
+                time.sleep(0.5)
+                paused = True
+            node.on_message_received(m)
+        node.call(lambda: None)
+    finally:
+        node.stop()
+        rec.flush()
+    (r,) = EdrStore(img).records()
+    assert r.has(FLAG_COMPLETE)
+    assert r.max_dv_long_dkmh > 500  # the whole crash: 54.6 km/h, not the first 50 ms' 31.6
+
+
 def test_a_download_during_a_capture_waits_for_its_end_and_is_the_whole_event(
     cal, tmp_path, monkeypatch
 ):
