@@ -220,6 +220,10 @@ class RemoteWatcher(can.Listener):
                 self.lateral_deploys.append(decode_message(ID_DEPLOY_LAT, bytes(msg.data)))
             else:
                 self.status = decode_message(ID_STATUS, bytes(msg.data))
+                # LastSample has 16 bits: unwrapped frame to frame (status every 20 samples)
+                raw = int(self.status["LastSample"])
+                last = self.last_sample
+                self.last_sample = raw if last < 0 else near_16bit(raw, last)
         except FrameError as e:  # a corrupt deploy or status frame: counted and said
             self.corrupt_frames += 1
             log.warning("corrupt frame 0x%03X from the module: %s", msg.arbitration_id, e)
@@ -459,8 +463,7 @@ def remote_lateral(w: RemoteWatcher, t0: int, fs: float) -> dict | None:
     fired_by: dict[str, str | None] = dict.fromkeys(LATERAL_OUTPUTS)
     direction = None
     for d in w.lateral_deploys:
-        # the 16-bit decision sample, unwrapped next to time zero
-        k = t0 + ((int(d["DecisionSample"]) - t0 + 0x8000) & 0xFFFF) - 0x8000
+        k = near_16bit(int(d["DecisionSample"]), t0)
         now = {o for i, o in enumerate(LATERAL_OUTPUTS) if int(d["FiredNow"]) >> i & 1}
         for o in now:
             if outputs[o] is None:
@@ -493,15 +496,25 @@ def _fired_by(output: str, now: set[str], side_path: bool, door_path: bool = Fal
     return thorax if (side_path or door_path) and f"thorax_{side}" in now else "rollover"
 
 
+def near_16bit(raw: int, ref: int) -> int:
+    """The sample index whose low 16 bits are ``raw`` nearest ``ref`` (a frame's 16-bit sample
+    counter unwrapped: DecisionSample next to time zero, LastSample next to the last one)."""
+    return ref + ((raw - ref + 0x8000) & 0xFFFF) - 0x8000
+
+
 def remote_processed(w: RemoteWatcher) -> int:
-    return -1 if w.status is None else int(w.status["LastSample"])
+    """The remote module's last sample stepped, unwrapped (-1: no status frame yet)."""
+    return w.last_sample
 
 
 def remote_decision(w: RemoteWatcher, name: str, rttf, t0: int, fs: float) -> dict:
+    """The first stage a remote module sent (ACU_DEPLOY), in ms from time zero ``t0`` (the
+    replay's sample index, unwrapped: a lead-in past 65,536 samples wrapped DecisionSample and
+    gave -32758 ms for 10.0, helper 31)."""
     first = next((d for d in w.deploys if d["Stage1"]), None)
     ttf = None
     if first is not None:
-        ttf = 1000.0 * (int(first["DecisionSample"]) - t0) / fs
+        ttf = 1000.0 * (near_16bit(int(first["DecisionSample"]), t0) - t0) / fs
     return {
         "pulse": name,
         "deployed": first is not None,
