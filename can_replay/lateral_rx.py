@@ -143,6 +143,9 @@ class _Aligner:
         # before the central stream's first counter is known: counter & 0xFF -> the same
         self._presync: dict[int, tuple] = {}
         self._presync_n = 0  # frames kept before sync, counted (their age in arrivals)
+        # frames that came behind the stream (counted late), for a sender restart to take
+        # back (``take_back_behind``): counter -> (values, ok per value, wide)
+        self._behind: dict[int, tuple] = {}
 
     def on_sample(self, counter: int, vals: tuple, oks: tuple, ref: int | None, wide: bool) -> None:
         if ref is None:
@@ -168,6 +171,8 @@ class _Aligner:
             d -= span
         if d < 0:  # its central sample was fed already (a late or replayed frame)
             self.counts[self._late] += 1
+            if len(self._behind) < RING:
+                self._behind[counter] = (vals, oks, wide)
             return
         if d >= LAT_AHEAD:
             self.counts[self._outliers] += 1
@@ -201,6 +206,21 @@ class _Aligner:
                 self.counts[self._late if d < 0 else self._outliers] += 1
         self._presync = {}
         self._presync_n = 0
+
+    def take_back_behind(self, head: int) -> None:
+        """A sender restart at ``head`` is confirmed: the frames that came behind the old
+        stream within LAT_AHEAD of ``head`` are the new stream's (no longer late)."""
+        behind, self._behind = self._behind, {}
+        for counter, (vals, oks, wide) in behind.items():
+            span = 0x10000 if wide else 0x100
+            d = (counter - head) & (span - 1)
+            if d < LAT_AHEAD:
+                self.counts[self._late] -= 1
+                self._store((head + d) & 0xFFFF, vals, oks)
+
+    def drop_behind(self) -> None:
+        if self._behind:
+            self._behind = {}
 
     def has(self, counter: int) -> bool:
         slot = self._ring[counter & (RING - 1)]
@@ -320,6 +340,16 @@ class LateralLink:
         """The central stream's first counter is known: place the frames that came before."""
         self._lat.resolve_presync(head)
         self._door.resolve_presync(head)
+
+    def take_back_behind(self, head: int) -> None:
+        """A sender restart at ``head``: its frames that came behind the old stream."""
+        self._lat.take_back_behind(head)
+        self._door.take_back_behind(head)
+
+    def drop_behind(self) -> None:
+        """The stream goes on in sequence: what came behind it was late."""
+        self._lat.drop_behind()
+        self._door.drop_behind()
 
     def has(self, counter: int) -> bool:
         """The lateral sample of central sample ``counter`` has arrived (its door sample too,

@@ -351,6 +351,7 @@ class FirmwareNode(can.Listener):
         self._variant_locked = False  # a sample was fed: the variant coding is fixed
         self._belt_said = False  # a fixed belt's disagreement with the bus was logged
         self._t0_counter: int | None = None  # the TEST_EVENT time zero's sample counter
+        self._t0_restarts = 0  # the sender restarts counted when it came
         # the firmware's sample index at time zero (None: no marker, or its sample not fed yet)
         self.time_zero_sample: int | None = None
         self.time_zero_ignored = 0  # later markers at another sample, since power-up
@@ -377,6 +378,10 @@ class FirmwareNode(can.Listener):
         # counter & 63 -> (counter, u, ok, alive) of a satellite sample not yet fed
         self._ufs: list[tuple | None] = [None] * RECENT
         self._ufs_last: tuple[int, int] | None = None  # (counter, alive) of the last one fed
+        # satellite samples that came behind the stream (counted late): a sender restart's
+        # own, sent while its central frames still wait to be confirmed, are taken back from
+        # here when the restart is (``_resync``); the next in-sequence central frame drops them
+        self._ufs_behind: dict[int, tuple] = {}
         self.lat.reset_stream()
 
     # ---- ownership -------------------------------------------------------------------------
@@ -534,7 +539,9 @@ class FirmwareNode(can.Listener):
             return
         c = int(ev["SampleCounter"]) & 0xFFFF
         if self._t0_counter is not None:
-            if c != self._t0_counter:
+            # the same counter again is the same marker, unless the sender restarted since
+            # (a second replay's counters start again: its marker has the first one's counter)
+            if c != self._t0_counter or self.counts["restarts"] != self._t0_restarts:
                 # a second replay into a module that was not power-cycled: the summary's times
                 # stay from the first marker, and the summary says so (time_zero_ignored)
                 self.counts["time_zero_ignored"] += 1
@@ -547,6 +554,7 @@ class FirmwareNode(can.Listener):
                 )
             return
         self._t0_counter = c
+        self._t0_restarts = self.counts["restarts"]
         seen = self._k_of[c & (RECENT - 1)]
         if seen is not None and seen[0] == c:
             self.time_zero_sample = seen[1]
@@ -727,31 +735,51 @@ class FirmwareNode(can.Listener):
             d = _signed16(c - ref)
             if d < 0:  # its central sample was fed already (a late or replayed frame)
                 self.counts["ufs_late"] += 1
+                if len(self._ufs_behind) < RECENT:
+                    self._ufs_behind[c] = (f.u, f.alive)
                 return
             if d >= UFS_AHEAD:
                 self.counts["ufs_outliers"] += 1
                 return
+        self._store_ufs(c, f.u, f.alive)
+
+    def _store_ufs(self, c: int, u: int, alive: int) -> None:
+        """A satellite sample for central sample ``c``, kept until that one is fed."""
         last = self._ufs_last
         if last is not None:
             # the alive counter must move as the sample counter does since the last satellite
             # sample fed (a reference no frame still waiting, a forged one say, can move)
             dc = _signed16(c - last[0])
-            if 0 < dc < 16 and (f.alive - last[1]) & 0xF != dc:
+            if 0 < dc < 16 and (alive - last[1]) & 0xF != dc:
                 self.counts["ufs_counter_errors"] += 1
                 return
         i = c & (RECENT - 1)
         slot = self._ufs[i]
         if slot is not None and slot[0] == c:
-            if slot[1] == f.u:
+            if slot[1] == u:
                 self.counts["ufs_repeated"] += 1
             else:  # two payloads for one sample: neither is used
                 self.counts["ufs_conflicts"] += 1
                 self._ufs[i] = (c, slot[1], False, slot[3])
             return
-        ok = self.ic.u_counts_min <= f.u <= self.ic.u_counts_max
+        ok = self.ic.u_counts_min <= u <= self.ic.u_counts_max
         if not ok:
             self.counts["ufs_range_errors"] += 1
-        self._ufs[i] = (c, f.u, ok, f.alive)
+        self._ufs[i] = (c, u, ok, alive)
+
+    def _take_back_behind(self, head: int) -> None:
+        """A sender restart at ``head`` is confirmed: the satellite samples it sent while its
+        central frames waited (behind the old stream, counted late) are its own. Without
+        them the confirming samples were fed without the satellites, which latched their
+        timeout fault: an 8 mph barrier after a restart fired on the central-only fallback,
+        and a side crash's satellites faulted and it did not fire (helper 31)."""
+        self._ufs_last = None  # the old stream's alive counter says nothing of the new one
+        behind, self._ufs_behind = self._ufs_behind, {}
+        for c, (u, alive) in behind.items():
+            if 0 <= _signed16(c - head) < UFS_AHEAD:
+                self.counts["ufs_late"] -= 1
+                self._store_ufs(c, u, alive)
+        self.lat.take_back_behind(head)
 
     def _take_ufs(self, counter: int) -> tuple[int, bool]:
         """The satellite's sample for central sample ``counter``: (counts, present)."""
@@ -859,6 +887,9 @@ class FirmwareNode(can.Listener):
             if self._cand:
                 self.counts["outliers"] += len(self._cand)
                 self._cand = []
+            if self._ufs_behind:  # the stream goes on: what came behind it was late
+                self._ufs_behind = {}
+            self.lat.drop_behind()
             self._accept(frames, rx_ts, authenticated)
             return
         if delta is not None and -RECENT <= delta < 0 and not self._restart_like(c, rx_ts):
@@ -930,6 +961,7 @@ class FirmwareNode(can.Listener):
                     self._step(0, 0, False, rx_ts, u, u_ok, self._take_lat(c))
             else:
                 self.counts["restarts"] += 1
+                self._take_back_behind(head)
         self.expected_counter = head
         self.last_alive = None
         doubtful = self._presync_conflicts

@@ -390,6 +390,25 @@ def test_a_second_replay_s_marker_is_ignored_and_the_summary_says_so(cal):
     assert node.counts["time_zero_ignored"] == 2  # the counts run over power cycles
 
 
+def test_a_second_replay_after_a_sender_restart_has_its_marker_counted_too(cal):
+    """Two replays into one node, the second's counters from 0 again: both markers carry
+    counter t0, but the second is another replay's (helper 31: it was taken for a repeat of
+    the first, and the summary's 345.0 ms read as from the second crash's first contact)."""
+    from acu.commands.node import time_zero_text
+
+    a = stream("door-slam", cal)
+    b = stream("frontal-30mph", cal)
+    for m in b.msgs:
+        m.timestamp += a.msgs[-1].timestamp + 10.0
+    node = FirmwareNode(CollectBus(), cal)
+    feed(node, [_time_zero_marker(a.t0), *a.msgs])
+    first = node.time_zero_sample
+    feed(node, [*b.msgs[: b.t0 * 2], _time_zero_marker(b.t0), *b.msgs[b.t0 * 2 :]])
+    assert node.counts["restarts"] == 1
+    assert node.time_zero_sample == first and node.time_zero_ignored == 1
+    assert "1 later time-zero frame(s)" in time_zero_text(first, node.time_zero_ignored)
+
+
 def test_a_time_zero_marker_after_its_sample_was_fed_still_finds_it(cal):
     s = stream("frontal-30mph", cal)
     marker = can.Message(

@@ -285,6 +285,67 @@ def test_f03_a_sender_restart_after_silence_is_accepted(cal, ref):
     assert node.counts["restarts"] == 1 and bus.deploys()
 
 
+def _after_a_restart(cal, first: str, name: str):
+    """``first``'s stream, then ten seconds later ``name``'s (counters from 0 again) into one
+    node not power-cycled; and ``name``'s alone into a fresh node. Both with their satellite
+    frames and coding. Returns (node, its sample index at the second stream's time zero,
+    fresh node, the fresh node's)."""
+    from sensing.analysis import get_pulse
+
+    node, _ = _node(cal, belted=None)
+    a = stream(first, cal, pulse=get_pulse(first))
+    feed(node, a.msgs)
+    b = stream(name, cal, pulse=get_pulse(name))
+    for m in b.msgs:
+        m.timestamp += a.msgs[-1].timestamp + 10.0
+    k_before = node.engine.k
+    feed(node, b.msgs)
+    fresh, _ = _node(cal, belted=None)
+    feed(fresh, stream(name, cal, pulse=get_pulse(name)).msgs)
+    return node, k_before + b.t0, fresh, b.t0
+
+
+@pytest.mark.parametrize("name", ["mm-small-car-8mph", "frontal-30mph"])
+def test_f03_a_restart_keeps_the_upfront_satellite_s_samples_sent_while_it_was_confirmed(cal, name):
+    """The satellite frames of the three central frames that confirm a sender restart came
+    'behind' the old stream and were dropped as late: the satellite's timeout latched, and the
+    crash was decided central-only (the 8 mph barrier fired at 25.0 ms, frontal-30mph at 12.5
+    for 10.0; helper 31). A restart's satellite samples are its own: as a fresh node decides."""
+    node, t0, fresh, t0_fresh = _after_a_restart(cal, "door-slam", name)
+    r, r0 = node.engine.result(t0), fresh.engine.result(t0_fresh)
+    assert node.counts["restarts"] == 1
+    assert node.counts["ufs_late"] == 0 and node.counts["ufs_missing"] == 0
+    assert r.upfront == "healthy"
+    assert (r.deployed, r.ttf_ms) == (r0.deployed, r0.ttf_ms)
+
+
+def test_f03_a_restart_keeps_the_lateral_samples_sent_while_it_was_confirmed(cal):
+    """The same for the lateral frames: after a restart every lateral channel latched its
+    timeout and side-mdb-54kmh did not fire (a fresh node fires thorax and curtain left at
+    1.5 ms)."""
+    node, t0, fresh, t0_fresh = _after_a_restart(cal, "side-misuse-door-slam", "side-mdb-54kmh")
+    lat, lat0 = node.lat.engine.result(t0), fresh.lat.engine.result(t0_fresh)
+    assert node.counts["lat_late"] == 0 and node.counts["lat_missing"] == 0
+    assert all(fe.fault is None for fe in node.lat.engine.fe.values())
+    assert lat.to_json()["outputs"] == lat0.to_json()["outputs"]
+    assert lat0.to_json()["outputs"]["thorax_left"] == 1.5
+
+
+def test_f03_satellite_frames_behind_a_running_stream_stay_late(cal):
+    """What came behind the stream is taken back only by a confirmed restart: frames of
+    counters already fed, with the stream going on, are late and never fed."""
+    from sensing.analysis import get_pulse
+
+    node, _ = _node(cal, belted=None)
+    s = stream("frontal-30mph", cal, pulse=get_pulse("frontal-30mph"))
+    ufs = [m for m in s.msgs if m.arbitration_id == codec.ID_UFS_SAMPLE]
+    feed(node, s.msgs)
+    late = node.counts["ufs_late"]
+    feed(node, ufs[:5])  # replayed satellite frames of samples long fed
+    assert node.counts["ufs_late"] == late + 5
+    assert node.counts["restarts"] == 0
+
+
 def _key(tmp_path):
     k = tmp_path / "secoc.key"
     k.write_text(os.urandom(16).hex() + "\n")
