@@ -360,6 +360,31 @@ def test_a_pause_in_the_stream_mid_crash_does_not_cut_the_event_in_two(cal, tmp_
     assert r.max_dv_long_dkmh > 500  # the whole crash: 54.6 km/h, not the first 50 ms' 31.6
 
 
+def test_a_second_replay_after_a_restart_is_never_part_of_the_first_event(cal, tmp_path):
+    """A capture stays open past a replay's data, and no pause ends it any more: the next
+    replay's stream (a sender restart, counters from 0) must not add to it. The first event's
+    record is the one replay's alone, whatever the second holds."""
+    from can_replay.offline import CollectBus, feed, stream
+
+    def record(names):
+        img = tmp_path / f"{'-'.join(names)}.bin"
+        rec = Recorder(EdrStore(img), cal)
+        node = FirmwareNode(CollectBus(), cal, recorder=rec)
+        t = 0.0
+        for name in names:
+            s = stream(name, cal)
+            for m in s.msgs:
+                m.timestamp += t
+            feed(node, s.msgs)
+            t = s.msgs[-1].timestamp + 10.0
+        rec.flush()
+        return EdrStore(img).records()
+
+    (alone,) = record(["frontal-30mph"])
+    first, *_ = record(["frontal-30mph", "frontal-35mph"])
+    assert first.pack() == alone.pack()
+
+
 def test_a_download_during_a_capture_waits_for_its_end_and_is_the_whole_event(
     cal, tmp_path, monkeypatch
 ):
