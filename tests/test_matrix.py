@@ -676,3 +676,69 @@ def test_a_library_case_s_class_may_not_contradict_the_primer_s(
             spec_from_dict({"case": [case]})
     else:
         spec_from_dict({"case": [case]})
+
+
+def _failing_spec(tmp_path) -> str:
+    """A must-fire case the module cannot fire (a 10 km/h barrier called must-fire would be a
+    spec error, so: the 30 mph barrier given a required time it cannot meet), and a passing
+    must-not-fire one."""
+    spec = tmp_path / "fail.toml"
+    spec.write_text(
+        '[[case]]\nname = "late"\npulse = "frontal-30mph"\nexpected = "must-fire"\n'
+        "required_ms = 5.0\n"
+        '[[case]]\nname = "rest"\npulse = "rough-road"\nexpected = "must-not-fire"\n'
+    )
+    return str(spec)
+
+
+def test_acu_audit_exits_1_on_a_failed_case_and_names_a_missed_one(tmp_path, capsys):
+    """`acu audit` returned 0 whatever the verdicts, and left a missed must-fire case out of
+    its table without a word (helper 32): it exits 1 as the matrix does, and lists a failed
+    case that has no deployment to time."""
+    from acu.matrix.audit import audit
+
+    spec = _failing_spec(tmp_path)
+    assert main(["audit", spec, "--out", str(tmp_path / "a"), "--no-figures"]) == 1
+    out = capsys.readouterr().out
+    assert "FAILED: late" in out
+    a = json.loads((tmp_path / "a" / "audit.json").read_text())
+    assert a["failed"] == ["late"] and a["failed_not_deployed"] == []
+    html = (tmp_path / "a" / "audit.html").read_text()
+    assert "FAILED: late" in html
+    missed = {"name": "m", "expected": "must-fire", "verdict": "missed", "deployed": False}
+    passed = {"name": "n", "expected": "must-not-fire", "verdict": "pass", "deployed": False}
+    a = audit([missed, passed])
+    assert a["failed"] == ["m"] and a["deployments"] == []
+    assert a["failed_not_deployed"] == [{"case": "m", "expected": "must-fire", "verdict": "missed"}]
+
+
+def test_acu_sweep_exits_1_when_a_case_breaks_its_rule(tmp_path, capsys):
+    """`acu sweep` returned 0 with 20 failures of 20 (helper 32). Its rule: no must-not-fire
+    sample fires, no must-fire case late or missed in more than 2 % of its samples."""
+    from acu.matrix.sweep import LATE_SHARE_LIMIT, sweep_failures
+
+    assert LATE_SHARE_LIMIT == 0.02
+    assert main(["sweep", _failing_spec(tmp_path), "--samples", "2"]) == 1
+    assert "FAILED: late: late or missed in 2 of 2 samples" in capsys.readouterr().out
+
+    def row(case, expected, failures, samples=200, scale=1.0):
+        return {
+            "case": case,
+            "expected": expected,
+            "failures": failures,
+            "samples": samples,
+            "threshold_scale": scale,
+        }
+
+    assert sweep_failures([row("a", "must-fire", 4), row("b", "may-fire", 200)]) == []
+    assert sweep_failures([row("a", "must-fire", 5)]) == [
+        "a: late or missed in 5 of 200 samples (2.5 % > 2 %)"
+    ]
+    assert sweep_failures([row("c", "must-not-fire", 1)]) == ["c: fired in 1 of 200 samples"]
+    # a grid's other scales are explored, not judged, where scale 1 is in it
+    assert (
+        sweep_failures([row("c", "must-not-fire", 0), row("c", "must-not-fire", 9, 200, 1.1)]) == []
+    )
+    assert sweep_failures([row("c", "must-not-fire", 9, 200, 1.1)]) == [
+        "c at x1.1: fired in 9 of 200 samples"
+    ]

@@ -165,7 +165,7 @@ def test_html_row_shows_the_columns(data, page):
     assert cells["TTF ms"] == f"{r['ttf_ms']:.1f}"
     assert cells["TTF from wake-up ms"] == f"{r['ttf_wakeup_ms']:.1f}"
     assert cells["RTTF ms"] == f"{r['rttf_ms']:.1f}"
-    assert cells["margin ms"] == f"{r['margin_ms']:.1f}"
+    assert cells["margin ms"] == f"{r['margin_ms']:.2f}"
     tight = dict(zip(head, next(t for t in table[1:] if t[1] == "f30-tight"), strict=True))
     assert tight["required ms"] == "5.0 (matrix)" and tight["verdict"] == "late"
 
@@ -495,11 +495,20 @@ def test_render_escapes_every_value():
     page = report.render(
         "audit.html.j2",
         meta,
-        audit={"deployments": [], "margin_distribution_ms": None, "first_path_counts": {}},
+        audit={
+            "deployments": [],
+            "margin_distribution_ms": None,
+            "first_path_counts": {},
+            "failed": ["<s>x</s>"],
+            "failed_not_deployed": [
+                {"case": "<s>x</s>", "expected": "must-fire", "verdict": "missed"}
+            ],
+        },
         figure=None,
         title="<t>",
     )
     assert "<b>" not in page and "<i>" not in page and "&lt;b&gt;m&lt;/b&gt;" in page
+    assert "<s>" not in page and "FAILED: &lt;s&gt;x&lt;/s&gt;" in page
 
 
 @pytest.fixture(scope="module")
@@ -613,6 +622,11 @@ def test_a_fire_the_central_only_fallback_decided_says_so_in_every_report(tmp_pa
     head = t.tables[0][0]
     html = {r[head.index("case")]: r[head.index("deployed")] for r in t.tables[0][1:]}
     assert html == {n: cell[v] for n, v in want.items()}
+    # margins to 0.01 ms as in the console and Markdown (helper 32: 2.15 against 2.21 read 2.2
+    # and 2.2 in the HTML alone)
+    margins = {r[head.index("case")]: r[head.index("margin ms")] for r in t.tables[0][1:]}
+    case = next(c for c in data["cases"] if c["name"] == "f30")
+    assert margins["f30"] == f"{case['margin_ms']:.2f}"
     md = (o / "matrix.md").read_text()
     for name, v in want.items():
         row = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} |"))

@@ -83,4 +83,4 @@ def run(args) -> int:
     )
     print(audit_markdown(a))
     print(f"audit written to {out / 'audit.md'}, {out / 'audit.json'} and {out / 'audit.html'}")
-    return 0
+    return 1 if a["failed"] else 0

@@ -10,7 +10,13 @@ from acu.matrix import options
 from acu.matrix.report import report_meta
 from acu.matrix.run import resolve_calibration
 from acu.matrix.spec import load_spec
-from acu.matrix.sweep import run_sweep, sweep_html, sweep_summary, threshold_scale_limits
+from acu.matrix.sweep import (
+    run_sweep,
+    sweep_failures,
+    sweep_html,
+    sweep_summary,
+    threshold_scale_limits,
+)
 
 
 def register(sub) -> None:
@@ -76,6 +82,7 @@ def run(args) -> int:
     held = {f: threshold_scale_limits(cal, f) for f in grid if f != 1.0}
     held = {f: h for f, h in held.items() if h}
     fragile = [s for s in summ if s["fragile"]]
+    failures = sweep_failures(summ)
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -88,6 +95,7 @@ def run(args) -> int:
                     "meta": meta,
                     "summary": summ,
                     "thresholds_held": {f"{f:g}": h for f, h in held.items()},
+                    "failed": failures,
                     "samples": rows,
                 },
                 default=float,
@@ -111,7 +119,11 @@ def run(args) -> int:
             sweep_html(spec, summ, rows, meta, args.samples), encoding="utf-8"
         )
     if args.json:
-        out_json = {"summary": summ, "thresholds_held": {f"{f:g}": h for f, h in held.items()}}
+        out_json = {
+            "summary": summ,
+            "thresholds_held": {f"{f:g}": h for f, h in held.items()},
+            "failed": failures,
+        }
         print(json.dumps(out_json, indent=1, default=float))
     else:
         for s in summ:
@@ -127,4 +139,5 @@ def run(args) -> int:
                 f"x{f:g}: {len(h)} threshold(s) held at their calibration range, scaled less "
                 f"than x{f:g}: " + "; ".join(h)
             )
-    return 0
+        print("FAILED: " + "; ".join(failures) if failures else "no case failed the sweep's rule")
+    return 1 if failures else 0

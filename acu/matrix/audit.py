@@ -23,7 +23,18 @@ def first_path(paths: dict) -> tuple[str | None, float | None]:
 
 
 def audit(results: list[dict]) -> dict:
+    """Every deployment's timing; with ``failed`` (every case whose verdict fails, as the
+    matrix's: ``acu audit`` exits 1 on one) and ``failed_not_deployed`` (a missed must-fire
+    case has no deployment to time, and was left out of the audit without a word)."""
+    from .run import FAILURES
+
     rows = []
+    missing = [
+        {"case": r["name"], "expected": r["expected"], "verdict": r["verdict"]}
+        for r in results
+        if not r["deployed"] and r["verdict"] in FAILURES
+    ]
+    failed = [r["name"] for r in results if r["verdict"] in FAILURES]
     for r in results:
         if not r["deployed"]:
             continue
@@ -89,7 +100,13 @@ def audit(results: list[dict]) -> dict:
             "max": float(m.max()),
             "late": int(np.sum(m < 0)),
         }
-    return {"deployments": rows, "margin_distribution_ms": dist, "first_path_counts": firsts}
+    return {
+        "deployments": rows,
+        "margin_distribution_ms": dist,
+        "first_path_counts": firsts,
+        "failed": failed,
+        "failed_not_deployed": missing,
+    }
 
 
 def audit_markdown(a: dict) -> str:
@@ -121,6 +138,13 @@ def audit_markdown(a: dict) -> str:
         "",
         "First path to fire: " + ", ".join(f"{k} {v}" for k, v in a["first_path_counts"].items()),
     ]
+    if a["failed_not_deployed"]:
+        lines += [
+            "",
+            "Failed without a deployment: "
+            + ", ".join(f"{x['case']} ({x['verdict']})" for x in a["failed_not_deployed"]),
+        ]
+    lines += ["", f"FAILED: {', '.join(a['failed'])}" if a["failed"] else "No case failed."]
     return "\n".join(lines) + "\n"
 
 

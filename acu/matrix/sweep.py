@@ -357,6 +357,31 @@ def sweep_summary(spec: MatrixSpec, rows: list[dict]) -> list[dict]:
     return out
 
 
+# A must-fire case may be late (or missed) in at most this share of its samples; a must-not-fire
+# one may fire in none (issue 15's rule for `acu sweep --samples 200` on the default matrix)
+LATE_SHARE_LIMIT = 0.02
+
+
+def sweep_failures(summary: list[dict]) -> list[str]:
+    """The cases whose samples break the sweep's rule (``LATE_SHARE_LIMIT``; ``acu sweep``
+    exits 1 on one), each as 'case: why'. Judged at the calibration's own thresholds (scale 1)
+    where the grid has them; a grid without scale 1 is judged at every scale."""
+    scales = {s["threshold_scale"] for s in summary}
+    judged = [s for s in summary if s["threshold_scale"] == 1.0 or 1.0 not in scales]
+    out = []
+    for s in judged:
+        share = s["failures"] / s["samples"] if s["samples"] else 0.0
+        scale = "" if s["threshold_scale"] == 1.0 else f" at x{s['threshold_scale']:g}"
+        if s["expected"] == "must-not-fire" and s["failures"]:
+            out.append(f"{s['case']}{scale}: fired in {s['failures']} of {s['samples']} samples")
+        elif s["expected"] == "must-fire" and share > LATE_SHARE_LIMIT:
+            out.append(
+                f"{s['case']}{scale}: late or missed in {s['failures']} of {s['samples']} "
+                f"samples ({100 * share:.1f} % > {100 * LATE_SHARE_LIMIT:g} %)"
+            )
+    return out
+
+
 def _label(case: str, scale: float, scales: int) -> str:
     from acu.plots import plain
 
