@@ -114,6 +114,44 @@ def test_nhtsa_7292_with_lateral_channel(nhtsa_dir):
     assert a.max() == pytest.approx(40, abs=1.5)
 
 
+def test_nhtsa_7292_the_struck_car_is_at_rest(nhtsa_dir):
+    """Each curve's speed is its vehicle's (the VEHICLE section's VEHSPD): the struck Taurus
+    of 7292 was parked, and read the test's 113.4 km/h in `acu show` and its EDR (a 0.0 was
+    taken for "none"; helper 32)."""
+    from sensing.io.ev5 import VEHICLE_SPEED_FIELD
+
+    assert VEHICLE_SPEED_FIELD == 41
+    assert load_pulse(nhtsa_dir / "v07292.271").meta.impact_speed_kmh == 0.0
+    assert load_pulse(nhtsa_dir / "v07292.145").meta.impact_speed_kmh == pytest.approx(113.4)
+    assert load_pulse(nhtsa_dir / "v10146.093").meta.impact_speed_kmh == pytest.approx(57.09)
+
+
+@pytest.mark.parametrize(
+    "curve_speed,vehicle_row,want",
+    [
+        ("0.0", None, 0.0),  # the curve's own 0.0 is a speed, not a missing one
+        ("31.0", None, 31.0),
+        ("", None, 40.0),  # no curve speed: the test's
+        ("40.0", "1|" + "|" * 40 + "0.0|", 0.0),  # the vehicle's own speed first
+        ("40.0", "1|" + "|" * 40 + "x|", 40.0),  # an unreadable VEHSPD: the curve's
+    ],
+)
+def test_ev5_speed_is_the_curve_s_vehicle_s(tmp_path, curve_speed, vehicle_row, want):
+    rows = f"1|1|AC|NA|TUNL|XG|SEC|G'S|2800|MFG|01/JAN/2020|800|1|{curve_speed}|-5|14|100|AM|P|TUNNEL X"
+    if vehicle_row is not None:
+        rows = "----- VEHICLE -----\n" + vehicle_row + "\n----- INSTRUMENTATION -----\n" + rows
+        path = _ev5_fixture(tmp_path, header_rows=rows)
+        text = (tmp_path / "v00042.EV5").read_text()
+        # the fixture's INSTRUMENTATION heading comes before the rows given: move VEHICLE up
+        text = text.replace(
+            "----- INSTRUMENTATION -----\n----- VEHICLE -----", "----- VEHICLE -----"
+        )
+        (tmp_path / "v00042.EV5").write_text(text)
+    else:
+        path = _ev5_fixture(tmp_path, header_rows=rows)
+    assert load_pulse(path).meta.impact_speed_kmh == want
+
+
 def _ev5_fixture(tmp_path, n=20, interval_us=100, rows=None, header_rows=None):
     header = (
         "\n".join(

@@ -33,6 +33,7 @@ pressure has no direction: it is never negated.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -153,6 +154,23 @@ def read_ev5_header(path: str | Path) -> Ev5Header:
         curves=curves,
         vehicles=vehicles,
     )
+
+
+# The VEHICLE section's field of the vehicle's own speed (NHTSA's VEHSPD, km/h)
+VEHICLE_SPEED_FIELD = 41
+
+
+def vehicle_speed_kmh(header: Ev5Header, curve: Ev5Curve) -> float | None:
+    """The speed of the curve's vehicle at impact: the VEHICLE section's own (0 for a struck
+    vehicle at rest), else the curve's initial velocity, else the test's. A 0.0 was taken for
+    "none" and the test's closing speed put in its place: the parked Taurus of test 7292 read
+    113.4 km/h in `acu show` and in its EDR (helper 32)."""
+    row = header.vehicles.get(curve.vehicle)
+    if row is not None and len(row) > VEHICLE_SPEED_FIELD:
+        v = _opt_float(row[VEHICLE_SPEED_FIELD])
+        if v is not None and math.isfinite(v) and v >= 0:
+            return v
+    return curve.speed_kmh if curve.speed_kmh is not None else header.speed_kmh
 
 
 def _opt_float(s: str) -> float | None:
@@ -347,7 +365,7 @@ def load_ev5(
                 lpath, f"curve {lcurve.curve} is on another time base than curve {curve.curve}"
             )
         channels.append(_raw(lpath, header, lcurve, lv, units, notes))
-    speed = curve.speed_kmh if curve.speed_kmh else header.speed_kmh
+    speed = vehicle_speed_kmh(header, curve)
     meta = PulseMeta(
         name=f"nhtsa-{header.test_number}-{curve.curve:03d}",
         source=str(path),
