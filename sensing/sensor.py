@@ -192,6 +192,7 @@ def sample(
     if not central:
         raise PulseDataError(f"{pulse.meta.name}: no central channel (x, y or z)")
     rng = rng or np.random.default_rng(0)
+    pulse = powered_at_rest(pulse)
     out = _sample(pulse, pulse.accel_g[central], tuple(names[i] for i in central), model, rng)
     if UPFRONT_CHANNEL in names:
         u = pulse.accel_g[[names.index(UPFRONT_CHANNEL)]]
@@ -215,6 +216,33 @@ def sample(
         dm = replace(DOOR_SENSOR, fs_hz=model.fs_hz, gain=model.gain, noise_g_rms=noise)
         out = replace(out, door=_sample(pulse, a, doors, dm, rng))
     return out
+
+
+# The module is powered long before a crash: its sensors' filters and its offsets have settled
+# on the vehicle at rest. A record that starts on a sample off its rest level (sensor noise) is
+# fed this much of that level before it
+POWERED_REST_MS = 20.0
+REST_WINDOW_MS = 20.0  # the rest level: each channel's mean over this much before time zero
+
+
+def powered_at_rest(pulse: Pulse) -> Pulse:
+    """``pulse`` as a module powered long before sees it: where the record's first sample is
+    not its rest level (each channel's mean over ``REST_WINDOW_MS`` before time zero, as the
+    float reference's bias), ``POWERED_REST_MS`` of that level before it. The module takes its
+    first sample as its zero-g offset (the firmware's start-up) and the sensor's anti-alias
+    filter starts on it: one noisy sample had been the offset, +1.66 g on 7292's Y where the
+    rest is 0.0 g, and the EDR's lateral delta-V drifted to -35 km/h for -23 (helper 32). A
+    record at rest from its first sample (the library's, a file given a rest lead) is as it is."""
+    n_pre = pulse.t0_index
+    if n_pre == 0:
+        return pulse
+    w = min(n_pre, max(1, int(round(REST_WINDOW_MS * pulse.fs_hz / 1000.0))))
+    rest = pulse.accel_g[:, n_pre - w : n_pre].mean(axis=1)
+    if np.array_equal(pulse.accel_g[:, 0], rest):
+        return pulse
+    n = int(round(POWERED_REST_MS * pulse.fs_hz / 1000.0))
+    lead = np.repeat(rest[:, None], n, axis=1)
+    return replace(pulse, accel_g=np.hstack([lead, pulse.accel_g]), t0_index=n_pre + n)
 
 
 def _sample(

@@ -195,3 +195,51 @@ def test_the_rttf_range_of_a_known_offset_error_is_its_closed_form():
     for end, e in ((lo, 3 * se), (hi, -3 * se)):
         closed = 1000.0 * (np.sqrt(2 * 0.127 / ((a_g + e) * 9.80665)) - 0.030)
         assert end == pytest.approx(closed, abs=0.01)  # the sampled integral's error
+
+
+# ---- the module powered long before the record starts ------------------------------------
+
+
+def test_a_record_at_rest_from_its_first_sample_is_fed_as_it_is():
+    from sensing.library import library_pulse
+    from sensing.sensor import powered_at_rest
+
+    p = library_pulse("frontal-30mph")
+    assert powered_at_rest(p) is p
+    t, x = _square(15.0, 60.0, 20.0, bias_g=0.7)  # a constant offset is its own rest
+    from sensing.pulse import Pulse, PulseMeta
+
+    q = Pulse(x[None, :], FS, PulseMeta(name="biased"), int(round(0.020 * FS)))
+    assert powered_at_rest(q) is q
+
+
+def test_the_module_powers_up_on_the_rest_level_not_on_a_noisy_first_sample(tmp_path):
+    """A noisy record's first sample had been the module's zero-g offset: a +3 g spike there
+    shifted every corrected sample by 3 g. The module is fed 20 ms of the record's rest level
+    first (``sensing.sensor.POWERED_REST_MS``), and decides as on the record without the
+    spike; the float reference never read the first sample."""
+    from sensing.sensor import POWERED_REST_MS, REST_WINDOW_MS
+
+    assert POWERED_REST_MS == 20.0 == REST_WINDOW_MS
+    t, x = _square(9.0, 100.0, 20.0)
+    rng = np.random.default_rng(3)
+    x = x + rng.normal(0.0, 0.2, x.size)
+    spiked = x.copy()
+    spiked[0] += 3.0
+    a = run_pulse(load_pulse(_csv(tmp_path / "a.csv", t, x)), CAL, engine="reference").result
+    b = run_pulse(load_pulse(_csv(tmp_path / "b.csv", t, spiked)), CAL, engine="reference").result
+    assert a.deployed and (b.ttf_ms, b.stages) == (a.ttf_ms, a.stages)
+
+
+def test_the_edr_lateral_delta_v_of_7292_is_the_record_s(nhtsa_dir, tmp_path):
+    """7292's Y reads +1.66 g at its first sample, 0.0 g on average before time zero: taken
+    for the offset, the EDR's lateral delta-V drifted to -35 km/h at 300 ms; the record's own
+    (pre-trigger mean removed, from the module's wake-up) peaks near -23 km/h (helper 32)."""
+    from firmware_model.edr import EdrStore
+
+    img = tmp_path / "e.img"
+    path = str(nhtsa_dir / "v07292.145")
+    assert main(["run", path, "--channel", "146", "--edr-out", str(img)]) == 0
+    (r,) = EdrStore(img).records()
+    assert -25.0 < r.max_dv_lat_dkmh / 10.0 < -20.0
+    assert 58.0 < r.max_dv_long_dkmh / 10.0 < 64.0  # 61.3 by the record's own integral
