@@ -4,7 +4,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sensing import load_pulse
@@ -433,3 +433,52 @@ def test_property_a_unit_in_a_header_is_read_wherever_it_stands(tmp_path_factory
     assert p.x_g[-1] == pytest.approx(3.0 * scale, rel=1e-12), header
     if unit != "g":
         assert any("converted to g" in n for n in p.meta.notes), header
+
+
+def _ev5_half_sine(tmp_path, v0_kmh: float, dv_kmh: float, unit: str, scale: float) -> str:
+    """An EV5 pair: a barrier test at ``v0_kmh`` whose tunnel X is a 100 ms half-sine of
+    ``dv_kmh`` (J211: deceleration negative), written times ``scale`` under ``unit``."""
+    fs, dur = 10_000.0, 0.100
+    n_pre, n = 200, 4000
+    t = (np.arange(n) - n_pre) / fs
+    peak_g = dv_kmh / 3.6 / 9.80665 * np.pi / (2 * dur)
+    a = np.where((t >= 0) & (t < dur), peak_g * np.sin(np.pi * t / dur), 0.0)
+    header = "\n".join(
+        [
+            "# Source: NHTSA Vehicle Database - Test Number: 00043",
+            "----- TEST -----",
+            f"V5|CAR INTO BARRIER|P|01/JAN/2020|LAB|C|R|NCA|VTB|CON|DRY|22|OTH|OTH|{v0_kmh}|0|0|0|1|X",
+            "----- INSTRUMENTATION -----",
+            f"1|1|AC|NA|TUNL|XG|SEC|{unit}|2800|MFG|01/JAN/2020|800|1|{v0_kmh}|-{n_pre}|"
+            f"{n - n_pre - 1}|100|AM|P|TUNNEL X",
+        ]
+    )
+    write(tmp_path / "v00043.EV5", header + "\n")
+    rows = "".join(f"{ti:.6f}\t{-ai * scale:.6f}\n" for ti, ai in zip(t, a, strict=True))
+    return write(tmp_path / "v00043.001", rows)
+
+
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(v0=st.floats(10.0, 120.0), e=st.floats(0.0, 0.5))
+def test_property_a_unit_label_off_by_g_is_caught_by_the_file_s_own_speed(tmp_path, v0, e):
+    """A barrier crash changes the vehicle's speed by (1 + e) v0: read right it loads; its
+    m/s^2 under a g label (9.81 times) or its g under an m/s^2 label (0.102 times) is refused
+    naming the impact speed, where both had given a plausible wrong decision (a 12.9 km/h
+    barrier fired; 10146 did not; helper 33). Limits restated: 0.3 to 2.5 times the speed."""
+    from sensing.errors import PulsePlausibilityError
+    from sensing.io.plausibility import DV_PER_SPEED_MAX, DV_PER_SPEED_MIN
+
+    assert (DV_PER_SPEED_MIN, DV_PER_SPEED_MAX) == (0.3, 2.5)
+    dv = v0 * (1 + e)
+    p = load_pulse(_ev5_half_sine(tmp_path, v0, dv, "G'S", 1.0))
+    assert delta_v(condition(p, 60).from_time_zero(), p.fs_hz).max() * 3.6 == pytest.approx(
+        dv, rel=0.02
+    )
+    with pytest.raises(PulsePlausibilityError, match=r"m/s\^2 read as g"):
+        load_pulse(_ev5_half_sine(tmp_path, v0, dv, "G'S", 9.80665))
+    with pytest.raises(PulsePlausibilityError, match=r"g read as m/s\^2"):
+        load_pulse(_ev5_half_sine(tmp_path, v0, dv, "M/S**2", 1.0))
+    # stated, the units are taken as they are (a warning, not an error)
+    assert load_pulse(_ev5_half_sine(tmp_path, v0, dv, "M/S**2", 1.0), units="g").fs_hz == 10_000.0

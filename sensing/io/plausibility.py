@@ -113,6 +113,10 @@ def check_plausibility(
             units_explicit,
         )
         return warnings
+    finding_speed = _speed_disagrees(pulse, max(hi, -lo))
+    if finding_speed:
+        finding(finding_speed, units_explicit)
+        return warnings
     # occupant free flight over the first 30 ms: 5 in before 30 ms means a negative RTTF
     n30 = min(dv.size, int(round(INFLATION_S * fs)) + 1)
     d = np.concatenate(([0.0], np.cumsum((dv[1:n30] + dv[: n30 - 1]) * (0.5 / fs))))
@@ -140,6 +144,48 @@ def check_plausibility(
             polarity_explicit,
         )
     return warnings
+
+
+def _speed_disagrees(pulse: Pulse, dv_max_kmh: float) -> str | None:
+    """Why the X channel's largest delta-V (over ``WINDOW_S`` from time zero) cannot be the
+    crash of a vehicle at the file's own impact speed, or None. A crash changes a vehicle's
+    speed by (1 + e) times its share of the closing speed, e the restitution (0.1-0.3 in a
+    barrier test, below 1 always): beyond ``DV_PER_SPEED_MAX`` times the impact speed the
+    values are scaled too large, below ``DV_PER_SPEED_MIN`` too small. A factor of 9.81 either
+    way is m/s^2 read as g or g read as m/s^2: a 12.9 km/h barrier pulse in m/s^2 under a g
+    label fired (126.7 km/h of delta-V), and 10146 under an M/S**2 label did not (6.7 km/h for
+    its 57.1 km/h; helper 33). A vehicle at rest, or one without a speed, is not checked."""
+    v0 = pulse.meta.impact_speed_kmh
+    if v0 is None or not v0 >= SPEED_CHECKED_KMH:
+        return None
+    m = pulse.meta
+    if m.axis_source == "user" and not (m.axis or "").upper().startswith("X"):
+        return None  # another axis mapped to X: the impact speed is not along it
+    ratio = dv_max_kmh / v0
+    span_s = (pulse.n_samples - 1 - pulse.t0_index) / pulse.fs_hz
+    if ratio <= DV_PER_SPEED_MAX and (ratio >= DV_PER_SPEED_MIN or span_s < CRASH_SPAN_S):
+        return None  # a record shorter than a crash may hold only its start
+    why = (
+        "are the values in m/s^2 read as g (9.81 times too large)?"
+        if ratio > DV_PER_SPEED_MAX
+        else "are the values in g read as m/s^2 (0.102 times)?"
+    )
+    return (
+        f"the largest delta-V, {dv_max_kmh:.1f} km/h within {1000.0 * WINDOW_S:.0f} ms of time "
+        f"zero, is {ratio:.3g} times the impact speed the file gives ({v0:g} km/h), where a "
+        f"crash changes a vehicle's speed by {DV_PER_SPEED_MIN:g} to {DV_PER_SPEED_MAX:g} times "
+        f"it: {why} State the units with --units to take the data as they are, or correct the "
+        "file's impact speed"
+    )
+
+
+# The speed check (``_speed_disagrees``): a vehicle this fast or faster, its delta-V between
+# these multiples of its impact speed (a heavy striker's small share of a light partner's
+# closing speed goes below the floor: state its units to accept it)
+SPEED_CHECKED_KMH = 5.0
+DV_PER_SPEED_MIN = 0.3
+DV_PER_SPEED_MAX = 2.5
+CRASH_SPAN_S = 0.150  # the floor holds for a record this long after time zero: the whole crash
 
 
 # A side crash's struck-side satellite: its delta-V over the window reaches this much (km/h)
