@@ -482,3 +482,32 @@ def test_property_a_unit_label_off_by_g_is_caught_by_the_file_s_own_speed(tmp_pa
         load_pulse(_ev5_half_sine(tmp_path, v0, dv, "M/S**2", 1.0))
     # stated, the units are taken as they are (a warning, not an error)
     assert load_pulse(_ev5_half_sine(tmp_path, v0, dv, "M/S**2", 1.0), units="g").fs_hz == 10_000.0
+
+
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(fs=st.sampled_from([1000.0, 2000.0, 10_000.0, 20_000.0]), unit=st.sampled_from(["ms", "us"]))
+def test_property_a_time_in_s_under_an_ms_label_is_refused(tmp_path, fs, unit):
+    """10146 written with its time in s under `time [ms]` read at 10 MHz, 0.35 ms long, and
+    ran to 'no deploy' (helper 33): a time column in ms or us spanning under 2 of its units
+    is refused; the same record in that unit loads at its rate. Limit restated: 2 units."""
+    from sensing.io.csv import MIN_SPAN_UNITS
+
+    assert MIN_SPAN_UNITS == 2.0
+    t = np.arange(-int(0.02 * fs), int(0.3 * fs)) / fs
+    x = np.where((t >= 0) & (t < 0.1), 20.0 * np.sin(np.pi * np.clip(t, 0, 0.1) / 0.1), 0.0)
+    scale = {"ms": 1e3, "us": 1e6}[unit]
+    good = tmp_path / "good.csv"
+    good.write_text(
+        f"time [{unit}],accel_x [g]\n"
+        + "".join(f"{a * scale!r},{b!r}\n" for a, b in zip(t.tolist(), x.tolist(), strict=True))
+    )
+    assert load_csv(good).fs_hz == pytest.approx(fs)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(
+        f"time [{unit}],accel_x [g]\n"
+        + "".join(f"{a!r},{b!r}\n" for a, b in zip(t.tolist(), x.tolist(), strict=True))
+    )
+    with pytest.raises(PulseFormatError, match=f"a time in s under an {unit} label"):
+        load_csv(bad)

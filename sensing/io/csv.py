@@ -76,6 +76,23 @@ TIME_UNITS = {
     "usec": 1e-6,
 }
 _TIME_WORDS = {"time", "t", "zeit", "tempo", "temps", "timestamp"}
+# A time column in ms or us spanning less than this many of its units holds no crash: a time in
+# s under an ms label read 10146 at 10 MHz, 0.35 ms long, and gave 'no deploy' (helper 33)
+MIN_SPAN_UNITS = 2.0
+
+
+def _check_time_unit(t: np.ndarray, unit: str, path, line: int) -> None:
+    span = float(np.nanmax(t) - np.nanmin(t)) if t.size else 0.0
+    if span < MIN_SPAN_UNITS:
+        raise PulseFormatError(
+            path,
+            f"the time column in {unit} spans {span:.6g} {unit}, no crash record's length: a "
+            f"time in s under an {unit} label (it would be {span:.6g} s)? name the column "
+            "time_s, or give its unit",
+            line,
+        )
+
+
 _ACCEL_WORDS = {"accel", "acc", "acceleration", "a", "decel", "deceleration", "value", "g"}
 _AXIS_WORDS = {
     "x": "x",
@@ -260,6 +277,8 @@ def load_csv(
     ti = t_col[0]
     t_unit = columns[ti].unit
     t_scale = TIME_UNITS[unit_key(t_unit)] if t_unit else 1.0
+    if t_scale < 1.0:
+        _check_time_unit(data[ti], t_unit, path, first_line)
     t = data[ti] * t_scale if t_scale != 1.0 else data[ti]
     fs = check_time_base(t, line_of, path)
     t0 = t0_index(t, fs, path)
