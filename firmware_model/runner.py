@@ -50,11 +50,7 @@ class Run:
         out = self.result.to_json(self.pulse.meta.name, self.rttf_ms, engine)
         out["expected"] = self.pulse.meta.expected
         out["source"] = self.pulse.meta.source
-        out["x_input"] = (
-            "the pulse's x channel"
-            if "x" in self.pulse.channel_names
-            else "no x channel in the pulse: X held at 0 g"
-        )
+        out["x_input"] = x_input_text(self.pulse)
         # why a frontal input has no RTTF (a side or rollover input is judged by its own time)
         out["rttf_note"] = self.rttf_note if self.lateral is None else None
         out["lateral"] = None if self.lateral is None else self.lateral.to_json()
@@ -66,6 +62,21 @@ class Run:
             out["lateral"]["required_ms"] = lateral_required_ms(self.pulse)
             out["lateral"]["struck_side"] = self.pulse.extra.get("struck_side")
         return out
+
+
+def x_input_text(pulse: Pulse) -> str:
+    """Which of the input's channels the module's X input reads: a file's by its own name
+    (``acu run`` said only "the pulse's x channel", and a dummy's head channel named in German
+    was taken for the tunnel's without a word; helper 33)."""
+    if "x" not in pulse.channel_names:
+        return "no x channel in the pulse: X held at 0 g"
+    labels = dict(zip(pulse.channel_names, pulse.meta.source_channels, strict=False))
+    label = labels.get("x")
+    if not label:
+        return "the pulse's x channel"
+    how = "mapped by --as-axis" if pulse.meta.axis_source == "user" else "as the file gives it"
+    axis = f", file axis {pulse.meta.axis}" if pulse.meta.axis else ""
+    return f"channel {label} ({how}{axis})"
 
 
 def frontal_rttf_ms(pulse: Pulse) -> float | None:

@@ -610,3 +610,32 @@ def test_a_roll_rate_with_two_units_or_revolutions_is_refused(tmp_path, header, 
     cols = {header: _quiet(n), "accel_y_g": _quiet(n, seed=1)}
     with pytest.raises(PulseFormatError, match=match):
         load_csv(_csv(tmp_path / "r.csv", cols))
+
+
+@pytest.mark.parametrize(
+    "words", ["Fahrer Kopf X", "Beifahrer Brust X", "mannequin tete X", "conductor cabeza X"]
+)
+def test_a_dummy_channel_named_in_another_language_is_no_module_input(tmp_path, words):
+    """A German head channel beside the tunnel's was taken for the module's X and fired 46 ms
+    late (helper 33: the occupant words were English only)."""
+    from sensing.errors import PulseAxisError
+
+    t = np.arange(-200, 3000) / 10_000.0
+    x = np.where((t >= 0) & (t < 0.1), 20.0 * np.sin(np.pi * np.clip(t, 0, 0.1) / 0.1), 0.0)
+    path = tmp_path / "de.csv"
+    path.write_text(
+        f"time_s,Tunnel Laengs [g],{words} [g]\n"
+        + "".join(f"{a!r},{b!r},{b!r}\n" for a, b in zip(t.tolist(), (-x).tolist(), strict=True))
+    )
+    with pytest.raises(PulseAxisError, match="no X channel"):
+        load_pulse(path)
+
+
+def test_acu_run_names_the_channel_its_x_input_reads(nhtsa_dir, capsys):
+    from acu.cli import main
+
+    assert main(["run", str(nhtsa_dir / "v10146.093")]) == 0
+    assert "  X input: channel 93 (as the file gives it, file axis XG)" in capsys.readouterr().out
+    assert main(["run", str(nhtsa_dir / "v10146.093"), "--json"]) == 0
+    out = capsys.readouterr().out
+    assert '"x_input": "channel 93 (as the file gives it, file axis XG)"' in out

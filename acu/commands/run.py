@@ -203,6 +203,8 @@ def run(args) -> int:
     print(
         f"{out['pulse']}: {'DEPLOY' if deployed else 'no deploy'} ({out['belt']}, {args.engine} engine)"
     )
+    if pulse.meta.source_channels and "x" in pulse.channel_names:
+        print(f"  X input: {out['x_input']}")
     if input_line(pulse):
         print(input_line(pulse))
     if lat is not None:
