@@ -772,3 +772,35 @@ def test_fxx_library_and_nhtsa_x_channels_import_as_before(nhtsa_dir):
     # NHTSA's Y (J211) is positive to the right, the module's to the left (the primer): negated
     assert np.array_equal(q.y_g, -np.loadtxt(nhtsa_dir / "v07292.146")[:, 1])
     assert os.environ.get("ACU_NHTSA_DIR", "") == "" or nhtsa_dir.exists()
+
+
+def test_an_mme_channel_whose_direction_contradicts_its_code_is_refused(tmp_path, capsys):
+    """A Y sill channel coded ...ACYP under `Direction :X` was read as X (the field first) and,
+    with the --polarity the error suggested, decided on lateral data (helper 33)."""
+    p = _crash()
+    root = make_mme(
+        tmp_path, p.x_g, code="10TUNL000000ACYP", direction="X", t_first=float(p.time_s[0])
+    )
+    with pytest.raises(PulseAxisError, match="Direction field says X and its channel code Y"):
+        load_pulse(root / "T0001.mme")
+    for path in (root / "T0001.mme", root / "Channel" / "T0001.001"):
+        rc, out, err = cli(capsys, "run", path, "--polarity", "decel-positive")
+        assert_one_line_error(rc, err, "Direction field says X")
+
+
+def test_an_mme_channel_s_speed_is_its_own_test_object_s(tmp_path):
+    """A struck vehicle's channel (test object 2) read test object 1's speed (helper 33)."""
+    p = _crash()
+    root = make_mme(tmp_path, -p.x_g, code="20TUNL000000ACXP", t_first=float(p.time_s[0]))
+    test = root / "T0001.mme"
+    test.write_text(
+        test.read_text()
+        + _mme_field("Velocity test object 2", "0.0")
+        + "\n"
+        + _mme_field("Name of test object 2", "Parked sedan")
+        + "\n"
+    )
+    got = load_pulse(root / "Channel" / "T0001.001")
+    assert got.meta.impact_speed_kmh == 0.0 and got.meta.vehicle == "Parked sedan"
+    one = load_pulse(make_mme(tmp_path / "b", -p.x_g, t_first=float(p.time_s[0])) / "T0001.mme")
+    assert one.meta.impact_speed_kmh == pytest.approx(13.4 * 3.6)

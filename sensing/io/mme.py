@@ -104,6 +104,22 @@ def mme_axis(fields: dict[str, str]) -> str | None:
     return None
 
 
+def axis_disagreement(fields: dict[str, str]) -> str | None:
+    """Why a channel's ``Direction`` field and its code's direction (position 15) cannot both
+    be right, or None: a file that contradicts itself says nothing of its axis (a Y sill
+    channel coded ...ACYP under ``Direction :X`` was read as X and decided on; helper 33)."""
+    code = fields.get("channel code", "")
+    stated = fields.get("direction", "").strip()[:1].lower()
+    coded = code[14:15].lower()
+    if stated in ("x", "y", "z") and coded in ("x", "y", "z") and stated != coded:
+        return (
+            f"channel {code}: its Direction field says {stated.upper()} and its channel code "
+            f"{coded.upper()} (position 15): which is the channel's axis? correct the file's "
+            "Direction or its channel code"
+        )
+    return None
+
+
 def mme_location(fields: dict[str, str]) -> str | None:
     """Where the channel's sensor sits, as ``RawChannel.location`` (module docstring)."""
     return iso_placement(fields.get("channel code", ""), fields.get("name of the channel", ""))[1]
@@ -219,16 +235,20 @@ def load_mme(
             )
         raws.append(raw)
     code = fields.get("channel code", "")
-    speed_ms = test.get("velocity test object 1")
+    # the channel's own test object (ISO/TS 13499 code position 1): a struck vehicle at rest
+    # read the striking one's speed (helper 33)
+    obj = code[:1] if code[:1].isdigit() and code[:1] != "0" else "1"
+    key = f"velocity test object {obj}"
+    speed_ms = test.get(key)
     speed_kmh = None
-    if speed_ms:
-        speed_kmh = parse_float(speed_ms, path, 0, "velocity test object 1") * 3.6
+    if speed_ms and speed_ms.strip().upper() != "NOVALUE":
+        speed_kmh = parse_float(speed_ms, path, 0, key) * 3.6
     meta = PulseMeta(
         name=f"mme-{test.get('test number', cpath.stem)}-{cpath.suffix[1:]}",
         source=str(cpath),
         kind="crash-test",
         test_number=test.get("test number"),
-        vehicle=test.get("name of test object 1"),
+        vehicle=test.get(f"name of test object {obj}"),
         sensor_location=fields.get("name of the channel") or code,
         axis=(raws[0].axis or "?").upper(),
         impact_speed_kmh=speed_kmh,
@@ -285,6 +305,9 @@ def _read_channel(
     code = fields.get("channel code", "")
     what = f"channel {code or cpath.name}"
     quantity = mme_quantity(fields) or "accel"
+    said = axis_disagreement(fields)
+    if said:
+        raise PulseAxisError(cpath, said)
     if quantity == "rate":
         scale, unit, note = resolve_rate_units(fields["unit"], cpath, what)
     elif quantity == "pressure":
