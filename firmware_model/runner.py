@@ -237,7 +237,11 @@ def vehicle_signals(pulse: Pulse, belted: bool) -> dict:
     """Pre-crash vehicle signals for a pulse that has none: cruising at the impact speed, or
     the speed "not available" when the input does not give one (an EDR saying 0 km/h would be a
     plausible wrong value: a parked vehicle)."""
-    v = pulse.meta.impact_speed_kmh
+    # the vehicle's own indicated speed where the pulse gives one apart from its impact
+    # speed: a side impact's struck vehicle stands (FMVSS 214, IIHS) or rides a carrier
+    # sideways (the pole test), 0 on its speedometer; its impact speed is the barrier's (the
+    # EDR recorded the MDB's 54 km/h as the struck car's; helper 32)
+    v = pulse.extra.get("vehicle_speed_kmh", pulse.meta.impact_speed_kmh)
     return {
         "VehicleSpeed": SPEED_NOT_AVAILABLE_KMH if v is None else float(v),
         "Accelerator": 15.0,

@@ -465,6 +465,8 @@ def side_pulse_from(run: SideRun, lead_in_ms: float = LEAD_IN_MS) -> Pulse:
     sensors["door"] = np.concatenate([np.zeros(n_lead), sim.decel_g(run.door)])
     extra = {
         "sensors_g": sensors,
+        # the struck vehicle's own (indicated) speed: at rest, or on a carrier sideways (pole)
+        "vehicle_speed_kmh": 0.0,
         "struck_side": run.struck_side,
         "sign": "intrusion-positive",
         "required_time_ms": rt,

@@ -518,3 +518,18 @@ def test_speed_not_available_on_the_bus_is_not_a_moving_vehicle(cal):
             codec.ID_VEHICLE, codec.encode_message(codec.ID_VEHICLE, 1, VehicleSpeed=kmh)
         )
         assert node.reset_refusal() == refused
+
+
+@pytest.mark.parametrize(
+    "name", ["side-mdb-54kmh", "side-pole-32kmh", "side-iihs-50kmh", "side-car-50kmh"]
+)
+def test_a_side_impact_s_struck_vehicle_records_its_own_speed_not_the_barrier_s(name):
+    """The struck vehicle stands (FMVSS 214, IIHS) or rides a carrier sideways (the pole
+    test): its speedometer reads 0, the barrier's speed is the impact speed (the EDR recorded
+    the MDB's 54 km/h as the struck car's pre-crash speed; helper 32)."""
+    from firmware_model.runner import vehicle_signals
+    from sensing.analysis import get_pulse
+
+    p = get_pulse(name)
+    assert p.meta.impact_speed_kmh > 30.0
+    assert vehicle_signals(p, False)["VehicleSpeed"] == 0.0
