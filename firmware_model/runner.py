@@ -74,7 +74,8 @@ def x_input_text(pulse: Pulse) -> str:
     label = labels.get("x")
     if not label:
         return "the pulse's x channel"
-    how = "mapped by --as-axis" if pulse.meta.axis_source == "user" else "as the file gives it"
+    mapped = any(n.endswith("mapped to X by --as-axis") for n in pulse.meta.notes)
+    how = "mapped by --as-axis" if mapped else "as the file gives it"
     axis = f", file axis {pulse.meta.axis}" if pulse.meta.axis else ""
     return f"channel {label} ({how}{axis})"
 

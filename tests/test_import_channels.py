@@ -639,3 +639,12 @@ def test_acu_run_names_the_channel_its_x_input_reads(nhtsa_dir, capsys):
     assert main(["run", str(nhtsa_dir / "v10146.093"), "--json"]) == 0
     out = capsys.readouterr().out
     assert '"x_input": "channel 93 (as the file gives it, file axis XG)"' in out
+
+
+def test_an_upfront_channel_is_negated_for_x_s_reason(nhtsa_dir):
+    """A J211 X channel mapped to the upfront satellite is negated because J211 records
+    deceleration as negative X; the note gave the Y and Z reason (helper 33)."""
+    p = load_pulse(nhtsa_dir / "v10146.093", channel=["94"], as_axis=["ufs"])
+    notes = " ".join(p.meta.notes)
+    assert "ufs negated on import: the file records deceleration as negative X (J211)" in notes
+    assert "SAE J211 Y is positive" not in notes

@@ -91,6 +91,11 @@ def test_mf4_trace_reads_back_with_asammdf(tmp_path, run30):
         assert set(np.unique(flag.samples)) <= {0, 1}
         assert dv.timestamps[run30.sampled.t0_index] == pytest.approx(0.0)
         assert np.diff(dv.timestamps) == pytest.approx(0.0005)
+        # README's recipe: a DataFrame whose index is ms-from-time-zero-true (helper 32: the
+        # default time_from_zero=True put the first stage at 30.0 ms for 10.0)
+        df = mdf.to_dataframe(time_from_zero=False)
+        first = df.index[np.argmax(df["first"].to_numpy() > 0)]
+        assert 1000.0 * first == pytest.approx(run30.result.ttf_ms)
     finally:
         mdf.close()
 

@@ -924,7 +924,14 @@ def assemble_pulse(
                 else "X negated on import: the file records deceleration as negative X (J211)"
             )
         )
-    others = [a for a in negated if a != "x"]
+    # an input along X (the upfront satellite) is negated for X's reason, not Y's or Z's
+    along_x = [a for a in negated if a != "x" and input_axis(a) == "x"]
+    others = [a for a in negated if a != "x" and a not in along_x]
+    if along_x:
+        all_notes.append(
+            f"{', '.join(along_x)} negated on import: the file records deceleration as negative "
+            "X (J211), the module as positive"
+        )
     if others:
         all_notes.append(
             f"{', '.join(others)} negated on import: SAE J211 Y is positive to the right and Z "
