@@ -109,7 +109,8 @@ def test_property_j211_negates_x_y_z_and_keeps_the_roll_rate(tmp_path_factory, v
     for n in MODULE_INPUTS:
         assert np.array_equal(j211.channel(n), J211_SIGN[n] * plain.channel(n)), n
     said = " ".join(j211.meta.notes)
-    assert "X negated" in said and "y, z, ufs, sat_left, sat_right negated" in said
+    assert "X negated" in said and "y, z, sat_left, sat_right negated" in said
+    assert "ufs negated on import: the file records deceleration as negative X" in said
 
 
 @pytest.mark.parametrize(
