@@ -202,3 +202,30 @@ def test_replay_edr_out_without_an_in_process_module_is_refused(tmp_path, capsys
     assert main(["replay", "frontal-35mph", "--fast", "--no-node", "--edr-out", str(img)]) == 2
     assert "with --no-node the module is elsewhere" in capsys.readouterr().err
     assert not img.exists()
+
+
+@pytest.mark.parametrize(
+    "name", ["roll-dolly-48kmh", "side-mdb-54kmh", "frontal-30mph", "pole-20mph"]
+)
+def test_the_maximum_delta_v_is_within_end_of_event_plus_30_ms(tmp_path, name):
+    """Part 563 Table III: maximum delta-V over 0-300 ms or 0 to end of event + 30 ms,
+    whichever is shorter. The delta-V table is kept to end of event + 30 ms, so its last
+    recorded point bounds the maximum's time (a dolly rollover's event 1 recorded 32.3 km/h
+    at 286 ms from a second impulse, its table stopping at 70 ms; helper 32)."""
+    from firmware_model.edr.record import NOT_RECORDED
+    from firmware_model.runner import record_pulse
+    from sensing.analysis import get_pulse
+    from sensing.calibration import load_calibration
+
+    store = EdrStore(tmp_path / "e.img", fsync=False)
+    record_pulse(get_pulse(name), load_calibration(), store)
+    records = store.records()
+    assert records
+    for r in records:
+        fs = 2000.0
+        kept = [i for i, v in enumerate(r.dv_lat_dkmh) if v != NOT_RECORDED]
+        if len(kept) == len(r.dv_lat_dkmh):
+            continue  # the table ran to 250 ms: the 300 ms bound holds
+        bound_ms = (kept[-1] + 1) * 10.0  # end of event + 30 ms lies before the next point
+        for t in (r.t_max_dv_lat, r.t_max_dv_long):
+            assert 1000.0 * t / fs < bound_ms, (r.event_id, t, kept)

@@ -9,7 +9,8 @@
   that never triggers is not recorded;
 * end of event: the resultant delta-V over the last 20 ms is <= 0.8 km/h; the delta-V table (every
   10 ms, 0-250 ms) is kept up to end of event + 30 ms or 250 ms, whichever comes first, and marked
-  not recorded beyond; maximum delta-V and its time over 0-300 ms;
+  not recorded beyond; maximum delta-V and its time over 0-300 ms or 0 to end of event + 30 ms,
+  whichever is shorter (Table III);
 * a wake-up within the 300 ms capture belongs to the same event; events that begin <= 5 s after
   the previous one are numbered 2, 3, ... with the time from event 1;
 * pre-crash: vehicle speed, accelerator, service brake every 500 ms from -5.0 to 0 s (11
@@ -225,7 +226,10 @@ class Recorder:
             if cap["end"] is None or j <= cap["end"] + self.n30:
                 rec.dv_long_dkmh[i] = self._dv_dkmh(cap["dv"])
                 rec.dv_lat_dkmh[i] = self._dv_dkmh(cap["dv_y"])
-        if j <= self.n300:
+        # Table III: the maximum over 0-300 ms or 0 to end of event + 30 ms, whichever is
+        # shorter (a dolly rollover's second lateral impulse at 100-286 ms was recorded as its
+        # maximum, 32.3 km/h at 286 ms, past a delta-V table that stopped at 70 ms; helper 32)
+        if j <= self.n300 and (cap["end"] is None or j <= cap["end"] + self.n30):
             if cap["dv"] > cap["max"]:
                 cap["max"], rec.t_max_dv_long = cap["dv"], j
             if abs(cap["dv_y"]) > abs(cap["max_y"]):
