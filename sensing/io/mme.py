@@ -161,14 +161,33 @@ def _find_channel(mme: Path, channel: str | None) -> Path:
     if channel is None:
         # the default is test object 1's (the test's vehicle): another object's X comes after
         files = sorted(files, key=lambda f: f[1].get("channel code", "")[:1] not in ("1", ""))
+    if channel is None:
+        xs = [
+            (p, f)
+            for p, f in files
+            if mme_quantity(f) == "accel"
+            and module_input_of(mme_axis(f), mme_location(f), "accel") == "x"
+        ]
+        first_object = [
+            x
+            for x in xs
+            if x[1].get("channel code", "")[:1]
+            == (xs[0][1].get("channel code", "")[:1] if xs else "")
+        ]
+        if len(first_object) > 1:
+            # two of the vehicle's own X channels: which one the module reads is the user's
+            # choice, as in the other readers (the first file was taken without a word: 094
+            # before 093, RTTF 17.0 for 17.4 ms; helper 33)
+            listing = ", ".join(_describe(p, f) for p, f in first_object)
+            raise PulseAxisError(
+                mme,
+                f"{len(first_object)} X acceleration channels of the module's location "
+                f"({listing}): name the one the module reads with --channel CODE",
+            )
+        if first_object:
+            return first_object[0][0]
     for p, fields in files:
         code = fields.get("channel code", "")
-        if (
-            channel is None
-            and mme_quantity(fields) == "accel"
-            and module_input_of(mme_axis(fields), mme_location(fields), "accel") == "x"
-        ):
-            return p
         if channel is not None and (
             code.lower() == channel.strip().lower() or names_file(p, channel)
         ):
@@ -193,7 +212,7 @@ def load_mme(
     """Load channels of an ISO-MME test.
 
     ``path`` is the ``.mme`` file (``channel`` is then one or more channel codes or file numbers,
-    default the first X acceleration of the vehicle structure) or a channel file
+    default the X acceleration of the vehicle structure, refused when there are two) or a channel file
     ``Channel/TEST.nnn`` directly (``channel`` then adds channels to it). Each channel's code
     decides the input it feeds: a Y channel is run as X only with ``as_axis="x"``.
     """
