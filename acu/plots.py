@@ -264,7 +264,8 @@ class CaseFigure:
                 line.set_visible(x is not None)
                 if x is not None:
                     line.set_xdata([x, x])
-        self._annotate(ttf_ms, required_ms, "RTTF" if required_is_rttf else "req.")
+        # a side or rollover case's required time is its model's, not an RTTF (helper 32)
+        self._annotate(ttf_ms, required_ms, "req." if lateral or not required_is_rttf else "RTTF")
         self.title.set_text(f"{plain(name)} [{verdict}]")
         self.title.set_color(
             "tab:red" if verdict in ("late", "missed", "inadvertent", "unjudged") else "k"
