@@ -962,6 +962,13 @@ class FirmwareNode(can.Listener):
             else:
                 self.counts["restarts"] += 1
                 self._take_back_behind(head)
+                if self.recorder is not None and self.recorder.capturing:
+                    # the old stream has ended (its data stopped before the capture window
+                    # closed): the new one's samples are another event's, never this one's (a
+                    # 35 mph crash's deployment was charged to the 8 mph event before it;
+                    # helper 34)
+                    self.recorder.flush()
+                    log.info("a sender restart during an EDR capture: committed with what it holds")
         self.expected_counter = head
         self.last_alive = None
         doubtful = self._presync_conflicts

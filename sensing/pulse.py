@@ -37,6 +37,9 @@ class PulseMeta:
     source_channels: tuple[str, ...] = ()
     # "file" when each axis comes from the file itself, "user" when --as-axis mapped one
     axis_source: str = "file"
+    # the test's configuration where the file gives it (NHTSA's VTB: a vehicle into a barrier,
+    # VTV: vehicle to vehicle); None otherwise
+    test_type: str | None = None
 
     def __post_init__(self) -> None:
         if self.expected is not None and self.expected not in EXPECTED_CLASSES:

@@ -223,6 +223,8 @@ def sample(
 # fed this much of that level before it
 POWERED_REST_MS = 20.0
 REST_WINDOW_MS = 20.0  # the rest level: each channel's mean over this much before time zero
+REST_MATCH_G = 1e-6  # a first sample this close to it is at rest (a mean's rounding)
+RECORDED_KINDS = ("file", "crash-test")  # the importers' pulses: a recording, not a model
 
 
 def powered_at_rest(pulse: Pulse) -> Pulse:
@@ -232,13 +234,14 @@ def powered_at_rest(pulse: Pulse) -> Pulse:
     first sample as its zero-g offset (the firmware's start-up) and the sensor's anti-alias
     filter starts on it: one noisy sample had been the offset, +1.66 g on 7292's Y where the
     rest is 0.0 g, and the EDR's lateral delta-V drifted to -35 km/h for -23 (helper 32). A
-    record at rest from its first sample (the library's, a file given a rest lead) is as it is."""
+    record at rest from its first sample (a file given a rest lead, a library pulse written to
+    a file) and every generated pulse are as they are."""
     n_pre = pulse.t0_index
-    if n_pre == 0:
-        return pulse
+    if n_pre == 0 or pulse.meta.kind not in RECORDED_KINDS:
+        return pulse  # a generated pulse starts where its model does (a rollover's slide)
     w = min(n_pre, max(1, int(round(REST_WINDOW_MS * pulse.fs_hz / 1000.0))))
     rest = pulse.accel_g[:, n_pre - w : n_pre].mean(axis=1)
-    if np.array_equal(pulse.accel_g[:, 0], rest):
+    if np.allclose(pulse.accel_g[:, 0], rest, rtol=0.0, atol=REST_MATCH_G):
         return pulse
     n = int(round(POWERED_REST_MS * pulse.fs_hz / 1000.0))
     lead = np.repeat(rest[:, None], n, axis=1)

@@ -361,28 +361,36 @@ def test_a_pause_in_the_stream_mid_crash_does_not_cut_the_event_in_two(cal, tmp_
 
 
 def test_a_second_replay_after_a_restart_is_never_part_of_the_first_event(cal, tmp_path):
-    """A capture stays open past a replay's data, and no pause ends it any more: the next
-    replay's stream (a sender restart, counters from 0) must not add to it. The first event's
-    record is the one replay's alone, whatever the second holds."""
-    from can_replay.offline import CollectBus, feed, stream
+    """A capture stays open past a replay's data (a 150 ms record of an 8 mph barrier), and no
+    pause ends it any more: the next replay (a sender restart, counters from 0) ends it. The
+    35 mph crash that follows is an event of its own, its deployment in its own record (helper
+    34: it was charged to the 8 mph event's record, t_first 348 ms, and locked it)."""
+    from dataclasses import replace
 
-    def record(names):
-        img = tmp_path / f"{'-'.join(names)}.bin"
+    from can_replay.offline import CollectBus, feed, stream
+    from sensing.library import library_pulse
+
+    p = library_pulse("frontal-8mph")
+    short = replace(p, accel_g=p.accel_g[:, : p.t0_index + int(0.150 * p.fs_hz)])
+
+    def record(second: bool):
+        img = tmp_path / f"{second}.bin"
         rec = Recorder(EdrStore(img), cal)
         node = FirmwareNode(CollectBus(), cal, recorder=rec)
-        t = 0.0
-        for name in names:
-            s = stream(name, cal)
-            for m in s.msgs:
-                m.timestamp += t
-            feed(node, s.msgs)
-            t = s.msgs[-1].timestamp + 10.0
+        a = stream("a", cal, pulse=short)
+        feed(node, a.msgs)
+        if second:
+            b = stream("frontal-35mph", cal)
+            for m in b.msgs:
+                m.timestamp += a.msgs[-1].timestamp + 10.0
+            feed(node, b.msgs)
         rec.flush()
         return EdrStore(img).records()
 
-    (alone,) = record(["frontal-30mph"])
-    first, *_ = record(["frontal-30mph", "frontal-35mph"])
-    assert first.pack() == alone.pack()
+    (alone,) = record(False)
+    first, second = record(True)
+    assert first.pack() == alone.pack() and not first.has(FLAG_LOCKED)
+    assert second.event_id == 2 and second.has(FLAG_LOCKED) and second.t_first < 40
 
 
 def test_a_download_during_a_capture_waits_for_its_end_and_is_the_whole_event(

@@ -435,7 +435,9 @@ def test_property_a_unit_in_a_header_is_read_wherever_it_stands(tmp_path_factory
         assert any("converted to g" in n for n in p.meta.notes), header
 
 
-def _ev5_half_sine(tmp_path, v0_kmh: float, dv_kmh: float, unit: str, scale: float) -> str:
+def _ev5_half_sine(
+    tmp_path, v0_kmh: float, dv_kmh: float, unit: str, scale: float, test_type: str = "VTB"
+) -> str:
     """An EV5 pair: a barrier test at ``v0_kmh`` whose tunnel X is a 100 ms half-sine of
     ``dv_kmh`` (J211: deceleration negative), written times ``scale`` under ``unit``."""
     fs, dur = 10_000.0, 0.100
@@ -447,7 +449,7 @@ def _ev5_half_sine(tmp_path, v0_kmh: float, dv_kmh: float, unit: str, scale: flo
         [
             "# Source: NHTSA Vehicle Database - Test Number: 00043",
             "----- TEST -----",
-            f"V5|CAR INTO BARRIER|P|01/JAN/2020|LAB|C|R|NCA|VTB|CON|DRY|22|OTH|OTH|{v0_kmh}|0|0|0|1|X",
+            f"V5|CAR INTO BARRIER|P|01/JAN/2020|LAB|C|R|NCA|{test_type}|CON|DRY|22|OTH|OTH|{v0_kmh}|0|0|0|1|X",
             "----- INSTRUMENTATION -----",
             f"1|1|AC|NA|TUNL|XG|SEC|{unit}|2800|MFG|01/JAN/2020|800|1|{v0_kmh}|-{n_pre}|"
             f"{n - n_pre - 1}|100|AM|P|TUNNEL X",
@@ -511,3 +513,26 @@ def test_property_a_time_in_s_under_an_ms_label_is_refused(tmp_path, fs, unit):
     )
     with pytest.raises(PulseFormatError, match=f"a time in s under an {unit} label"):
         load_csv(bad)
+
+
+@pytest.mark.parametrize("v0,dv", [(20.0, 3.0), (70.0, 4.0), (50.0, 14.0)])
+def test_a_small_delta_v_at_speed_is_refused_only_in_a_barrier_test(tmp_path, v0, dv):
+    """The floor holds where the vehicle must stop (NHTSA VTB); an abuse run, a deer at speed
+    or a heavy striker changes its speed far less, and loads (helper 34: the floor refused
+    them all, naming the wrong cause)."""
+    from sensing.errors import PulsePlausibilityError
+
+    for test_type in ("VTV", "OTH"):
+        assert load_pulse(_ev5_half_sine(tmp_path, v0, dv, "G'S", 1.0, test_type)).fs_hz > 0
+    with pytest.raises(PulsePlausibilityError, match="times the impact speed"):
+        load_pulse(_ev5_half_sine(tmp_path, v0, dv, "G'S", 1.0, "VTB"))
+
+
+def test_stated_units_keep_the_other_checks(tmp_path):
+    """With --units stated the speed finding is a warning, and the polarity check still runs
+    (it had returned before it: a pulse of the wrong sign loaded; helper 34)."""
+    from sensing.errors import PulsePlausibilityError
+
+    path = _ev5_half_sine(tmp_path, 50.0, 14.0, "G'S", -1.0)  # decel-positive under J211
+    with pytest.raises(PulsePlausibilityError, match="wrong polarity"):
+        load_pulse(path, units="g")

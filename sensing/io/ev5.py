@@ -84,6 +84,7 @@ class Ev5Header:
     speed_kmh: float | None
     curves: dict[int, Ev5Curve]
     vehicles: dict[int, list[str]]
+    configuration: str = ""  # the TEST line's configuration (VTB: into a barrier, VTV, ...)
 
 
 def read_ev5_header(path: str | Path) -> Ev5Header:
@@ -150,6 +151,7 @@ def read_ev5_header(path: str | Path) -> Ev5Header:
         test_number=test_number or path.stem.lstrip("v").lstrip("0"),
         title=test[1].strip(),
         test_type=test[7].strip(),
+        configuration=test[8].strip(),
         speed_kmh=_opt_float(test[14]),
         curves=curves,
         vehicles=vehicles,
@@ -376,6 +378,7 @@ def load_ev5(
         axis=curve.axis,
         impact_speed_kmh=speed,
         units_in=curve.units,
+        test_type=header.configuration or None,
     )
     try:
         return assemble_pulse(

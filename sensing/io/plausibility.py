@@ -114,9 +114,8 @@ def check_plausibility(
         )
         return warnings
     finding_speed = _speed_disagrees(pulse, max(hi, -lo))
-    if finding_speed:
+    if finding_speed:  # stated units: a warning, and the other checks still run (helper 34)
         finding(finding_speed, units_explicit)
-        return warnings
     # occupant free flight over the first 30 ms: 5 in before 30 ms means a negative RTTF
     n30 = min(dv.size, int(round(INFLATION_S * fs)) + 1)
     d = np.concatenate(([0.0], np.cumsum((dv[1:n30] + dv[: n30 - 1]) * (0.5 / fs))))
@@ -163,8 +162,12 @@ def _speed_disagrees(pulse: Pulse, dv_max_kmh: float) -> str | None:
         return None  # another axis mapped to X: the impact speed is not along it
     ratio = dv_max_kmh / v0
     span_s = (pulse.n_samples - 1 - pulse.t0_index) / pulse.fs_hz
-    if ratio <= DV_PER_SPEED_MAX and (ratio >= DV_PER_SPEED_MIN or span_s < CRASH_SPAN_S):
-        return None  # a record shorter than a crash may hold only its start
+    # the floor only where the vehicle must stop: a barrier test's whole record (an abuse run,
+    # a deer or a curb at speed, and a heavy striker's share of a light partner's closing
+    # speed change it far less: helper 34)
+    floor = m.test_type == BARRIER_TEST and span_s >= CRASH_SPAN_S
+    if ratio <= DV_PER_SPEED_MAX and (ratio >= DV_PER_SPEED_MIN or not floor):
+        return None
     why = (
         "are the values in m/s^2 read as g (9.81 times too large)?"
         if ratio > DV_PER_SPEED_MAX
@@ -180,12 +183,12 @@ def _speed_disagrees(pulse: Pulse, dv_max_kmh: float) -> str | None:
 
 
 # The speed check (``_speed_disagrees``): a vehicle this fast or faster, its delta-V between
-# these multiples of its impact speed (a heavy striker's small share of a light partner's
-# closing speed goes below the floor: state its units to accept it)
+# these multiples of its impact speed (the floor only in a barrier test, where the vehicle stops)
 SPEED_CHECKED_KMH = 5.0
 DV_PER_SPEED_MIN = 0.3
 DV_PER_SPEED_MAX = 2.5
 CRASH_SPAN_S = 0.150  # the floor holds for a record this long after time zero: the whole crash
+BARRIER_TEST = "VTB"  # NHTSA's vehicle-into-barrier configuration: the vehicle stops
 
 
 # A side crash's struck-side satellite: its delta-V over the window reaches this much (km/h)
