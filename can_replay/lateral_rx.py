@@ -143,11 +143,22 @@ class _Aligner:
         # before the central stream's first counter is known: counter & 0xFF -> the same
         self._presync: dict[int, tuple] = {}
         self._presync_n = 0  # frames kept before sync, counted (their age in arrivals)
-        # frames that came behind the stream (counted late), for a sender restart to take
-        # back (``take_back_behind``): counter -> (values, ok per value, wide)
+        # frames that came behind or far ahead of the stream (counted late or outliers), or
+        # while a jump waited to be confirmed, for a sender restart to take back
+        # (``take_back_behind``): counter -> (values, ok per value, wide, the count incurred)
         self._behind: dict[int, tuple] = {}
 
-    def on_sample(self, counter: int, vals: tuple, oks: tuple, ref: int | None, wide: bool) -> None:
+    def on_sample(
+        self,
+        counter: int,
+        vals: tuple,
+        oks: tuple,
+        ref: int | None,
+        wide: bool,
+        pending: bool = False,
+    ) -> None:
+        """``pending``: a jump of the central stream waits to be confirmed (a sender restart,
+        say): the frame is also kept for ``take_back_behind``, whatever its place now."""
         if ref is None:
             # before sync a frame is known by its 8-bit counter only (a 16-bit one is placed
             # the same way: the central stream's first counter is not known yet): one that
@@ -171,13 +182,20 @@ class _Aligner:
             d -= span
         if d < 0:  # its central sample was fed already (a late or replayed frame)
             self.counts[self._late] += 1
-            if len(self._behind) < RING:
-                self._behind[counter] = (vals, oks, wide)
+            self._keep(counter, vals, oks, wide, self._late)
             return
         if d >= LAT_AHEAD:
             self.counts[self._outliers] += 1
+            self._keep(counter, vals, oks, wide, self._outliers)
             return
+        if pending:
+            self._keep(counter, vals, oks, wide, None)
         self._store((ref + d) & 0xFFFF, vals, oks)
+
+    def _keep(self, counter: int, vals: tuple, oks: tuple, wide: bool, counted: str | None) -> None:
+        """A frame a sender restart may take back, with the count its arrival incurred."""
+        if len(self._behind) < RING or counter in self._behind:
+            self._behind[counter] = (vals, oks, wide, counted)
 
     def _store(self, c: int, vals: tuple, oks: tuple) -> None:
         i = c & (RING - 1)
@@ -211,12 +229,15 @@ class _Aligner:
         """A sender restart at ``head`` is confirmed: the frames that came behind the old
         stream within LAT_AHEAD of ``head`` are the new stream's (no longer late)."""
         behind, self._behind = self._behind, {}
-        for counter, (vals, oks, wide) in behind.items():
+        for counter, (vals, oks, wide, counted) in behind.items():
             span = 0x10000 if wide else 0x100
-            d = (counter - head) & (span - 1)
+            d = (counter - head) & (span - 1)  # an 8-bit counter is placed by its low byte
             if d < LAT_AHEAD:
-                self.counts[self._late] -= 1
-                self._store((head + d) & 0xFFFF, vals, oks)
+                if counted is not None:
+                    self.counts[counted] -= 1  # not late, not an outlier: the new stream's
+                c = (head + d) & 0xFFFF
+                if not self.has(c):
+                    self._store(c, vals, oks)
 
     def drop_behind(self) -> None:
         if self._behind:
@@ -292,6 +313,7 @@ class LateralLink:
         return self._doors
 
     def reset_stream(self) -> None:
+        self.pending = False  # the node's: a central jump waits to be confirmed
         self._lat = _Aligner(self.counts, "lat", len(FRAME_CHANNELS))
         self._door = _Aligner(self.counts, "door", len(DOOR_FRAME_CHANNELS))
 
@@ -321,7 +343,7 @@ class LateralLink:
             (lic.s_counts_min, lic.s_counts_max),
         )
         oks = self._checked(vals, FRAME_CHANNELS, lims, "lat_range_errors")
-        self._lat.on_sample(f.counter, vals, oks, ref, wide)
+        self._lat.on_sample(f.counter, vals, oks, ref, wide, self.pending)
 
     def on_door_frame(self, f: DoorFrame, ref: int | None, wide: bool = False) -> None:
         """A door sample whose frame checked (DOOR_SAMPLE: CRC; DOOR_SAMPLES_FD_AUTH: CRC, MAC
@@ -334,7 +356,7 @@ class LateralLink:
         vals = (f.left, f.right)
         lim = (lic.d_counts_min, lic.d_counts_max)
         oks = self._checked(vals, DOOR_FRAME_CHANNELS, (lim, lim), "door_range_errors")
-        self._door.on_sample(f.counter, vals, oks, ref, wide)
+        self._door.on_sample(f.counter, vals, oks, ref, wide, self.pending)
 
     def resolve_presync(self, head: int) -> None:
         """The central stream's first counter is known: place the frames that came before."""

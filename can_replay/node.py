@@ -378,9 +378,10 @@ class FirmwareNode(can.Listener):
         # counter & 63 -> (counter, u, ok, alive) of a satellite sample not yet fed
         self._ufs: list[tuple | None] = [None] * RECENT
         self._ufs_last: tuple[int, int] | None = None  # (counter, alive) of the last one fed
-        # satellite samples that came behind the stream (counted late): a sender restart's
-        # own, sent while its central frames still wait to be confirmed, are taken back from
-        # here when the restart is (``_resync``); the next in-sequence central frame drops them
+        # satellite samples that came behind or far ahead of the stream (counted late or
+        # outliers), or while a jump waited to be confirmed: a sender restart's own, sent while
+        # its central frames wait, are taken back from here when the restart is confirmed
+        # (``_resync``); the next in-sequence central frame drops them
         self._ufs_behind: dict[int, tuple] = {}
         self.lat.reset_stream()
 
@@ -678,6 +679,7 @@ class FirmwareNode(can.Listener):
         except FrameError as e:
             self.counts[f"{kind}_crc_errors" if e.kind == "crc" else "dlc_errors"] += 1
             return
+        self.lat.pending = bool(self._cand)
         feed(f, self._next_to_feed())
 
     def _on_auth(self, kind: str, msg: can.Message, decode, verifier, feed) -> None:
@@ -697,6 +699,7 @@ class FirmwareNode(can.Listener):
         if not self._verified(verifier, data, f"{kind}_unauthenticated"):
             return
         ref = self._next_to_feed()
+        self.lat.pending = bool(self._cand)
         for f in frames:
             feed(f, ref, wide=True)
 
@@ -735,13 +738,19 @@ class FirmwareNode(can.Listener):
             d = _signed16(c - ref)
             if d < 0:  # its central sample was fed already (a late or replayed frame)
                 self.counts["ufs_late"] += 1
-                if len(self._ufs_behind) < RECENT:
-                    self._ufs_behind[c] = (f.u, f.alive)
+                self._keep_ufs(c, f.u, f.alive, "ufs_late")
                 return
             if d >= UFS_AHEAD:
                 self.counts["ufs_outliers"] += 1
+                self._keep_ufs(c, f.u, f.alive, "ufs_outliers")
                 return
+            if self._cand:  # a jump waits to be confirmed: a restart may want this one back
+                self._keep_ufs(c, f.u, f.alive, None)
         self._store_ufs(c, f.u, f.alive)
+
+    def _keep_ufs(self, c: int, u: int, alive: int, counted: str | None) -> None:
+        if len(self._ufs_behind) < RECENT or c in self._ufs_behind:
+            self._ufs_behind[c] = (u, alive, counted)
 
     def _store_ufs(self, c: int, u: int, alive: int) -> None:
         """A satellite sample for central sample ``c``, kept until that one is fed."""
@@ -775,10 +784,13 @@ class FirmwareNode(can.Listener):
         and a side crash's satellites faulted and it did not fire (helper 31)."""
         self._ufs_last = None  # the old stream's alive counter says nothing of the new one
         behind, self._ufs_behind = self._ufs_behind, {}
-        for c, (u, alive) in behind.items():
+        for c, (u, alive, counted) in behind.items():
             if 0 <= _signed16(c - head) < UFS_AHEAD:
-                self.counts["ufs_late"] -= 1
-                self._store_ufs(c, u, alive)
+                if counted is not None:
+                    self.counts[counted] -= 1  # not late, not an outlier: the new stream's
+                slot = self._ufs[c & (RECENT - 1)]
+                if slot is None or slot[0] != c:
+                    self._store_ufs(c, u, alive)
         self.lat.take_back_behind(head)
 
     def _take_ufs(self, counter: int) -> tuple[int, bool]:
@@ -951,7 +963,12 @@ class FirmwareNode(can.Listener):
             self.lat.resolve_presync(head)
         if E is not None:
             jump = _signed16(head - E)
-            if 0 < jump <= 0x7FFF - RECENT:
+            # a counter from 0 again after a silence is a restart whichever way it points,
+            # unless it is a short loss across the counter's wrap (an old stream past counter
+            # 32,768 made the next replay's 0 a forward jump of 30,896 lost frames: the
+            # satellite's timeout latched and a 30 mph crash did not fire)
+            restart = self._restart_like(head, rx_ts) and jump > GAP_FEED_MAX
+            if 0 < jump <= 0x7FFF - RECENT and not restart:
                 self.counts["resyncs"] += 1
                 self.counts["frames_lost"] += jump
                 for j in range(min(jump, GAP_FEED_MAX)):  # lost samples reach it as missing

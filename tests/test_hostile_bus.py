@@ -285,7 +285,7 @@ def test_f03_a_sender_restart_after_silence_is_accepted(cal, ref):
     assert node.counts["restarts"] == 1 and bus.deploys()
 
 
-def _after_a_restart(cal, first: str, name: str):
+def _after_a_restart(cal, first: str, name: str, lead_in_ms: float = 0.0):
     """``first``'s stream, then ten seconds later ``name``'s (counters from 0 again) into one
     node not power-cycled; and ``name``'s alone into a fresh node. Both with their satellite
     frames and coding. Returns (node, its sample index at the second stream's time zero,
@@ -293,7 +293,7 @@ def _after_a_restart(cal, first: str, name: str):
     from sensing.analysis import get_pulse
 
     node, _ = _node(cal, belted=None)
-    a = stream(first, cal, pulse=get_pulse(first))
+    a = stream(first, cal, pulse=get_pulse(first), lead_in_ms=lead_in_ms)
     feed(node, a.msgs)
     b = stream(name, cal, pulse=get_pulse(name))
     for m in b.msgs:
@@ -319,16 +319,32 @@ def test_f03_a_restart_keeps_the_upfront_satellite_s_samples_sent_while_it_was_c
     assert (r.deployed, r.ttf_ms) == (r0.deployed, r0.ttf_ms)
 
 
-def test_f03_a_restart_keeps_the_lateral_samples_sent_while_it_was_confirmed(cal):
+@pytest.mark.parametrize("lead_in_ms", [0.0, 60.0, 100.0])
+def test_f03_a_restart_keeps_the_lateral_samples_sent_while_it_was_confirmed(cal, lead_in_ms):
     """The same for the lateral frames: after a restart every lateral channel latched its
     timeout and side-mdb-54kmh did not fire (a fresh node fires thorax and curtain left at
-    1.5 ms)."""
-    node, t0, fresh, t0_fresh = _after_a_restart(cal, "side-misuse-door-slam", "side-mdb-54kmh")
+    1.5 ms). LAT_SAMPLE's counter has 8 bits: the old stream ending at counter 280, 400 or
+    480 (low byte 24, 144, 224) places the new stream's first frames behind, or ahead of, the
+    old position (helper 34: the take-back held only for the first)."""
+    node, t0, fresh, t0_fresh = _after_a_restart(
+        cal, "side-misuse-door-slam", "side-mdb-54kmh", lead_in_ms
+    )
     lat, lat0 = node.lat.engine.result(t0), fresh.lat.engine.result(t0_fresh)
     assert node.counts["lat_late"] == 0 and node.counts["lat_missing"] == 0
     assert all(fe.fault is None for fe in node.lat.engine.fe.values())
     assert lat.to_json()["outputs"] == lat0.to_json()["outputs"]
     assert lat0.to_json()["outputs"]["thorax_left"] == 1.5
+
+
+def test_f03_a_restart_after_an_old_stream_past_counter_32768_is_a_restart(cal):
+    """17 s of a first stream (counter 34,640), then a replay from counter 0: the jump looked
+    forward (30,896 frames 'lost'), 64 missing samples were fed, the satellite's timeout
+    latched and frontal-30mph did not fire (helper 34's case, found on the way)."""
+    node, t0, fresh, t0_fresh = _after_a_restart(cal, "door-slam", "frontal-30mph", 17_000.0)
+    r, r0 = node.engine.result(t0), fresh.engine.result(t0_fresh)
+    assert node.counts["restarts"] == 1 and node.counts["resyncs"] == 0
+    assert node.counts["ufs_missing"] == 0 and r.upfront == "healthy"
+    assert (r.deployed, r.ttf_ms) == (r0.deployed, r0.ttf_ms) == (True, 10.0)
 
 
 def test_f03_satellite_frames_behind_a_running_stream_stay_late(cal):
