@@ -806,16 +806,21 @@ def test_an_mme_channel_s_speed_is_its_own_test_object_s(tmp_path):
     assert one.meta.impact_speed_kmh == pytest.approx(13.4 * 3.6)
 
 
-def test_an_mme_test_with_two_x_channels_of_the_vehicle_asks_which(tmp_path, capsys):
-    """Two of object 1's X accelerations: the first file was taken without a word (helper 33;
-    the CSV, TDMS, MF4 and EV5 readers refuse); the one named with --channel is read."""
+def test_an_mme_test_with_two_x_channels_of_the_vehicle_says_which_it_took(tmp_path, capsys):
+    """Two of object 1's X accelerations: the first file was taken without a word (helper 33).
+    It is still the one taken (a real test carries several: tunnel, sills, crossmembers), and a
+    note, on `acu run`'s input line too, names it and the others; --channel takes another."""
     p = _crash()
     make_mme(tmp_path, -p.x_g, code="10TUNL000000ACXP", t_first=float(p.time_s[0]), number="001")
     root = make_mme(
         tmp_path, -0.9 * p.x_g, code="10CRMBLE0000ACXP", t_first=float(p.time_s[0]), number="002"
     )
-    with pytest.raises(PulseAxisError, match="2 X acceleration channels") as e:
-        load_pulse(root / "T0001.mme")
-    assert "10TUNL000000ACXP" in str(e.value) and "10CRMBLE0000ACXP" in str(e.value)
-    got = load_pulse(root / "T0001.mme", channel="10CRMBLE0000ACXP")
-    assert got.x_g.max() == pytest.approx(0.9 * p.x_g.max(), rel=1e-3)
+    got = load_pulse(root / "T0001.mme")
+    assert got.x_g.max() == pytest.approx(p.x_g.max(), rel=1e-3)
+    note = next(n for n in got.meta.notes if n.startswith("X channels: "))
+    assert "10TUNL000000ACXP" in note and "the first of 2" in note and "10CRMBLE0000ACXP" in note
+    rc, out, _ = cli(capsys, "run", root / "T0001.mme")
+    assert rc == 0 and "X channels: T0001.001 10TUNL000000ACXP (X) taken" in out
+    other = load_pulse(root / "T0001.mme", channel="10CRMBLE0000ACXP")
+    assert other.x_g.max() == pytest.approx(0.9 * p.x_g.max(), rel=1e-3)
+    assert not any(n.startswith("X channels: ") for n in other.meta.notes)

@@ -282,7 +282,7 @@ def test_a_rollover_in_iso_mme_channels_reads_back_to_the_same_decision(tmp_path
         assert np.allclose(got.channel(n), lib.channel(n), rtol=1e-12, atol=1e-12), n
     cal = load_calibration()
     a, b = run_pulse(lib, cal).lateral, run_pulse(got, cal).lateral
-    assert a.deployed and a.outputs == b.outputs
+    assert a.deployed and _from_t0(a) == _from_t0(b)
     # a channel file named directly takes the others by number, and the dummy's is no input
     assert load_mme(root / "Channel" / "T0001.004", channel=["2"]).channel_names == (
         "y",
@@ -340,6 +340,12 @@ def test_ev5_b_pillar_and_rate_curves_by_their_header(tmp_path):
         load_pulse(first, channel="4")
 
 
+def _from_t0(lat) -> dict:
+    """A lateral decision's output samples from time zero: a recording is fed a rest lead
+    before its first sample (``sensing.sensor.powered_at_rest``), a generated pulse is not."""
+    return {k: None if v is None else v - lat.t0_index for k, v in lat.outputs.items()}
+
+
 def test_mdf4_rate_channels_by_name(tmp_path):
     asammdf = pytest.importorskip("asammdf", reason="MDF4 needs the mf4 extra (asammdf)")
     lib = get_pulse("roll-curb-28kmh")
@@ -359,7 +365,7 @@ def test_mdf4_rate_channels_by_name(tmp_path):
     for n in got.channel_names:
         assert np.allclose(got.channel(n), lib.channel(n), rtol=1e-12, atol=1e-9), n
     cal = load_calibration()
-    assert run_pulse(got, cal).lateral.outputs == run_pulse(lib, cal).lateral.outputs
+    assert _from_t0(run_pulse(got, cal).lateral) == _from_t0(run_pulse(lib, cal).lateral)
 
 
 def test_acu_run_says_how_a_j211_side_file_was_read(tmp_path, capsys):
@@ -453,7 +459,7 @@ def test_mdf4_satellite_channels_by_name_give_the_side_decision(tmp_path):
     for n in got.channel_names:
         assert np.allclose(got.channel(n), lib.channel(n), rtol=1e-12, atol=1e-12), n
     cal = load_calibration()
-    assert run_pulse(got, cal).lateral.outputs == run_pulse(lib, cal).lateral.outputs
+    assert _from_t0(run_pulse(got, cal).lateral) == _from_t0(run_pulse(lib, cal).lateral)
 
 
 # --- review findings: each a case that went wrong ---------------------------------------------

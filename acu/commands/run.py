@@ -85,6 +85,7 @@ def input_line(pulse) -> str | None:
         "SAE J211 Y is positive",
         "recorded sign kept",
         " input: ",
+        "X channels: ",
         "the record starts at time zero",
     )
     said = [n for n in m.notes if any(k in n for k in keys)]

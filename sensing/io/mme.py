@@ -156,36 +156,39 @@ def _describe(p: Path, fields: dict[str, str]) -> str:
     return f"{p.name} {code} ({(mme_axis(fields) or '?').upper()})"
 
 
+def _default_x(mme: Path) -> tuple[Path, str | None]:
+    """The vehicle's X acceleration the module reads when no channel is named (test object 1
+    first), and a note naming the others when there are several (the first file was taken
+    without a word: 094 before 093, RTTF 17.0 for 17.4 ms; helper 33). Most tests carry several
+    (tunnel, sills, crossmembers): refusing them all would make every run name one."""
+    files = _channel_files(mme)
+    xs = [
+        (p, f)
+        for p, f in files
+        if mme_quantity(f) == "accel"
+        and module_input_of(mme_axis(f), mme_location(f), "accel") == "x"
+    ]
+    if not xs:
+        return _find_channel(mme, None), None  # its error names the channels
+    by_object = sorted(xs, key=lambda x: x[1].get("channel code", "")[:1] not in ("1", ""))
+    obj = by_object[0][1].get("channel code", "")[:1]
+    same = [x for x in by_object if x[1].get("channel code", "")[:1] == obj]
+    if len(same) == 1:
+        return same[0][0], None
+    chosen, others = same[0], same[1:]
+    note = (
+        f"X channels: {_describe(*chosen)} taken as the module's X, the first of {len(same)} "
+        f"(the others: {', '.join(_describe(p, f) for p, f in others)}); name another with "
+        "--channel CODE"
+    )
+    return chosen[0], note
+
+
 def _find_channel(mme: Path, channel: str | None) -> Path:
     files = _channel_files(mme)
     if channel is None:
         # the default is test object 1's (the test's vehicle): another object's X comes after
         files = sorted(files, key=lambda f: f[1].get("channel code", "")[:1] not in ("1", ""))
-    if channel is None:
-        xs = [
-            (p, f)
-            for p, f in files
-            if mme_quantity(f) == "accel"
-            and module_input_of(mme_axis(f), mme_location(f), "accel") == "x"
-        ]
-        first_object = [
-            x
-            for x in xs
-            if x[1].get("channel code", "")[:1]
-            == (xs[0][1].get("channel code", "")[:1] if xs else "")
-        ]
-        if len(first_object) > 1:
-            # two of the vehicle's own X channels: which one the module reads is the user's
-            # choice, as in the other readers (the first file was taken without a word: 094
-            # before 093, RTTF 17.0 for 17.4 ms; helper 33)
-            listing = ", ".join(_describe(p, f) for p, f in first_object)
-            raise PulseAxisError(
-                mme,
-                f"{len(first_object)} X acceleration channels of the module's location "
-                f"({listing}): name the one the module reads with --channel CODE",
-            )
-        if first_object:
-            return first_object[0][0]
     for p, fields in files:
         code = fields.get("channel code", "")
         if channel is not None and (
@@ -212,7 +215,8 @@ def load_mme(
     """Load channels of an ISO-MME test.
 
     ``path`` is the ``.mme`` file (``channel`` is then one or more channel codes or file numbers,
-    default the X acceleration of the vehicle structure, refused when there are two) or a channel file
+    default the vehicle structure's first X acceleration, said in a note when there are several)
+    or a channel file
     ``Channel/TEST.nnn`` directly (``channel`` then adds channels to it). Each channel's code
     decides the input it feeds: a Y channel is run as X only with ``as_axis="x"``.
     """
@@ -220,8 +224,14 @@ def load_mme(
     names = [channel] if isinstance(channel, str) else list(channel or [])
     if path.suffix.lower() == ".mme":
         test = read_mme_test(path)
-        cpaths = [_find_channel(path, n) for n in names] if names else [_find_channel(path, None)]
+        choice_note = None
+        if names:
+            cpaths = [_find_channel(path, n) for n in names]
+        else:
+            first, choice_note = _default_x(path)
+            cpaths = [first]
     else:
+        choice_note = None
         candidates = list(path.parent.parent.glob("*.mme")) + list(path.parent.parent.glob("*.MME"))
         test = read_mme_test(candidates[0]) if candidates else {}
         cpaths = [path]
@@ -236,7 +246,7 @@ def load_mme(
     if len({p.resolve() for p in cpaths}) != len(cpaths):
         raise PulseAxisError(path, "the same ISO-MME channel is named twice")
     raws: list[RawChannel] = []
-    notes: list[str] = []
+    notes: list[str] = [choice_note] if choice_note else []
     cpath = cpaths[0]
     for p in cpaths:
         raw, f, k0, step = _read_channel(p, units, notes)
