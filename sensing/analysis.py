@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .approximations import approximation_pulse, is_approximation_name
-from .conditioning import condition, remove_pretrigger_bias
+from .conditioning import PRETRIGGER_WINDOW_MS, condition, remove_pretrigger_bias
 from .errors import InputOptionError, PulseDataError, PulseFormatError, UnknownPulseError
 from .io import load_pulse
 from .kinematics import (
@@ -176,7 +176,7 @@ STILL_CRASHING_G = 2.0
 # The pre-trigger bias is the mean over this much before time zero
 # (``conditioning.remove_pretrigger_bias``); a record with less says how far its RTTF depends
 # on it
-BIAS_WINDOW_MS = 20.0
+BIAS_WINDOW_MS = PRETRIGGER_WINDOW_MS
 # An RTTF range narrower than this (ms) is not worth a note: a tenth of a 2 kHz module's sample
 RTTF_RANGE_NOTE_MS = 0.05
 

@@ -7,22 +7,35 @@ import numpy as np
 from .filters import cfc_filter
 from .pulse import Pulse
 
+# The pre-trigger data a record's rest (its sensors' offsets) is read from, and the rest a
+# shorter one is made up to: the library's lead-in, the importers' rest lead
+PRETRIGGER_WINDOW_MS = 20.0
 
-def remove_pretrigger_bias(pulse: Pulse, window_ms: float = 20.0) -> Pulse:
+
+def pretrigger_samples(pulse: Pulse, window_ms: float = PRETRIGGER_WINDOW_MS) -> int:
+    """Samples of the pre-trigger window: up to ``window_ms`` before time zero."""
+    return min(pulse.t0_index, int(round(window_ms * pulse.fs_hz / 1000.0)))
+
+
+def pretrigger_mean(pulse: Pulse, n: int) -> np.ndarray:
+    """Each channel's mean over the ``n`` samples before time zero (n >= 1), shape (channels,)."""
+    return pulse.accel_g[:, pulse.t0_index - n : pulse.t0_index].mean(axis=1)
+
+
+def remove_pretrigger_bias(pulse: Pulse, window_ms: float = PRETRIGGER_WINDOW_MS) -> Pulse:
     """Subtract each channel's mean over the pre-trigger data (up to ``window_ms`` before time
     zero): accelerometers carry an offset the vehicle at rest does not have."""
-    n = min(pulse.t0_index, int(round(window_ms * pulse.fs_hz / 1000.0)))
+    n = pretrigger_samples(pulse, window_ms)
     if n < 1:
         return pulse
-    bias = pulse.accel_g[:, pulse.t0_index - n : pulse.t0_index].mean(axis=1, keepdims=True)
-    return pulse.with_accel(pulse.accel_g - bias)
+    return pulse.with_accel(pulse.accel_g - pretrigger_mean(pulse, n)[:, None])
 
 
 # The rest a record's pre-trigger data is made up to before the CFC filter: the filter's
 # odd-reflection start reflects the crash itself into a short pre-trigger (the vehicle at rest
 # before contact is zero after bias removal); the library's lead-in and the importers' rest
 # lead (``sensing.io.common.REST_LEAD_MS``) are as long
-FILTER_REST_MS = 20.0
+FILTER_REST_MS = PRETRIGGER_WINDOW_MS
 
 
 def condition(pulse: Pulse, cfc: float | None = 60, standard: str = "J211") -> Pulse:

@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import signal
 
+from .conditioning import PRETRIGGER_WINDOW_MS, pretrigger_mean, pretrigger_samples
 from .errors import PulseDataError
 from .pulse import Pulse
 
@@ -221,8 +222,8 @@ def sample(
 # The module is powered long before a crash: its sensors' filters and its offsets have settled
 # on the vehicle at rest. A record that starts on a sample off its rest level (sensor noise) is
 # fed this much of that level before it
-POWERED_REST_MS = 20.0
-REST_WINDOW_MS = 20.0  # the rest level: each channel's mean over this much before time zero
+POWERED_REST_MS = PRETRIGGER_WINDOW_MS
+REST_WINDOW_MS = PRETRIGGER_WINDOW_MS  # the rest level: the float reference's bias window
 REST_MATCH_G = 1e-6  # a first sample this close to it is at rest (a mean's rounding)
 RECORDED_KINDS = ("file", "crash-test")  # the importers' pulses: a recording, not a model
 
@@ -239,8 +240,7 @@ def powered_at_rest(pulse: Pulse) -> Pulse:
     n_pre = pulse.t0_index
     if n_pre == 0 or pulse.meta.kind not in RECORDED_KINDS:
         return pulse  # a generated pulse starts where its model does (a rollover's slide)
-    w = min(n_pre, max(1, int(round(REST_WINDOW_MS * pulse.fs_hz / 1000.0))))
-    rest = pulse.accel_g[:, n_pre - w : n_pre].mean(axis=1)
+    rest = pretrigger_mean(pulse, max(1, pretrigger_samples(pulse, REST_WINDOW_MS)))
     if np.allclose(pulse.accel_g[:, 0], rest, rtol=0.0, atol=REST_MATCH_G):
         return pulse
     n = int(round(POWERED_REST_MS * pulse.fs_hz / 1000.0))
