@@ -239,10 +239,6 @@ class _Aligner:
                 if not self.has(c):
                     self._store(c, vals, oks)
 
-    def drop_behind(self) -> None:
-        if self._behind:
-            self._behind = {}
-
     def has(self, counter: int) -> bool:
         slot = self._ring[counter & (RING - 1)]
         return slot is not None and slot[0] == counter
@@ -369,9 +365,12 @@ class LateralLink:
         self._door.take_back_behind(head)
 
     def drop_behind(self) -> None:
-        """The stream goes on in sequence: what came behind it was late."""
-        self._lat.drop_behind()
-        self._door.drop_behind()
+        """The stream goes on in sequence: what came behind it was late (every central frame
+        asks: the aligners' stores are looked at, not called)."""
+        if self._lat._behind:
+            self._lat._behind = {}
+        if self._door._behind:
+            self._door._behind = {}
 
     def has(self, counter: int) -> bool:
         """The lateral sample of central sample ``counter`` has arrived (its door sample too,
