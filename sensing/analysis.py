@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .approximations import approximation_pulse, is_approximation_name
-from .conditioning import PRETRIGGER_WINDOW_MS, condition, remove_pretrigger_bias
+from .conditioning import PRETRIGGER_WINDOW_MS, condition, filter_notes, remove_pretrigger_bias
 from .errors import InputOptionError, PulseDataError, PulseFormatError, UnknownPulseError
 from .io import load_pulse
 from .kinematics import (
@@ -114,6 +114,7 @@ def _identity(pulse: Pulse, cfc: float | None) -> dict:
         "speed_kmh": m.impact_speed_kmh,
         "expected": m.expected,
         "cfc": cfc,
+        "filter_notes": filter_notes(pulse, cfc),
     }
 
 

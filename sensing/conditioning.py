@@ -42,10 +42,44 @@ def condition(pulse: Pulse, cfc: float | None = 60, standard: str = "J211") -> P
     """Bias removal, then the CFC filter (``cfc=None`` skips the filter), of the record with
     its pre-trigger data made up to ``FILTER_REST_MS`` of rest (0 after the bias is removed);
     the pulse returned has the record's own samples. A record with 0.1 ms before time zero gave
-    an RTTF 0.2-0.4 ms off the same record's with 20 ms (the filter's start-up)."""
+    an RTTF 0.2-0.4 ms off the same record's with 20 ms (the filter's start-up).
+
+    A channel the file states as filtered to ``cfc`` or narrower (``PulseMeta.filtered``) is
+    not filtered again: CFC60 run twice read 10146's 45.4 g peak as 43.8
+    (``filter_notes`` says what was done)."""
     p = remove_pretrigger_bias(pulse)
     if cfc is None:
         return p
     lead = max(0, int(round(FILTER_REST_MS * p.fs_hz / 1000.0)) - p.t0_index)
     x = np.pad(np.atleast_2d(p.accel_g), ((0, 0), (lead, 0)))
-    return p.with_accel(np.atleast_2d(cfc_filter(x, p.fs_hz, cfc, standard))[:, lead:])
+    out = np.atleast_2d(cfc_filter(x, p.fs_hz, cfc, standard))[:, lead:]
+    stated = dict(p.meta.filtered)
+    for i, name in enumerate(p.channel_names):
+        band = stated.get(name)
+        if band is not None and band <= cfc:
+            out[i] = p.accel_g[i]
+    return p.with_accel(out)
+
+
+def filter_notes(pulse: Pulse, cfc: float | None) -> list[str]:
+    """What ``condition(pulse, cfc)`` did with each channel the file states a filter for."""
+    notes = []
+    for name, band in pulse.meta.filtered:
+        if name not in pulse.channel_names or band is None:
+            continue  # an unknown band: the importer's note says it is read as unfiltered
+        shown = name.upper() if len(name) == 1 else name
+        if cfc is None:
+            notes.append(
+                f"{shown}: CFC{band:g} in the file (no filter asked): its band is CFC{band:g}'s"
+            )
+        elif band > cfc:
+            notes.append(f"{shown}: CFC{band:g} in the file, filtered to CFC{cfc:g}")
+        elif band == cfc:
+            notes.append(f"{shown}: CFC{band:g} in the file, not filtered again")
+        else:
+            notes.append(
+                f"{shown}: CFC{band:g} in the file, not filtered again: its band is narrower "
+                f"than the CFC{cfc:g} asked (no filter restores it), so its figures are "
+                f"CFC{band:g}'s"
+            )
+    return notes

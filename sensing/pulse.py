@@ -40,6 +40,9 @@ class PulseMeta:
     # the test's configuration where the file gives it (NHTSA's VTB: a vehicle into a barrier,
     # VTV: vehicle to vehicle); None otherwise
     test_type: str | None = None
+    # each channel the file states a filter for (``sensing.io.filter_class``), by channel name:
+    # (name, its CFC; None: a filter of unknown band); a channel not named here is unfiltered
+    filtered: tuple[tuple[str, float | None], ...] = ()
 
     def __post_init__(self) -> None:
         if self.expected is not None and self.expected not in EXPECTED_CLASSES:

@@ -152,6 +152,8 @@ def format_lateral_summary(s: dict) -> str:
     if extra:
         lines.append(f"  model             {'; '.join(extra)}")
     lines.append("  signs             Y positive to the left, Z up, roll positive right side down")
+    for note in s.get("filter_notes", []):
+        lines.append(f"  filter            {note}")
     for note in s.get("input_notes", []):
         lines.append(f"  input             {note}")
     return "\n".join(lines)
@@ -189,8 +191,11 @@ def format_summary(s: dict) -> str:
         lines.append(
             "  polarity          X negated on import (file records deceleration as negative)"
         )
+    for note in s.get("filter_notes", []):
+        lines.append(f"  filter            {note}")
+    said = ("converted to g", "mapped to", "starts at time zero", "its band is unknown")
     for note in s.get("input_notes", []):
-        if "converted to g" in note or "mapped to" in note or "starts at time zero" in note:
+        if any(k in note for k in said):
             lines.append(f"  input             {note}")
     return "\n".join(lines)
 

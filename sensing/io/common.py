@@ -51,6 +51,7 @@ from ..errors import InputOptionError, PulseAxisError, PulseFormatError, PulsePl
 from ..kinematics import G0
 from ..pulse import Pulse, PulseMeta
 from ..sensor import DOOR_CHANNELS
+from .filter_class import StatedFilter, from_name, one_statement
 
 log = logging.getLogger(__name__)
 
@@ -646,6 +647,8 @@ class RawChannel:
     aliases: tuple[str, ...] = ()  # other names --channel may use (column number, file number)
     location: str | None = None  # LOCATIONS; None: the file does not say (read as central)
     quantity: str = "accel"  # QUANTITIES
+    # a filter the file states beyond the channel's name (an ISO-MME header's frequency class)
+    stated_filter: StatedFilter | None = None
 
     @property
     def module_input(self) -> str | None:
@@ -827,6 +830,37 @@ def check_gauge(path: Path, ch: RawChannel, values: np.ndarray, t0: int, fs_hz: 
 REST_LEAD_MS = 20.0
 
 
+_UNFILTERED = math.inf
+
+
+def _stated_band(path: Path, c: RawChannel, name: str, notes: list[str]) -> float | None:
+    """The band (CFC) the file states channel ``c`` (feeding input ``name``) already has:
+    ``_UNFILTERED`` where it states none or says unfiltered, None for a filter of unknown band;
+    a stated filter goes into ``notes``. Two statements that disagree are an error."""
+    said = one_statement(from_name(c.label), c.stated_filter)
+    if isinstance(said, str):
+        raise PulseFormatError(
+            path,
+            f"channel {c.label}: the file states two different filters ({said}): which one "
+            "its data had cannot be known",
+        )
+    if said is None or said.cfc == _UNFILTERED:
+        return _UNFILTERED
+    shown = name if len(name) > 1 else name.upper()
+    if said.cfc is None:
+        notes.append(
+            f"{shown}: the file states {said.text}: its band is unknown, and it is read as if "
+            "unfiltered (a figure that depends on the band may be off)"
+        )
+    else:
+        notes.append(
+            f"{shown}: filtered to {said.what} in the file ({said.source}): the analysis does "
+            "not filter it again (a CFC filter run twice is narrower than its class); the "
+            "module is fed it as it is, with its band, not the real sensor's"
+        )
+    return said.cfc
+
+
 def with_rest_before_time_zero(pulse: Pulse) -> Pulse:
     """A record that starts at time zero (no pre-crash sample) with ``REST_LEAD_MS`` of rest
     before it, said in its notes; any other record as it is. The module is powered and at rest
@@ -890,6 +924,7 @@ def assemble_pulse(
     negated: list[str] = []
     kept_sign: list[str] = []
     rows, names, labels = [], [], []
+    filtered: list[tuple[str, float | None]] = []
     for a in MODULE_INPUTS:
         if a not in chosen:
             continue
@@ -910,6 +945,9 @@ def assemble_pulse(
         rows.append(v)
         names.append(a)
         labels.append(c.label)
+        band = _stated_band(path, c, a, all_notes)
+        if band is not _UNFILTERED:
+            filtered.append((a, band))
         if a in user_inputs or c.module_input != a:
             all_notes.append(
                 f"channel {c.label} (file axis {(c.axis or 'unknown').upper()}) "
@@ -950,6 +988,7 @@ def assemble_pulse(
         meta,
         polarity_inverted="x" in negated,
         source_channels=tuple(labels),
+        filtered=tuple(filtered),
         axis_source="user" if mapped else "file",
         notes=tuple(meta.notes) + tuple(all_notes),
     )

@@ -56,6 +56,7 @@ from .common import (
     resolve_units,
     t0_from_offset,
 )
+from .filter_class import from_mme_field
 
 log = logging.getLogger(__name__)
 
@@ -360,5 +361,6 @@ def _read_channel(
         + ((str(int(cpath.suffix[1:])),) if cpath.suffix[1:].isdigit() else ()),
         location=mme_location(fields),
         quantity=quantity,
+        stated_filter=from_mme_field(fields.get("channel frequency class")),
     )
     return raw, fields, t0, dt
