@@ -6,6 +6,7 @@ import numpy as np
 
 from firmware_model.result import sensing_mode
 from sensing.analysis import summarise
+from sensing.calibrate import CLOSENESS_PATHS, path_closeness
 from sensing.calibration import load_calibration
 from sensing.discriminator import Decision, discriminate_pulse
 from sensing.paths import path_names
@@ -41,6 +42,16 @@ def algorithms_report(
     cal = load_calibration(calibration)
     d = discriminate_pulse(pulse, cal, belted)
     out = decision_dict(d, summarise(pulse)["rttf_ms"])
+    closest = path_closeness(d, cal.thresholds(belted), cal)
+    for name, p in out["paths"].items():
+        # how near a path came, where a fire was possible (the search's closeness: 1 is the
+        # threshold): what tells an engineer a "not crossed" path was 0.95 or 0.1 away
+        p["enabled"] = cal.section(name).enabled
+        if name not in CLOSENESS_PATHS:
+            continue  # a registered path the closeness has no measure for
+        r, k = closest.get(name, (None, -1))
+        p["closest_ratio"] = None if r is None else round(r, 3)
+        p["closest_t_ms"] = d.ms_from_t0(k) if k >= 0 else None
     blocked = (d.traces["guard_excess_g"] > d.traces["guard_limit_g"]) & (d.traces["awake"] > 0)
     out["abuse_blocked_ms"] = float(np.count_nonzero(blocked) * 1000.0 / d.fs_hz)
     out["calibration"] = {"name": cal.name, "sha256": cal.sha256()}

@@ -339,42 +339,66 @@ def central_only_cases(cases: list[Case]) -> list[Case]:
 
 def closeness(d: Decision, th: Thresholds, cal: Calibration) -> float:
     """Largest metric/threshold ratio of any enabled path where it could have fired."""
+    peaks = path_closeness(d, th, cal)
+    return max((r for r, _ in peaks.values()), default=0.0)
+
+
+# the paths ``path_closeness`` measures (a path added through the registry has no entry)
+CLOSENESS_PATHS = ("mwa", "red", "few", "bit", "sts", "ufs")
+
+
+def path_closeness(d: Decision, th: Thresholds, cal: Calibration) -> dict[str, tuple[float, int]]:
+    """Each enabled path's largest metric/threshold ratio where it could have fired (safing
+    armed, awake, the guard open) and the sample it was at (an index into the decision's
+    traces; -1 where the path's own gate held at every such sample): 1 is the threshold. No
+    entry for a disabled path, and none at all where no sample allowed a fire."""
     t = d.traces
     ok = (t["armed"] > 0) & (t["awake"] > 0)
     ok &= ~(t["guard_excess_g"] > t["guard_limit_g"]) if cal.guard.enabled else True
     if not ok.any():
-        return 0.0
+        return {}
+    at = np.flatnonzero(ok)
     dvk = t["dv_kmh"][ok]
-    ratios = []
+    out: dict[str, tuple[float, int]] = {}
+
+    def peak(name: str, r: np.ndarray, where: np.ndarray | None = None) -> None:
+        if where is not None:
+            if not where.any():
+                out[name] = (0.0, -1)
+                return
+            r = np.where(where, r, -np.inf)
+        k = int(np.argmax(r))
+        out[name] = (float(r[k]), int(at[k]))
+
     if cal.mwa.enabled:
-        ratios.append(np.max(t["mwa_g"][ok] / t["mwa_thr_g"][ok]))
+        peak("mwa", t["mwa_g"][ok] / t["mwa_thr_g"][ok])
     if cal.red.enabled:
-        ratios.append(
-            np.max(
-                (0.5 * (dvk / 3.6) ** 2)
-                / (th.red_e0_j_per_kg + th.red_slope_g * 9.80665 * t["d_mm"][ok] / 1000)
-            )
+        peak(
+            "red",
+            (0.5 * (dvk / 3.6) ** 2)
+            / (th.red_e0_j_per_kg + th.red_slope_g * 9.80665 * t["d_mm"][ok] / 1000),
         )
-    if cal.bit.enabled:
-        ratios.append(np.max(t["bit_kmh"][ok]) / th.bit_dv_kmh)
     if cal.few.enabled:
         gate = np.clip(dvk / max(th.few_min_dv_kmh, 1e-6), 0, 1)
-        ratios.append(np.max(t["prd_kw_per_kg_s"][ok] * gate) / th.few_prd_kw_per_kg_s)
+        peak("few", t["prd_kw_per_kg_s"][ok] * gate / th.few_prd_kw_per_kg_s)
+    if cal.bit.enabled:
+        peak("bit", t["bit_kmh"][ok] / th.bit_dv_kmh)
     judges = "corr_u_g" in t and cal.ufs.enabled  # the float reference has no satellite faults
-    if judges and np.isfinite(t["ufs_dv_kmh"][ok]).any():
-        gate = np.clip(dvk / max(th.ufs_min_dv_kmh, 1e-6), 0, 1)
-        # the latched window (a hit before the wake-up included) against the gate now
-        held = np.maximum(t["ufs_held_kmh"][ok], t["ufs_dv_kmh"][ok])
-        ratios.append(np.max(held * gate) / th.ufs_dv_kmh)
     if cal.sts.enabled:
         r_stiff = t["sts_short_g"][ok] / th.sts_stiff_g
         r_pl = t["sts_plateau_g"][ok] / th.sts_plateau_g if th.sts_plateau_g > 0 else np.inf
         r = np.minimum(r_stiff, r_pl)
         if judges and th.sts_rise_g > 0:  # the rise is asked too
             r = np.minimum(r, t["sts_rise_g"][ok] / th.sts_rise_g)
-        gate = dvk < th.sts_max_dv_kmh
-        ratios.append(np.max(r[gate], initial=0.0))
-    return float(max(ratios)) if ratios else 0.0
+        peak("sts", r, dvk < th.sts_max_dv_kmh)
+        if out["sts"][0] < 0.0:  # a plateau below zero is as far as 0 (the search's scoring)
+            out["sts"] = (0.0, out["sts"][1])
+    if judges and np.isfinite(t["ufs_dv_kmh"][ok]).any():
+        gate = np.clip(dvk / max(th.ufs_min_dv_kmh, 1e-6), 0, 1)
+        # the latched window (a hit before the wake-up included) against the gate now
+        held = np.maximum(t["ufs_held_kmh"][ok], t["ufs_dv_kmh"][ok])
+        peak("ufs", held * gate / th.ufs_dv_kmh)
+    return out
 
 
 def _case_margin(c: Case, d: Decision, th: Thresholds, cal: Calibration) -> float:

@@ -216,9 +216,7 @@ def format_algorithms(a: dict) -> str:
         f"   first stage {_f(a['ttf_ms'])} ms, RTTF {_f(a['rttf_ms'])} ms"
     ]
     for name, p in a["paths"].items():
-        lines.append(
-            f"    path {name:14s} {'crossed at ' + _f(p['t_ms']) + ' ms' if p['fired'] else 'not crossed'}"
-        )
+        lines.append(f"    path {name:14s} {_path_text(p)}")
     sf = a["safing"]
     lines.append(
         f"    safing              {'armed at ' + _f(sf['t_ms']) + ' ms' if sf['armed'] else 'not armed'}"
@@ -230,6 +228,22 @@ def format_algorithms(a: dict) -> str:
     if "sensing" in a:
         lines.append(f"    sensing             {a['sensing']}")
     return "\n".join(lines)
+
+
+def _path_text(p: dict) -> str:
+    """A frontal path's line: when it crossed, or how near it came (where a fire was possible:
+    safing armed, the guard open)."""
+    if p["fired"]:
+        return f"crossed at {_f(p['t_ms'])} ms"
+    if p.get("enabled") is False:
+        return "not crossed: off in this calibration"
+    if "closest_ratio" not in p:
+        return "not crossed"  # a path the closeness has no measure for
+    r = p["closest_ratio"]
+    if r is None:
+        return "not crossed: no sample with safing armed and the guard open"
+    at = "" if p.get("closest_t_ms") is None else f" at {p['closest_t_ms']:.1f} ms"
+    return f"not crossed: at most {r:.2f} of its threshold{at}"
 
 
 def _signed(v, fmt: str = "+.1f") -> str:
