@@ -161,7 +161,11 @@ def _events_window(kin: dict, marks: list[float | None]) -> float:
     hit = np.flatnonzero(kin["d_mm"] >= kin.get("d_line", TRAVEL_MM))
     t127 = float(kin["t_ms"][hit[0]]) if hit.size else None
     last = max([m for m in [*marks, t127] if m is not None] + [0.0])
-    return float(min(kin["t_ms"][-1], 300.0, max(60.0, 1.15 * last + 5.0)))
+    # 300 ms at most, unless a marker is later (a soil-trip rollover fires at 355 ms: a figure
+    # that ends before its fire hides it)
+    last_mark = max([m for m in marks if m is not None] + [0.0])
+    cap = max(300.0, 1.15 * last_mark + 5.0)
+    return float(min(kin["t_ms"][-1], cap, max(60.0, 1.15 * last + 5.0)))
 
 
 class CaseFigure:
@@ -343,6 +347,7 @@ def margin_series(results: list[dict]) -> dict:
             {
                 "label": label,
                 "kind": r["kind"],
+                "mode": crash_mode(r["kind"]),
                 "belt": r.get("belt"),
                 "joined": joined,
                 "points": [],
@@ -356,28 +361,58 @@ def margin_series(results: list[dict]) -> dict:
     return {"series": series, "missed": missed, "no_speed": no_speed}
 
 
+# the crash modes' panels of the margin figure, in this order, and what their margin is to
+MODE_PANELS = {
+    "frontal": "frontal: to the RTTF (5 in - 30 ms)",
+    "side": "side: to the side model's required time",
+    "rollover": "rollover: to the static stability angle's time",
+}
+
+
+def crash_mode(kind: str) -> str:
+    """The crash mode of a case's kind (a crash-test file is judged on its frontal decision)."""
+    if kind.startswith("roll"):
+        return "rollover"
+    if kind.startswith("side"):
+        return "side"
+    return "frontal"
+
+
 def margin_figure(data: dict) -> bytes:
-    fig, ax = plt.subplots(figsize=(8.6, 4.4), dpi=DPI)
-    lone_markers = iter("DsP^vX*")
-    for s in data["series"]:
-        x, y, _ = zip(*s["points"], strict=True)
-        if s["joined"]:
-            ax.plot(x, y, "o-", ms=4, lw=1.2, label=plain(s["label"]))
-        else:
-            ax.plot(x, y, next(lone_markers, "D"), ms=6, ls="none", label=plain(s["label"]))
-    ax.axhline(0, color="k", lw=0.9)
-    lo = min([p[1] for s in data["series"] for p in s["points"]] + [0.0])
-    ax.axhspan(min(lo * 1.2, -1.0), 0, color="tab:red", alpha=0.08, label="late (margin < 0)")
-    ax.set_xlabel("impact speed [km/h]")
-    ax.set_ylabel("margin = required time - TTF [ms]")
-    top = ax.secondary_xaxis(
-        "top", functions=(lambda k: k / KMH_PER_MPH, lambda m: m * KMH_PER_MPH)
+    """One panel per crash mode in the data, each on its own scale: a rollover's margin of
+    hundreds of ms beside a frontal one of a few squashed the frontal margins to a line at 0."""
+    modes = [m for m in MODE_PANELS if any(s.get("mode", "frontal") == m for s in data["series"])]
+    modes = modes or ["frontal"]
+    fig, axes = plt.subplots(
+        len(modes), 1, figsize=(8.6, 1.0 + 3.4 * len(modes)), dpi=DPI, squeeze=False
     )
-    top.set_xlabel("impact speed [mph]", fontsize=8)
-    ax.grid(True, lw=0.3, alpha=0.6)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    ax.set_title("Must-fire cases: margin to the required time, by kind of test", fontsize=10)
-    fig.subplots_adjust(left=0.08, right=0.74, top=0.84, bottom=0.12)
+    lone_markers = iter("DsP^vX*")
+    for ax, mode in zip(axes[:, 0], modes, strict=True):
+        series = [s for s in data["series"] if s.get("mode", "frontal") == mode]
+        for s in series:
+            x, y, _ = zip(*s["points"], strict=True)
+            if s["joined"]:
+                ax.plot(x, y, "o-", ms=4, lw=1.2, label=plain(s["label"]))
+            else:
+                ax.plot(x, y, next(lone_markers, "D"), ms=6, ls="none", label=plain(s["label"]))
+        ax.axhline(0, color="k", lw=0.9)
+        lo = min([p[1] for s in series for p in s["points"]] + [0.0])
+        ax.axhspan(min(lo * 1.2, -1.0), 0, color="tab:red", alpha=0.08, label="late (margin < 0)")
+        ax.set_xlabel("impact speed [km/h]", fontsize=8)
+        ax.set_ylabel("margin [ms]")
+        ax.set_title(MODE_PANELS[mode], fontsize=9, loc="left")
+        top = ax.secondary_xaxis(
+            "top", functions=(lambda k: k / KMH_PER_MPH, lambda m: m * KMH_PER_MPH)
+        )
+        top.set_xlabel("impact speed [mph]", fontsize=7)
+        top.tick_params(labelsize=7)
+        ax.grid(True, lw=0.3, alpha=0.6)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.suptitle(
+        "Must-fire cases: margin = required time - TTF, by crash mode and kind of test",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     return png(fig)
 
 

@@ -639,3 +639,50 @@ def test_a_fire_the_central_only_fallback_decided_says_so_in_every_report(tmp_pa
     assert main(["matrix", str(spec), "--json"]) == 1
     cases = json.loads(capsys.readouterr().out)["cases"]
     assert {c["name"]: c["fallback_decided"] for c in cases} == want
+
+
+def test_the_margin_figure_has_a_panel_per_crash_mode():
+    """Helper 32: rollover margins of 200-420 ms on the frontal ones' axis squashed every
+    frontal margin (0-30 ms) to a line; each crash mode has its own panel and scale."""
+    import struct
+
+    from acu.plots import crash_mode, margin_figure, margin_series
+
+    def r(name, kind, kmh, margin):
+        return {
+            "name": name,
+            "kind": kind,
+            "expected": "must-fire",
+            "belt": "unbelted",
+            "speed_kmh": kmh,
+            "margin_ms": margin,
+        }
+
+    assert [crash_mode(k) for k in ("frontal", "side/mdb", "rollover/soil", "crash-test")] == [
+        "frontal",
+        "side",
+        "rollover",
+        "frontal",
+    ]
+    frontal = [r("f30", "frontal", 48.3, 12.3), r("f35", "frontal", 56.3, 10.2)]
+    both = frontal + [r("s54", "side/mdb", 54.0, 4.8), r("soil", "rollover/soil", 32.0, 383.0)]
+    m = margin_series(both)
+    assert {s["mode"] for s in m["series"]} == {"frontal", "side", "rollover"}
+
+    def height(png: bytes) -> int:
+        return struct.unpack(">I", png[20:24])[0]  # the IHDR's height
+
+    one, three = margin_figure(margin_series(frontal)), margin_figure(m)
+    assert height(three) > 2 * height(one)  # three panels of about one's height each
+
+
+def test_a_case_figure_reaches_a_fire_after_300_ms():
+    """Helper 32: roll-soil-32kmh's figure ended at 300 ms, before its fire at 355 ms."""
+    from acu.plots import _events_window
+
+    t = np.arange(0.0, 900.0, 0.5)
+    kin = {"t_ms": t, "d_mm": np.zeros_like(t), "d_line": 55.0}
+    assert _events_window(kin, [None, 355.0, 738.7]) >= 738.7
+    # a frontal case whose occupant reaches 127 mm late keeps the 300 ms edge
+    late = {"t_ms": t, "d_mm": np.where(t > 400.0, 200.0, 0.0)}
+    assert _events_window(late, [5.0, 20.0, 30.0]) == 300.0
