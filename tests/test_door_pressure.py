@@ -329,8 +329,8 @@ def test_a_door_pressure_in_pa_reads_back_to_the_same_decision(tmp_path, cal):
     lib = vehicle_frame(side_pulse("side-pole-32kmh"))
     cols = {
         "accel_y_g": lib.channel("y"),
-        "sat_left": lib.channel("sat_left"),
-        "sat_right": lib.channel("sat_right"),
+        "sat_left [g]": lib.channel("sat_left"),
+        "sat_right [g]": lib.channel("sat_right"),
         "door_pressure_left [Pa]": lib.channel("door_left") * 1000.0,
     }
     path = _csv(tmp_path / "pole.csv", cols, lib.fs_hz, lib.t0_index)
@@ -358,7 +358,7 @@ def test_a_door_pressure_without_a_pressure_unit_is_refused(tmp_path, header, ma
     n = 400
     cols = {
         "accel_y_g": np.zeros(n),
-        "sat_left": np.zeros(n),
+        "sat_left [g]": np.zeros(n),
         header: np.zeros(n),
     }
     path = _csv(tmp_path / "d.csv", cols, 10_000.0, 20)
@@ -374,7 +374,7 @@ def test_a_pressure_beyond_any_door_is_refused_naming_the_sample(tmp_path):
     n = 400
     door = np.zeros(n)
     door[300] = 101_325.0  # Pa in a kPa column
-    cols = {"accel_y_g": np.zeros(n), "sat_left": np.zeros(n), "door_left [kPa]": door}
+    cols = {"accel_y_g": np.zeros(n), "sat_left [g]": np.zeros(n), "door_left [kPa]": door}
     path = _csv(tmp_path / "d.csv", cols, 10_000.0, 20)
     with pytest.raises(PulsePlausibilityError, match="sample 300.*door pressure sensor"):
         load_pulse(path, polarity="decel-positive")
@@ -390,7 +390,7 @@ def test_an_absolute_pressure_is_refused(tmp_path, cal, ambient_kpa):
     lib = vehicle_frame(side_pulse("side-pole-32kmh"))
     cols = {
         "accel_y_g": lib.channel("y"),
-        "sat_left": lib.channel("sat_left"),
+        "sat_left [g]": lib.channel("sat_left"),
         "door_left [kPa]": lib.channel("door_left") + ambient_kpa,
     }
     path = _csv(tmp_path / "abs.csv", cols, lib.fs_hz, lib.t0_index)
@@ -415,7 +415,7 @@ def test_door_words_place_only_a_front_door_pressure(tmp_path, header, feeds):
     from sensing.io import load_pulse
 
     n = 400
-    cols = {"accel_y_g": np.zeros(n), "sat_left": np.zeros(n), header: np.zeros(n)}
+    cols = {"accel_y_g": np.zeros(n), "sat_left [g]": np.zeros(n), header: np.zeros(n)}
     p = load_pulse(_csv(tmp_path / "w.csv", cols, 10_000.0, 20), polarity="decel-positive")
     doors = [c for c in p.channel_names if c.startswith("door")]
     assert doors == ([] if feeds is None else [feeds])

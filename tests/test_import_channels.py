@@ -57,8 +57,9 @@ CSV_NAMES = {
     "y": ["accel_y_g", "lateral", "ay"],
     "z": ["accel_z_g", "vertical", "az"],
     "ufs": ["ufs", "upfront_x_g", "ufs [g]"],
-    "sat_left": ["sat_left", "bpillar_left_g", "b_pillar_lh"],
-    "sat_right": ["sat_right", "bpillar_right [g]", "sat_rh"],
+    # a satellite states its unit (helper 35: a side record in m/s^2 read as g fired)
+    "sat_left": ["sat_left [g]", "bpillar_left_g", "b_pillar_lh (g)"],
+    "sat_right": ["sat_right_g", "bpillar_right [g]", "sat_rh [g]"],
     "roll_rate_dps": ["roll_rate_dps", "roll_rate [deg/s]", "gyro_x [deg/s]"],
     "door_left": ["door_left [kPa]", "door_pressure_left [kpa]", "lh_door_pressure [kPa]"],
     "door_right": ["door_right [kPa]", "door_pressure_rh [kPa]", "right_door [kPa]"],
@@ -76,6 +77,8 @@ CSV_NAMES = {
 def test_property_csv_header_names_feed_their_inputs_in_any_column_order(
     tmp_path_factory, chosen, spelling, order_seed
 ):
+    if {"sat_left", "sat_right"} & set(chosen) and not {"y", "roll_rate_dps"} & set(chosen):
+        chosen = [*chosen, "y"]  # a satellite needs the central Y, its safing
     lateral_record = {"sat_left", "sat_right", "roll_rate_dps"} & set(chosen) and (
         {"y", "z"} & set(chosen)
     )
@@ -146,7 +149,7 @@ def test_iso_code_and_channel_name_agree_and_a_sideless_pillar_feeds_nothing():
 
 def test_a_roll_rate_without_a_unit_is_refused_and_rad_s_is_converted(tmp_path):
     with pytest.raises(PulseFormatError, match="angular rate with no unit"):
-        load_csv(_csv(tmp_path / "a.csv", {"gyro_x": _quiet(), "sat_left": _quiet()}))
+        load_csv(_csv(tmp_path / "a.csv", {"gyro_x": _quiet(), "sat_left [g]": _quiet()}))
     with pytest.raises(PulseFormatError, match="not an angular rate"):
         load_csv(_csv(tmp_path / "b.csv", {"roll_rate [g]": _quiet(), "ax": _quiet()}))
     v = _quiet()
@@ -165,15 +168,17 @@ def test_a_rate_beyond_any_vehicle_sensor_is_refused_naming_the_sample(tmp_path)
 def test_a_file_without_x_runs_only_as_a_side_or_rollover_record(tmp_path):
     """No X: a B-pillar satellite or a roll rate, and the central Y or Z (the lateral paths'
     safing) make a lateral record that runs; anything less is the no-X error."""
-    for cols in (
-        {"accel_y_g": _quiet(), "accel_z_g": _quiet()},  # central only: no decider
-        {"sat_left": _quiet()},  # a satellite alone: no safing channel
-        {"roll_rate_dps": _quiet()},
+    for cols, said in (
+        ({"accel_y_g": _quiet(), "accel_z_g": _quiet()}, "no X channel"),  # no decider
+        # a satellite without its safing channel (with Z alone too: Z is the rollover's)
+        ({"sat_left [g]": _quiet()}, "sat_left without the central Y"),
+        ({"sat_left [g]": _quiet(), "accel_z_g": _quiet()}, "sat_left without the central Y"),
+        ({"roll_rate_dps": _quiet()}, "no X channel"),
     ):
-        with pytest.raises(PulseAxisError, match="no X channel"):
+        with pytest.raises(PulseAxisError, match=said):
             load_csv(_csv(tmp_path / "a.csv", cols))
     lib = get_pulse("side-mdb-54kmh")
-    cols = {"accel_y_g": lib.channel("y"), "sat_left": lib.channel("sat_left")}
+    cols = {"accel_y_g": lib.channel("y"), "sat_left [g]": lib.channel("sat_left")}
     p = load_csv(_csv(tmp_path / "b.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index))
     assert p.channel_names == ("y", "sat_left")
     assert any("frontal input is held at 0 g" in n for n in p.meta.notes)
@@ -216,8 +221,8 @@ def test_a_side_crash_written_in_j211_axes_reads_back_to_the_same_decision(tmp_p
     cols = {}
     spell = {
         "y": "accel_y_g",
-        "sat_left": "sat_left",
-        "sat_right": "sat_right",
+        "sat_left": "sat_left [g]",
+        "sat_right": "sat_right [g]",
         "door_left": "door_left [kPa]",
         "door_right": "door_right [kPa]",
     }
@@ -372,7 +377,7 @@ def test_acu_run_says_how_a_j211_side_file_was_read(tmp_path, capsys):
     from acu.cli import main
 
     lib = get_pulse("side-mdb-54kmh")
-    cols = {"accel_y_g": -lib.channel("y"), "sat_left": -lib.channel("sat_left")}
+    cols = {"accel_y_g": -lib.channel("y"), "sat_left [g]": -lib.channel("sat_left")}
     path = _csv(tmp_path / "side.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index)
     assert main(["run", str(path), "--polarity", "j211"]) == 0
     out = capsys.readouterr().out
@@ -395,7 +400,7 @@ def test_every_side_pulse_reads_back_in_either_axes_and_a_crash_in_the_wrong_one
     below the 4 km/h the check needs, in either axes."""
     for name in _side_names():
         lib = get_pulse(name)
-        spell = {"y": "accel_y_g", "sat_left": "sat_left", "sat_right": "sat_right"}
+        spell = {"y": "accel_y_g", "sat_left": "sat_left [g]", "sat_right": "sat_right [g]"}
         # the axes' checks: the accelerations (the doors' pressures have no direction)
         own = {spell[n]: np.asarray(lib.channel(n)) for n in lib.channel_names if n in spell}
         right = _csv(tmp_path / f"{name}.csv", own, fs_hz=lib.fs_hz, t0=lib.t0_index)
@@ -422,8 +427,8 @@ def test_a_gain_error_on_the_far_satellite_does_not_decide(tmp_path):
     lib = get_pulse("side-mdb-24kmh")
     for gain in (0.8, 1.2):
         # the accelerations (a door's pressure has no direction to mirror)
-        cols = {n: np.asarray(lib.channel(n)) for n in ("y", "sat_left", "sat_right")}
-        cols["sat_right"] = cols["sat_right"] * gain
+        cols = {f"{n} [g]": np.asarray(lib.channel(n)) for n in ("y", "sat_left", "sat_right")}
+        cols["sat_right [g]"] = cols["sat_right [g]"] * gain
         load_pulse(_csv(tmp_path / f"g{gain}.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index))
         mirrored = {k: -v for k, v in cols.items()}
         with pytest.raises(PulsePlausibilityError, match="outboard"):
@@ -433,7 +438,7 @@ def test_a_gain_error_on_the_far_satellite_does_not_decide(tmp_path):
 def test_satellite_values_in_m_s2_read_as_g_are_refused(tmp_path):
     lib = get_pulse("side-mdb-54kmh")
     cols = {"accel_y_g": np.asarray(lib.channel("y")) * G0}
-    cols["sat_left"] = np.asarray(lib.channel("sat_left")) * G0
+    cols["sat_left [g]"] = np.asarray(lib.channel("sat_left")) * G0
     path = _csv(tmp_path / "ms2.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index)
     with pytest.raises(PulsePlausibilityError, match="m/s\\^2 read as g"):
         load_pulse(path)
@@ -495,7 +500,7 @@ def test_one_satellite_alone_is_not_judged_but_its_reading_is_said(tmp_path):
     in mirrored axes gave no deploy without a word). The struck side's alone has no note."""
     for name in ("side-mdb-54kmh", "side-pole-24kmh"):
         lib = get_pulse(name)
-        far = {"accel_y_g": lib.channel("y"), "sat_right": lib.channel("sat_right")}
+        far = {"accel_y_g": lib.channel("y"), "sat_right [g]": lib.channel("sat_right")}
         p = load_pulse(_csv(tmp_path / f"{name}.csv", far, fs_hz=lib.fs_hz, t0=lib.t0_index))
         (note,) = [n for n in p.meta.notes if "only B-pillar satellite" in n]
         assert note.startswith("the only B-pillar satellite, the right, moves outboard (")
@@ -503,13 +508,13 @@ def test_one_satellite_alone_is_not_judged_but_its_reading_is_said(tmp_path):
             "read as a crash on the left side; if the right side was struck, the lateral axes "
             "are mirrored (--polarity)"
         )
-        near = {"accel_y_g": lib.channel("y"), "sat_left": lib.channel("sat_left")}
+        near = {"accel_y_g": lib.channel("y"), "sat_left [g]": lib.channel("sat_left")}
         p = load_pulse(_csv(tmp_path / f"n{name}.csv", near, fs_hz=lib.fs_hz, t0=lib.t0_index))
         assert not [n for n in p.meta.notes if "only B-pillar satellite" in n]
 
 
 @pytest.mark.parametrize("name", ["side-mdb-54kmh", "side-pole-24kmh", "side-iihs-24kmh"])
-@pytest.mark.parametrize("flipped", ["sat_left", "sat_right", "accel_y_g"])
+@pytest.mark.parametrize("flipped", ["sat_left [g]", "sat_right [g]", "accel_y_g"])
 def test_a_satellite_and_the_central_y_moving_opposite_ways_is_an_error(tmp_path, name, flipped):
     """The body is rigid between the module and a B-pillar: one channel's sign flipped (which
     no --polarity can fix, it turns them all) is an error naming the pair, with one satellite
@@ -517,17 +522,17 @@ def test_a_satellite_and_the_central_y_moving_opposite_ways_is_an_error(tmp_path
     lib = get_pulse(name)
     cols = {
         "accel_y_g": np.asarray(lib.channel("y")),
-        "sat_left": np.asarray(lib.channel("sat_left")),
-        "sat_right": np.asarray(lib.channel("sat_right")),
+        "sat_left [g]": np.asarray(lib.channel("sat_left")),
+        "sat_right [g]": np.asarray(lib.channel("sat_right")),
     }
     cols[flipped] = -cols[flipped]
     path = _csv(tmp_path / "f.csv", cols, fs_hz=lib.fs_hz, t0=lib.t0_index)
     with pytest.raises(PulsePlausibilityError, match="move opposite ways over the first 30 ms"):
         load_pulse(path)
     p = load_pulse(path, polarity="decel-positive")
-    assert np.array_equal(p.channel("sat_left"), cols["sat_left"])
-    one = {"accel_y_g": cols["accel_y_g"], "sat_left": cols["sat_left"]}
-    if flipped != "sat_right":
+    assert np.array_equal(p.channel("sat_left"), cols["sat_left [g]"])
+    one = {"accel_y_g": cols["accel_y_g"], "sat_left [g]": cols["sat_left [g]"]}
+    if flipped != "sat_right [g]":
         with pytest.raises(PulsePlausibilityError, match="the left B-pillar satellite and the"):
             load_pulse(_csv(tmp_path / "one.csv", one, fs_hz=lib.fs_hz, t0=lib.t0_index))
 
@@ -536,7 +541,7 @@ def test_a_long_record_resting_on_its_side_is_no_units_error(tmp_path):
     fs, n = 1000.0, 10_000
     sat = np.zeros(n)
     sat[2000:] = 1.0  # on its side from 2 s: 1 g on Y for 8 s
-    cols = {"accel_y_g": sat.copy(), "sat_left": sat, "sat_right": sat.copy()}
+    cols = {"accel_y_g": sat.copy(), "sat_left [g]": sat, "sat_right [g]": sat.copy()}
     cols["roll_rate_dps"] = np.zeros(n)
     p = load_pulse(_csv(tmp_path / "long.csv", cols, fs_hz=fs, t0=100))
     assert "sat_left" in p.channel_names
@@ -545,7 +550,7 @@ def test_a_long_record_resting_on_its_side_is_no_units_error(tmp_path):
 @pytest.mark.parametrize(
     "header,want",
     [
-        ("10BPILLE0000ACYP", "sat_left"),  # an ISO code as the CSV header: its placement
+        ("10BPILLE0000ACYP [g]", "sat_left"),  # an ISO code as the CSV header: its placement
         ("11HEAD000000ACXA", None),  # the driver dummy's head is no module input
         ("b_pillar_y [g]", None),  # a B-pillar on no side
         ("accel_y_b_r", "y"),  # single letters are not a side or a pillar

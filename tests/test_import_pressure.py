@@ -133,7 +133,12 @@ def test_a_door_pressure_in_pa_reads_in_kpa_to_the_decision_of_the_same_csv(tmp_
     for n, want in (("x", x), ("y", y), ("sat_left", sat)):
         assert np.array_equal(got.channel(n), want), n  # J211 negated back
     assert f"{WHAT[fmt]}: units {PA[fmt]!r} converted to kPa" in got.meta.notes
-    cols = {"accel_x_g": x, "accel_y_g": y, "sat_left": sat, "door_pressure_left [Pa]": door * 1e3}
+    cols = {
+        "accel_x_g": x,
+        "accel_y_g": y,
+        "sat_left [g]": sat,
+        "door_pressure_left [Pa]": door * 1e3,
+    }
     csv = load_pulse(_csv(tmp_path / "pole.csv", cols, fs, t0), polarity="decel-positive")
     a, b = run_pulse(csv, cal).lateral, run_pulse(got, cal).lateral
     assert b.door_index["left"] is not None and b.fired_by["thorax_left"] == "door"
@@ -146,7 +151,12 @@ def test_acu_run_on_an_iso_mme_door_pressure_gives_the_csv_decision(tmp_path, ac
     mme = _mme(tmp_path, rec)
     chans = [a for c in ("001", "002", "003", "004") for a in ("--channel", c)]
     got = acu_json("run", str(mme), *chans, "--json")["lateral"]
-    cols = {"accel_x_g": x, "accel_y_g": y, "sat_left": sat, "door_pressure_left [Pa]": door * 1e3}
+    cols = {
+        "accel_x_g": x,
+        "accel_y_g": y,
+        "sat_left [g]": sat,
+        "door_pressure_left [Pa]": door * 1e3,
+    }
     path = _csv(tmp_path / "pole.csv", cols, fs, t0)
     want = acu_json("run", str(path), "--polarity", "decel-positive", "--json")["lateral"]
     assert got["outputs"] == want["outputs"] and got["door"] == want["door"]

@@ -117,8 +117,11 @@ MODULE_INPUTS = (
 AXES = MODULE_INPUTS  # --as-axis takes any of them
 # Without one of these a file without X is refused: nothing else can make a decision.
 _LATERAL_DECIDERS = ("sat_left", "sat_right", "roll_rate_dps")
+# inputs two channels of which the user must choose between (``map_axes``)
+_CHOSEN_BY_USER = ("y", "sat_left", "sat_right", "roll_rate_dps", "door_left", "door_right")
 # Where a file may place a satellite (``RawChannel.location``) and the input it then feeds.
 LOCATIONS = ("central", "ufs", "bpillar_left", "bpillar_right", "door_left", "door_right", "other")
+SATELLITE_LOCATIONS = ("bpillar_left", "bpillar_right")
 QUANTITIES = ("accel", "rate", "pressure")
 # The file's axis times this is the project's axis (module docstring), for each frame.
 _J211_SIGN = {
@@ -696,9 +699,12 @@ def map_axes(
     order with ``as_axis``). Returns ({input: channel}, mapped_by_user). Raises
     ``PulseAxisError`` listing the channels.
 
-    Two channels for X or Y are an error (the user chooses); two for one of the other inputs
-    leave that input out, with a note in ``notes`` (a file with several Z or rate channels ran
-    before those inputs existed, and still runs)."""
+    Two channels for X, Y or an input that fires side or rollover bags (a B-pillar satellite,
+    the roll rate, a door pressure) are an error (the user chooses); two for Z or the upfront
+    satellite leave that input out, with a note in ``notes`` (a file with several Z channels ran
+    before that input existed, and still runs; the frontal decision says it is central-only).
+    A B-pillar satellite needs the central Y, the side path's safing: without it a side record
+    is an error, and a rollover or frontal record's notes say the side path cannot fire."""
     names, axes = _as_list(channel), [a.strip().lower() for a in _as_list(as_axis)]
     for a in axes:
         if a not in MODULE_INPUTS:
@@ -768,8 +774,11 @@ def map_axes(
                 f"choose one with --channel NAME"
             )
             # two X channels are always the user's choice (X decides the frontal bags); two Y
-            # are too, unless the user is already mapping channels (then Y is left out, said)
-            if a == "x" or (a == "y" and not axes):
+            # are too, and two of a channel that fires side or rollover bags (a satellite, the
+            # gyro, a door: left out, that side could never fire, and a pole crash ran as a
+            # confident no deploy; helper 35), unless the user is already mapping channels
+            # (then the input is left out, said)
+            if a == "x" or (a in _CHOSEN_BY_USER and not axes):
                 raise PulseAxisError(path, msg)
             if notes is not None:
                 notes.append(f"no {a} input: {msg}")
@@ -780,6 +789,21 @@ def map_axes(
     lateral_record = any(a in chosen for a in _LATERAL_DECIDERS) and (
         "y" in chosen or "z" in chosen
     )
+    sats = [a for a in ("sat_left", "sat_right") if a in chosen]
+    if sats and "y" not in chosen:
+        # the central Y is the side path's safing: without it no side bag can fire
+        said = (
+            f"{' and '.join(sats)} without the central Y: the side path's safing is the "
+            "central Y, so no side bag could fire"
+        )
+        if "roll_rate_dps" not in chosen and "x" not in chosen:
+            raise PulseAxisError(
+                path,
+                f"{said} ({listing}); is the central Y under another axis? map it with "
+                "--channel NAME --as-axis y",
+            )
+        if notes is not None:  # a rollover or frontal record: its own paths still decide
+            notes.append(f"no central Y input: {said}")
     if "x" not in chosen and not lateral_record:
         hint = (
             "the module's X input takes only an X (longitudinal) channel; "
@@ -903,6 +927,7 @@ def assemble_pulse(
         check_at_rest_before_time_zero,
         check_lateral_plausibility,
         check_plausibility,
+        check_roll_rate_plausibility,
         single_satellite_note,
     )
 
@@ -1004,6 +1029,9 @@ def assemble_pulse(
             polarity_explicit=user_polarity is not None,
             units_explicit=units_explicit,
         )
+    if "roll_rate_dps" in chosen:
+        check_roll_rate_plausibility(pulse, path, units_explicit=units_explicit)
+    if "sat_left" in chosen or "sat_right" in chosen:
         lone = single_satellite_note(pulse)
         if lone:
             pulse = replace(pulse, meta=replace(pulse.meta, notes=(*pulse.meta.notes, lone)))

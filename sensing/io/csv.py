@@ -39,6 +39,7 @@ from ..pulse import Pulse, PulseMeta
 from .common import (
     PRESSURE_UNIT_SCALE_TO_KPA,
     RATE_UNIT_SCALE_TO_DPS,
+    SATELLITE_LOCATIONS,
     UNIT_SCALE_TO_G,
     RawChannel,
     assemble_pulse,
@@ -319,6 +320,15 @@ def load_csv(
         elif c.quantity == "pressure":
             scale, unit, note = resolve_pressure_units(c.unit, path, what, first_line)
         else:
+            if c.unit is None and units is None and c.location in SATELLITE_LOCATIONS:
+                # a side record in m/s^2 read as g fires on a door slam, and no cross-check
+                # sees it when every channel is off by the same factor (helper 35)
+                raise PulseFormatError(
+                    path,
+                    f"{what} is a B-pillar satellite with no unit: state it in the header "
+                    f"('{c.label} [g]') or a units row, or pass --units",
+                    first_line,
+                )
             scale, unit, note = resolve_units(c.unit, units, path, what, first_line)
         if note:
             notes.append(note)

@@ -10,12 +10,13 @@ file: a rear impact does speed the vehicle up), into a logged warning.
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import PulsePlausibilityError
-from ..kinematics import delta_v
+from ..kinematics import G0, delta_v
 from ..pulse import Pulse
 
 log = logging.getLogger(__name__)
@@ -200,12 +201,113 @@ SIDE_DV_KMH = 4.0
 SIDE_ONSET_KMH = 2.0
 SIDE_LEAD_MS = 2.0
 SIDE_WINDOW_S = 0.030  # a side crash's satellite pulse is over within 30 ms
+# The body between the central module and a B-pillar is rigid: over the side pulse each
+# satellite moves at least with the module (the far one with it, the struck one more, by its
+# intrusion: 1.0 to 2.9 times in the side library), never a tenth or ten times as much; m/s^2
+# read as g on one of the two is 9.81 times (helper 35: a pole crash ran as no deploy)
+SAT_TO_Y_DV = (1.0 / 3.0, 8.0)
+# A door whose pressure rises by this within the side window (kPa), and 3 times the other
+# door's, is the struck side's
+DOOR_RISE_KPA = 2.0
+DOOR_RISE_RATIO = 3.0
+# A roll needs a moment from the contact forces, whose resultant per mass is the specific force
+# f the module's Y and Z measure: I_xx alpha <= (1 + mu) m |f| r_max, so alpha / |f| <=
+# (1 + mu) r_max / K^2 = 2 * 1.2 / 0.45^2 = 11.9 1/m with friction mu <= 1, a contact at most
+# 1.2 m from the centre of gravity and a roll radius of gyration K >= 0.45 m. The rollover
+# library (trips, ramps, dolly, misuse) reaches 3.4; a deg/s rate read as rad/s 20 to 200.
+ROLL_ALPHA_PER_F_MAX = 11.9  # 1/m
+ROLL_SMOOTH_S = 0.010  # the rate and the force are averaged over this before the derivative
 
 
 def _window_dv_kmh(pulse: Pulse, name: str, window_s: float) -> np.ndarray:
     """The channel's delta-V (km/h) from time zero over ``window_s``, bias-free."""
     w = _bias_free_window(pulse, name, window_s)
     return delta_v(w, pulse.fs_hz) * 3.6 if w.size >= 2 else np.zeros(1)
+
+
+def _door_struck_side(pulse: Pulse) -> str | None:
+    """The side whose door pressure rises over the side window (``DOOR_RISE_KPA``, and
+    ``DOOR_RISE_RATIO`` times the other door's), or None (no door, or no clear one)."""
+    t0, n = pulse.t0_index, int(round(SIDE_WINDOW_S * pulse.fs_hz)) + 1
+    rise = {}
+    for side in ("left", "right"):
+        name = f"door_{side}"
+        if name in pulse.channel_names:
+            d = pulse.channel(name)
+            rest = float(np.median(d[:t0])) if t0 else float(d[0])
+            rise[side] = float(np.max(d[t0 : t0 + n])) - rest
+    for side, r in rise.items():
+        other = rise.get("right" if side == "left" else "left", 0.0)
+        if r >= DOOR_RISE_KPA and r >= DOOR_RISE_RATIO * max(other, 0.0):
+            return side
+    return None
+
+
+def _door_disagrees(sat_side: str, door_side: str, polarity: str, by: str) -> str:
+    advice = (
+        "check each channel's side"
+        if polarity == "j211"
+        else "if the file is in SAE J211 axes (Y to the right), pass --polarity j211"
+    )
+    return (
+        f"the {by} read a crash on the {sat_side} side, but the {door_side} door's pressure "
+        f"rises (by at least {DOOR_RISE_KPA:g} kPa within {1000 * SIDE_WINDOW_S:g} ms, "
+        f"{DOOR_RISE_RATIO:g} times the other door's): the lateral channels are mirrored or "
+        f"the door channels swapped, and the {sat_side} side's bags would fire for a crash on "
+        f"the {door_side}; {advice}, or pass --polarity {polarity} to accept the file as it is"
+    )
+
+
+def single_satellite_side(pulse: Pulse) -> str | None:
+    """The side a lone B-pillar satellite reads as struck (it moves inboard: its own; outboard:
+    the far one), or None (two satellites, none, or no crash-sized motion)."""
+    sats = [s for s in ("left", "right") if f"sat_{s}" in pulse.channel_names]
+    if len(sats) != 1:
+        return None
+    side = sats[0]
+    dv_kmh = float(_window_dv_kmh(pulse, f"sat_{side}", SIDE_WINDOW_S)[-1])
+    inboard = -1.0 if side == "left" else 1.0
+    if abs(dv_kmh) < SIDE_DV_KMH:
+        return None
+    return side if dv_kmh * inboard > 0 else ("right" if side == "left" else "left")
+
+
+def check_roll_rate_plausibility(pulse: Pulse, path: Path, *, units_explicit: bool) -> list[str]:
+    """A roll rate whose roll acceleration no contact force can give the vehicle
+    (``ROLL_ALPHA_PER_F_MAX``): a rate in deg/s labelled rad/s (57.3 times: a lane change
+    read as a rollover fired the curtains; helper 35). Needs the central Y or Z."""
+    names = pulse.channel_names
+    if "roll_rate_dps" not in names or not ({"y", "z"} & set(names)):
+        return []
+    fs = pulse.fs_hz
+    n = max(1, int(round(ROLL_SMOOTH_S * fs)))
+    if pulse.n_samples <= 2 * n + 2:
+        return []
+    box = np.ones(n) / n
+    rate = np.convolve(np.radians(pulse.channel("roll_rate_dps")), box, "same")
+    alpha = np.abs(np.gradient(rate, 1.0 / fs))
+    zero = np.zeros(pulse.n_samples)
+    y = np.convolve(pulse.channel("y") if "y" in names else zero, box, "same")
+    z = pulse.channel("z") if "z" in names else zero
+    # Z at rest may read 1 g or 0 (bias removed): its rest level out, 1 g in for every sample
+    z = np.convolve(z - np.median(z[: max(1, int(round(0.1 * fs)))]), box, "same")
+    f_g = np.hypot(y, z) + 1.0
+    inner = slice(n, pulse.n_samples - n)  # clear of the averages' edges
+    q = alpha[inner] / (f_g[inner] * G0)
+    k = int(np.argmax(q))
+    if q[k] <= ROLL_ALPHA_PER_F_MAX:
+        return []
+    warnings: list[str] = []
+    t_ms = 1000.0 * (k + n - pulse.t0_index) / fs
+    _finder(path, warnings)(
+        f"roll_rate_dps: a roll acceleration of {alpha[inner][k]:.0f} rad/s^2 at {t_ms:.1f} ms "
+        f"where the module's Y and Z read {f_g[inner][k]:.1f} g: no contact force rolls a "
+        f"vehicle that fast ({q[k]:.0f} per m of that force, at most {ROLL_ALPHA_PER_F_MAX:g}); "
+        "is a rate in deg/s labelled rad/s? check the channel's unit; --units accepts the file "
+        "as it is",
+        units_explicit,
+    )
+    return warnings
 
 
 def single_satellite_note(pulse: Pulse) -> str | None:
@@ -275,7 +377,27 @@ def check_lateral_plausibility(
                     f"orientation; --polarity {polarity} accepts the file as it is)",
                     polarity_explicit,
                 )
+        for side, (dv, _) in seen.items():
+            s_kmh = float(dv[-1])
+            if max(abs(y_kmh), abs(s_kmh)) < SIDE_DV_KMH or y_kmh * s_kmh < 0:
+                continue  # too small to judge, or the opposite-ways finding above
+            ratio = s_kmh / y_kmh if y_kmh else math.inf
+            lo, hi = SAT_TO_Y_DV
+            if not lo <= ratio <= hi:
+                finding(
+                    f"the {side} B-pillar satellite's delta-V over the first "
+                    f"{1000 * SIDE_WINDOW_S:g} ms is {ratio:.2g} times the central Y's "
+                    f"({s_kmh:+.1f} and {y_kmh:+.1f} km/h): the body between them is rigid (the "
+                    f"struck side's moves with the module and by its intrusion, 1 to 3 times), "
+                    f"so one of the two is read in another unit (m/s^2 read as g is 9.81 times): "
+                    f"check each channel's unit; --units accepts the file as it is",
+                    units_explicit,
+                )
+    door_side = _door_struck_side(pulse)
     if len(seen) < 2:
+        lone = single_satellite_side(pulse)
+        if lone is not None and door_side is not None and lone != door_side:
+            finding(_door_disagrees(lone, door_side, polarity, "lone satellite"), polarity_explicit)
         return warnings
     onsets = {s: k for s, (_, k) in seen.items() if k is not None}
     if not onsets:
@@ -285,6 +407,11 @@ def check_lateral_plausibility(
     lead_n = SIDE_LEAD_MS * fs / 1000.0
     dv = seen[side][0]
     if (far_k is not None and far_k - onsets[side] < lead_n) or np.abs(dv).max() < SIDE_DV_KMH:
+        return warnings
+    if door_side is not None and door_side != side:
+        # mirrored lateral channels are a consistent crash on the other side: only the doors
+        # tell (helper 35: every left crash fired the right side's bags)
+        finding(_door_disagrees(side, door_side, polarity, "satellites"), polarity_explicit)
         return warnings
     inboard = -1.0 if side == "left" else 1.0
     dv_kmh, t_ms = float(dv[onsets[side]]), 1000.0 * onsets[side] / fs
