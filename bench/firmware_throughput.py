@@ -19,12 +19,16 @@
   one is the costlier: there the frontal engine is awake and the lateral module runs beside it);
 * baseline in the same run: ``float_reference_us_per_sample``, the numpy floating-point
   reference decision (``sensing.discriminator``) on the same pulses.
+
+Every reference figure is the median of ``PASSES`` passes over its pulses (the first pass, which
+warms the interpreter's caches, is printed beside the frontal one).
 Last line: a JSON object.
 """
 
 from __future__ import annotations
 
 import json
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -54,6 +58,7 @@ from sensing.discriminator import discriminate_sampled  # noqa: E402
 from sensing.library import LIBRARY  # noqa: E402
 
 FS = 2000.0
+PASSES = 5  # the reference figures are each the median of this many passes
 
 
 def main() -> None:
@@ -62,15 +67,18 @@ def main() -> None:
     sampled = [sample_for_module(e.pulse(), cal) for e in LIBRARY.values()]
     n_total = sum(sp.n_samples for sp in sampled)
 
-    t = time.perf_counter()
-    for sp in sampled:
-        ReferenceEngine(ic).run(*stream_of(sp), counts_u=upfront_of(sp))
-    ref_us = (time.perf_counter() - t) / n_total * 1e6
+    def reference_pass() -> None:
+        for sp in sampled:
+            ReferenceEngine(ic).run(*stream_of(sp), counts_u=upfront_of(sp))
 
-    t = time.perf_counter()
-    for sp in sampled:
-        discriminate_sampled(sp, cal)
-    float_us = (time.perf_counter() - t) / n_total * 1e6
+    ref_s, ref_first_s = _median_pass_s(reference_pass)
+    ref_us, ref_first_us = ref_s / n_total * 1e6, ref_first_s / n_total * 1e6
+
+    def float_pass() -> None:
+        for sp in sampled:
+            discriminate_sampled(sp, cal)
+
+    float_us = _median_pass_s(float_pass)[0] / n_total * 1e6
 
     fast = FastEngine(ic)
     fast.run(sampled[0].counts[0][:10])  # compile / load the cache
@@ -103,6 +111,8 @@ def main() -> None:
     out = {
         **lat,
         "reference_us_per_sample": round(ref_us, 3),
+        "reference_first_pass_us_per_sample": round(ref_first_us, 3),
+        "passes": PASSES,
         "reference_realtime_factor_2khz": round(1e6 / FS / ref_us, 1),
         "fast_samples_per_s": round(fast_sps),
         "fast_realtime_factor_2khz": round(fast_sps / FS),
@@ -113,7 +123,8 @@ def main() -> None:
         "samples_in_library": n_total,
     }
     print(
-        f"reference engine : {ref_us:.2f} us/sample ({out['reference_realtime_factor_2khz']}x real time; target <= 10 us)"
+        f"reference engine : {ref_us:.2f} us/sample ({out['reference_realtime_factor_2khz']}x real time; target <= 10 us; "
+        f"median of {PASSES} passes, the first {ref_first_us:.2f})"
     )
     print(f"float reference  : {float_us:.2f} us/sample (numpy baseline)")
     print(
@@ -164,14 +175,17 @@ def _lateral(cal, ic, frontal_ref_us: float, frontal_fast_sps: float, sampled: l
     fitted = {c: True for c in CHANNELS}
     runs = [(stream_of(sp), _lateral_inputs(sp), sp.n_samples) for sp in sampled]
     n_total = sum(r[2] for r in runs)
-    t = time.perf_counter()
-    for (cx, cy), _, _ in runs:
-        ReferenceEngine(ic).run(cx, cy)
-    frontal_us = (time.perf_counter() - t) / n_total * 1e6
-    t = time.perf_counter()
-    for _, full, _ in runs:
-        LateralEngine(lic, fitted).run(full)
-    lateral_us = (time.perf_counter() - t) / n_total * 1e6
+
+    def frontal_pass() -> None:
+        for (cx, cy), _, _ in runs:
+            ReferenceEngine(ic).run(cx, cy)
+
+    def lateral_pass() -> None:
+        for _, full, _ in runs:
+            LateralEngine(lic, fitted).run(full)
+
+    frontal_us = _median_pass_s(frontal_pass)[0] / n_total * 1e6
+    lateral_us = _median_pass_s(lateral_pass)[0] / n_total * 1e6
     long = {c: np.concatenate([r[1][c] for r in runs] * 10) for c in CHANNELS}
     long_x = np.concatenate([r[0][0] for r in runs] * 10)
     long_y = long["y"]
@@ -208,14 +222,17 @@ def _whole_library(cal, ic, sampled: list) -> dict:
             (stream_of(sp), np.zeros(n, np.int64) if u is None else u, _lateral_inputs(sp), n)
         )
     n_total = sum(r[3] for r in runs)
-    t = time.perf_counter()
-    for (cx, cy), u, _, _ in runs:
-        ReferenceEngine(ic).run(cx, cy, counts_u=u)
-    frontal_s = time.perf_counter() - t
-    t = time.perf_counter()
-    for _, _, full, _ in runs:
-        LateralEngine(lic, fitted).run(full)
-    lateral_s = time.perf_counter() - t
+
+    def frontal_pass() -> None:
+        for (cx, cy), u, _, _ in runs:
+            ReferenceEngine(ic).run(cx, cy, counts_u=u)
+
+    def lateral_pass() -> None:
+        for _, _, full, _ in runs:
+            LateralEngine(lic, fitted).run(full)
+
+    frontal_s = _median_pass_s(frontal_pass)[0]
+    lateral_s = _median_pass_s(lateral_pass)[0]
     return {
         "all_paths_reference_whole_library_us_per_sample": round(
             (frontal_s + lateral_s) / n_total * 1e6, 3
@@ -236,6 +253,14 @@ def _lateral_inputs(sp) -> dict:
         c: np.zeros(n, np.int64) if streams.get(c) is None else np.asarray(streams[c], np.int64)
         for c in CHANNELS
     }
+
+
+def _median_pass_s(fn, passes: int | None = None) -> tuple[float, float]:
+    """(median, first) wall time of ``passes`` calls of ``fn``: the host is shared and stalls
+    for tens of ms, and the first pass pays for warming caches a module running all day has
+    warm; both are printed."""
+    times = [_time(fn) for _ in range(passes or PASSES)]
+    return statistics.median(times), times[0]
 
 
 def _time(fn) -> float:
