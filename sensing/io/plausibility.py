@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..conditioning import pretrigger_samples
 from ..errors import PulsePlausibilityError
 from ..kinematics import G0, delta_v
 from ..pulse import Pulse
@@ -39,7 +40,7 @@ def _bias_free_window(pulse: Pulse, name: str = "x", window_s: float = WINDOW_S)
     ms before time zero)."""
     a = np.asarray(pulse.channel(name), dtype=float)
     t0, fs = pulse.t0_index, pulse.fs_hz
-    n_pre = min(t0, int(round(0.020 * fs)))
+    n_pre = pretrigger_samples(pulse)
     bias = float(a[t0 - n_pre : t0].mean()) if n_pre >= 1 else 0.0
     n = max(2, int(round(window_s * fs)) + 1)
     return a[t0 : t0 + n] - bias
@@ -59,7 +60,7 @@ def check_at_rest_before_time_zero(pulse: Pulse, path: Path) -> None:
     sensor fault the module must meet (its fault latch and the central-only fallback), not a
     file to refuse."""
     t0, fs = pulse.t0_index, pulse.fs_hz
-    n_pre = min(t0, int(round(0.020 * fs)))
+    n_pre = pretrigger_samples(pulse)
     if n_pre < 1 or "x" not in pulse.channel_names:
         return
     bias = float(np.mean(pulse.x_g[t0 - n_pre : t0]))
