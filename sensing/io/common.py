@@ -971,7 +971,7 @@ def assemble_pulse(
         names.append(a)
         labels.append(c.label)
         band = _stated_band(path, c, a, all_notes)
-        if band is not _UNFILTERED:
+        if band != _UNFILTERED:
             filtered.append((a, band))
         if a in user_inputs or c.module_input != a:
             all_notes.append(

@@ -259,18 +259,28 @@ def _door_disagrees(sat_side: str, door_side: str, polarity: str, by: str) -> st
     )
 
 
-def single_satellite_side(pulse: Pulse) -> str | None:
-    """The side a lone B-pillar satellite reads as struck (it moves inboard: its own; outboard:
-    the far one), or None (two satellites, none, or no crash-sized motion)."""
+def _lone_satellite(pulse: Pulse) -> tuple[str, float] | None:
+    """The only B-pillar satellite's side and its delta-V over the side window (km/h, Y
+    positive to the left), where that is crash-sized (``SIDE_DV_KMH``); else None."""
     sats = [s for s in ("left", "right") if f"sat_{s}" in pulse.channel_names]
     if len(sats) != 1:
         return None
-    side = sats[0]
-    dv_kmh = float(_window_dv_kmh(pulse, f"sat_{side}", SIDE_WINDOW_S)[-1])
-    inboard = -1.0 if side == "left" else 1.0
-    if abs(dv_kmh) < SIDE_DV_KMH:
+    dv_kmh = float(_window_dv_kmh(pulse, f"sat_{sats[0]}", SIDE_WINDOW_S)[-1])
+    return (sats[0], dv_kmh) if abs(dv_kmh) >= SIDE_DV_KMH else None
+
+
+def _moves_inboard(side: str, dv_kmh: float) -> bool:
+    return dv_kmh * (-1.0 if side == "left" else 1.0) > 0
+
+
+def single_satellite_side(pulse: Pulse) -> str | None:
+    """The side a lone B-pillar satellite reads as struck (it moves inboard: its own; outboard:
+    the far one), or None (two satellites, none, or no crash-sized motion)."""
+    lone = _lone_satellite(pulse)
+    if lone is None:
         return None
-    return side if dv_kmh * inboard > 0 else ("right" if side == "left" else "left")
+    side, dv_kmh = lone
+    return side if _moves_inboard(side, dv_kmh) else ("right" if side == "left" else "left")
 
 
 def check_roll_rate_plausibility(pulse: Pulse, path: Path, *, units_explicit: bool) -> list[str]:
@@ -314,15 +324,12 @@ def check_roll_rate_plausibility(pulse: Pulse, path: Path, *, units_explicit: bo
 def single_satellite_note(pulse: Pulse) -> str | None:
     """What a lone B-pillar satellite moving outboard means: a crash on the far side, as
     read; with the other satellite absent nothing tells it from a struck side read in mirrored
-    lateral axes (its bag would then stay quiet), so the reading is said, not judged."""
-    sats = [s for s in ("left", "right") if f"sat_{s}" in pulse.channel_names]
-    if len(sats) != 1:
+    lateral axes (its bag would then stay quiet), so the reading is said, not judged (a door
+    pressure that rises tells: ``check_lateral_plausibility``)."""
+    lone = _lone_satellite(pulse)
+    if lone is None or _moves_inboard(*lone):
         return None
-    side = sats[0]
-    dv_kmh = float(_window_dv_kmh(pulse, f"sat_{side}", SIDE_WINDOW_S)[-1])
-    inboard = -1.0 if side == "left" else 1.0
-    if dv_kmh * inboard > -SIDE_DV_KMH:
-        return None
+    side, dv_kmh = lone
     far = "right" if side == "left" else "left"
     return (
         f"the only B-pillar satellite, the {side}, moves outboard ({dv_kmh:+.1f} km/h over "
