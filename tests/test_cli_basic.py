@@ -36,3 +36,18 @@ def test_summary_writes_report(capsys, tmp_path):
     assert main(["summary", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "library_summary.md").exists()
     assert "report written to" in capsys.readouterr().out
+
+
+def test_run_and_replay_json_name_the_calibration_that_decided(acu_json, tmp_path):
+    """A result kept for an audit names its calibration (helper 36: acu run --json did not)."""
+    from sensing.calibration import load_calibration
+
+    shipped = load_calibration()
+    want = {"name": shipped.name, "sha256": shipped.sha256()}
+    assert acu_json("run", "frontal-30mph", "--json")["calibration"] == want
+    out = acu_json("replay", "frontal-30mph", "--fast", "--json")
+    assert out["calibration"] == want
+    other = tmp_path / "other.toml"
+    other.write_text(shipped.to_toml().replace('name = "default"', 'name = "other"', 1))
+    got = acu_json("run", "frontal-30mph", "--calibration", str(other), "--json")
+    assert got["calibration"]["name"] == "other" and got["calibration"]["sha256"] != want["sha256"]

@@ -213,6 +213,12 @@ def run(args) -> int:
 
             refuse_edr_of_a_cut_record(pulse, args.edr_out)
         out = replay_pulse(pulse, cal, cfg, opts, belted=args.belted)
+    # which calibration decided (with --no-node the remote module's own did: not known here)
+    out["calibration"] = (
+        {"name": cal.name, "sha256": cal.sha256()}
+        if not args.no_node
+        else {"name": None, "sha256": None, "note": "decided by the remote module's own"}
+    )
     if priority is not None:
         out["can"]["realtime_priority"] = priority
     if args.edr_out:  # what the recording did (a full memory stores nothing)

@@ -191,6 +191,8 @@ def run(args) -> int:
             precrash=args.precrash,
         )
     out = r.to_json(args.engine)
+    # which calibration decided: a result kept for an audit must name it (helper 36)
+    out["calibration"] = {"name": cal.name, "sha256": cal.sha256()}
     if args.plot:
         from acu.run_plot import plot_run
 
