@@ -150,6 +150,8 @@ def test_numeric_options_exit_cleanly(option, value, capsys):
     }[cmd]
     if flag == "--data-bitrate":
         argv = [*argv, "--fd"]
+    if flag == "--speed":  # it paces a real-time replay: with --fast it is refused
+        argv = [a for a in argv if a != "--fast"]
     code, err = _run([*argv, f"{flag}={value}"], capsys)
     domain = DOMAINS[option]
     in_domain = None if domain is None else domain(value.strip() if value else value)
@@ -180,3 +182,18 @@ def test_inject_values_exit_cleanly(key, value, capsys):
     argv = ["replay", "frontal-30mph", "--fast", "--channel", "inject", "--inject", spec]
     code, err = _run(argv, capsys)
     _check(code, err, in_domain, f"--inject {spec!r}")
+
+
+@pytest.mark.parametrize("unpaced", ["--fast", "--ignore-timestamps"])
+def test_speed_with_an_unpaced_replay_is_refused(unpaced, capsys):
+    """helper 36: --speed with --fast was ignored without a word."""
+    code, err = _run(["replay", "frontal-30mph", unpaced, "--speed", "4"], capsys)
+    assert code == 2 and f"--speed 4 paces a real-time replay; {unpaced}" in err
+
+
+@pytest.mark.parametrize("bus", [["-i", "socketcan"], ["-c", "vcan0"], ["--fd"], ["-b", "500000"]])
+def test_bus_options_on_a_matrix_without_over_can_are_refused(bus, capsys):
+    """helper 36: they were ignored, the matrix run in process as if no bus had been named."""
+    code, err = _run(["matrix", *bus], capsys)
+    assert code == 2 and "bus options are for --over-can" in err
+    assert _run(["matrix", "--over-can", *bus], capsys)[0] == "accepted"

@@ -15,6 +15,7 @@ from acu.matrix.report import FALLBACK_NOTE, write_reports
 from acu.matrix.run import resolve_calibration, run_matrix, summary
 from acu.matrix.spec import load_spec
 from can_replay.bus import add_bus_arguments, bus_config
+from can_replay.errors import ReplayOptionError
 
 
 def register(sub) -> None:
@@ -53,7 +54,34 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+# the bus options' destinations (python-can's ``add_bus_arguments``) and their flags
+BUS_OPTIONS = {
+    "channel": "--channel",
+    "interface": "--interface",
+    "bitrate": "--bitrate",
+    "fd": "--fd",
+    "data_bitrate": "--data-bitrate",
+    "timing": "--timing",
+    "bus_kwargs": "--bus-kwargs",
+}
+
+
+def bus_options_given(args) -> list[str]:
+    """The bus options on the command line (an unset one is None, ``--fd`` False)."""
+    return [
+        flag for dest, flag in BUS_OPTIONS.items() if getattr(args, dest, None) not in (None, False)
+    ]
+
+
 def run(args) -> int:
+    given = bus_options_given(args)
+    if given and not args.over_can:
+        # the matrix runs the engine in process unless --over-can: a bus named for nothing
+        # read as a matrix run over CAN (helper 36)
+        raise ReplayOptionError(
+            f"{', '.join(given)}: bus options are for --over-can; without it the matrix runs "
+            "the firmware in process, on no bus"
+        )
     spec = load_spec(args.spec)
     cal = resolve_calibration(spec, args.calibration)
     for s in spec.skipped:

@@ -151,6 +151,13 @@ def run(args) -> int:
         for why in refused:
             print(f"acu replay: warning: --realtime-priority: {why}", file=sys.stderr)
         priority = {"granted": done, "refused": refused}
+    if args.speed != 1.0 and (args.fast or args.ignore_timestamps):
+        # the paced replay's time factor means nothing to an unpaced one (helper 36: ignored)
+        flag = "--fast" if args.fast else "--ignore-timestamps"
+        raise ReplayOptionError(
+            f"--speed {args.speed:g} paces a real-time replay; {flag} sends as fast as the "
+            "node takes frames: give one of them"
+        )
     cal = load_calibration(args.calibration)
     cfg = bus_config(args)
     key = load_key(args.secoc_key) if args.secoc_key else None
