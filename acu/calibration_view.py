@@ -24,9 +24,13 @@ def rows(cal: Calibration) -> list[dict]:
 
 
 def changed_keys(a: Calibration, b: Calibration) -> list[dict]:
-    """The keys whose value differs, with their unit: ``{key, unit, old, new}``."""
+    """The keys whose value differs, with their unit: ``{key, unit, old, new}``. The name is
+    one: it is in the file and its sha256, and a name-only change read '0 keys changed' beside
+    two different sha256 (helper 36)."""
     da, db = a.to_dict(), b.to_dict()
     out = []
+    if a.name != b.name:
+        out.append({"key": "name", "unit": "-", "old": a.name, "new": b.name})
     for k, s in schema().items():
         old, new = _value(da, k), _value(db, k)
         if old != new:
@@ -34,9 +38,54 @@ def changed_keys(a: Calibration, b: Calibration) -> list[dict]:
     return out
 
 
+def only_named(keys: list[dict]) -> bool:
+    """Only the name changed: no decision can differ, so the matrix need not run."""
+    return bool(keys) and all(k["key"] == "name" for k in keys)
+
+
+def _path_times(r: dict) -> dict:
+    return {p: v.get("t_ms") for p, v in (r.get("paths") or {}).items()}
+
+
+def _lateral_times(r: dict) -> dict:
+    return dict((r.get("lateral") or {}).get("outputs") or {})
+
+
+# what counts as a change of a case, beside its verdict and margin: a stage time (the second
+# stage no longer firing on frontal-35mph with stage2_dv_kmh 200 was '0 cases changed', helper
+# 36) and a lateral output's time: what the module does. A path that crossed at another time
+# without deciding anything is shown beside a changed case, not counted as one (a lower MWA
+# table moves the MWA crossing of a crash RED and FEW decide: not a change of that case)
+_ASPECTS = (
+    ("verdict", lambda r: r["verdict"]),
+    ("margin", lambda r: r["margin_ms"]),
+    ("stages", lambda r: dict(r.get("stages") or {})),
+    ("lateral", _lateral_times),
+)
+
+
+def case_change(x: dict, y: dict) -> dict | None:
+    """What differs between one case's two results (None: nothing):
+    ``{name, changed, verdict, margin_ms, ttf_ms, stages_ms, paths_ms, lateral_ms}`` with
+    ``[a, b]`` pairs and ``changed`` the aspects that moved."""
+    changed = [what for what, get in _ASPECTS if get(x) != get(y)]
+    if not changed:
+        return None
+    return {
+        "name": x["name"],
+        "changed": changed,
+        "verdict": [x["verdict"], y["verdict"]],
+        "margin_ms": [x["margin_ms"], y["margin_ms"]],
+        "ttf_ms": [x["ttf_ms"], y["ttf_ms"]],
+        "stages_ms": [dict(x.get("stages") or {}), dict(y.get("stages") or {})],
+        "paths_ms": [_path_times(x), _path_times(y)],
+        "lateral_ms": [_lateral_times(x), _lateral_times(y)],
+    }
+
+
 def matrix_changes(a: Calibration, b: Calibration, workers: int = 1) -> list[dict]:
-    """The default matrix (fast engine) with both calibrations: the cases whose verdict or
-    margin changed, ``{name, verdict: [a, b], margin_ms: [a, b], ttf_ms: [a, b]}``."""
+    """The default matrix (fast engine) with both calibrations: the cases whose verdict,
+    margin, stage times or lateral output times changed (``case_change``)."""
     from acu.matrix.run import run_matrix
     from acu.matrix.spec import load_spec
 
@@ -45,13 +94,23 @@ def matrix_changes(a: Calibration, b: Calibration, workers: int = 1) -> list[dic
     rb = run_matrix(spec, b, workers=workers)
     out = []
     for x, y in zip(ra, rb, strict=True):
-        if x["verdict"] != y["verdict"] or x["margin_ms"] != y["margin_ms"]:
-            out.append(
-                {
-                    "name": x["name"],
-                    "verdict": [x["verdict"], y["verdict"]],
-                    "margin_ms": [x["margin_ms"], y["margin_ms"]],
-                    "ttf_ms": [x["ttf_ms"], y["ttf_ms"]],
-                }
-            )
+        c = case_change(x, y)
+        if c is not None:
+            out.append(c)
+    return out
+
+
+def timing_lines(c: dict) -> list[str]:
+    """The stage, lateral and path times of a changed case that moved, ``old -> new`` ms."""
+    f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+    out = []
+    for what, key in (("stages", "stages_ms"), ("paths", "paths_ms"), ("lateral", "lateral_ms")):
+        old, new = c[key]
+        moved = [
+            f"{n} {f(old.get(n))} -> {f(new.get(n))}"
+            for n in dict.fromkeys([*old, *new])
+            if old.get(n) != new.get(n)
+        ]
+        if moved:
+            out.append(f"{what}: {', '.join(moved)} ms")
     return out

@@ -243,6 +243,7 @@ COUNTS = (
     "unauthenticated",
     "internal_errors",
     "time_zero_ignored",  # time-zero markers after the first since power-up, at another sample
+    "sample_rate_refused",  # time-zero markers whose sample rate is not the module's
     "edr_errors",
     "ufs_frames",
     "ufs_crc_errors",
@@ -374,6 +375,7 @@ class FirmwareNode(can.Listener):
         self._invalid_next = 0
         self._conflict_score = 0
         self.stream_fault: str | None = None
+        self.stream_fault_detail: str | None = None  # why, where the code alone does not say
         self._stages_sent: set[str] = set()
         # counter & 63 -> (counter, u, ok, alive) of a satellite sample not yet fed
         self._ufs: list[tuple | None] = [None] * RECENT
@@ -538,6 +540,7 @@ class FirmwareNode(can.Listener):
             return
         if int(ev["EventCode"]) != EVENT_TIME_ZERO:
             return
+        self._check_sample_rate(int(ev["SampleRate"]))
         c = int(ev["SampleCounter"]) & 0xFFFF
         if self._t0_counter is not None:
             # the same counter again is the same marker, unless the sender restarted since
@@ -559,6 +562,29 @@ class FirmwareNode(can.Listener):
         seen = self._k_of[c & (RECENT - 1)]
         if seen is not None and seen[0] == c:
             self.time_zero_sample = seen[1]
+
+    def _check_sample_rate(self, rate_hz: int) -> None:
+        """The replayer's sample rate (the marker's ``SampleRate``) against the module's.
+
+        The firmware steps once per sample counter at its own rate: samples taken at another
+        rate put every decision on a time base off by their ratio (a 1 kHz module fed a 2 kHz
+        replay gave 19.0 ms for 9.5). Such a stream is refused as a stream fault, latched
+        until power-up: every sample from here on is fed as missing, on every channel, so the
+        module decides nothing on it; the fault is in ACU_STATUS (state FAULT, bit 7), the
+        summary's ``can.stream_fault`` and the log. 0 is a sender that does not say its rate
+        (``acu replay LOG`` takes 0 as not stated too); 0.5 Hz is the frame's rounding."""
+        fs_hz = float(self.ic.fs_hz)
+        if rate_hz == 0 or abs(rate_hz - fs_hz) <= 0.5:
+            return
+        self.counts["sample_rate_refused"] += 1
+        if self.stream_fault is None:
+            self.stream_fault = "sample_rate"
+            self.stream_fault_detail = (
+                f"the TEST_EVENT frame says the samples are at {rate_hz} Hz; the module samples "
+                f"at {fs_hz:g} Hz (the calibration's module.fs_hz): every time would be off by "
+                "their ratio, so the stream is refused (nothing is decided on it until power-up)"
+            )
+            log.error("stream refused: %s", self.stream_fault_detail)
 
     def _note_counter(self, counter: int) -> None:
         """The sample of ``counter`` is about to be fed as the firmware's sample index k."""
@@ -1122,8 +1148,13 @@ class FirmwareNode(can.Listener):
             if self._conflict_score > 0:
                 self._conflict_score -= 1
             u, u_ok = self._take_ufs(f.counter)
+            lat = self._take_lat(f.counter)
+            if self.stream_fault == "sample_rate":
+                # every input is on the wrong time base, not only the central one
+                u_ok = False
+                lat = None if lat is None else (0, False) * 6
             # one sample's error is that sample's: the batch's other samples are still fed
-            self._guarded(self._step, f.x, f.y, ok, rx_ts, u, u_ok, self._take_lat(f.counter))
+            self._guarded(self._step, f.x, f.y, ok, rx_ts, u, u_ok, lat)
             self.latency.add((time.time() - rx_ts) * 1e6)
 
     def _take_lat(self, counter: int) -> tuple | None:
@@ -1336,6 +1367,8 @@ class FirmwareNode(can.Listener):
             None if self.deploy_latency_us is None else round(self.deploy_latency_us, 1)
         )
         out["stream_fault"] = self.stream_fault
+        if self.stream_fault_detail is not None:
+            out["stream_fault_detail"] = self.stream_fault_detail
         out["internal_fault"] = self.internal_fault
         return out
 

@@ -44,7 +44,7 @@ from .codec import (
 from .errors import BusConfigError, FrameError, ReplayOptionError
 from .inject import InjectSpec, check_fits
 from .lateral_rx import coding_signals
-from .node import FirmwareNode
+from .node import FAULT_BIT_STREAM, STATE_FAULT, FirmwareNode
 from .replayer import Replayer, ReplayStats, Scheduled, check_speed, sample_schedule
 
 log = logging.getLogger(__name__)
@@ -515,7 +515,7 @@ def remote_decision(w: RemoteWatcher, name: str, rttf, t0: int, fs: float) -> di
     ttf = None
     if first is not None:
         ttf = 1000.0 * (near_16bit(int(first["DecisionSample"]), t0) - t0) / fs
-    return {
+    out = {
         "pulse": name,
         "deployed": first is not None,
         "ttf_ms": ttf,
@@ -525,3 +525,25 @@ def remote_decision(w: RemoteWatcher, name: str, rttf, t0: int, fs: float) -> di
         "remote": True,
         "deploy_frames": w.deploys,
     }
+    refused = remote_stream_fault(w.status)
+    if refused:
+        out["faults"] = [{"channel": "stream", "fault": refused, "t_ms": None}]
+    return out
+
+
+def remote_stream_fault(status: dict | None) -> str | None:
+    """What the remote module's last ACU_STATUS says of a refused stream, or None: state FAULT
+    with bit 7 (the node's stream or internal fault: a stream it cannot follow, or one sampled
+    at another rate than its own) means it decided nothing on the samples from there, which a
+    replay must say rather than print a bare 'no deploy' (helper 36)."""
+    if not status:
+        return None
+    if (
+        int(status.get("State", 0)) != STATE_FAULT
+        or not int(status.get("FaultBits", 0)) & FAULT_BIT_STREAM
+    ):
+        return None
+    return (
+        "the module refused the stream (ACU_STATUS state FAULT, bit 7: a stream it cannot "
+        "follow, or sampled at another rate than its calibration's; its log says which)"
+    )

@@ -493,32 +493,91 @@ def _check_across(cal: Calibration) -> None:
         )
 
 
-def _check_reach(cal: Calibration) -> None:
-    """The frontal paths' acceleration thresholds against the central accelerometer's full
-    scale, as ``_check_lateral`` does for the side: a level the sensor cannot read switches its
-    path off without saying so (helper 29: module.range_g = 10 passed, and MWA and eBIT never
-    fired). The MWA table's switch-off value (``MWA_SWITCH_OFF_G``) is meant to be unreachable."""
-    full_g = cal.module.range_g
+def largest_reading(range_g: float, bits: int) -> float:
+    """The largest value a ``bits``-bit sensor of +/-``range_g`` full scale reads: its top
+    count (2**(bits-1) - 1) times its LSB, one LSB short of the full scale (a level between
+    the two is as unreachable as one beyond)."""
+    return ((1 << (bits - 1)) - 1) * 2.0 * range_g / (1 << bits)
+
+
+def window_reach_kmh(range_g: float, bits: int, n: int, fs_hz: float) -> float:
+    """The largest delta-V (km/h) a window sum of ``n`` samples at ``fs_hz`` reads: every
+    sample at the sensor's largest reading."""
+    return largest_reading(range_g, bits) * G0 * n / fs_hz * 3.6
+
+
+def _central_levels(cal: Calibration) -> list[tuple[str, float]]:
+    """(key, g) of every level the central accelerometer must read for something to happen,
+    the belt-dependent ones under their ``thresholds.<belt>`` keys. The MWA table's switch-off
+    value (``MWA_SWITCH_OFF_G``) is meant to be unreachable."""
+    levels = [("wakeup.threshold_g", cal.wakeup.threshold_g), ("safing.bias_g", cal.safing.bias_g)]
     for belt in BELTS:
         th = getattr(cal, belt)
-        levels: list[tuple[str, float]] = []
+        pre = f"thresholds.{belt}"
         if cal.mwa.enabled:
             levels += [
-                (f"mwa_table_g[{i}]", v)
+                (f"{pre}.mwa_table_g[{i}]", v)
                 for i, v in enumerate(th.mwa_table_g)
                 if v < MWA_SWITCH_OFF_G
             ]
         if cal.bit.enabled:
-            levels.append(("bit_bias_g", th.bit_bias_g))
+            levels.append((f"{pre}.bit_bias_g", th.bit_bias_g))
         if cal.sts.enabled:
-            levels += [("sts_plateau_g", th.sts_plateau_g), ("sts_stiff_g", th.sts_stiff_g)]
-        for key, v in levels:
-            if v >= full_g:
-                raise CalibrationError(
-                    f"module.range_g, thresholds.{belt}.{key}",
-                    f"{v:g} g is not below the central accelerometer's {full_g:g} g full scale "
-                    f"(module.range_g): its path could never fire",
+            levels += [
+                (f"{pre}.sts_plateau_g", th.sts_plateau_g),
+                (f"{pre}.sts_stiff_g", th.sts_stiff_g),
+            ]
+            if cal.ufs.enabled:
+                # the rise is over the plateau's newest average, itself at least sts_plateau_g:
+                # the short average must read plateau + rise (asked only where the satellite
+                # judges, so only with the UFS path on)
+                levels.append(
+                    (f"{pre}.sts_plateau_g + {pre}.sts_rise_g", th.sts_plateau_g + th.sts_rise_g)
                 )
+    if cal.side.enabled:
+        levels.append(("side.safing_g", cal.side.safing_g))
+    if cal.rollover.enabled:
+        # Z is read as a change from its rest offset: checked against the full scale of a
+        # sensor at rest at 0 g, the conservative side of gravity's 1 g
+        levels += [
+            ("rollover.safing_y_g", cal.rollover.safing_y_g),
+            ("rollover.safing_z_g", cal.rollover.safing_z_g),
+        ]
+    return levels
+
+
+def _check_reach(cal: Calibration) -> None:
+    """Every level the central accelerometer and the upfront satellite must read, against what
+    they can read, as ``_check_lateral`` does for the side: a level the sensor cannot reach
+    switches its path (or the wake-up, or the safing) off without saying so (helper 29:
+    module.range_g = 10 passed, and MWA and eBIT never fired; helper 36: a 0.5 ms UFS window
+    cannot reach 11.1 km/h at the satellite's 480 g, and the UFS path was silently off)."""
+    from .sensor import UPFRONT_SENSOR
+
+    m = cal.module
+    top_g = largest_reading(m.range_g, m.bits)
+    for key, v in _central_levels(cal):
+        if v >= top_g:
+            raise CalibrationError(
+                f"module.range_g, {key}",
+                f"{v:g} g is not below the central accelerometer's largest reading "
+                f"{top_g:.4g} g ({m.range_g:g} g full scale, module.range_g, {m.bits} bit): "
+                "it could never be reached",
+            )
+    if not cal.ufs.enabled:
+        return
+    n = cal.samples(cal.ufs.window_ms)
+    u = UPFRONT_SENSOR
+    reach_kmh = window_reach_kmh(u.range_g, u.bits, n, m.fs_hz)
+    for belt in BELTS:
+        v = getattr(cal, belt).ufs_dv_kmh
+        if v >= reach_kmh:
+            raise CalibrationError(
+                f"ufs.window_ms, thresholds.{belt}.ufs_dv_kmh",
+                f"{v:g} km/h is beyond what the upfront satellite can read in {n} samples "
+                f"(ufs.window_ms {cal.ufs.window_ms:g}): {reach_kmh:.2f} km/h at its "
+                f"{u.range_g:g} g, {u.bits} bit full scale; the UFS path could never fire",
+            )
 
 
 def _check_lateral(cal: Calibration) -> None:
@@ -534,6 +593,16 @@ def _check_lateral(cal: Calibration) -> None:
             "side.dv_kmh",
             f"{sd.dv_kmh} km/h is beyond what the satellite can read in {n} samples "
             f"({reach_kmh:.2f} km/h at its {SIDE_SENSOR.range_g:g} g full scale)",
+        )
+    door_reach_kmh = window_reach_kmh(SIDE_SENSOR.range_g, SIDE_SENSOR.bits, n, cal.module.fs_hz)
+    if cal.door.enabled and cal.door.sat_dv_kmh >= door_reach_kmh:
+        # the door path's confirmation is the side satellite's window sum over side.window_ms
+        raise CalibrationError(
+            "door.sat_dv_kmh",
+            f"{cal.door.sat_dv_kmh:g} km/h is beyond what the side satellite can read in {n} "
+            f"samples (side.window_ms {sd.window_ms:g}): {door_reach_kmh:.2f} km/h at its "
+            f"{SIDE_SENSOR.range_g:g} g, {SIDE_SENSOR.bits} bit full scale; the door path could "
+            "never fire",
         )
     if ro.rate_floor_dps >= GYRO_SENSOR.range_g:
         raise CalibrationError(

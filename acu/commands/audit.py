@@ -55,6 +55,8 @@ def register(sub) -> None:
 def run(args) -> int:
     spec = load_spec(args.spec)
     cal = resolve_calibration(spec, args.calibration)
+    for s in spec.skipped:  # as acu matrix says them: an optional case absent is not silent
+        print(f"skipped: {s}", file=sys.stderr)
     results = run_matrix(
         spec,
         cal,

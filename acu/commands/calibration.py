@@ -1,16 +1,18 @@
 """``acu calibration show [F] | validate F | diff A B``: for calibration engineers.
 
 * ``show``: every key of the file (default: the shipped one) with value, unit, range and doc;
-* ``validate``: exit 0 when valid, 2 with the key named when not (as every command);
-* ``diff``: the changed keys with units, old -> new; then the default matrix run with both (fast
-  engine) and the cases whose verdict or margin changed.
+* ``validate``: exit 0 when valid, 2 with the key named when not (as every command), the
+  firmware's integer conversions (frontal per belt, lateral) included;
+* ``diff``: the changed keys with units (the name too), old -> new; then the default matrix run
+  with both (fast engine) and the cases whose verdict, margin, stage or lateral output times
+  changed (with the path times that moved).
 """
 
 from __future__ import annotations
 
 import json
 
-from acu.calibration_view import changed_keys, matrix_changes, rows
+from acu.calibration_view import changed_keys, matrix_changes, only_named, rows, timing_lines
 from acu.matrix import options
 from sensing.calibration import load_calibration
 
@@ -60,11 +62,15 @@ def run_show(args) -> int:
 
 def run_validate(args) -> int:
     cal = load_calibration(args.file)  # a CalibrationError names the key; the CLI exits 2
-    # and what the firmware's integer formats cannot hold (FirmwareConfigError is one too)
+    # and what the firmware's integer formats cannot hold (FirmwareConfigError is one too):
+    # the frontal conversion per belt and the lateral module's, as every run converts them
+    # (helper 36: lat10k.toml validated, then acu matrix failed on the lateral conversion)
     from firmware_model.intcal import to_int_calibration
+    from firmware_model.lateral import to_lateral_int_calibration
 
     for belted in (False, True):
         to_int_calibration(cal, belted)
+    to_lateral_int_calibration(cal)
     print(f"{args.file}: valid ({cal.name}, sha256 {cal.sha256()})")
     return 0
 
@@ -72,7 +78,8 @@ def run_validate(args) -> int:
 def run_diff(args) -> int:
     a, b = _load(args.a), _load(args.b)
     keys = changed_keys(a, b)
-    cases = [] if args.no_matrix or not keys else matrix_changes(a, b, args.workers)
+    skip = args.no_matrix or not keys or only_named(keys)
+    cases = [] if skip else matrix_changes(a, b, args.workers)
     if args.json:
         out = {"a": args.a, "b": args.b, "changed_keys": keys}
         if not args.no_matrix:
@@ -84,9 +91,16 @@ def run_diff(args) -> int:
         print(f"  {k['key']} [{k['unit']}]: {json.dumps(k['old'])} -> {json.dumps(k['new'])}")
     if args.no_matrix or not keys:
         return 0
+    if only_named(keys):
+        print("default matrix: not run (only the name changed: no decision can differ)")
+        return 0
     f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    print(f"default matrix: {len(cases)} cases changed verdict or margin")
+    print(
+        f"default matrix: {len(cases)} cases changed verdict, margin, stage or lateral output times"
+    )
     for c in cases:
         (va, vb), (ma, mb) = c["verdict"], c["margin_ms"]
         print(f"  {c['name']:22s} {va} -> {vb}   margin {f(ma)} -> {f(mb)} ms")
+        for line in timing_lines(c):
+            print(f"  {'':22s} {line}")
     return 0

@@ -6,7 +6,9 @@ Runs until SIGINT/SIGTERM, or ``--idle-exit`` seconds without a sample frame aft
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import signal
 import sys
 import threading
@@ -19,6 +21,22 @@ from can_replay.node import FirmwareNode
 from can_replay.secoc import load_key
 from can_replay.uds import UdsServer
 from sensing.calibration import load_calibration
+
+
+def idle_seconds(text: str) -> float:
+    """``--idle-exit S``: a finite number of seconds above 0. A negative S ended the node at
+    its first frame, mid-event (frontal-30mph read 'no deploy'), NaN never ended it (helper 36).
+    :raises argparse.ArgumentTypeError: anything else (argparse: exit 2 naming the option)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return v
+
+
+idle_seconds.__name__ = "seconds"  # argparse names the type in its messages
 
 
 def register(sub) -> None:
@@ -45,10 +63,10 @@ def register(sub) -> None:
     p.add_argument("--log-json", metavar="FILE", help="JSON lines (default: standard output)")
     p.add_argument(
         "--idle-exit",
-        type=float,
-        default=0.0,
+        type=idle_seconds,
+        default=None,
         metavar="S",
-        help="exit after S idle seconds (default: 0, run until a signal)",
+        help="exit after S idle seconds, S > 0 (default: none, run until a signal)",
     )
     p.add_argument(
         "--edr",
@@ -156,7 +174,7 @@ def _serve(args, cfg: dict, node: FirmwareNode, out, stop: threading.Event) -> N
     while not stop.is_set():
         time.sleep(0.05)
         if (
-            args.idle_exit
+            args.idle_exit is not None
             and node.last_rx_wall
             and time.time() - node.last_rx_wall > args.idle_exit
         ):

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from acu.matrix import options
+from acu.matrix.mdtext import md_row
 from acu.matrix.report import report_meta
 from acu.matrix.run import resolve_calibration
 from acu.matrix.spec import load_spec
@@ -68,6 +69,8 @@ def register(sub) -> None:
 def run(args) -> int:
     spec = load_spec(args.spec)
     cal = resolve_calibration(spec, args.calibration)
+    for s in spec.skipped:  # as acu matrix says them: an optional case absent is not silent
+        print(f"skipped: {s}", file=sys.stderr)
     grid = args.threshold_grid or (1.0,)
     rows = run_sweep(
         spec,
@@ -112,7 +115,15 @@ def run(args) -> int:
                 for k in ("margin_ms_p5", "margin_ms_p50", "margin_ms_p95")
             )
             md.append(
-                f"| {s['case']} | {s['expected']} | {s['threshold_scale']} | {s['fire_probability']:.2f} | {s['failures']} | {m} | {'FRAGILE' if s['fragile'] else ''} |"
+                md_row(
+                    s["case"],
+                    s["expected"],
+                    s["threshold_scale"],
+                    f"{s['fire_probability']:.2f}",
+                    s["failures"],
+                    m,
+                    "FRAGILE" if s["fragile"] else "",
+                )
             )
         (out / "sweep.md").write_text("\n".join(md) + "\n", encoding="utf-8")
         (out / "sweep.html").write_text(

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mdtext import md_cell, md_row
+
 
 def first_path(paths: dict) -> tuple[str | None, float | None]:
     """The path whose condition held first (``paths``: a result's ``{name: {fired, t_ms}}``) and
@@ -110,6 +112,7 @@ def audit(results: list[dict]) -> dict:
 
 
 def audit_markdown(a: dict) -> str:
+    """The audit as Markdown; case names through ``md_cell`` (one cell, one line)."""
     f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
     lines = [
         "# Timing audit",
@@ -123,9 +126,20 @@ def audit_markdown(a: dict) -> str:
         lo = x.get("lateral_outputs_ms") or {}
         lateral = ", ".join(f"{k} {f(v)}" for k, v in lo.items() if v is not None) or "-"
         lines.append(
-            f"| {x['case']} | {x['verdict']} | {f(s['first'])} | {f(s['second'])} | {f(s['pretensioner'])} | {lateral} | "
-            f"{f(x['required_ms'])} | {f(x['margin_ms'])} | {x['first_path']} | {f(x['lead_over_next_path_ms'])} | "
-            f"{f(lat.get('sample_to_decision_p99'))} | {f(lat.get('deciding_frame_to_deploy_frame'))} |"
+            md_row(
+                x["case"],
+                x["verdict"],
+                f(s["first"]),
+                f(s["second"]),
+                f(s["pretensioner"]),
+                lateral,
+                f(x["required_ms"]),
+                f(x["margin_ms"]),
+                x["first_path"],
+                f(x["lead_over_next_path_ms"]),
+                f(lat.get("sample_to_decision_p99")),
+                f(lat.get("deciding_frame_to_deploy_frame")),
+            )
         )
     d = a["margin_distribution_ms"]
     if d:
@@ -142,9 +156,10 @@ def audit_markdown(a: dict) -> str:
         lines += [
             "",
             "Failed without a deployment: "
-            + ", ".join(f"{x['case']} ({x['verdict']})" for x in a["failed_not_deployed"]),
+            + ", ".join(f"{md_cell(x['case'])} ({x['verdict']})" for x in a["failed_not_deployed"]),
         ]
-    lines += ["", f"FAILED: {', '.join(a['failed'])}" if a["failed"] else "No case failed."]
+    failed = ", ".join(md_cell(c) for c in a["failed"])
+    lines += ["", f"FAILED: {failed}" if a["failed"] else "No case failed."]
     return "\n".join(lines) + "\n"
 
 

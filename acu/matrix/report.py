@@ -4,7 +4,8 @@ Every report names the tool version, the calibration's name and sha256 and the a
 versions (``report_meta``). The HTML pages (this one, ``acu audit``'s and ``acu sweep``'s) are
 jinja2 templates in ``acu/templates`` rendered with autoescape on (``render``): a case named
 ``<script>`` is text, never markup; figures are inline ``data:`` PNGs, nothing is fetched.
-JUnit is written with ElementTree, which escapes; characters XML 1.0 cannot carry at all
+Markdown cells and headings escape what would change the table (``mdtext``). JUnit is written
+with ElementTree, which escapes; characters XML 1.0 cannot carry at all
 (control characters) are written as ``\\x01`` escapes (``xml_text``).
 
 How close a case that did not fire came (``closeness``) is read from the firmware itself: each
@@ -30,6 +31,7 @@ from sensing.calibration import Calibration
 
 from ..version import tool_version
 from .audit import first_path
+from .mdtext import md_cell, md_code, md_row
 from .run import FAILURES, case_pulse
 from .spec import Case, MatrixSpec
 
@@ -295,11 +297,14 @@ def write_reports(
 
 
 def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
+    """The matrix report as Markdown. Every name or note from the spec or calibration goes
+    through ``md_cell`` / ``md_code``: one cell, one line (helper 36: a case name with ``|``
+    added cells, a calibration name with newlines wrote its own PASS heading)."""
     lines = [
-        f"# Matrix `{meta['matrix']}`: {'PASS' if summ['passed'] else 'FAIL'}",
+        f"# Matrix {md_code(meta['matrix'])}: {'PASS' if summ['passed'] else 'FAIL'}",
         "",
-        f"Tool {meta['tool_version']}, calibration `{meta['calibration']}` sha256 `{meta['calibration_sha256'][:16]}`, "
-        f"mode {meta['mode']}, {meta['generated_utc']}.",
+        f"Tool {meta['tool_version']}, calibration {md_code(meta['calibration'])} sha256 `{meta['calibration_sha256'][:16]}`, "
+        f"mode {md_cell(meta['mode'])}, {meta['generated_utc']}.",
         "",
         "Verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(summ["verdicts"].items())),
         "",
@@ -309,14 +314,27 @@ def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
     ]
     for r in rows:
         lines.append(
-            f"| {r['name']} | {r['kind']} | {r['expected']} | {_fmt(r['speed_kmh'])} | {_fmt(r['speed_mph'])} | "
-            f"{r['belt']} | {deployed_text(r)} | {r['first_path'] or '-'} | {_fmt(r['ttf_ms'])} | "
-            f"{_fmt(r['ttf_wakeup_ms'])} | {_fmt(r['rttf_ms'])} | {_fmt(r['required_ms'])} | "
-            f"{_fmt(r['margin_ms'], '.2f')} | {_fmt(r['required_margin_ms'], '.2f')} | "
-            f"{_closeness_text(r['closeness'])} | {verdict_text(r)} |"
+            md_row(
+                r["name"],
+                r["kind"],
+                r["expected"],
+                _fmt(r["speed_kmh"]),
+                _fmt(r["speed_mph"]),
+                r["belt"],
+                deployed_text(r),
+                r["first_path"] or "-",
+                _fmt(r["ttf_ms"]),
+                _fmt(r["ttf_wakeup_ms"]),
+                _fmt(r["rttf_ms"]),
+                _fmt(r["required_ms"]),
+                _fmt(r["margin_ms"], ".2f"),
+                _fmt(r["required_margin_ms"], ".2f"),
+                _closeness_text(r["closeness"]),
+                verdict_text(r),
+            )
         )
     if meta["skipped"]:
-        lines += ["", "Skipped: " + "; ".join(meta["skipped"])]
+        lines += ["", "Skipped: " + "; ".join(md_cell(s) for s in meta["skipped"])]
     if any(r["fallback_decided"] for r in rows):
         lines += ["", f"Deployed yes (central-only fallback): {FALLBACK_NOTE}"]
     lines += [

@@ -292,29 +292,72 @@ def _case(
     if "margin" in raw and expected != "must-fire":
         raise MatrixSpecError(f"{where}.margin", "applies to must-fire cases only")
     margin = margin and expected == "must-fire"
-    if pulse in LIBRARY:
+    if pulse is not None:
         _check_class(where, expected, belt, pulse, params)
     return Case(name, expected, belt, pulse, params, file, polarity, req, optional, margin)
 
 
-def _check_class(where: str, expected: str, belt: str, pulse: str, params: dict) -> None:
-    """A library case's class may narrow the primer's (a may-fire case judged either way) but
-    not contradict it: a 35 mph barrier called must-not-fire, or an 8 mph one must-fire, made
-    a calibration that missed both pass its audit (helper 29)."""
+def _primer_class(pulse: str, belt: str, params: dict) -> tuple[str, str] | None:
+    """The class the primer gives ``pulse`` (for ``belt``), and what it is read from; None
+    where no class is known (an approximation of a source that has none).
+
+    Library pulses by their kind and speed; multi-mass, side and rollover entries by the class
+    their library gives them (a belted occupant's must-fire from 16 mph BEV, as the library's
+    crashes); sled pulses (``halfsine:SPEED:MS``, ...) as a rigid barrier at their delta-V (the
+    sled pulse's own convention, ``sensing.approximations.sled_pulse``); an approximation
+    (``approx:KIND:SOURCE``) by its source's."""
     from sensing.library import expected_class, expected_class_belted
 
-    entry = LIBRARY[pulse]
-    kmh = float(params.get("speed_kmh", entry.speed_kmh))
-    if entry.kind.startswith("abuse"):
-        primer = "must-not-fire"
-    else:
-        primer = (expected_class_belted if belt == "belted" else expected_class)(entry.kind, kmh)
+    by_belt = expected_class_belted if belt == "belted" else expected_class
+    if pulse in LIBRARY:
+        entry = LIBRARY[pulse]
+        kmh = float(params.get("speed_kmh", entry.speed_kmh))
+        if entry.kind.startswith("abuse"):
+            return "must-not-fire", f"{pulse} (an abuse event)"
+        return by_belt(entry.kind, kmh), f"{pulse} at {kmh:g} km/h {belt}"
+    if pulse.startswith(("side-", "roll-")):
+        entry = _lateral_entries()[pulse]
+        return entry.expected, f"{pulse} (its {entry.kind} library entry's)"
+    if pulse.startswith("mm-"):
+        from sensing.multimass_library import MULTIMASS
+
+        entry = MULTIMASS[pulse]
+        primer = entry.expected
+        if belt == "belted" and primer == "must-fire":
+            # the belt raises the must-fire speed (16 mph BEV): never lowers it
+            primer = expected_class_belted("frontal", entry.bev_kmh)
+        return primer, f"{pulse} at {entry.bev_kmh:g} km/h BEV {belt} (the multi-mass model's)"
+    from sensing.approximations import parse_name
+
+    name = parse_name(pulse)
+    if name.source is None:
+        kmh = float(name.speed_kmh)
+        basis = f"{pulse} {belt} (a sled pulse: a rigid barrier at {kmh:g} km/h)"
+        return by_belt("frontal", kmh), basis
+    try:
+        _check_generated("source", name.source)
+    except MatrixSpecError:
+        return None  # not a generated pulse: its own loading says what is wrong with it
+    got = _primer_class(name.source, belt, {})
+    return None if got is None else (got[0], f"{pulse} by its source {got[1]}")
+
+
+def _check_class(where: str, expected: str, belt: str, pulse: str, params: dict) -> None:
+    """A generated case's class may narrow the primer's (a may-fire case judged either way) but
+    not contradict it: a 35 mph barrier called must-not-fire, or an 8 mph one must-fire, made
+    a calibration that missed both pass its audit (helper 29); the multi-mass, side, rollover
+    and sled pulses were not checked at all (helper 36: a 35 mph multi-mass crash and a side
+    MDB at 54 km/h passed as must-not-fire, a side hammer misuse as must-fire)."""
+    got = _primer_class(pulse, belt, params)
+    if got is None:
+        return
+    primer, basis = got
     if {expected, primer} == {"must-fire", "must-not-fire"}:
         raise MatrixSpecError(
             f"{where}.expected",
-            f"{expected} contradicts the primer's class of {pulse} at {kmh:g} km/h {belt} "
-            f"({primer}: <= 8 mph BEV must-not-fire, >= 14 mph must-fire, 16 mph belted, 20 mph "
-            f"for a pole); say may-fire to leave it unjudged",
+            f"{expected} contradicts the primer's class of {basis} ({primer}: <= 8 mph BEV "
+            f"must-not-fire, >= 14 mph must-fire, 16 mph belted, 20 mph for a pole; abuse and "
+            f"misuse events must-not-fire); say may-fire to leave it unjudged",
         )
 
 

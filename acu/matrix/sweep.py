@@ -1,7 +1,7 @@
 """Robustness sweep: Monte Carlo around each case of a matrix.
 
-Per sample (seeded by case and sample index, so a local and a Dask run draw the same): sensor
-gain (uniform +/-5 %), offset (+/-0.5 g), white noise (0..0.3 g rms), mounting angle about the
+Per sample (seeded by the case's name and the sample index, so a local and a Dask run, and a
+spec that skips an optional case, draw the same): sensor gain (uniform +/-5 %), offset (+/-0.5 g), white noise (0..0.3 g rms), mounting angle about the
 vertical axis (0..5 deg: the longitudinal channel sees cos of it, plus sin of it of the lateral),
 and, for library pulses, impact speed (+/-5 %) and front stiffness (+/-10 %). ``threshold_scale``
 adds a grid: every crash-path threshold scaled by each factor. Side and rollover cases
@@ -13,6 +13,7 @@ its expected outcome is not met in every sample.
 from __future__ import annotations
 
 import math
+import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
@@ -45,8 +46,18 @@ GYRO_DRIFT_DPS = 1.0  # what it drifts by after the module last learned it at re
 GYRO_NOISE_DPS = 0.3
 
 
-def draw(case_index: int, sample_index: int) -> dict:
-    rng = np.random.default_rng([2026, case_index, sample_index])
+def case_seed(name: str) -> int:
+    """A case's own seed: its name, hashed stably (CRC-32 of its UTF-8; Python's ``hash()``
+    changes with every process). Seeding by the case's index among those that ran made an
+    optional case skipped before it (NHTSA data absent) change every later case's samples
+    (helper 36)."""
+    return zlib.crc32(name.encode("utf-8"))
+
+
+def draw(case_name: str, sample_index: int) -> dict:
+    """Sample ``sample_index``'s variations of the case named ``case_name``: the same on every
+    machine, worker and run, whatever other cases the spec has or skips."""
+    rng = np.random.default_rng([2026, case_seed(case_name), sample_index])
     v = VARIATION
     return {
         "gain": 1 + rng.uniform(-v["gain"], v["gain"]),
@@ -140,7 +151,8 @@ def threshold_scale_limits(cal: Calibration, f: float) -> list[str]:
 
 
 def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -> list[dict]:
-    """Items: (case dict, case index, sample index, threshold scale). One picklable task."""
+    """Items: (case dict, case index, sample index, threshold scale). One picklable task. The
+    draws are seeded by the case's name (``draw``), the index only orders the results."""
     from firmware_model.fast import FastEngine
     from firmware_model.intcal import to_int_calibration
     from firmware_model.lateral import to_lateral_int_calibration
@@ -156,9 +168,9 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
     engines: dict = {}
     lics: dict = {}
     out = []
-    for cd, ci, si, scale in items:
+    for cd, _ci, si, scale in items:
         case = Case(**cd)
-        d = draw(ci, si)
+        d = draw(case.name, si)
         from sensing.library import LIBRARY
 
         # speed and stiffness are the library generator's inputs; a multi-mass pulse or an
@@ -177,6 +189,10 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
                 engines[key] = FastEngine(to_int_calibration(base, case.belt == "belted"))
             out.append(_lateral_sample(case, p, base, d, si, scale, lics, engines[key]))
             continue
+        # the required time is the vehicle's: from its own X, before the module's mounting
+        # angle rotates what the sensor reads (from the rotated X it moved 25.04 .. 25.68 ms
+        # with the angle for one vehicle motion, helper 36)
+        rttf = summarise(p)["rttf_ms"]
         th = math.radians(d["angle_deg"])
         acc = p.accel_g.copy()
         y = p.y_g if p.y_g is not None else np.zeros(p.n_samples)
@@ -190,7 +206,6 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
         sp = sample(p, model, rng=np.random.default_rng(d["seed"]))
         cx, cy = stream_of(sp)
         r = engines[key].run(cx, cy, t0_index=sp.t0_index, counts_u=upfront_of(sp))
-        rttf = summarise(p)["rttf_ms"]
         req = case.required_ms if case.required_ms is not None else rttf
         ttf = r.ttf_ms
         deployed, v = r.deployed, verdict(case.expected, r.deployed, ttf, req)
