@@ -42,6 +42,24 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
             a.help = f"{a.help.rstrip('. ')} (default: {why})"
 
 
+# the bus options' destinations (python-can's ``add_bus_arguments``) and their flags
+BUS_OPTIONS = {
+    "channel": "--channel",
+    "interface": "--interface",
+    "bitrate": "--bitrate",
+    "fd": "--fd",
+    "data_bitrate": "--data-bitrate",
+    "timing": "--timing",
+    "bus_kwargs": "--bus-kwargs",
+}
+
+
+def bus_options_given(namespace: argparse.Namespace) -> list[str]:
+    """The bus options on a command line (an unset one is None, ``--fd`` False): a command
+    that runs on a bus only with ``--over-can`` refuses them without it."""
+    return [f for d, f in BUS_OPTIONS.items() if getattr(namespace, d, None) not in (None, False)]
+
+
 def _configured() -> bool:
     if os.environ.get("CAN_INTERFACE"):
         return True

@@ -197,3 +197,10 @@ def test_bus_options_on_a_matrix_without_over_can_are_refused(bus, capsys):
     code, err = _run(["matrix", *bus], capsys)
     assert code == 2 and "bus options are for --over-can" in err
     assert _run(["matrix", "--over-can", *bus], capsys)[0] == "accepted"
+
+
+@pytest.mark.parametrize("opt", [["--fast-replay"], ["-i", "socketcan"], ["--fd"]])
+def test_replay_options_on_an_audit_without_over_can_are_refused(opt, tmp_path, capsys):
+    """helper 36: acu audit --fast-replay without --over-can was ignored."""
+    code, err = _run(["audit", "--out", str(tmp_path), *opt], capsys)
+    assert code == 2 and "for --over-can" in err

@@ -10,7 +10,8 @@ from acu.matrix.audit import audit, audit_html, audit_markdown
 from acu.matrix.report import report_meta
 from acu.matrix.run import resolve_calibration, run_matrix
 from acu.matrix.spec import load_spec
-from can_replay.bus import add_bus_arguments, bus_config
+from can_replay.bus import add_bus_arguments, bus_config, bus_options_given
+from can_replay.errors import ReplayOptionError
 
 
 # python-can's bus options say what they do, not their default: ours come from python-can's
@@ -53,6 +54,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    given = bus_options_given(args) + (["--fast-replay"] if args.fast_replay else [])
+    if given and not args.over_can:
+        # without --over-can the audit runs the engine in process (helper 36: ignored)
+        raise ReplayOptionError(
+            f"{', '.join(given)}: for --over-can; without it the audit runs the firmware in "
+            "process, on no bus"
+        )
     spec = load_spec(args.spec)
     cal = resolve_calibration(spec, args.calibration)
     for s in spec.skipped:  # as acu matrix says them: an optional case absent is not silent

@@ -14,7 +14,7 @@ from acu.matrix import options
 from acu.matrix.report import FALLBACK_NOTE, write_reports
 from acu.matrix.run import resolve_calibration, run_matrix, summary
 from acu.matrix.spec import load_spec
-from can_replay.bus import add_bus_arguments, bus_config
+from can_replay.bus import add_bus_arguments, bus_config, bus_options_given
 from can_replay.errors import ReplayOptionError
 
 
@@ -52,25 +52,6 @@ def register(sub) -> None:
     p.add_argument("--no-figures", action="store_true", help="HTML without figures (faster)")
     p.add_argument("--json", action="store_true", help="the result as JSON on stdout")
     p.set_defaults(func=run)
-
-
-# the bus options' destinations (python-can's ``add_bus_arguments``) and their flags
-BUS_OPTIONS = {
-    "channel": "--channel",
-    "interface": "--interface",
-    "bitrate": "--bitrate",
-    "fd": "--fd",
-    "data_bitrate": "--data-bitrate",
-    "timing": "--timing",
-    "bus_kwargs": "--bus-kwargs",
-}
-
-
-def bus_options_given(args) -> list[str]:
-    """The bus options on the command line (an unset one is None, ``--fd`` False)."""
-    return [
-        flag for dest, flag in BUS_OPTIONS.items() if getattr(args, dest, None) not in (None, False)
-    ]
 
 
 def run(args) -> int:
