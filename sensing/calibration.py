@@ -580,6 +580,10 @@ def _check_reach(cal: Calibration) -> None:
             )
 
 
+# K / T: a box of the track's width T and a height h of 0.2-1.3 T gives 0.29-0.52; with margin
+ROLL_GYRATION_PER_TRACK = (0.2, 0.7)
+
+
 def _check_lateral(cal: Calibration) -> None:
     """The side and rollover sections against the hardware and each other: a threshold no
     sensor can reach would switch a path off without saying so."""
@@ -608,6 +612,18 @@ def _check_lateral(cal: Calibration) -> None:
         raise CalibrationError(
             "rollover.rate_floor_dps",
             f"{ro.rate_floor_dps} deg/s is not below the gyro's {GYRO_SENSOR.range_g:g} deg/s",
+        )
+    k_per_t = ro.roll_gyration_m / ro.track_m
+    if not ROLL_GYRATION_PER_TRACK[0] <= k_per_t <= ROLL_GYRATION_PER_TRACK[1]:
+        # a body's roll radius of gyration is about sqrt((T^2 + h^2) / 12) for a box of width
+        # T and height h: 0.3-0.45 T for cars and SUVs; 0.6 m written in feet (1.97) passed
+        # the 0.1-2.0 m range and halved the critical roll rate (helper 36)
+        lo, hi = ROLL_GYRATION_PER_TRACK
+        raise CalibrationError(
+            "rollover.roll_gyration_m, rollover.track_m",
+            f"K = {ro.roll_gyration_m:g} m is {k_per_t:.2f} times the track {ro.track_m:g} m; "
+            f"a vehicle's roll radius of gyration is {lo:g} to {hi:g} times its track (a box of "
+            "the track's width: sqrt((T^2 + h^2) / 12)); a length in feet or inches?",
         )
     theta_c_deg = math.degrees(math.atan(ro.track_m / (2.0 * ro.cg_height_m)))
     if ro.min_angle_deg >= ro.angle_fire_deg:

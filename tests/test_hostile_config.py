@@ -332,6 +332,7 @@ def test_validate_refuses_helper_36_s_lat10k(tmp_path, capsys):
     d = Calibration().to_dict()
     d["module"]["fs_hz"], d["module"]["bits"] = 10_000.0, 8
     d["rollover"]["track_m"], d["rollover"]["cg_height_m"] = 3.0, 0.2
+    d["rollover"]["roll_gyration_m"] = 0.9  # in proportion to the 3 m track (0.3 T)
     path = tmp_path / "lat10k.toml"
     calibration_from_dict(d).save(path)
     assert main(["calibration", "validate", str(path)]) == 2
@@ -703,3 +704,21 @@ def test_property_a_sled_case_may_not_contradict_its_delta_v_class(shape, kmh, b
             spec_from_dict({"case": [case]})
     else:
         spec_from_dict({"case": [case]})
+
+
+@pytest.mark.parametrize(("k_m", "ok"), [(0.6, True), (0.4, True), (1.97, False), (0.25, False)])
+def test_a_roll_gyration_radius_out_of_proportion_to_the_track_is_refused(k_m, ok):
+    """helper 36: 0.6 m written in feet (1.97) passed the 0.1-2.0 m range and halved the
+    critical roll rate. K is 0.2 to 0.7 times the track (a box: sqrt((T^2 + h^2) / 12))."""
+    import tomllib
+
+    from sensing.calibration import ROLL_GYRATION_PER_TRACK, calibration_from_dict
+
+    assert ROLL_GYRATION_PER_TRACK == (0.2, 0.7)
+    d = tomllib.loads(load_calibration().to_toml())
+    d["rollover"]["roll_gyration_m"] = k_m  # the shipped track: 1.55 m
+    if ok:
+        calibration_from_dict(d)
+    else:
+        with pytest.raises(CalibrationError, match="times the track"):
+            calibration_from_dict(d)
