@@ -23,6 +23,52 @@ def rows(cal: Calibration) -> list[dict]:
     ]
 
 
+# a threshold's integer rounding is reported from this relative change on (most are ~1e-6)
+REPORTED_ROUNDING = 1e-3
+
+
+def realised(cal: Calibration) -> list[dict]:
+    """The values the module holds otherwise than the file says (``{key, requested,
+    realised, unit}``): every duration on its sample grid (``Calibration.samples``; a key whose
+    range starts at 0 may round to none), the leak time on its power of two, and any threshold
+    whose integer differs by ``REPORTED_ROUNDING`` or more, each belt's. ``show`` printed 5.8 s
+    for a leak the module ran as 8.192 s, 1 ms for an STS gap it ran as 0 (helper 36)."""
+    from firmware_model.intcal import to_int_calibration
+    from firmware_model.lateral import to_lateral_int_calibration
+
+    d, fs = cal.to_dict(), cal.module.fs_hz
+    out = []
+    for k, spec in schema().items():
+        if spec.unit != "ms":
+            continue
+        v = float(_value(d, k))
+        n = cal.delay_samples(v) if spec.lo == 0 else cal.samples(v)
+        got = n * 1000.0 / fs
+        if abs(got - v) > 1e-9 * max(1.0, abs(v)):
+            out.append({"key": k, "requested": v, "realised": got, "unit": "ms"})
+    seen = set()
+    ints = [to_int_calibration(cal, b) for b in (False, True)]
+    for r in (*ints[0].rounding, *ints[1].rounding, *to_lateral_int_calibration(cal).rounding):
+        if r.key in seen or abs(r.relative_change) < REPORTED_ROUNDING:
+            continue
+        seen.add(r.key)
+        unit = schema()[r.key].unit if r.key in schema() else ""
+        out.append({"key": r.key, "requested": r.requested, "realised": r.realised, "unit": unit})
+    return out
+
+
+def realised_lines(items: list[dict]) -> list[str]:
+    if not items:
+        return []
+    lines = ["the module holds these otherwise (its sample grid, its integer formats):"]
+    for r in items:
+        rel = "" if r["requested"] == 0 else f" ({(r['realised'] / r['requested'] - 1):+.1%})"
+        lines.append(
+            f"  {r['key']} {r['requested']:g} -> {r['realised']:.6g} {r['unit']}{rel}".rstrip()
+        )
+    return lines
+
+
 def changed_keys(a: Calibration, b: Calibration) -> list[dict]:
     """The keys whose value differs, with their unit: ``{key, unit, old, new}``. The name is
     one: it is in the file and its sha256, and a name-only change read '0 keys changed' beside

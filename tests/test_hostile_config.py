@@ -722,3 +722,32 @@ def test_a_roll_gyration_radius_out_of_proportion_to_the_track_is_refused(k_m, o
     else:
         with pytest.raises(CalibrationError, match="times the track"):
             calibration_from_dict(d)
+
+
+def test_validate_and_show_say_what_the_module_holds_otherwise(tmp_path, capsys):
+    """helper 36: at 500 Hz the STS gap of 1 ms ran as 0 and a 0.5 ms window as 2 ms, and a
+    5.8 s leak as 8.192 s, while show printed the file's values. The realised values are
+    restated: a duration on the sample grid (a range from 0: may round to none), the leak on
+    its power of two in samples."""
+    import json
+
+    from acu.calibration_view import realised
+
+    shipped = load_calibration()
+    assert [r["key"] for r in realised(shipped)] == ["rollover.angle_leak_s"]  # 4 -> 4.096 s
+    d = Calibration().to_dict()
+    d["module"]["fs_hz"] = 500.0
+    d["few"]["n_terms"] = 3  # its window holds too few samples for 4 at 500 Hz
+    d["sts"]["gap_ms"], d["sts"]["short_ms"] = 1.0, 0.5
+    d["rollover"]["angle_leak_s"] = 5.8
+    path = tmp_path / "c500.toml"
+    calibration_from_dict(d).save(path)
+    got = {r["key"]: r["realised"] for r in realised(load_calibration(path))}
+    assert got["sts.gap_ms"] == 0.0 and got["sts.short_ms"] == 2.0
+    assert got["rollover.angle_leak_s"] == pytest.approx(4096 / 500.0 * 1.0)  # 2**12 samples
+    assert main(["calibration", "validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "sts.gap_ms 1 -> 0 ms (-100.0%)" in out
+    assert main(["calibration", "show", str(path), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)["realised"]
+    assert {r["key"] for r in shown} == set(got)

@@ -12,7 +12,15 @@ from __future__ import annotations
 
 import json
 
-from acu.calibration_view import changed_keys, matrix_changes, only_named, rows, timing_lines
+from acu.calibration_view import (
+    changed_keys,
+    matrix_changes,
+    only_named,
+    realised,
+    realised_lines,
+    rows,
+    timing_lines,
+)
 from acu.matrix import options
 from sensing.calibration import load_calibration
 
@@ -47,8 +55,10 @@ def _range(r: list) -> str:
 def run_show(args) -> int:
     cal = _load(args.file)
     table = rows(cal)
+    held = realised(cal)
     if args.json:
-        print(json.dumps({"name": cal.name, "sha256": cal.sha256(), "keys": table}, indent=1))
+        out = {"name": cal.name, "sha256": cal.sha256(), "keys": table, "realised": held}
+        print(json.dumps(out, indent=1))
         return 0
     print(f"calibration {cal.name}  sha256 {cal.sha256()}")
     w = max(len(r["key"]) for r in table)
@@ -57,6 +67,8 @@ def run_show(args) -> int:
             f"{r['key']:{w}s}  {json.dumps(r['value']):>24s} {r['unit']:10s} "
             f"[{_range(r['range'])}]  {r['doc']}"
         )
+    for line in realised_lines(held):
+        print(line)
     return 0
 
 
@@ -72,6 +84,8 @@ def run_validate(args) -> int:
         to_int_calibration(cal, belted)
     to_lateral_int_calibration(cal)
     print(f"{args.file}: valid ({cal.name}, sha256 {cal.sha256()})")
+    for line in realised_lines(realised(cal)):
+        print(line)
     return 0
 
 
