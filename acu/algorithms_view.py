@@ -37,11 +37,17 @@ def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
 
 
 def algorithms_report(
-    pulse: Pulse, calibration: str | None, belted: bool, plot: str | None
+    pulse: Pulse,
+    calibration: str | None,
+    belted: bool,
+    plot: str | None,
+    cfc: float | None = 60,
 ) -> dict:
+    """The decision and each path against its threshold; its RTTF is the summary's, at the
+    same ``cfc`` (two RTTFs on one screen, 13.5 and 13.9 ms, otherwise; helper 38)."""
     cal = load_calibration(calibration)
     d = discriminate_pulse(pulse, cal, belted)
-    out = decision_dict(d, summarise(pulse)["rttf_ms"])
+    out = decision_dict(d, summarise(pulse, cfc)["rttf_ms"])
     closest = path_closeness(d, cal.thresholds(belted), cal)
     for name, p in out["paths"].items():
         # how near a path came, where a fire was possible (the search's closeness: 1 is the

@@ -88,11 +88,13 @@ def frontal_rttf_ms(pulse: Pulse) -> float | None:
 
 def frontal_rttf(pulse: Pulse) -> tuple[float | None, str | None]:
     """``frontal_rttf_ms`` and, where an X channel has none, why (``summarise``'s
-    ``rttf_note``: the record ends before the occupant travels 127 mm)."""
+    ``rttf_note``: the record ends before the occupant travels 127 mm), or what qualifies it
+    (an RTTF range, a record cut mid-crash: ``record_note``)."""
     if "x" not in pulse.channel_names:
         return None, None
     s = summarise(pulse)
-    return s["rttf_ms"], s.get("rttf_note")
+    said = [n for n in (s.get("rttf_note"), s.get("record_note")) if n]
+    return s["rttf_ms"], "; ".join(said) or None
 
 
 def lateral_required_ms(pulse: Pulse) -> float | None:

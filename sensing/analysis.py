@@ -159,10 +159,33 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
     }
     if rttf is None:
         out["rttf_note"] = _no_rttf_note(out, float(a[-1]))
+        spread = offset_spread(pulse)
+        if spread is not None and spread[2] is not None:
+            # the mirror of an open range: no RTTF as read, one with the offset 3 standard
+            # errors higher (helper 38: 66.9 ms, unsaid)
+            delta = 3.0 * spread[2]
+            e = required_time_to_fire(a + delta, fs)
+            if e is not None:
+                out["rttf_range_ms"] = [1000.0 * e, None]
+                out["rttf_note"] += (
+                    f"; caution: only {spread[0]:.1f} ms before time zero, the offset known to "
+                    f"{delta:.2f} g (3 standard errors): with it that much higher the RTTF is "
+                    f"{1000.0 * e:.1f} ms, so whether this crash needs a fire depends on it"
+                )
     else:
         spread = offset_spread(pulse)
         if spread is not None:
             out.update(_rttf_range(a, fs, rttf, *spread))
+        if pulse.meta.no_pretrigger:
+            out.update(_unknown_offset_range(a, fs, rttf))
+        cut = cut_mid_crash(pulse, out)
+        if cut is not None:
+            # with an RTTF nothing said so: a 56 km/h crash cut at 60 ms read 36.7 km/h as
+            # its delta-V max and a crush at the record's end (helper 38)
+            out["record_note"] = (
+                f"caution: {cut} The delta-V max, occupant travel and dynamic crush are the "
+                "record's, not the crash's"
+            )
     if pulse.meta.impact_speed_kmh:
         crush = dynamic_crush(a, fs, pulse.meta.impact_speed_kmh / 3.6)
         out["dynamic_crush_mm"] = None if crush is None else 1000.0 * crush[0]
@@ -196,6 +219,26 @@ def offset_spread(pulse: Pulse) -> tuple[float, int, float | None] | None:
     return 1000.0 * n / pulse.fs_hz, n, se
 
 
+# An offset a record without pre-trigger data may carry unseen, for the RTTF's sensitivity (g)
+UNSEEN_OFFSET_G = 1.0
+
+
+def _unknown_offset_range(a: np.ndarray, fs: float, rttf_s: float) -> dict:
+    """A record with no sample before time zero: its offset is taken as 0 g, unseen. The RTTF
+    with ``UNSEEN_OFFSET_G`` either way says how far it depends on that (a 1 g offset through a
+    30 mph half-sine moved it 1.7 ms early, and the delta-V 22 % high; helper 38)."""
+    ends = [required_time_to_fire(a + s * UNSEEN_OFFSET_G, fs) for s in (-1.0, 1.0)]
+    shown = ["no RTTF" if e is None else f"{1000.0 * e:.1f}" for e in ends]
+    return {
+        "rttf_range_ms": [None if e is None else 1000.0 * e for e in ends],
+        "rttf_note": (
+            f"caution: no sample before time zero in the record: its offset cannot be read and "
+            f"is taken as 0 g; with {UNSEEN_OFFSET_G:g} g more or less deceleration the RTTF is "
+            f"{shown[1]} / {shown[0]} ms"
+        ),
+    }
+
+
 def effective_samples(x: np.ndarray) -> float:
     """Independent samples' worth of ``x`` for its mean, AR(1) noise: n (1 - r) / (1 + r) with r
     its lag-1 autocorrelation (floored at 0; at most n, at least 1). A sensor's noise is not
@@ -225,8 +268,22 @@ def _rttf_range(
             ),
         }
     delta = 3.0 * se_g
-    ends = [required_time_to_fire(a + s * delta, fs) for s in (-1.0, 1.0)]
-    ends = [1000.0 * (rttf_s if e is None else e) for e in ends]
+    raw = [required_time_to_fire(a + s * delta, fs) for s in (-1.0, 1.0)]
+    if raw[0] is None:
+        # the lower offset leaves the occupant short of 127 mm: the range is open, never the
+        # nominal RTTF written for its end (helper 38: 66.0-69.0 ms for an RTTF that may not be)
+        hi = 1000.0 * raw[1]
+        return {
+            "rttf_range_ms": [hi, None],
+            "rttf_note": (
+                f"caution: only {pre_ms:.1f} ms ({n} samples) before time zero: the offset "
+                f"removed is their mean, known to {delta:.2f} g (3 standard errors); with it "
+                f"{delta:.2f} g lower the occupant never travels 127 mm in the record (no "
+                f"RTTF), with it higher the RTTF is {hi:.1f} ms: whether this crash needs a "
+                f"fire at all depends on it ({BIAS_WINDOW_MS:g} ms of pre-trigger data fix it)"
+            ),
+        }
+    ends = [1000.0 * e for e in raw]
     lo, hi = min(ends), max(ends)
     out: dict = {"rttf_range_ms": [lo, hi]}
     if hi - lo >= RTTF_RANGE_NOTE_MS:
@@ -260,9 +317,11 @@ def cut_mid_crash(pulse: Pulse, summary: dict | None = None) -> str | None:
 def _no_rttf_note(s: dict, a_end_g: float) -> str:
     """Why a pulse has no RTTF: its record ends before the occupant travels 127 mm (an abuse
     event that never moves the occupant so far, or a record cut short mid-crash)."""
+    mm = s["occupant_displacement_max_mm"]
+    shown = f"{mm:.1f}" if mm >= 126.5 else f"{mm:.0f}"  # never "127 mm of 127 mm"
     note = (
         f"no RTTF: the record ends {s['record_end_ms']:.1f} ms after time zero with the "
-        f"occupant's free flight at {s['occupant_displacement_max_mm']:.0f} mm of 127 mm"
+        f"occupant's free flight at {shown} mm of 127 mm"
     )
     if abs(a_end_g) >= STILL_CRASHING_G:
         note += f", the pulse still at {a_end_g:.1f} g there (a record cut short mid-crash?)"

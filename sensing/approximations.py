@@ -81,6 +81,10 @@ TAIL_MS = 50.0  # at least this much rest after an approximation's end
 SPEED_MAX_KMH = 300.0  # the matrix spec's range for a speed
 SLED_DURATION_MAX_MS = 1000.0
 EDGE = 1e-9  # relative slack at the ends of a shape's range (a centroid of exactly tm/3 is one)
+# a sampled shape's trapezoidal delta-V must be its own within this: a shape of a few samples
+# is not the shape (a square's last sample adds half a sample of area: 1 % from 50 samples)
+SAMPLED_DV_RTOL = 0.01
+MIN_SAMPLES_PER_SHAPE = 50  # and it spans this many samples at least (5 ms at 10 kHz)
 
 
 class ApproximationError(AcuError, ValueError):
@@ -233,6 +237,19 @@ class Approximation:
         n = int(round(span * fs / 1000.0))
         t = np.arange(n) / fs
         a = self.accel_g(t)
+        # the grid must resolve the shape: a 0.001 ms half-sine sampled to all zeros, a 0.01 ms
+        # square to 280 km/h, each under its name's 56 km/h (helper 38)
+        got = float(np.trapezoid(a, dx=1.0 / fs)) * G0
+        few = self.duration_ms * fs / 1000.0 < MIN_SAMPLES_PER_SHAPE
+        if few or abs(got - self.delta_v_mps) > SAMPLED_DV_RTOL * self.delta_v_mps:
+            raise ApproximationError(
+                f"{self.kind} of {self.duration_ms:g} ms sampled at {fs:g} Hz "
+                f"({self.duration_ms * fs / 1000.0:.3g} samples) has a delta-V of "
+                f"{got * 3.6:.2f} km/h for its {self.delta_v_mps * 3.6:.2f}: too short for the "
+                f"grid (a shape needs {MIN_SAMPLES_PER_SHAPE} samples, "
+                f"{MIN_SAMPLES_PER_SHAPE * 1000.0 / fs:g} ms, and its delta-V within "
+                f"{SAMPLED_DV_RTOL:.0%})"
+            )
         n_lead = int(round(lead * fs / 1000.0))
         if meta is None:
             meta = PulseMeta(
@@ -629,7 +646,8 @@ def is_approximation_name(name: object) -> bool:
 
 def _positive(text: str, what: str, raw: str, highest: float) -> float:
     try:
-        v = float(raw)
+        # Python's float() also takes "5_6" (56) and " 56 ": a name is its plain digits
+        v = None if (raw != raw.strip() or "_" in raw) else float(raw)
     except ValueError:
         v = None
     if v is None or not math.isfinite(v) or not 0 < v <= highest:

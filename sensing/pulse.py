@@ -43,6 +43,9 @@ class PulseMeta:
     # each channel the file states a filter for (``sensing.io.filter_class``), by channel name:
     # (name, its CFC; None: a filter of unknown band); a channel not named here is unfiltered
     filtered: tuple[tuple[str, float | None], ...] = ()
+    # the record had no sample before time zero: its pre-trigger is made up (0 g), so its
+    # sensors' offsets are unknown (``sensing.io.common.with_rest_before_time_zero``)
+    no_pretrigger: bool = False
 
     def __post_init__(self) -> None:
         if self.expected is not None and self.expected not in EXPECTED_CLASSES:

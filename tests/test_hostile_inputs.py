@@ -507,7 +507,8 @@ def test_f08_property_single_outlier(tmp_path, value, k, fmt):
         try:
             q = load_pulse(path)
         except PulsePlausibilityError as e:  # a big enough spike can still be implausible
-            assert "delta-V" in str(e) or "RTTF" in str(e)
+            # (in the pre-trigger, 1000 g or more averages 5 g over its 20 ms: no rest)
+            assert any(w in str(e) for w in ("delta-V", "RTTF", "not a vehicle at rest"))
         else:
             assert q.x_g[k] == pytest.approx(x[k], rel=1e-6, abs=1e-6)
 

@@ -89,6 +89,7 @@ def input_line(pulse) -> str | None:
         "the record starts at time zero",
         "the analysis does not filter it again",  # sensing.io.filter_class: a stated CFC
         "its band is unknown",
+        "time zero falls between samples",
     )
     said = [n for n in m.notes if any(k in n for k in keys)]
     if not said:

@@ -51,7 +51,9 @@ def run(args) -> int:
     if args.algorithms:
         from acu.algorithms_view import algorithms_report
 
-        summary["algorithms"] = algorithms_report(pulse, args.calibration, args.belted, args.plot)
+        summary["algorithms"] = algorithms_report(
+            pulse, args.calibration, args.belted, args.plot, cfc=args.cfc
+        )
     elif args.plot:
         from acu.plots import plot_pulse
 
@@ -60,6 +62,11 @@ def run(args) -> int:
         from sensing.approximations import approximations_report
 
         summary["approximations"] = approximations_report(pulse, args.cfc)
+        if summary.get("record_note"):
+            summary["approximations"]["caution"] = (
+                "caution: the record ends mid-crash: each approximation is fitted to the "
+                "record's end as the crash's (its delta-V, crush and centroid)"
+            )
     if args.json:
         print(json.dumps(summary, indent=1))
         return 0
@@ -183,6 +190,8 @@ def format_summary(s: dict) -> str:
         f"  RTTF (5 in - 30 ms)  {_f(s['rttf_ms'])} ms"
         + (f": {s['rttf_note'].removeprefix('no RTTF: ')}" if s.get("rttf_note") else ""),
     ]
+    if s.get("record_note"):
+        lines.append(f"  {s['record_note']}")
     if s.get("dynamic_crush_mm") is not None:
         lines.append(
             f"  dynamic crush     {s['dynamic_crush_mm']:.0f} mm at {s['t_dynamic_crush_ms']:.1f} ms"
@@ -193,7 +202,13 @@ def format_summary(s: dict) -> str:
         )
     for note in s.get("filter_notes", []):
         lines.append(f"  filter            {note}")
-    said = ("converted to g", "mapped to", "starts at time zero", "its band is unknown")
+    said = (
+        "converted to g",
+        "mapped to",
+        "starts at time zero",
+        "its band is unknown",
+        "time zero falls between samples",
+    )
     for note in s.get("input_notes", []):
         if any(k in note for k in said):
             lines.append(f"  input             {note}")
@@ -255,7 +270,8 @@ def format_approximations(r: dict) -> str:
     (approximation - pulse) in delta-V at 10/15/20/30 ms, dynamic crush, its time and RTTF."""
     f, src = r["features"], r["source"]
     dv = src["delta_v_kmh_at_ms"]
-    lines = [
+    lines = [f"  {r['caution']}"] if r.get("caution") else []
+    lines += [
         f"  approximations (Huang ch. 2), fitted at CFC{_f(f['cfc'], 'g', ' none')}: "
         f"v0 {f['v0_kmh']:.1f} km/h ({f['v0_basis']}), dynamic crush {f['dynamic_crush_mm']:.0f} mm "
         f"at {f['t_dynamic_crush_ms']:.1f} ms, centroid {f['centroid_ms']:.1f} ms",

@@ -620,14 +620,19 @@ def check_time_base(t: np.ndarray, lines: Sequence[int] | LineOf | None, path: P
     return (t.size - 1) / float(t[-1] - t[0])
 
 
-def t0_index(t: np.ndarray, fs_hz: float, path: Path) -> int:
-    """Index of the sample nearest time zero (first contact)."""
+def t0_index(t: np.ndarray, fs_hz: float, path: Path, notes: list[str] | None = None) -> int:
+    """Index of the sample nearest time zero (first contact); a time zero between samples is
+    said in ``notes`` (``t0_snap_note``)."""
     if t[0] > 0.5 / fs_hz or t[-1] < 0:
         raise PulseFormatError(path, f"time zero is outside the data ({t[0]:.6g} .. {t[-1]:.6g} s)")
-    return int(np.clip(round(-t[0] * fs_hz), 0, t.size - 1))
+    k = -float(t[0]) * fs_hz
+    _say(notes, t0_snap_note(k, fs_hz))
+    return int(np.clip(round(k), 0, t.size - 1))
 
 
-def t0_from_offset(t_first_s: float, dt_s: float, n: int, path: Path) -> int:
+def t0_from_offset(
+    t_first_s: float, dt_s: float, n: int, path: Path, notes: list[str] | None = None
+) -> int:
     """Index of time zero from the time of the first sample; an error unless it is in the data
     (and finite: ``round(inf)`` would raise a bare OverflowError)."""
     k = -t_first_s / dt_s
@@ -635,7 +640,32 @@ def t0_from_offset(t_first_s: float, dt_s: float, n: int, path: Path) -> int:
         raise PulseFormatError(
             path, f"time zero is outside the data (first sample at {t_first_s:.6g} s, {n} samples)"
         )
+    _say(notes, t0_snap_note(k, 1.0 / dt_s))
     return int(round(k))
+
+
+# time zero this far (a fraction of a sample) from the nearest sample is said: every time is
+# from that sample (a 1 kHz record's RTTF 0.35 ms late, unsaid; helper 38)
+T0_SNAP_SAID = 0.05
+
+
+def t0_snap_note(k: float, fs_hz: float) -> str | None:
+    """What snapping time zero (``k`` samples from the first, not whole) to its nearest sample
+    moves every time by, where that is ``T0_SNAP_SAID`` of a sample or more."""
+    off = round(k) - k  # samples the figures' time zero is after the true one
+    if abs(off) < T0_SNAP_SAID:
+        return None
+    ms = 1000.0 * off / fs_hz
+    return (
+        f"time zero falls between samples: times are from the nearest sample, {abs(ms):.3g} ms "
+        f"{'after' if ms > 0 else 'before'} it (every time from time zero {'early' if ms > 0 else 'late'} "
+        f"by that much; {abs(off):.2f} of a sample at {fs_hz:g} Hz)"
+    )
+
+
+def _say(notes: list[str] | None, note: str | None) -> None:
+    if notes is not None and note is not None:
+        notes.append(note)
 
 
 @dataclass(frozen=True)
@@ -899,7 +929,7 @@ def with_rest_before_time_zero(pulse: Pulse) -> Pulse:
         f"the record starts at time zero: {REST_LEAD_MS:g} ms at rest (0 g) put before it, so "
         "the module powers up at rest as in the vehicle (its first sample is its zero-g offset)"
     )
-    meta = replace(pulse.meta, notes=(*pulse.meta.notes, note))
+    meta = replace(pulse.meta, notes=(*pulse.meta.notes, note), no_pretrigger=True)
     return replace(pulse, accel_g=accel, t0_index=n, meta=meta)
 
 

@@ -282,7 +282,8 @@ def load_csv(
         _check_time_unit(data[ti], t_unit, path, first_line)
     t = data[ti] * t_scale if t_scale != 1.0 else data[ti]
     fs = check_time_base(t, line_of, path)
-    t0 = t0_index(t, fs, path)
+    t0_notes: list[str] = []  # a time zero between samples is said
+    t0 = t0_index(t, fs, path, t0_notes)
     del t
     accel_cols = [i for i, c in enumerate(columns) if c.role == "accel"]
     if not accel_cols:
@@ -293,7 +294,7 @@ def load_csv(
     lone = [i for i in central if columns[i].axis is None]
     named = [i for i in central if columns[i].axis is not None]
     channels: list[RawChannel] = []
-    notes: list[str] = []
+    notes: list[str] = list(t0_notes)
     units_explicit = units is not None
     for i in accel_cols:
         c = columns[i]

@@ -140,7 +140,7 @@ def load_mf4(
     first = by_name[next(iter(chosen.values())).label]
     t = np.asarray(first.timestamps, dtype=float)
     fs = check_time_base(t, None, path)
-    t0 = t0_index(t, fs, path)
+    t0 = t0_index(t, fs, path, map_notes)
     raws, notes = [], list(map_notes)
     for c in chosen.values():
         s = by_name[c.label]

@@ -350,7 +350,7 @@ def _read_channel(
         scale, unit, note = resolve_units(fields["unit"], units, cpath, what)
     if note:
         notes.append(note)
-    t0 = t0_from_offset(t_first, dt, len(values), cpath)
+    t0 = t0_from_offset(t_first, dt, len(values), cpath, notes)
     raw = RawChannel(
         label=code or cpath.suffix[1:],
         axis=None if quantity == "pressure" else mme_axis(fields),  # a pressure has none

@@ -356,7 +356,7 @@ def load_tdms(
     chosen, _ = map_axes(path, [r for r, _ in by_label.values()], channel, as_axis, notes)
     raws, base = _read_chosen(path, list(chosen.values()), by_label, units, notes)
     dt = base.dt_s
-    t0 = t0_from_offset(base.start_s, dt, base.n, path)
+    t0 = t0_from_offset(base.start_s, dt, base.n, path, notes)
     lead = raws[0]
     meta = PulseMeta(
         name=f"tdms-{path.stem}-{lead.aliases[0]}",

@@ -1,0 +1,185 @@
+"""The analysis figures on odd pulses (helper 38): each is right, or says what qualifies it.
+
+Closed forms restated: a half-sine of peak A and duration T has delta-V 2 A T / pi; a sled
+pulse's delta-V is its speed by construction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from acu.cli import main
+from sensing.analysis import UNSEEN_OFFSET_G, summarise
+from sensing.approximations import (
+    MIN_SAMPLES_PER_SHAPE,
+    SAMPLED_DV_RTOL,
+    ApproximationError,
+    parse_name,
+    sled_pulse,
+)
+from sensing.io import load_pulse
+from sensing.io.common import T0_SNAP_SAID, t0_snap_note
+from sensing.kinematics import G0, required_time_to_fire
+
+FS = 10_000.0
+
+
+def _half_sine(speed_kmh: float, t_ms: float, fs: float = FS) -> tuple[np.ndarray, np.ndarray]:
+    """(t s from time zero, a g) of a half-sine of ``speed_kmh`` over ``t_ms``, 300 ms long."""
+    t = np.arange(int(0.3 * fs)) / fs
+    peak_g = speed_kmh / 3.6 * math.pi / (2 * t_ms / 1000.0) / G0
+    return t, np.where(t <= t_ms / 1000.0, peak_g * np.sin(math.pi * t / (t_ms / 1000.0)), 0.0)
+
+
+def _write(path, tt, aa):
+    rows = (f"{x:.7f},{y:.6f}" for x, y in zip(tt, aa, strict=True))
+    path.write_text("time_s,accel_x_g\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def _csv(path, t, a, pre_n: int = 0, fs: float = FS):
+    lead = -np.arange(pre_n, 0, -1) / fs
+    return _write(path, np.concatenate([lead, t]), np.concatenate([np.zeros(pre_n), a]))
+
+
+# ---- sled pulses the grid cannot hold ----------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    shape=st.sampled_from(["square", "halfsine", "haversine"]),
+    speed=st.floats(5.0, 100.0),
+    duration_ms=st.floats(0.001, 20.0),
+)
+def test_property_a_sled_pulse_is_its_speed_or_refused(shape, speed, duration_ms):
+    """A 0.001 ms half-sine sampled to all zeros, a 0.01 ms square to 280 km/h, each under its
+    name's 56 km/h: refused below 50 samples (5 ms at 10 kHz) or 1 % off its delta-V."""
+    assert (MIN_SAMPLES_PER_SHAPE, SAMPLED_DV_RTOL) == (50, 0.01)
+    try:
+        p = sled_pulse(shape, speed, duration_ms)
+    except ApproximationError as e:
+        assert "too short for the grid" in str(e)
+        return
+    assert duration_ms * FS / 1000.0 >= MIN_SAMPLES_PER_SHAPE
+    a = p.x_g[p.t0_index :]
+    assert float(np.trapezoid(a, dx=1 / FS)) * G0 * 3.6 == pytest.approx(speed, rel=0.01)
+
+
+@pytest.mark.parametrize("name", ["halfsine:5_6:100", "halfsine: 56 :100", "square:56:1_0"])
+def test_a_sled_name_s_numbers_are_plain_digits(name):
+    with pytest.raises(ApproximationError, match="must be a number"):
+        parse_name(name)
+
+
+# ---- a record cut mid-crash, with an RTTF -------------------------------------------------------
+
+
+def test_a_record_cut_mid_crash_with_an_rttf_says_so(tmp_path, capsys):
+    """A 56 km/h, 100 ms half-sine cut at 60 ms (still at 25 g): the delta-V max (36.7) and the
+    crush are the record's; the approximations are fitted to its end."""
+    t, a = _half_sine(56.0, 100.0)
+    keep = t <= 0.060
+    path = _csv(tmp_path / "cut.csv", t[keep], a[keep], pre_n=200)
+    s = summarise(load_pulse(path))
+    assert s["rttf_ms"] is not None and "a record cut short mid-crash?" in s["record_note"]
+    assert main(["show", str(path), "--approximations"]) == 0
+    out = capsys.readouterr().out
+    assert "The delta-V max, occupant travel and dynamic crush are the record's" in out
+    assert "each approximation is fitted to the record's end" in out
+    assert main(["run", str(path)]) == 0
+    assert "a record cut short mid-crash?" in capsys.readouterr().out
+    whole = _csv(tmp_path / "whole.csv", t, a, pre_n=200)
+    assert "record_note" not in summarise(load_pulse(whole))
+
+
+# ---- the offset of a record without pre-trigger data ---------------------------------------------
+
+
+def test_a_record_without_pre_trigger_says_its_offset_is_unknown(tmp_path):
+    """A 30 mph half-sine with a 1 g offset throughout, starting at time zero: the offset is
+    taken as 0 g (the RTTF 1.7 ms early, unsaid); the caution gives the RTTF with 1 g either
+    way, and the true one (without the offset) is inside that range."""
+    t, a = _half_sine(48.3, 100.0)
+    s = summarise(load_pulse(_csv(tmp_path / "a.csv", t, a + 1.0)))
+    true_ms = 1000.0 * required_time_to_fire(a, FS)
+    lo, hi = sorted(s["rttf_range_ms"])
+    assert UNSEEN_OFFSET_G == 1.0
+    assert lo <= true_ms <= hi and "no sample before time zero" in s["rttf_note"]
+    with_pre = summarise(load_pulse(_csv(tmp_path / "b.csv", t, a, pre_n=200)))
+    assert "rttf_note" not in with_pre
+
+
+# ---- an RTTF range that may have no RTTF --------------------------------------------------------
+
+
+def _marginal(tmp_path, kmh: float) -> dict:
+    """A 60 ms half-sine of a few km/h in a 100 ms record, 5 ms of noisy pre-trigger (0.3 g
+    rms): its occupant travel ends near 127 mm, so whether it has an RTTF depends on the
+    offset (helper 38's marginal6.5 and 6.6)."""
+    rng = np.random.default_rng(1)
+    tt = np.arange(-50, 1001) / FS
+    noise = np.where(tt < 0, rng.normal(0, 0.3, tt.size), 0.0)
+    peak_g = kmh / 3.6 * math.pi / (2 * 0.06) / G0
+    a = np.where(
+        (tt >= 0) & (tt <= 0.06), peak_g * np.sin(math.pi * np.clip(tt, 0, 0.06) / 0.06), 0
+    )
+    return summarise(load_pulse(_write(tmp_path / f"m{kmh:.2f}.csv", tt, a + noise)))
+
+
+def test_an_rttf_range_that_may_have_no_rttf_is_open(tmp_path):
+    """Moved 3 standard errors, the offset can make or unmake the RTTF: the range is open at
+    that end and the note says a fire may not be needed (or may be), never the nominal RTTF
+    written for a missing end (66.0-69.0 ms for an RTTF that may not be)."""
+    kinds = set()
+    for kmh in np.arange(6.40, 6.90, 0.02):
+        s = _marginal(tmp_path, float(kmh))
+        rng = s.get("rttf_range_ms")
+        if rng is None or rng[1] is not None:
+            continue
+        if s["rttf_ms"] is not None:
+            assert "never travels 127 mm" in s["rttf_note"]
+            kinds.add("open, with an RTTF")
+        else:
+            assert "depends on it" in s["rttf_note"]
+            kinds.add("open, without one")
+    assert kinds == {"open, with an RTTF", "open, without one"}
+
+
+# ---- one RTTF on one screen ---------------------------------------------------------------------
+
+
+def test_show_algorithms_uses_the_cfc_asked(capsys):
+    assert main(["show", "square:48.3:100", "--cfc", "1000", "--algorithms", "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert out["algorithms"]["rttf_ms"] == out["rttf_ms"]
+
+
+# ---- time zero between samples ------------------------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 50.0), st.sampled_from([1000.0, 2000.0, 10_000.0]))
+def test_property_a_time_zero_between_samples_is_said(k, fs):
+    note = t0_snap_note(k, fs)
+    off = abs(round(k) - k)
+    assert T0_SNAP_SAID == 0.05
+    assert (note is None) == (off < T0_SNAP_SAID)
+    if note is not None:
+        assert f"{1000.0 * off / fs:.3g} ms" in note
+
+
+def test_a_1khz_record_with_time_zero_between_samples_says_so(tmp_path, capsys):
+    t, a = _half_sine(48.3, 100.0, fs=1000.0)
+    path = tmp_path / "off.csv"
+    tt = t + 0.0006 - 0.001  # samples at -0.4, 0.6, ... ms
+    p = load_pulse(_write(path, tt, a))
+    assert any("time zero falls between samples" in n and "late" in n for n in p.meta.notes)
+    assert main(["show", str(path)]) == 0
+    assert "time zero falls between samples" in capsys.readouterr().out
