@@ -95,34 +95,47 @@ class BallInTubeSensor:
 def square_pulse(
     level_g: float, duration_s: float, fs_hz: float, tail_s: float = 0.05
 ) -> np.ndarray:
-    n = int(round((duration_s + tail_s) * fs_hz))
-    t = np.arange(n) / fs_hz
-    return np.where(t < duration_s - 1e-12, level_g, 0.0)
+    """``level_g`` for ``duration_s`` then ``tail_s`` of rest, sampled at ``fs_hz``: the sample
+    the pulse ends in holds the level times the fraction of it the pulse fills, so the pulse's
+    impulse is ``level_g * duration_s`` exactly, on or off the grid."""
+    n = int(math.ceil((duration_s + tail_s) * fs_hz))
+    whole = int(math.floor(duration_s * fs_hz + 1e-9))
+    a = np.zeros(n)
+    a[:whole] = level_g
+    part = duration_s * fs_hz - whole
+    if part > 1e-9 and whole < n:
+        a[whole] = level_g * part
+    return a
 
 
 def critical_delta_v(
     sensor: BallInTubeSensor,
     level_g: float,
     fs_hz: float = 20_000.0,
-    tol_s: float = 2e-5,
+    rtol: float = 1e-3,
     tail_s: float = 0.05,
 ) -> float | None:
     """Smallest delta-V (m/s) of a square pulse of ``level_g`` that closes the sensor, found by
-    bisection on the pulse duration; None when the level is at or below the bias (never closes)."""
+    bisection on the pulse duration to ``rtol`` of it; None when the level is at or below the
+    bias (never closes).
+
+    The pulse is simulated at the sensor's substep rate at least, its last sample holding the
+    fraction of the level that makes the impulse exact: at 20 kHz a pulse is whole 50 us
+    samples, and the safing sensor's critical pulses are 84-1900 us (the bisection's absolute
+    20 us then put its boundary up to 29 % off the exact one, not even monotonic; helper 38)."""
     if level_g <= sensor.bias_g:
         return None
-    hi = 2.0 * sensor.dv_cal_mps * level_g / (level_g - sensor.bias_g) / (level_g * G0) + 0.01
-    tol_s = min(
-        tol_s, hi / 200.0
-    )  # short pulses (a low-travel safing sensor) need a finer bisection
-    while sensor.simulate(square_pulse(level_g, hi, fs_hz, tail_s), fs_hz).closure_s is None:
+    fs = max(fs_hz, 1.0 / sensor.substep_s)
+    # the heavily damped boundary's duration: the search starts there (doubled until it closes)
+    hi = sensor.dv_cal_mps * level_g / (level_g - sensor.bias_g) / (level_g * G0)
+    while sensor.simulate(square_pulse(level_g, hi, fs, tail_s), fs).closure_s is None:
         hi *= 2.0
         if hi > 10.0:
             return None
     lo = 0.0
-    while hi - lo > tol_s:
+    while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
-        if sensor.simulate(square_pulse(level_g, mid, fs_hz, tail_s), fs_hz).closure_s is None:
+        if sensor.simulate(square_pulse(level_g, mid, fs, tail_s), fs).closure_s is None:
             lo = mid
         else:
             hi = mid

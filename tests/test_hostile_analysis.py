@@ -183,3 +183,45 @@ def test_a_1khz_record_with_time_zero_between_samples_says_so(tmp_path, capsys):
     assert any("time zero falls between samples" in n and "late" in n for n in p.meta.notes)
     assert main(["show", str(path)]) == 0
     assert "time zero falls between samples" in capsys.readouterr().out
+
+
+# ---- the ball-in-tube damage boundary curve against the exact ball ------------------------------
+
+
+def _exact_critical_dv(level_g: float, bias_g: float, c: float, d_m: float) -> float:
+    """The damped ball's exact boundary for a square pulse (constant bias): during the pulse
+    x(t) = (F/c)(t - (1 - e^-ct)/c), F = g0 (A - b); after it the ball coasts against the bias
+    (F2 = -g0 b) to its furthest point; the shortest pulse whose furthest point reaches D,
+    found by brentq. An independent computation of what ``sensing.bit`` simulates."""
+    from scipy.optimize import brentq
+
+    def furthest(t_p: float) -> float:
+        f1 = G0 * (level_g - bias_g)
+        x1 = (f1 / c) * (t_p - (1 - math.exp(-c * t_p)) / c)
+        v1 = (f1 / c) * (1 - math.exp(-c * t_p))
+        if x1 >= d_m or bias_g == 0:
+            return x1 + (0.0 if x1 >= d_m else v1 / c)
+        f2 = -G0 * bias_g
+        tau = -math.log((-f2 / c) / (v1 - f2 / c)) / c  # when the coasting ball stops
+        return x1 + (f2 / c) * tau + (v1 - f2 / c) * (1 - math.exp(-c * tau)) / c
+
+    hi = 1e-6
+    while furthest(hi) < d_m:
+        hi *= 2
+    t_p = brentq(lambda t: furthest(t) - d_m, hi / 2, hi, xtol=1e-13)
+    return level_g * G0 * t_p
+
+
+@pytest.mark.parametrize("level_g", [15.0, 50.0, 120.0])
+def test_the_damage_boundary_curves_are_the_exact_ball_s(level_g):
+    """helper 38: the safing sensor's boundary was up to 29 % off (0.25 km/h for 0.355 at
+    120 g: its critical pulses are 84-1900 us, the bisection's resolution 20 us on a 50 us
+    grid), not monotonic. Both sensors' boundaries are within 0.2 % of the exact ball's."""
+    from acu.plots import bit_sensors
+    from sensing.bit import critical_delta_v
+    from sensing.calibration import load_calibration
+
+    crash, safing = bit_sensors(load_calibration(), belted=False, damping_per_s=2000.0)
+    for s in (crash, safing):
+        want = _exact_critical_dv(level_g, s.bias_g, s.damping_per_s, s.travel_mm / 1000.0)
+        assert critical_delta_v(s, level_g) == pytest.approx(want, rel=2e-3)
