@@ -65,16 +65,21 @@ BEV_FACTOR = {
 }
 
 
+# Speeds are shown to 0.1 km/h: a class boundary is met within half of that, so that a speed
+# typed as shown gets the class of the one shown (22.5 km/h is the primer's 14 mph, 22.53;
+# with 0.01 km/h a sled at 22.5 lost its must-fire requirement; helper 38)
+CLASS_SPEED_TOL_KMH = 0.05
+
+
 def expected_class(kind: str, speed_kmh: float) -> str:
     """The primer's matrix: <= 8 mph BEV must-not-fire, >= 14 mph must-fire (pole: 20 mph)."""
     if kind not in BEV_FACTOR:
         return "must-not-fire"  # abuse events: high g, low delta-V
     bev = speed_kmh * BEV_FACTOR[kind]
     fire_at = POLE_MUST_FIRE_KMH if kind == "pole" else MUST_FIRE_BEV_KMH
-    # library speeds are rounded to 0.01 km/h, so compare with that tolerance
-    if bev <= MUST_NOT_FIRE_BEV_KMH + 0.01:
+    if bev <= MUST_NOT_FIRE_BEV_KMH + CLASS_SPEED_TOL_KMH:
         return "must-not-fire"
-    if bev >= fire_at - 0.01:
+    if bev >= fire_at - CLASS_SPEED_TOL_KMH:
         return "must-fire"
     return "may-fire"
 
@@ -88,9 +93,9 @@ def expected_class_belted(kind: str, speed_kmh: float) -> str:
         return "must-not-fire"
     bev = speed_kmh * BEV_FACTOR[kind]
     fire_at = max(16 * MPH * 3.6, POLE_MUST_FIRE_KMH if kind == "pole" else MUST_FIRE_BEV_KMH)
-    if bev <= MUST_NOT_FIRE_BEV_KMH + 0.01:
+    if bev <= MUST_NOT_FIRE_BEV_KMH + CLASS_SPEED_TOL_KMH:
         return "must-not-fire"
-    if bev >= fire_at - 0.01:
+    if bev >= fire_at - CLASS_SPEED_TOL_KMH:
         return "must-fire"
     return "may-fire"
 

@@ -225,3 +225,16 @@ def test_the_damage_boundary_curves_are_the_exact_ball_s(level_g):
     for s in (crash, safing):
         want = _exact_critical_dv(level_g, s.bias_g, s.damping_per_s, s.travel_mm / 1000.0)
         assert critical_delta_v(s, level_g) == pytest.approx(want, rel=2e-3)
+
+
+@pytest.mark.parametrize(
+    ("kmh", "want"),
+    [(12.9, "must-not-fire"), (12.95, "may-fire"), (22.45, "may-fire"), (22.5, "must-fire")],
+)
+def test_a_speed_typed_as_shown_gets_the_class_shown(kmh, want):
+    """helper 38: halfsine:22.5:100 was may-fire while frontal-14mph (22.53) showed as 22.5
+    must-fire. A class boundary is met within half the 0.1 km/h shown."""
+    from sensing.library import CLASS_SPEED_TOL_KMH, expected_class
+
+    assert CLASS_SPEED_TOL_KMH == 0.05
+    assert expected_class("frontal", kmh) == want
