@@ -132,8 +132,10 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
     dv = delta_v(a, fs)
     d = occupant_displacement(a, fs)
     rttf = required_time_to_fire(a, fs)
-    k_peak = int(np.argmax(a))
-    k_dv = int(np.argmax(dv))
+    # the largest excursion, signed: a rear impact (read decel-positive, as its user said)
+    # showed "peak 0.0 g, delta-V max 0.0 km/h" for -12.6 g and -30 km/h (helper 38)
+    k_peak = int(np.argmax(a)) if a.max() >= -a.min() else int(np.argmin(a))
+    k_dv = int(np.argmax(dv)) if dv.max() >= -dv.min() else int(np.argmin(dv))
     out = {
         **ident,
         "polarity_inverted": pulse.meta.polarity_inverted,

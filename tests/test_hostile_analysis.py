@@ -238,3 +238,13 @@ def test_a_speed_typed_as_shown_gets_the_class_shown(kmh, want):
 
     assert CLASS_SPEED_TOL_KMH == 0.05
     assert expected_class("frontal", kmh) == want
+
+
+def test_a_rear_impact_read_as_stated_shows_its_signed_peak(tmp_path):
+    """helper 38: 'peak 0.0 g, delta-V max 0.0 km/h' for a -12.6 g, -30 km/h pulse."""
+    t, a = _half_sine(30.0, 100.0)
+    s = summarise(
+        load_pulse(_csv(tmp_path / "rear.csv", t, -a, pre_n=200), polarity="decel-positive")
+    )
+    assert s["peak_g"] == pytest.approx(-a.max(), rel=0.05) and s["peak_g"] < 0
+    assert s["delta_v_max_kmh"] == pytest.approx(-30.0, abs=0.3)
