@@ -179,15 +179,22 @@ def test_property_a_ufs_level_beyond_the_satellite_s_window_is_refused(window_ms
     for belt in ("unbelted", "belted"):
         d["thresholds"][belt]["ufs_dv_kmh"] = v
     reach = _window_kmh(480.0, 10, window_ms, fs_hz)
+    if _refused_beyond_reach(d, v, reach, "ufs.window_ms, thresholds.unbelted.ufs_dv_kmh"):
+        d["ufs"]["enabled"] = False  # a path that is off asks nothing of its sensor
+        calibration_from_dict(d)
+
+
+def _refused_beyond_reach(d: dict, v: float, reach: float, key: str) -> bool:
+    """``d`` loads where ``v`` is below ``reach`` (False); else it is refused naming ``key``,
+    the value and the reach (True)."""
     if v < reach:
         calibration_from_dict(d)
-        return
+        return False
     with pytest.raises(CalibrationError) as e:
         calibration_from_dict(d)
-    assert e.value.key == "ufs.window_ms, thresholds.unbelted.ufs_dv_kmh"
+    assert e.value.key == key
     assert f"{v:g} km/h" in str(e.value) and f"{reach:.2f} km/h" in str(e.value)
-    d["ufs"]["enabled"] = False  # a path that is off asks nothing of its sensor
-    calibration_from_dict(d)
+    return True
 
 
 @settings(max_examples=200, deadline=None)
@@ -203,13 +210,7 @@ def test_property_a_door_confirmation_beyond_the_side_satellite_s_window_is_refu
     v = round(sat_dv_kmh, 3)
     d["door"]["sat_dv_kmh"] = v
     reach = _window_kmh(240.0, 10, window_ms, d["module"]["fs_hz"])
-    if v < reach:
-        calibration_from_dict(d)
-        return
-    with pytest.raises(CalibrationError) as e:
-        calibration_from_dict(d)
-    assert e.value.key == "door.sat_dv_kmh"
-    assert f"{v:g} km/h" in str(e.value) and f"{reach:.2f} km/h" in str(e.value)
+    _refused_beyond_reach(d, v, reach, "door.sat_dv_kmh")
 
 
 @pytest.mark.parametrize(
@@ -678,11 +679,11 @@ def test_property_a_generated_case_may_not_contradict_its_library_class(entry, e
 
 def _sled_class(kmh: float, belted: bool) -> str:
     """Restated: a rigid barrier at the sled's delta-V, <= 8 mph must-not-fire, >= 14 mph (16
-    belted) must-fire."""
+    belted) must-fire, each boundary met within 0.05 km/h (half the 0.1 km/h shown)."""
     mph = kmh / 1.609344
-    if mph <= 8.0 + 0.01 / 1.609344:
+    if mph <= 8.0 + 0.05 / 1.609344:
         return "must-not-fire"
-    return "must-fire" if mph >= (16.0 if belted else 14.0) - 0.01 / 1.609344 else "may-fire"
+    return "must-fire" if mph >= (16.0 if belted else 14.0) - 0.05 / 1.609344 else "may-fire"
 
 
 @settings(max_examples=150, deadline=None)
