@@ -385,9 +385,14 @@ def test_channel_pairs_map_by_group_path_or_bare_name(tmp_path, capsys, acu_json
 
 
 def _kinds_of(chosen: list[str]) -> list[str]:
-    """``chosen`` made a loadable record: an X unless it is a side or rollover record."""
+    """``chosen`` made a loadable record: an X unless it is a side or rollover record, and a
+    satellite's safing, the central Y, in a side record (``sensing.io.common.map_axes``)."""
     lateral = {"sat_left", "sat_right", "roll_rate_dps"} & set(chosen) and {"y", "z"} & set(chosen)
-    return chosen if "x" in chosen or lateral else [*chosen, "x"]
+    kinds = chosen if "x" in chosen or lateral else [*chosen, "x"]
+    side_only = {"sat_left", "sat_right"} & set(kinds) and not {"y", "x", "roll_rate_dps"} & set(
+        kinds
+    )
+    return [*kinds, "y"] if side_only else kinds
 
 
 @HYPO
