@@ -159,23 +159,12 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
         # (rough road) or a crash's ringing does not
         "record_end_5ms_g": float(np.mean(a[-max(1, int(round(0.005 * fs))) :])),
     }
+    spread = offset_spread(pulse)
     if rttf is None:
         out["rttf_note"] = _no_rttf_note(out, float(a[-1]))
-        spread = offset_spread(pulse)
-        if spread is not None and spread[2] is not None:
-            # the mirror of an open range: no RTTF as read, one with the offset 3 standard
-            # errors higher (helper 38: 66.9 ms, unsaid)
-            delta = 3.0 * spread[2]
-            e = required_time_to_fire(a + delta, fs)
-            if e is not None:
-                out["rttf_range_ms"] = [1000.0 * e, None]
-                out["rttf_note"] += (
-                    f"; caution: only {spread[0]:.1f} ms before time zero, the offset known to "
-                    f"{delta:.2f} g (3 standard errors): with it that much higher the RTTF is "
-                    f"{1000.0 * e:.1f} ms, so whether this crash needs a fire depends on it"
-                )
+        if spread is not None:
+            out.update(_rttf_with_a_higher_offset(a, fs, out["rttf_note"], *spread))
     else:
-        spread = offset_spread(pulse)
         if spread is not None:
             out.update(_rttf_range(a, fs, rttf, *spread))
         if pulse.meta.no_pretrigger:
@@ -229,7 +218,7 @@ def _unknown_offset_range(a: np.ndarray, fs: float, rttf_s: float) -> dict:
     """A record with no sample before time zero: its offset is taken as 0 g, unseen. The RTTF
     with ``UNSEEN_OFFSET_G`` either way says how far it depends on that (a 1 g offset through a
     30 mph half-sine moved it 1.7 ms early, and the delta-V 22 % high; helper 38)."""
-    ends = [required_time_to_fire(a + s * UNSEEN_OFFSET_G, fs) for s in (-1.0, 1.0)]
+    ends = _rttf_with_offsets(a, fs, UNSEEN_OFFSET_G)
     shown = ["no RTTF" if e is None else f"{1000.0 * e:.1f}" for e in ends]
     return {
         "rttf_range_ms": [None if e is None else 1000.0 * e for e in ends],
@@ -270,7 +259,7 @@ def _rttf_range(
             ),
         }
     delta = 3.0 * se_g
-    raw = [required_time_to_fire(a + s * delta, fs) for s in (-1.0, 1.0)]
+    raw = _rttf_with_offsets(a, fs, delta)
     if raw[0] is None:
         # the lower offset leaves the occupant short of 127 mm: the range is open, never the
         # nominal RTTF written for its end (helper 38: 66.0-69.0 ms for an RTTF that may not be)
@@ -296,6 +285,35 @@ def _rttf_range(
             f"({BIAS_WINDOW_MS:g} ms of pre-trigger data fix it)"
         )
     return out
+
+
+def _rttf_with_a_higher_offset(
+    a: np.ndarray, fs: float, note: str, pre_ms: float, n: int, se_g: float | None
+) -> dict:
+    """The mirror of an open range: no RTTF as read, one with the offset 3 standard errors
+    higher (helper 38: 66.9 ms, unsaid): the range open below and ``note`` with a caution;
+    nothing where that offset gives none either (or one sample gives no standard error)."""
+    if se_g is None:
+        return {}
+    delta = 3.0 * se_g
+    e = required_time_to_fire(a + delta, fs)  # only the higher one can give an RTTF
+    if e is None:
+        return {}
+    return {
+        "rttf_range_ms": [1000.0 * e, None],
+        "rttf_note": note
+        + (
+            f"; caution: only {pre_ms:.1f} ms before time zero, the offset known to "
+            f"{delta:.2f} g (3 standard errors): with it that much higher the RTTF is "
+            f"{1000.0 * e:.1f} ms, so whether this crash needs a fire depends on it"
+        ),
+    }
+
+
+def _rttf_with_offsets(a: np.ndarray, fs: float, delta_g: float) -> list[float | None]:
+    """The RTTF (s; None: none) of ``a`` with ``delta_g`` less and more deceleration (a
+    constant offset passes the CFC filter unchanged, so the conditioned pulse is shifted)."""
+    return [required_time_to_fire(a + s * delta_g, fs) for s in (-1.0, 1.0)]
 
 
 def cut_mid_crash(pulse: Pulse, summary: dict | None = None) -> str | None:
