@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
-from sensing.conditioning import condition, remove_pretrigger_bias  # noqa: E402
+from sensing.conditioning import condition, remove_pretrigger_bias, x_from_rest  # noqa: E402
 from sensing.kinematics import G0, cumulative_integral, delta_v, occupant_displacement  # noqa: E402
 from sensing.pulse import Pulse  # noqa: E402
 from sensing.sensor import DOOR_CHANNELS  # noqa: E402
@@ -69,26 +69,25 @@ def kinematics(pulse: Pulse, cfc: float | None = 60, pre_ms: float = 10.0) -> di
     """The longitudinal pulse as the case figures show it, from ``pre_ms`` before first contact.
 
     Conditioned like ``sensing.analysis.summarise`` (pre-trigger bias removed, CFC ``cfc``);
-    delta-V [km/h] and the unbelted occupant's free-flight displacement [mm] integrate from time
-    zero (``sensing.kinematics``: the integrals the RTTF is read from), zero before it.
+    delta-V [km/h] and the unbelted occupant's free-flight displacement [mm] are the integrals
+    the RTTF is read from (``sensing.conditioning.RestedX``: from the rest before time zero).
 
     :returns: ``t_ms``, ``a_g``, ``dv_kmh``, ``d_mm`` (arrays of one length), and
         ``delta_v_max_kmh``, ``t_delta_v_max_ms`` (the square-pulse equivalent's inputs).
     """
-    p = condition(pulse, cfc)
-    fs = p.fs_hz
-    pre = min(p.t0_index, int(round(pre_ms * fs / 1000.0)))
-    a0 = p.from_time_zero()
-    dv = delta_v(a0, fs) * 3.6
-    d = occupant_displacement(a0, fs) * 1000.0
-    k = int(np.argmax(dv))
-    zeros = np.zeros(pre)
+    rest = x_from_rest(pulse, cfc)
+    fs = pulse.fs_hz
+    pre = min(pulse.t0_index, int(round(pre_ms * fs / 1000.0)))
+    a = rest.x_g[rest.n_before - pre :]
+    dv = delta_v(rest.x_g, fs)[rest.n_before - pre :] * 3.6
+    d = occupant_displacement(rest.x_g, fs)[rest.n_before - pre :] * 1000.0
+    k = int(np.argmax(dv[pre:]))
     return {
-        "t_ms": np.arange(-pre, a0.size) * (1000.0 / fs),
-        "a_g": np.asarray(p.x_g[p.t0_index - pre :]),
-        "dv_kmh": np.concatenate([zeros, dv]),
-        "d_mm": np.concatenate([zeros, d]),
-        "delta_v_max_kmh": float(dv[k]),
+        "t_ms": np.arange(-pre, a.size - pre) * (1000.0 / fs),
+        "a_g": a,
+        "dv_kmh": dv,
+        "d_mm": d,
+        "delta_v_max_kmh": float(dv[pre + k]),
         "t_delta_v_max_ms": 1000.0 * k / fs,
     }
 
@@ -590,7 +589,7 @@ def plot_pulse(
     p = condition(pulse, cfc)
     t_ms = p.time_s * 1000.0
     a = p.x_g
-    dv = delta_v(p.from_time_zero(), p.fs_hz) * 3.6
+    dv = x_from_rest(pulse, cfc).delta_v_mps() * 3.6  # the RTTF's: from the rest before t0
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(
         t_ms,

@@ -8,15 +8,20 @@ from pathlib import Path
 import numpy as np
 
 from .approximations import approximation_pulse, is_approximation_name
-from .conditioning import PRETRIGGER_WINDOW_MS, condition, filter_notes, remove_pretrigger_bias
+from .conditioning import (
+    PRETRIGGER_WINDOW_MS,
+    RestedX,
+    condition,
+    filter_notes,
+    remove_pretrigger_bias,
+    x_from_rest,
+)
 from .errors import InputOptionError, PulseDataError, PulseFormatError, UnknownPulseError
 from .io import load_pulse
 from .kinematics import (
     cumulative_integral,
     delta_v,
     dynamic_crush,
-    occupant_displacement,
-    required_time_to_fire,
     value_at_ms,
 )
 from .library import LIBRARY, library_pulse
@@ -126,12 +131,12 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
     Times are ms from the crash's time zero.
     """
     ident = _identity(pulse, cfc)
-    p = condition(pulse, cfc)
-    a = p.from_time_zero()
-    fs = p.fs_hz
-    dv = delta_v(a, fs)
-    d = occupant_displacement(a, fs)
-    rttf = required_time_to_fire(a, fs)
+    rest = x_from_rest(pulse, cfc)
+    a, fs = rest.from_time_zero, pulse.fs_hz
+    # from the rest before time zero (``conditioning.x_from_rest``): what the filter moved
+    # before time zero is in them
+    dv, d = rest.delta_v_mps(), rest.displacement_m()
+    rttf = rest.rttf_s()
     # the largest excursion, signed: a rear impact (read decel-positive, as its user said)
     # showed "peak 0.0 g, delta-V max 0.0 km/h" for -12.6 g and -30 km/h (helper 38)
     k_peak = int(np.argmax(a)) if a.max() >= -a.min() else int(np.argmin(a))
@@ -163,12 +168,12 @@ def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:
     if rttf is None:
         out["rttf_note"] = _no_rttf_note(out, float(a[-1]))
         if spread is not None:
-            out.update(_rttf_with_a_higher_offset(a, fs, out["rttf_note"], *spread))
+            out.update(_rttf_with_a_higher_offset(rest, out["rttf_note"], *spread))
     else:
         if spread is not None:
-            out.update(_rttf_range(a, fs, rttf, *spread))
+            out.update(_rttf_range(rest, rttf, *spread))
         if pulse.meta.no_pretrigger:
-            out.update(_unknown_offset_range(a, fs, rttf))
+            out.update(_unknown_offset_range(rest, rttf))
         cut = cut_mid_crash(pulse, out)
         if cut is not None:
             # with an RTTF nothing said so: a 56 km/h crash cut at 60 ms read 36.7 km/h as
@@ -214,11 +219,11 @@ def offset_spread(pulse: Pulse) -> tuple[float, int, float | None] | None:
 UNSEEN_OFFSET_G = 1.0
 
 
-def _unknown_offset_range(a: np.ndarray, fs: float, rttf_s: float) -> dict:
+def _unknown_offset_range(rest: RestedX, rttf_s: float) -> dict:
     """A record with no sample before time zero: its offset is taken as 0 g, unseen. The RTTF
     with ``UNSEEN_OFFSET_G`` either way says how far it depends on that (a 1 g offset through a
     30 mph half-sine moved it 1.7 ms early, and the delta-V 22 % high; helper 38)."""
-    ends = _rttf_with_offsets(a, fs, UNSEEN_OFFSET_G)
+    ends = _rttf_with_offsets(rest, UNSEEN_OFFSET_G)
     shown = ["no RTTF" if e is None else f"{1000.0 * e:.1f}" for e in ends]
     return {
         "rttf_range_ms": [None if e is None else 1000.0 * e for e in ends],
@@ -243,9 +248,7 @@ def effective_samples(x: np.ndarray) -> float:
     return float(min(n, max(1.0, n * (1.0 - r) / (1.0 + r))))
 
 
-def _rttf_range(
-    a: np.ndarray, fs: float, rttf_s: float, pre_ms: float, n: int, se_g: float | None
-) -> dict:
+def _rttf_range(rest: RestedX, rttf_s: float, pre_ms: float, n: int, se_g: float | None) -> dict:
     """The RTTF with the offset removed 3 standard errors either way (a constant passes the CFC
     filter unchanged, so the conditioned pulse is shifted), and a note when that range is wide
     enough to matter or one sample cannot give it."""
@@ -259,7 +262,7 @@ def _rttf_range(
             ),
         }
     delta = 3.0 * se_g
-    raw = _rttf_with_offsets(a, fs, delta)
+    raw = _rttf_with_offsets(rest, delta)
     if raw[0] is None:
         # the lower offset leaves the occupant short of 127 mm: the range is open, never the
         # nominal RTTF written for its end (helper 38: 66.0-69.0 ms for an RTTF that may not be)
@@ -288,7 +291,7 @@ def _rttf_range(
 
 
 def _rttf_with_a_higher_offset(
-    a: np.ndarray, fs: float, note: str, pre_ms: float, n: int, se_g: float | None
+    rest: RestedX, note: str, pre_ms: float, n: int, se_g: float | None
 ) -> dict:
     """The mirror of an open range: no RTTF as read, one with the offset 3 standard errors
     higher (helper 38: 66.9 ms, unsaid): the range open below and ``note`` with a caution;
@@ -296,7 +299,7 @@ def _rttf_with_a_higher_offset(
     if se_g is None:
         return {}
     delta = 3.0 * se_g
-    e = required_time_to_fire(a + delta, fs)  # only the higher one can give an RTTF
+    e = _rttf_with_offsets(rest, delta)[1]  # only the higher one can give an RTTF
     if e is None:
         return {}
     return {
@@ -310,10 +313,10 @@ def _rttf_with_a_higher_offset(
     }
 
 
-def _rttf_with_offsets(a: np.ndarray, fs: float, delta_g: float) -> list[float | None]:
-    """The RTTF (s; None: none) of ``a`` with ``delta_g`` less and more deceleration (a
-    constant offset passes the CFC filter unchanged, so the conditioned pulse is shifted)."""
-    return [required_time_to_fire(a + s * delta_g, fs) for s in (-1.0, 1.0)]
+def _rttf_with_offsets(rest: RestedX, delta_g: float) -> list[float | None]:
+    """The RTTF (s; None: none) with ``delta_g`` less and more deceleration (a constant offset
+    passes the CFC filter unchanged, so the conditioned pulse is shifted)."""
+    return [rest.shifted(s * delta_g).rttf_s() for s in (-1.0, 1.0)]
 
 
 def cut_mid_crash(pulse: Pulse, summary: dict | None = None) -> str | None:

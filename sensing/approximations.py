@@ -68,7 +68,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .conditioning import condition
+from .conditioning import RestedX, condition, x_from_rest
 from .errors import AcuError, InputOptionError
 from .kinematics import G0, delta_v, dynamic_crush, required_time_to_fire, value_at_ms
 from .library import DURATION_MS, FS_LIBRARY_HZ, LEAD_IN_MS, expected_class
@@ -108,6 +108,8 @@ class PulseFeatures:
     cfc: float | None
     v0_basis: str  # "impact speed" or "maximum delta-V"
     accel_g: np.ndarray = field(repr=False, compare=False)  # conditioned, from time zero
+    # the same from the rest before time zero: the source's figures (``summarise``'s)
+    rest: RestedX | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict:
         return {
@@ -149,7 +151,8 @@ def pulse_features(pulse: Pulse, cfc: float | None = 60) -> PulseFeatures:
     tt = np.append(t[inside], tm)
     aa = np.append(a[inside], np.interp(tm, t, a))
     tc = float(np.trapezoid(tt * aa, tt) / np.trapezoid(aa, tt))
-    return PulseFeatures(name, v0, float(crush_m), float(tm), tc, fs, cfc, basis, a)
+    rest = x_from_rest(pulse, cfc)
+    return PulseFeatures(name, v0, float(crush_m), float(tm), tc, fs, cfc, basis, a, rest)
 
 
 # ---- the shapes -------------------------------------------------------------------------------
@@ -553,16 +556,22 @@ def fit(kind: str, source: Pulse | PulseFeatures, cfc: float | None = 60) -> App
 
 
 def _figures(
-    a_g: np.ndarray, fs_hz: float, v0_mps: float, crush: tuple[float, float] | None = None
+    a_g: np.ndarray,
+    fs_hz: float,
+    v0_mps: float,
+    crush: tuple[float, float] | None = None,
+    rest: RestedX | None = None,
 ) -> dict:
     """delta-V at 10/15/20/30 ms, dynamic crush and its time, RTTF: ``summarise``'s figures,
     from the same ``sensing.kinematics`` functions. ``crush`` given: the source's; else where
     the delta-V first reaches ``v0_mps`` (or its own maximum, if sampling left it a little
-    short: a shape whose end falls between samples loses up to half a sample's area)."""
-    dv = delta_v(a_g, fs_hz)
+    short: a shape whose end falls between samples loses up to half a sample's area).
+    ``rest`` given (the source's): its delta-V and RTTF integrate from the rest before time
+    zero, as ``summarise``'s do."""
+    dv = delta_v(a_g, fs_hz) if rest is None else rest.delta_v_mps()
     if crush is None:
         crush = dynamic_crush(a_g, fs_hz, min(v0_mps, float(dv.max())))
-    rttf = required_time_to_fire(a_g, fs_hz)
+    rttf = required_time_to_fire(a_g, fs_hz) if rest is None else rest.rttf_s()
     return {
         "delta_v_kmh_at_ms": {str(ms): value_at_ms(dv * 3.6, fs_hz, ms) for ms in DV_TIMES_MS},
         "delta_v_kmh": float(np.interp(crush[1], np.arange(dv.size) / fs_hz, dv)) * 3.6,
@@ -595,7 +604,7 @@ def kinematic_errors(approx: Approximation, f: PulseFeatures) -> dict:
 
 
 def source_figures(f: PulseFeatures) -> dict:
-    return _figures(f.accel_g, f.fs_hz, f.v0_mps, (f.crush_m, f.tm_s))
+    return _figures(f.accel_g, f.fs_hz, f.v0_mps, (f.crush_m, f.tm_s), f.rest)
 
 
 def approximations_report(pulse: Pulse, cfc: float | None = 60) -> dict:

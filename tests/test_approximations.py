@@ -198,12 +198,13 @@ def test_halfsine_worked_values(mph, rttf_ms, tol):
 
 
 def test_square_wave_worked_value():
-    """13.5 ms is the square wave's closed form, sqrt(2 * 0.127 m * T / v0) - 30 ms, i.e. the
-    unfiltered wave: CFC60 rounds the step's corner and moves it to 13.9 ms."""
+    """13.5 ms is the square wave's closed form, sqrt(2 * 0.127 m * T / v0) - 30 ms, filtered
+    or not: CFC60 rounds the step's corner and moves part of it before time zero, and the
+    travel integrates from the rest before time zero (it read 13.9 ms from time zero: late)."""
     p = get_pulse(f"square:{V30 * 3.6!r}:100")
     assert summarise(p, cfc=None)["rttf_ms"] == pytest.approx(13.5, abs=0.05)
     assert 1000 * (math.sqrt(2 * 0.127 * 0.1 / V30) - 0.030) == pytest.approx(13.5, abs=0.05)
-    assert summarise(p)["rttf_ms"] == pytest.approx(13.9, abs=0.1)
+    assert summarise(p)["rttf_ms"] == pytest.approx(13.5, abs=0.05)
 
 
 # ---- fits of real and library pulses ----------------------------------------------------------

@@ -76,6 +76,53 @@ def test_a_sled_name_s_numbers_are_plain_digits(name):
         parse_name(name)
 
 
+# ---- the filter's smear before time zero ---------------------------------------------------------
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    shape=st.sampled_from(["square", "halfsine", "haversine"]),
+    speed=st.floats(16.0, 100.0),
+    duration_ms=st.floats(30.0, 150.0),
+    fs=st.sampled_from([2_000.0, 10_000.0, 20_000.0]),
+)
+def test_property_the_cfc_filter_does_not_move_the_rttf(shape, speed, duration_ms, fs):
+    """The zero-phase CFC60 filter moves part of a sharp onset before time zero: integrated from
+    time zero, a 30 mph, 100 ms square read RTTF 13.9 ms for the closed form's 13.5 (late, i.e.
+    a late fire judged in time). The travel integrates from the rest before time zero: the
+    filtered RTTF is the unfiltered one within 0.01 ms (the filter's smoothing of a corner)."""
+    p = sled_pulse(shape, speed, duration_ms, fs_hz=fs)
+    filtered, raw = summarise(p)["rttf_ms"], summarise(p, cfc=None)["rttf_ms"]
+    assert (filtered is None) == (raw is None)
+    if raw is not None:
+        assert filtered == pytest.approx(raw, abs=0.01)
+
+
+@pytest.mark.parametrize("pre_n", [0, 200])
+@pytest.mark.parametrize("spike_g", [30.0, -80.0])
+def test_a_spike_at_time_zero_moves_the_rttf_by_its_area(tmp_path, spike_g, pre_n):
+    """One sample of ``spike_g`` at time zero on a 30 mph, 100 ms half-sine of peak A: an
+    impulse J = spike * dt, so the free flight is A (T/pi) (t - (T/pi) sin(pi t / T)) + J t,
+    solved for 127 mm. Filtered or not, with or without pre-trigger data, the RTTF is that
+    closed form's (from time zero the trapezoid dropped half the spike: 0.11 ms late for +30 g,
+    0.30 ms early for -80 g)."""
+    from scipy.optimize import brentq
+
+    t, a = _half_sine(48.3, 100.0)
+    a[0] += spike_g
+    p = load_pulse(_csv(tmp_path / "s.csv", t, a, pre_n=pre_n), units="g")
+    big_t, peak = 0.1, 48.3 / 3.6 * math.pi / 0.2
+    impulse = spike_g * G0 / FS
+
+    def travel_short_of_127mm(tt: float) -> float:
+        w = big_t / math.pi
+        return peak * w * (tt - w * math.sin(tt / w)) + impulse * tt - 0.127
+
+    closed_ms = 1000.0 * (brentq(travel_short_of_127mm, 1e-4, 0.099) - 0.030)
+    for cfc in (60, None):
+        assert summarise(p, cfc=cfc)["rttf_ms"] == pytest.approx(closed_ms, abs=0.01)
+
+
 # ---- a record cut mid-crash, with an RTTF -------------------------------------------------------
 
 

@@ -132,7 +132,10 @@ def test_property_a_short_pre_trigger_filters_as_the_whole_rest_would(level_g, p
         p = Pulse(x[None, :], FS, PulseMeta(name="square"), int(round(pre * FS / 1000.0)))
         return summarise(p)["rttf_ms"]
 
-    assert rttf(pre_ms) == pytest.approx(rttf(20.0), abs=1e-9)
+    # every record has 20 ms of made-up rest before it (the filter's start on a noisy first
+    # sample), so the rest before the pulse is 20 ms + pre: the filter's start is 20 ms or more
+    # away, 1e-5 ms of RTTF at most (it was 0.4 ms)
+    assert rttf(pre_ms) == pytest.approx(rttf(20.0), abs=1e-4)
 
 
 def _cut(p, pre_ms: float, start: int | None = None):
@@ -186,12 +189,13 @@ def test_the_rttf_range_of_a_known_offset_error_is_its_closed_form():
     (A + e) t^2 / 2, so the 127 mm point is at sqrt(2 d / (A + e)): the range's ends are the
     closed form's at e = -/+ 3 standard errors (pure white noise, r = 0 by construction)."""
     from sensing.analysis import _rttf_range
+    from sensing.conditioning import RestedX
 
     fs, a_g = 10_000.0, 10.0
-    a = np.full(int(0.2 * fs), a_g)
+    a = RestedX(np.full(int(0.2 * fs), a_g), fs, n_before=0, own_from=0)
     se = 0.1
     rttf0 = np.sqrt(2 * 0.127 / (a_g * 9.80665)) - 0.030
-    lo, hi = _rttf_range(a, fs, rttf0, 1.0, 10, se)["rttf_range_ms"]
+    lo, hi = _rttf_range(a, rttf0, 1.0, 10, se)["rttf_range_ms"]
     for end, e in ((lo, 3 * se), (hi, -3 * se)):
         closed = 1000.0 * (np.sqrt(2 * 0.127 / ((a_g + e) * 9.80665)) - 0.030)
         assert end == pytest.approx(closed, abs=0.01)  # the sampled integral's error

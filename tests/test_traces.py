@@ -117,7 +117,7 @@ def test_run_plot_writes_a_figure(tmp_path, suffix, capsys):
         text = data.decode()
         for label in (
             "127 mm",
-            "RTTF 22.3 ms",
+            "RTTF 22.2 ms",
             "fire (first stage) 10.0 ms",
             "wake-up",
             "fires 10.0 ms",
