@@ -6,7 +6,7 @@ raw_u, u_present)`` per ADC sample (``raw_u``: the upfront satellite's, when one
 the same trace, sample for sample (``TRACE_FIELDS``).
 
 Order inside a step (it matters for bit-exactness and mirrors ``sensing.discriminator``):
-front end -> wake-up test (or offset tracking) -> integrators (awake) -> continuous windows
+front end -> wake-up test (or offset tracking, held on a sample at or below -wake) -> integrators (awake) -> continuous windows
 (the ``push`` of every path that has a window, guard, safing) -> paths (awake: central ones,
 then upfront ones, their conditions put back in registry order) -> fire logic -> stages ->
 reset test. The crash paths are composed from ``firmware_model.paths.registry``.
@@ -181,7 +181,10 @@ class ReferenceEngine:
                 self.cur_event = [k, k]
                 if len(self.events) < MAX_EVENTS:  # bounded, as in the module (and the fast engine)
                     self.events.append(self.cur_event)
-            else:
+            elif a > -ic.wake_au:
+                # a deceleration the other way at the wake level (a rear impact) is no offset:
+                # tracked, it pulled the offset along and the corrected signal stepped up at its
+                # end, read as a crash (helper 39: a 50 km/h rear impact fired the first stage)
                 track_all(self._tracked)
         if awake:
             # sat32 written out (three calls a sample in the hot loop)

@@ -508,7 +508,7 @@ def run_stream(
                     events[nev, 0] = k
                     events[nev, 1] = k
                 nev += 1
-            else:
+            elif a > -p[P_WAKE]:  # held at or below -wake (a rear impact), as the reference
                 for ch in range(nch):
                     off[ch] += _round_shift((last[ch] << 16) - off[ch], shift)
         if awake:

@@ -3,7 +3,9 @@
 Per channel and sample (``measure``, then ``track`` while the algorithm sleeps)::
 
     a = (raw << 8) - round_shift(off_q16, 8)                       corrected sample, AU
-    off_q16 += round_shift((raw << 16) - off_q16, off_shift)       asleep only (alpha = 2**-shift)
+    off_q16 += round_shift((raw << 16) - off_q16, off_shift)       asleep only (alpha = 2**-shift),
+                                                                   not on a frontal X sample at or
+                                                                   below -wake (the engine's call)
     off_q16 = raw << 16 at the first present sample after power-up (the module's start-up offset)
 
 Faults (latched until power-up; a faulted channel is never fired on):

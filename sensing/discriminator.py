@@ -4,7 +4,8 @@ It runs on what the module samples (``SampledPulse.accel_g``: the ADC counts tim
 follows the firmware's semantics exactly, so that the two differ only by arithmetic:
 
 * **offset tracking while asleep**: ``off[-1] = raw[0]`` (power-up), ``corr[k] = raw[k] - off[k-1]``; while asleep
-  ``off[k] = off[k-1] + alpha (raw[k] - off[k-1])``, alpha = 2**-offset.gain_shift; frozen awake.
+  ``off[k] = off[k-1] + alpha (raw[k] - off[k-1])``, alpha = 2**-offset.gain_shift; frozen awake,
+  and held on a sample with ``corr <= -wakeup.threshold_g`` (a rear impact is no offset).
 * **wake-up** at the first sample with ``corr >= wakeup.threshold_g``: the firmware's time zero.
   **Reset** (when not deployed) once awake for ``max_awake_ms``, or when the MWA has stayed
   below ``quiet_g`` (in magnitude) for ``quiet_ms``; the offset tracker then resumes.
@@ -91,6 +92,47 @@ class Decision(DecisionIndices):
 def module_model(cal: Calibration, **overrides) -> AccelerometerModel:
     m = cal.module
     return AccelerometerModel(range_g=m.range_g, bits=m.bits, fs_hz=m.fs_hz, **overrides)
+
+
+def _tracked(x: np.ndarray, off: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """(x corrected, the offset each sample was corrected with): the tracker from ``off``,
+    ``y[j] = alpha x[j] + (1 - alpha) y[j-1]``, applied to every sample."""
+    y, _ = signal.lfilter([alpha], [1.0, -(1.0 - alpha)], x, zi=[(1.0 - alpha) * off])
+    prev = np.concatenate([[off], y[:-1]])
+    return x - prev, prev
+
+
+def _asleep(
+    raw: np.ndarray,
+    raw_u: np.ndarray | None,
+    off: float,
+    off_u: float,
+    alpha: float,
+    wake_g: float,
+) -> tuple:
+    """A sleeping stretch (``raw`` from its first sample): (X corrected, X's offset before each
+    sample, the same two for the satellite or None, the wake-up's index or None). The tracker
+    holds on a sample at or below ``-wake_g``, both channels (the firmware's): a deceleration
+    the other way (a rear impact) is no offset."""
+    c, prev = _tracked(raw, off, alpha)
+    cu, prev_u = (None, None) if raw_u is None else _tracked(raw_u, off_u, alpha)
+    j, held = _first(c >= wake_g), _first(c <= -wake_g)
+    if held is None or (j is not None and j < held):
+        return c, prev, cu, prev_u, j
+    # from the first held sample on, sample by sample: the recursion is no longer one filter
+    # (rare: a rear impact, or an offset step of the wake level the other way)
+    o, ou = prev[held], (None if prev_u is None else prev_u[held])
+    for i in range(held, raw.size):
+        prev[i], c[i] = o, raw[i] - o
+        if ou is not None:
+            prev_u[i], cu[i] = ou, raw_u[i] - ou
+        if c[i] >= wake_g:
+            return c, prev, cu, prev_u, i
+        if c[i] > -wake_g:
+            o += alpha * (raw[i] - o)
+            if ou is not None:
+                ou += alpha * (raw_u[i] - ou)
+    return c, prev, cu, prev_u, None
 
 
 def _first(mask: np.ndarray, start: int = 0, stop: int | None = None) -> int | None:
@@ -182,17 +224,9 @@ def discriminate(
     k = 0
     segments: list[tuple[int, int, _Awake]] = []
     while k < n:
-        # asleep from k: y[j] = alpha raw[j] + (1 - alpha) y[j-1], y[-1] = off
-        y, _ = signal.lfilter([alpha], [1.0, -(1.0 - alpha)], raw[k:], zi=[(1.0 - alpha) * off])
-        prev = np.concatenate([[off], y[:-1]])
-        c = raw[k:] - prev
-        j = _first(c >= cal.wakeup.threshold_g)
-        if raw_u is not None:
-            yu, _ = signal.lfilter(
-                [alpha], [1.0, -(1.0 - alpha)], raw_u[k:], zi=[(1.0 - alpha) * off_u]
-            )
-            prev_u = np.concatenate([[off_u], yu[:-1]])
-            cu = raw_u[k:] - prev_u
+        c, prev, cu, prev_u, j = _asleep(
+            raw[k:], None if raw_u is None else raw_u[k:], off, off_u, alpha, cal.wakeup.threshold_g
+        )
         if j is None:
             corr[k:] = c
             if corr_u is not None:

@@ -2,11 +2,13 @@
 
 49 CFR Part 563 rules as implemented (sample counts at the module rate):
 
-* time zero: the algorithm's wake-up, or (when the algorithm is already awake, e.g. latched
-  after a deployment) the first sample at which the longitudinal delta-V over the last 20 ms
-  exceeds 0.8 km/h;
-* trigger: longitudinal delta-V >= 8 km/h within 150 ms of time zero, or a deployment. An event
-  that never triggers is not recorded;
+* time zero: the algorithm's wake-up, or (when the algorithm is asleep for a deceleration the
+  other way, a rear impact, or already awake, e.g. latched after a deployment) the first sample
+  at which the longitudinal delta-V over the last 20 ms exceeds 0.8 km/h in magnitude;
+* trigger: longitudinal delta-V of 8 km/h or more in magnitude within 150 ms of time zero, or a
+  deployment. An event that never triggers is not recorded. The maximum delta-V is the largest
+  in magnitude, signed (a rear impact's is negative: it was recorded as a frontal +26-89 km/h
+  event, the positive-only rules reading the offset tracker's error; helper 39);
 * end of event: the resultant delta-V over the last 20 ms is <= 0.8 km/h; the delta-V table (every
   10 ms, 0-250 ms) is kept up to end of event + 30 ms or 250 ms, whichever comes first, and marked
   not recorded beyond; maximum delta-V and its time over 0-300 ms or 0 to end of event + 30 ms,
@@ -194,7 +196,7 @@ class Recorder:
         if cap is None:
             if eng.wake_k == k:
                 cause = T0_WAKE
-            elif self.win_sum > self.end_acc:
+            elif abs(self.win_sum) > self.end_acc:  # either sign: a rear impact too
                 cause = T0_LONG_DV
             elif lat_cause is not None:
                 cause = lat_cause
@@ -230,7 +232,7 @@ class Recorder:
         # shorter (a dolly rollover's second lateral impulse at 100-286 ms was recorded as its
         # maximum, 32.3 km/h at 286 ms, past a delta-V table that stopped at 70 ms; helper 32)
         if j <= self.n300 and (cap["end"] is None or j <= cap["end"] + self.n30):
-            if cap["dv"] > cap["max"]:
+            if abs(cap["dv"]) > abs(cap["max"]):  # signed: a rear impact's is negative
                 cap["max"], rec.t_max_dv_long = cap["dv"], j
             if abs(cap["dv_y"]) > abs(cap["max_y"]):
                 cap["max_y"], rec.t_max_dv_lat = cap["dv_y"], j
@@ -246,7 +248,7 @@ class Recorder:
             if idx >= cap["t0"] and getattr(rec, attr) == NO_TIME:
                 setattr(rec, attr, idx - cap["t0"])
         deployed = eng.fired_k >= cap["t0"]
-        dv_trig = cap["dv"] >= self.trig_acc
+        dv_trig = abs(cap["dv"]) >= self.trig_acc
         if lat is not None:
             self.lateral.update(rec, cap["t0"], lat)
             self.lateral.roll_point(rec, cap["t0"], k, lat)
