@@ -85,6 +85,13 @@ def mph(kmh: float | None) -> float | None:
     return None if kmh is None else kmh / KMH_PER_MPH
 
 
+def whole_kmh(v: float) -> str:
+    """A recorded 0.1 km/h value to the whole km/h, half away from zero (Python's ``round``
+    rounds half to even: 12.5 printed 12 and 13.5 14, against the JSON's 12.5 and 13.5)."""
+    w = (round(abs(v) * 10) + 5) // 10  # v holds tenths: the whole tenths, then half up
+    return f"{-w if v < 0 else w}"
+
+
 def _mph2(kmh: float | None) -> float | None:
     return None if kmh is None else round(kmh / KMH_PER_MPH, 2)
 
@@ -506,7 +513,7 @@ def text_report(rep: dict) -> str:
         )
         lines.append(
             "  delta-V (km/h) at 0..250 ms every 10 ms: "
-            + " ".join("-" if v is None else f"{round(v):.0f}" for v in e["delta_v_long_kmh"])
+            + " ".join("-" if v is None else whole_kmh(v) for v in e["delta_v_long_kmh"])
         )
         pc = e["precrash"]
         lines.append(

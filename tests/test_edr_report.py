@@ -325,6 +325,17 @@ def test_synthetic_record_every_value_shown(synthetic, tmp_path, capsys):
     capsys.readouterr()
 
 
+@pytest.mark.parametrize(
+    ("dkmh", "shown"), [(125, "13"), (135, "14"), (-125, "-13"), (124, "12"), (-5, "-1"), (4, "0")]
+)
+def test_the_text_report_rounds_the_delta_v_table_half_away_from_zero(dkmh, shown):
+    """A stored 12.5 km/h printed 12 and 13.5 printed 14 (Python's half to even; helper 39):
+    the text and the JSON disagreed by up to 0.5 km/h."""
+    from acu.edr_report import whole_kmh
+
+    assert whole_kmh(dkmh / 10.0) == shown
+
+
 def test_stage_that_did_not_fire_and_incomplete_record(tmp_path, capsys):
     img = tmp_path / "nd.img"
     rec = EventRecord(
