@@ -116,13 +116,8 @@ class ReferenceEngine:
         self._health_readers = tuple(
             p for p in self.crash_paths if getattr(p, "reads_satellite_health", False)
         )
-        on_u = tuple(e.sensor == "upfront" for e in self.entries)
-        self._central_steps = tuple(
-            p.step for p, u in zip(self.crash_paths, on_u, strict=True) if not u
-        )
-        self._upfront_steps = tuple(
-            p.step for p, u in zip(self.crash_paths, on_u, strict=True) if u
-        )
+        self._on_u = on_u = tuple(e.sensor == "upfront" for e in self.entries)
+        self._set_steps(tuple(p.step for p in self.crash_paths))
         # the conditions are evaluated central paths first, then upfront ones; ``_order`` puts
         # them back in registry order (None: they already are, as in the shipped registry)
         evaluated = [i for i, u in enumerate(on_u) if not u] + [i for i, u in enumerate(on_u) if u]
@@ -146,6 +141,25 @@ class ReferenceEngine:
         self.trace: list[tuple] = []
         self.last_a = self.last_a_y = self.last_a_u = 0
         self.cur_event = [0, 0]
+
+    def _set_steps(self, steps: tuple) -> None:
+        """Each path's step, in registry order, split into the central and the upfront ones."""
+        on_u = self._on_u
+        self._central_steps = tuple(s for s, u in zip(steps, on_u, strict=True) if not u)
+        self._upfront_steps = tuple(s for s, u in zip(steps, on_u, strict=True) if u)
+
+    def _rest_crossed(self) -> None:
+        """After the first stage fired, a path whose first crossing is recorded is not stepped
+        again (untraced): the engine then stays awake to the end of the power-up (no reset
+        test), the result keeps each path's first crossing, and nothing but the trace reads a
+        path's metric (the FEW fit after its crossing was a third of the engine's time on the
+        library). Traced, every path steps every sample (the trace shows each one)."""
+        self._set_steps(
+            tuple(
+                _crossed if k >= 0 else p.step
+                for p, k in zip(self.crash_paths, self.path_k, strict=True)
+            )
+        )
 
     # ---- one sample -----------------------------------------------------------------------
     def step(
@@ -215,17 +229,21 @@ class ReferenceEngine:
             if self._order is not None:
                 conds = [conds[i] for i in self._order]
             decided = any(conds)
+            crossed = False
             if decided:
                 path_k = self.path_k
                 for i, c in enumerate(conds):
                     if c and path_k[i] < 0:
                         path_k[i] = k
+                        crossed = True
             blocked = self.guard.blocked(dv)
             ok = armed and not blocked and valid
             fired_k = self.fired_k
             if fired_k < 0 and ok and decided:
                 self.fired_k = fired_k = k
                 fired_now = True
+            if (crossed or fired_now) and fired_k >= 0 and not self.tracing:
+                self._rest_crossed()
             if (
                 fired_k >= 0
                 and self.second_k < 0
@@ -328,6 +346,11 @@ class ReferenceEngine:
             n_samples=self.k,
             upfront=upfront_status(self.upfront_fitted, self.fe_u.fault),
         )
+
+
+def _crossed(a: int, dv: int, d: int) -> bool:
+    """A crossed path's step after the first stage fired (``ReferenceEngine._rest_crossed``)."""
+    return True
 
 
 def check_streams(ic: IntCalibration, xs, ys, us, flags=()) -> None:
