@@ -17,6 +17,7 @@ from .conditioning import (
     x_from_rest,
 )
 from .errors import InputOptionError, PulseDataError, PulseFormatError, UnknownPulseError
+from .filters import CFC_CLASSES
 from .io import load_pulse
 from .kinematics import (
     cumulative_integral,
@@ -119,8 +120,19 @@ def _identity(pulse: Pulse, cfc: float | None) -> dict:
         "speed_kmh": m.impact_speed_kmh,
         "expected": m.expected,
         "cfc": cfc,
-        "filter_notes": filter_notes(pulse, cfc),
+        "filter_notes": [*filter_notes(pulse, cfc), *_class_note(cfc)],
     }
+
+
+def _class_note(cfc: float | None) -> list[str]:
+    """A CFC the user asked that is no J211 / ISO 6487 class: said (``--cfc 1`` ran unsaid)."""
+    if cfc is None or cfc in CFC_CLASSES:
+        return []
+    classes = ", ".join(str(c) for c in CFC_CLASSES)
+    return [
+        f"CFC{cfc:g} is no SAE J211 / ISO 6487 channel class ({classes}): the figures are the "
+        "J211 filter design's at that class, not a standard's"
+    ]
 
 
 def summarise(pulse: Pulse, cfc: float | None = 60) -> dict:

@@ -295,3 +295,16 @@ def test_a_rear_impact_read_as_stated_shows_its_signed_peak(tmp_path):
     )
     assert s["peak_g"] == pytest.approx(-a.max(), rel=0.05) and s["peak_g"] < 0
     assert s["delta_v_max_kmh"] == pytest.approx(-30.0, abs=0.3)
+
+
+# ---- a filter class no standard has ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("cfc", [1.0, 100.0, 59.9])
+def test_a_cfc_that_is_no_j211_class_is_said(cfc, capsys):
+    """``--cfc 1`` ran without a word (helper 38): the J211 design at any corner is computed,
+    and the summary says it is no J211 / ISO 6487 class (60, 180, 600, 1000)."""
+    assert main(["show", "frontal-30mph", "--cfc", str(cfc)]) == 0
+    out = capsys.readouterr().out
+    assert f"CFC{cfc:g} is no SAE J211 / ISO 6487 channel class (60, 180, 600, 1000)" in out
+    assert "no SAE J211" not in str(summarise(sled_pulse("halfsine", 48.3, 100.0), 180))
