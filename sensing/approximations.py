@@ -158,6 +158,16 @@ def pulse_features(pulse: Pulse, cfc: float | None = 60) -> PulseFeatures:
 # ---- the shapes -------------------------------------------------------------------------------
 
 
+def _ratio(r: float, bounds: tuple[float, float]) -> str:
+    """``r`` to 3 decimals, or as many more (up to 9) as it takes not to print as a bound it
+    misses ("0.500 of the time ...; needs 0.500 .. 0.667" for 0.49995)."""
+    for digits in range(3, 10):
+        text = f"{r:.{digits}f}"
+        if all(text != f"{b:.{digits}f}" for b in bounds):
+            return text
+    return repr(r)
+
+
 def _number(owner: str, key: str, v: float, *, positive: bool = True) -> float:
     if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
         raise ApproximationError(f"{owner}: {key} must be a finite number, got {v!r}")
@@ -402,8 +412,8 @@ class TWA(Approximation):
         tc = f.crush_m / v0
         if not tm / 2 * (1 - EDGE) <= tc <= 2 * tm / 3 * (1 + EDGE):
             raise ApproximationError(
-                f"{f.name}: no TWA: the centroid is {tc / tm:.3f} of the time of dynamic crush; "
-                "a ramp-and-level shape needs 0.500 .. 0.667"
+                f"{f.name}: no TWA: the centroid is {_ratio(tc / tm, (0.5, 2 / 3))} of the time "
+                "of dynamic crush; a ramp-and-level shape needs 0.500 .. 0.667"
             )
         # the smaller root of te^2 - 3 tc te + 3 tm (2 tc - tm) = 0, written without cancellation
         disc = max(3 * (3 * tc - 2 * tm) * (tc - 2 * tm), 0.0)
@@ -472,8 +482,8 @@ class BSA(Approximation):
         tc = f.crush_m / v0
         if not tm / 3 * (1 - EDGE) <= tc <= 2 * tm / 3 * (1 + EDGE):
             raise ApproximationError(
-                f"{f.name}: no BSA: the centroid is {tc / tm:.3f} of the time of dynamic crush; "
-                "a triangle needs 0.333 .. 0.667"
+                f"{f.name}: no BSA: the centroid is {_ratio(tc / tm, (1 / 3, 2 / 3))} of the time "
+                "of dynamic crush; a triangle needs 0.333 .. 0.667"
             )
         return cls(2 * v0 / tm / G0, min(max(3 * tc - tm, 0.0), tm) * 1000.0, tm * 1000.0)
 

@@ -397,3 +397,19 @@ def test_run_an_approximation_as_a_sled_pulse(acu_json):
     out = acu_json("run", "approx:halfsine:frontal-30mph", "--json")
     assert out["pulse"] == "approx:halfsine:frontal-30mph"
     assert out["deployed"]
+
+
+@settings(max_examples=200, deadline=None)
+@given(r=st.floats(0.49, 0.51) | st.floats(0.66, 0.67) | st.floats(0.32, 0.34))
+def test_property_a_centroid_ratio_outside_its_range_never_prints_as_its_bound(r):
+    """ "the centroid is 0.500 of the time of dynamic crush; ... needs 0.500 .. 0.667" for
+    0.49995 (helper 38): the ratio is printed with as many decimals as keep it on its side of
+    the bound it misses."""
+    from sensing.approximations import _ratio
+
+    for lo, hi in ((0.5, 2 / 3), (1 / 3, 2 / 3)):
+        shown = float(_ratio(r, (lo, hi)))
+        if r < lo:
+            assert shown < lo
+        if r > hi:
+            assert shown > hi
