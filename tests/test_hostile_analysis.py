@@ -308,3 +308,11 @@ def test_a_cfc_that_is_no_j211_class_is_said(cfc, capsys):
     out = capsys.readouterr().out
     assert f"CFC{cfc:g} is no SAE J211 / ISO 6487 channel class (60, 180, 600, 1000)" in out
     assert "no SAE J211" not in str(summarise(sled_pulse("halfsine", 48.3, 100.0), 180))
+
+
+def test_the_occupant_travel_says_it_runs_to_the_record_s_end(capsys):
+    """3353 mm for a 30 mph sled is free flight to the record's end, a figure of the record's
+    length (helper 38): the line says so, with the end."""
+    assert main(["show", "halfsine:48.3:100"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "occupant travel" in x)
+    assert line.endswith("mm max (unbelted free flight to the record's end, 299.9 ms)")

@@ -186,7 +186,8 @@ def format_summary(s: dict) -> str:
             if None not in dv.values()
             else f" (- past the record's end at {s['record_end_ms']:.1f} ms)"
         ),
-        f"  occupant travel   {s['occupant_displacement_max_mm']:.0f} mm max",
+        f"  occupant travel   {s['occupant_displacement_max_mm']:.0f} mm max (unbelted free "
+        f"flight to the record's end, {s['record_end_ms']:.1f} ms)",
         f"  RTTF (5 in - 30 ms)  {_f(s['rttf_ms'])} ms"
         + (f": {s['rttf_note'].removeprefix('no RTTF: ')}" if s.get("rttf_note") else ""),
     ]
