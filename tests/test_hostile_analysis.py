@@ -25,6 +25,7 @@ from sensing.approximations import (
 from sensing.io import load_pulse
 from sensing.io.common import T0_SNAP_SAID, t0_snap_note
 from sensing.kinematics import G0, required_time_to_fire
+from tests.strategies import sled_parameters
 
 FS = 10_000.0
 
@@ -80,18 +81,13 @@ def test_a_sled_name_s_numbers_are_plain_digits(name):
 
 
 @settings(max_examples=40, deadline=None)
-@given(
-    shape=st.sampled_from(["square", "halfsine", "haversine"]),
-    speed=st.floats(16.0, 100.0),
-    duration_ms=st.floats(30.0, 150.0),
-    fs=st.sampled_from([2_000.0, 10_000.0, 20_000.0]),
-)
-def test_property_the_cfc_filter_does_not_move_the_rttf(shape, speed, duration_ms, fs):
+@given(sled=sled_parameters((16.0, 100.0), (30.0, 150.0)), fs=st.sampled_from([2e3, 1e4, 2e4]))
+def test_property_the_cfc_filter_does_not_move_the_rttf(sled, fs):
     """The zero-phase CFC60 filter moves part of a sharp onset before time zero: integrated from
     time zero, a 30 mph, 100 ms square read RTTF 13.9 ms for the closed form's 13.5 (late, i.e.
     a late fire judged in time). The travel integrates from the rest before time zero: the
     filtered RTTF is the unfiltered one within 0.01 ms (the filter's smoothing of a corner)."""
-    p = sled_pulse(shape, speed, duration_ms, fs_hz=fs)
+    p = sled_pulse(*sled, fs_hz=fs)
     filtered, raw = summarise(p)["rttf_ms"], summarise(p, cfc=None)["rttf_ms"]
     assert (filtered is None) == (raw is None)
     if raw is not None:

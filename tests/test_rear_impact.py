@@ -27,6 +27,7 @@ from firmware_model.runner import record_pulse, run_pulse, sample_for_module
 from sensing.approximations import sled_pulse
 from sensing.calibration import load_calibration
 from sensing.discriminator import discriminate_sampled
+from tests.strategies import sled_parameters
 
 CAL = load_calibration()
 
@@ -39,17 +40,13 @@ def _rear(shape: str, speed_kmh: float, duration_ms: float, noise_g: float, seed
 
 @settings(max_examples=25, deadline=None)
 @given(
-    shape=st.sampled_from(["halfsine", "haversine", "square"]),
-    speed=st.floats(8.0, 100.0),
-    duration_ms=st.floats(40.0, 150.0),
+    sled=sled_parameters((8.0, 100.0), (40.0, 150.0)),
     noise_g=st.sampled_from([0.0, 0.3, 1.0]),
     seed=st.integers(0, 2**16),
 )
-def test_property_a_rear_impact_never_fires_the_frontal_module(
-    shape, speed, duration_ms, noise_g, seed
-):
+def test_property_a_rear_impact_never_fires_the_frontal_module(sled, noise_g, seed):
     """Either engine, and the float reference on the same samples: no stage fires."""
-    p = _rear(shape, speed, duration_ms, noise_g, seed)
+    p = _rear(*sled, noise_g, seed)
     for engine in ("fast", "reference"):
         r = run_pulse(p, CAL, engine=engine).result
         assert r.fire_index is None, (engine, r.paths)
