@@ -1223,7 +1223,10 @@ class FirmwareNode(can.Listener):
     def _send_deploy(self, stage: str, k: int, rx_timestamp: float) -> None:
         eng = self.engine
         self._stages_sent.add(stage)
-        ttf_wake_ms = 1000.0 * (k - eng.wake_k) / self.ic.fs_hz
+        # in samples, as DecisionSample: in 0.5 ms steps it read 8.0 ms for 8.25 at 4 kHz
+        # (helper 40); the receiver has the rate (TEST_EVENT's SampleRate)
+        ttf_wake_n = k - eng.wake_k
+        ttf_wake_ms = 1000.0 * ttf_wake_n / self.ic.fs_hz
         data = encode_message(
             ID_DEPLOY,
             self._next_alive(),
@@ -1231,7 +1234,7 @@ class FirmwareNode(can.Listener):
             Stage1=int(eng.fired_k >= 0),
             Stage2=int(eng.second_k >= 0),
             DecisionSample=k & 0xFFFF,
-            TtfWakeup=min(ttf_wake_ms, 32767.5),
+            TtfWakeup=min(ttf_wake_n, 0xFFFF),
             DeltaVAtFire=max(-327.68, min(327.67, round(self.ic.dv_kmh(eng.dv), 2))),
         )
         self._send(can.Message(arbitration_id=ID_DEPLOY, data=data, is_extended_id=False))

@@ -519,7 +519,8 @@ def remote_decision(w: RemoteWatcher, name: str, rttf, t0: int, fs: float) -> di
         "pulse": name,
         "deployed": first is not None,
         "ttf_ms": ttf,
-        "ttf_wakeup_ms": None if first is None else float(first["TtfWakeup"]),
+        # TtfWakeup counts samples (the DBC's unit)
+        "ttf_wakeup_ms": None if first is None else 1000.0 * int(first["TtfWakeup"]) / fs,
         "rttf_ms": rttf,
         "margin_ms": None if ttf is None or rttf is None else rttf - ttf,
         "remote": True,

@@ -8,6 +8,7 @@ lies within 32,767 samples (16 s at 2 kHz) of time zero."""
 from __future__ import annotations
 
 import can
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -27,7 +28,7 @@ def test_property_a_16_bit_field_unwraps_next_to_its_reference(ref, offset):
 
 def _deploy(k: int) -> can.Message:
     data = codec.encode_message(
-        codec.ID_DEPLOY, 0, Stage1=1, DecisionSample=k & 0xFFFF, TtfWakeup=8.0
+        codec.ID_DEPLOY, 0, Stage1=1, DecisionSample=k & 0xFFFF, TtfWakeup=33
     )
     return can.Message(arbitration_id=codec.ID_DEPLOY, data=data, is_extended_id=False)
 
@@ -57,3 +58,17 @@ def test_the_remote_module_s_progress_unwraps_past_65536_samples():
     for i, k in enumerate(range(0, 140_000, 20)):
         w.on_message_received(_status(i, k))
         assert remote_processed(w) == k
+
+
+@pytest.mark.parametrize(
+    ("fs", "n", "ms"), [(4000.0, 33, 8.25), (3000.0, 25, 25 / 3), (2000.0, 17, 8.5)]
+)
+def test_the_deploy_frame_s_time_from_wake_up_is_exact_at_any_rate(fs, n, ms):
+    """ACU_DEPLOY.TtfWakeup was ms in 0.5 ms steps: at 4 kHz a module that fired 8.25 ms after
+    its wake-up sent 8.0 (helper 40). It counts samples, as DecisionSample does."""
+    w = RemoteWatcher()
+    data = codec.encode_message(codec.ID_DEPLOY, 0, Stage1=1, DecisionSample=100, TtfWakeup=n)
+    w.on_message_received(
+        can.Message(arbitration_id=codec.ID_DEPLOY, data=data, is_extended_id=False)
+    )
+    assert remote_decision(w, "p", None, 0, fs)["ttf_wakeup_ms"] == pytest.approx(ms, abs=1e-12)
