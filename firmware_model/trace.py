@@ -215,6 +215,18 @@ def path_ratios(
     }
 
 
+def time_decimals(fs_hz: float, most: int = 6) -> int:
+    """The fewest decimals (at least 1) that print every sample time in ms of the rate exactly:
+    1 at 1 and 2 kHz, 2 at 4 kHz (0.25 ms); ``most`` where none does (3 kHz: 0.333... ms, then
+    within 5e-7 ms). One decimal wrote 4 kHz times as -19.8, -19.5, -19.2 (helper 40)."""
+    period = 1000.0 / fs_hz
+    for d in range(1, most):
+        scaled = period * 10**d
+        if abs(scaled - round(scaled)) < 1e-9 * max(1.0, scaled):
+            return d
+    return most
+
+
 def write_trace_csv(
     trace: np.ndarray,
     ic: IntCalibration,
@@ -228,6 +240,7 @@ def write_trace_csv(
     the trace's (``with_lateral``), default the frontal engine's."""
     cols = columns or trace_columns(ic)
     t = time_ms(trace, t0_index, ic.fs_hz)
+    d = time_decimals(ic.fs_hz)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["t_ms", *(c.name for c in cols)])
@@ -236,13 +249,13 @@ def write_trace_csv(
                 ["ms", *("integer" if c.scale is None else f"{c.scale:.6g} {c.unit}" for c in cols)]
             )
             for ti, row in zip(t, trace, strict=True):
-                w.writerow([f"{ti:.1f}", *(int(v) for v in row)])
+                w.writerow([f"{ti:.{d}f}", *(int(v) for v in row)])
             return
         w.writerow(["ms", *(c.unit for c in cols)])
         _, phys = physical(trace, ic, cols)
         fmt = ["%d" if c.scale is None else "%.6g" for c in cols]
         for ti, row in zip(t, phys, strict=True):
-            w.writerow([f"{ti:.1f}", *(fm % v for fm, v in zip(fmt, row, strict=True))])
+            w.writerow([f"{ti:.{d}f}", *(fm % v for fm, v in zip(fmt, row, strict=True))])
 
 
 def write_trace_mf4(

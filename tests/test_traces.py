@@ -174,3 +174,24 @@ def test_a_side_or_rollover_trace_holds_the_lateral_module_too(tmp_path, capsys,
     with asammdf.MDF(str(mf4)) as m:
         sig = m.get("lat_fired_bits")
         assert np.array_equal(sig.samples.astype(int), bits)
+
+
+@pytest.mark.parametrize("fs_hz", [4000.0, 3000.0])
+def test_the_trace_csv_times_are_the_sample_grid_at_any_rate(tmp_path, fs_hz):
+    """One decimal wrote a 4 kHz trace's times as -20.0, -19.8, -19.5, -19.2 (helper 40): each
+    row's ``t_ms`` is (k - t0) / fs to the decimals the rate needs (3 kHz: within 5e-7 ms)."""
+    from pathlib import Path
+
+    import sensing
+
+    text = (Path(sensing.__file__).parent / "data" / "default_calibration.toml").read_text()
+    assert "\nfs_hz = 2000.0\n" in text
+    cal = tmp_path / "cal.toml"
+    cal.write_text(text.replace("\nfs_hz = 2000.0\n", f"\nfs_hz = {fs_hz}\n"))
+    out = tmp_path / "t.csv"
+    assert main(["run", "frontal-30mph", "--calibration", str(cal), "--trace", str(out)]) == 0
+    rows = list(csv.reader(out.open()))[2:]
+    t_ms = np.array([float(r[0]) for r in rows])
+    k = np.array([int(r[1]) for r in rows])
+    t0 = int(round(-t_ms[0] * fs_hz / 1000.0)) + k[0]
+    assert np.abs(t_ms - (k - t0) * 1000.0 / fs_hz).max() <= 5e-7
