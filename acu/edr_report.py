@@ -37,6 +37,7 @@ import json
 import logging
 from pathlib import Path
 
+from acu.outputs import sample_time
 from acu.version import tool_version
 from firmware_model.edr.record import (
     FLAG_COMPLETE,
@@ -490,7 +491,7 @@ def text_report(rep: dict) -> str:
     if rep["data_lost"]:
         lines.append("DATA LOST: " + "; ".join(rep["problems"]) + " (exit status 1)")
     for e in rep["events"]:
-        f = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+        f = sample_time  # the record's times are samples
         lines.append(
             f"\nEvent {e['event_number']} (id {e['event_id']}, slot {e['slot']} copy {e['copy']}): "
             f"{'DEPLOYMENT' if e['deployment'] else 'non-deployment'}"
@@ -508,8 +509,8 @@ def text_report(rep: dict) -> str:
         so_far = "" if e["complete"] else " (so far: record incomplete)"
         lines.append(
             f"  max delta-V {e['max_delta_v_long_kmh']:.1f} km/h ({mph(e['max_delta_v_long_kmh']):.1f} mph) "
-            f"at {e['time_max_delta_v_ms']:.1f} ms{so_far} (deceleration positive, as recorded); "
-            f"lateral {e['max_delta_v_lat_kmh']:.1f} km/h at {e['time_max_delta_v_lat_ms']:.1f} ms"
+            f"at {f(e['time_max_delta_v_ms'])} ms{so_far} (deceleration positive, as recorded); "
+            f"lateral {e['max_delta_v_lat_kmh']:.1f} km/h at {f(e['time_max_delta_v_lat_ms'])} ms"
         )
         lines.append(
             "  delta-V (km/h) at 0..250 ms every 10 ms: "

@@ -686,3 +686,27 @@ def test_a_case_figure_reaches_a_fire_after_300_ms():
     # a frontal case whose occupant reaches 127 mm late keeps the 300 ms edge
     late = {"t_ms": t, "d_mm": np.where(t > 400.0, 200.0, 0.0)}
     assert _events_window(late, [5.0, 20.0, 30.0]) == 300.0
+
+
+@pytest.mark.parametrize(
+    ("v", "shown"), [(8.25, "8.25"), (10.0, "10.0"), (8.5, "8.5"), (25 / 3, "8.333"), (None, "-")]
+)
+def test_a_sample_time_prints_with_the_decimals_it_has(v, shown):
+    from acu.outputs import sample_time
+
+    assert sample_time(v) == shown
+
+
+def test_a_4_khz_module_s_times_print_as_its_json_has_them(tmp_path, capsys):
+    """A 4 kHz module fires frontal-30mph 8.25 ms after its wake-up: one decimal printed 8.2
+    in the text, the Markdown and the JUnit beside the JSON's 8.25 (helper 40)."""
+    from tests.calibrations import calibration_at
+
+    cal = str(calibration_at(tmp_path, 4000.0))
+    assert main(["run", "frontal-30mph", "--calibration", cal, "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert main(["run", "frontal-30mph", "--calibration", cal]) == 0
+    text = capsys.readouterr().out
+    assert (r["ttf_ms"], r["ttf_wakeup_ms"], r["wakeup_ms"]) == (10.0, 8.25, 1.75)
+    assert "first stage 10.0 ms from time zero, 8.25 ms from wake-up" in text
+    assert "wake-up at 1.75 ms" in text

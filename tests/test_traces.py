@@ -16,6 +16,7 @@ from firmware_model.trace import path_ratios, physical, trace_columns
 from sensing.calibration import load_calibration
 from sensing.kinematics import G0
 from sensing.library import library_pulse
+from tests.calibrations import calibration_at
 
 asammdf = pytest.importorskip("asammdf", reason="MDF4 needs the mf4 extra (asammdf)")
 
@@ -180,14 +181,7 @@ def test_a_side_or_rollover_trace_holds_the_lateral_module_too(tmp_path, capsys,
 def test_the_trace_csv_times_are_the_sample_grid_at_any_rate(tmp_path, fs_hz):
     """One decimal wrote a 4 kHz trace's times as -20.0, -19.8, -19.5, -19.2 (helper 40): each
     row's ``t_ms`` is (k - t0) / fs to the decimals the rate needs (3 kHz: within 5e-7 ms)."""
-    from pathlib import Path
-
-    import sensing
-
-    text = (Path(sensing.__file__).parent / "data" / "default_calibration.toml").read_text()
-    assert "\nfs_hz = 2000.0\n" in text
-    cal = tmp_path / "cal.toml"
-    cal.write_text(text.replace("\nfs_hz = 2000.0\n", f"\nfs_hz = {fs_hz}\n"))
+    cal = calibration_at(tmp_path, fs_hz)
     out = tmp_path / "t.csv"
     assert main(["run", "frontal-30mph", "--calibration", str(cal), "--trace", str(out)]) == 0
     rows = list(csv.reader(out.open()))[2:]

@@ -14,6 +14,7 @@ from acu.matrix import options
 from acu.matrix.report import FALLBACK_NOTE, write_reports
 from acu.matrix.run import resolve_calibration, run_matrix, summary
 from acu.matrix.spec import load_spec
+from acu.outputs import sample_time
 from can_replay.bus import add_bus_arguments, bus_config, bus_options_given
 from can_replay.errors import ReplayOptionError
 
@@ -109,7 +110,8 @@ def run(args) -> int:
         )
         for r in results:
             print(
-                f"{r['name']:22s} {r['expected']:14s} {f(r['ttf_ms']):>6s} {f(r['required_ms']):>6s} "
+                f"{r['name']:22s} {r['expected']:14s} {sample_time(r['ttf_ms']):>6s} "
+                f"{f(r['required_ms']):>6s} "
                 f"{f2(r['margin_ms']):>7s} {f2(r.get('required_margin_ms')):>6s}  {r['verdict']}"
                 + (" (fired by the central-only fallback)" if r.get("fallback_decided") else "")
             )

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import sys
 
+from acu.outputs import sample_time
 from can_replay.bus import add_bus_arguments, bus_config
 from can_replay.errors import ReplayOptionError
 from can_replay.inject import parse_inject
@@ -240,7 +241,8 @@ def run(args) -> int:
     head = "DEPLOY" if out["deployed"] else "no deploy"
     if not out["deployed"] and (out.get("lateral") or {}).get("deployed"):
         head = "DEPLOY (lateral module; frontal: no deploy)"
-    print(f"{out['pulse']}: {head}; first stage {f(out['ttf_ms'])} ms, RTTF {f(out['rttf_ms'])} ms")
+    ttf = sample_time(out["ttf_ms"])
+    print(f"{out['pulse']}: {head}; first stage {ttf} ms, RTTF {f(out['rttf_ms'])} ms")
     if out.get("rttf_note"):
         print(f"  {out['rttf_note']}")
     if out.get("ttf_ms") is not None and out["ttf_ms"] < 0:

@@ -6,7 +6,7 @@ import json
 import sys
 
 from acu.matrix.run import before_time_zero_note
-from acu.outputs import OutputOptionError, check_figure_path, check_suffix
+from acu.outputs import OutputOptionError, check_figure_path, check_suffix, sample_time
 from firmware_model.runner import ENGINES, TRACE_SUFFIXES, run_pulse, write_trace
 from sensing.analysis import cut_mid_crash, get_pulse
 from sensing.calibration import load_calibration
@@ -216,17 +216,18 @@ def run(args) -> int:
     if lat is not None:
         print_lateral(lat, f)
         print(f"  frontal ({out['x_input']}): {'DEPLOY' if out['deployed'] else 'no deploy'}")
+    g = sample_time  # times on the sample grid
     print(
-        f"  first stage {f(out['ttf_ms'])} ms from time zero, {f(out['ttf_wakeup_ms'])} ms from wake-up"
+        f"  first stage {g(out['ttf_ms'])} ms from time zero, {g(out['ttf_wakeup_ms'])} ms from wake-up"
         f"; RTTF {f(out['rttf_ms'])} ms; margin {f(out['margin_ms'])} ms"
     )
     if out.get("rttf_note"):
         print(f"  {out['rttf_note']}")
     if out["ttf_ms"] is not None and out["ttf_ms"] < 0:
         print(f"  caution: {before_time_zero_note(out['ttf_ms'])}")
-    print("  stages: " + ", ".join(f"{k} {f(v)}" for k, v in out["stages"].items()))
-    print("  paths:  " + ", ".join(f"{k} {f(v['t_ms'])}" for k, v in out["paths"].items()))
-    print(f"  safing armed at {f(out['safing']['t_ms'])} ms; wake-up at {f(out['wakeup_ms'])} ms")
+    print("  stages: " + ", ".join(f"{k} {g(v)}" for k, v in out["stages"].items()))
+    print("  paths:  " + ", ".join(f"{k} {g(v['t_ms'])}" for k, v in out["paths"].items()))
+    print(f"  safing armed at {g(out['safing']['t_ms'])} ms; wake-up at {g(out['wakeup_ms'])} ms")
     if "sensing" in out:
         print(f"  sensing: {out['sensing']}")
         caution = fallback_caveat(out)

@@ -29,6 +29,7 @@ from firmware_model.result import algorithm_versions
 from firmware_model.trace import RATIOS, path_ratios  # noqa: F401  (RATIOS: the table, read here too)
 from sensing.calibration import Calibration
 
+from ..outputs import sample_time
 from ..version import tool_version
 from .audit import first_path
 from .mdtext import md_cell, md_code, md_row
@@ -323,8 +324,8 @@ def markdown(meta: dict, rows: list[dict], summ: dict) -> str:
                 r["belt"],
                 deployed_text(r),
                 r["first_path"] or "-",
-                _fmt(r["ttf_ms"]),
-                _fmt(r["ttf_wakeup_ms"]),
+                sample_time(r["ttf_ms"]),
+                sample_time(r["ttf_wakeup_ms"]),
                 _fmt(r["rttf_ms"]),
                 _fmt(r["required_ms"]),
                 _fmt(r["margin_ms"], ".2f"),
@@ -384,7 +385,7 @@ def junit(meta: dict, results: list[dict]) -> str:
         )
         numbers = (
             f"expected {r['expected']}, deployed {deployed_text(r)}, "
-            f"TTF {_fmt(r['ttf_ms'])} ms, required {_fmt(r['required_ms'])} ms, "
+            f"TTF {sample_time(r['ttf_ms'])} ms, required {_fmt(r['required_ms'])} ms, "
             f"margin {_fmt(r['margin_ms'], '.2f')} ms"
             + (
                 ""
