@@ -426,6 +426,7 @@ def _environment():
         lstrip_blocks=True,
     )
     env.filters["num"] = _fmt
+    env.filters["sample_time"] = sample_time
     env.filters["closeness"] = _closeness_text
     env.filters["deployed_text"] = deployed_text
     env.filters["verdict_text"] = verdict_text
