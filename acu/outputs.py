@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from firmware_model.trace import exact_decimals
 from sensing.errors import AcuError
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
@@ -28,10 +29,4 @@ def sample_time(v: float | None) -> str:
     """A time on the module's sample grid (ms from time zero or wake-up) as text: one decimal
     where that is exact (1 and 2 kHz), up to three where it is not (a 4 kHz module's 8.25 ms
     printed 8.2 beside the JSON's 8.25; helper 40); "-" for none."""
-    if v is None:
-        return "-"
-    for d in (1, 2):
-        scaled = v * 10**d
-        if abs(scaled - round(scaled)) < 1e-6:
-            return f"{v:.{d}f}"
-    return f"{v:.3f}"
+    return "-" if v is None else f"{v:.{exact_decimals(v, 3)}f}"

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
 from sensing.conditioning import condition, remove_pretrigger_bias, x_from_rest  # noqa: E402
-from sensing.kinematics import G0, cumulative_integral, delta_v, occupant_displacement  # noqa: E402
+from sensing.kinematics import G0, cumulative_integral, delta_v  # noqa: E402
 from sensing.pulse import Pulse  # noqa: E402
 from sensing.sensor import DOOR_CHANNELS  # noqa: E402
 
@@ -79,8 +79,8 @@ def kinematics(pulse: Pulse, cfc: float | None = 60, pre_ms: float = 10.0) -> di
     fs = pulse.fs_hz
     pre = min(pulse.t0_index, int(round(pre_ms * fs / 1000.0)))
     a = rest.x_g[rest.n_before - pre :]
-    dv = delta_v(rest.x_g, fs)[rest.n_before - pre :] * 3.6
-    d = occupant_displacement(rest.x_g, fs)[rest.n_before - pre :] * 1000.0
+    dv = rest.delta_v_mps(pre) * 3.6
+    d = rest.displacement_m(pre) * 1000.0
     k = int(np.argmax(dv[pre:]))
     return {
         "t_ms": np.arange(-pre, a.size - pre) * (1000.0 / fs),

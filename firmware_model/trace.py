@@ -215,16 +215,21 @@ def path_ratios(
     }
 
 
-def time_decimals(fs_hz: float, most: int = 6) -> int:
-    """The fewest decimals (at least 1) that print every sample time in ms of the rate exactly:
-    1 at 1 and 2 kHz, 2 at 4 kHz (0.25 ms); ``most`` where none does (3 kHz: 0.333... ms, then
-    within 5e-7 ms). One decimal wrote 4 kHz times as -19.8, -19.5, -19.2 (helper 40)."""
-    period = 1000.0 / fs_hz
+def exact_decimals(x: float, most: int) -> int:
+    """The fewest decimals (at least 1) that print ``x`` exactly, ``most`` where none fewer
+    does (a third of a ms)."""
     for d in range(1, most):
-        scaled = period * 10**d
+        scaled = abs(x) * 10**d
         if abs(scaled - round(scaled)) < 1e-9 * max(1.0, scaled):
             return d
     return most
+
+
+def time_decimals(fs_hz: float, most: int = 6) -> int:
+    """The decimals that print every sample time in ms of the rate exactly: 1 at 1 and 2 kHz,
+    2 at 4 kHz (0.25 ms), ``most`` at 3 kHz (then within 5e-7 ms). One decimal wrote 4 kHz
+    times as -19.8, -19.5, -19.2 (helper 40)."""
+    return exact_decimals(1000.0 / fs_hz, most)
 
 
 def write_trace_csv(

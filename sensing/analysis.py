@@ -311,7 +311,7 @@ def _rttf_with_a_higher_offset(
     if se_g is None:
         return {}
     delta = 3.0 * se_g
-    e = _rttf_with_offsets(rest, delta)[1]  # only the higher one can give an RTTF
+    e = rest.shifted(delta).rttf_s()  # only the higher offset can give an RTTF
     if e is None:
         return {}
     return {

@@ -68,7 +68,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .conditioning import RestedX, condition, x_from_rest
+from .conditioning import RestedX, x_from_rest
 from .errors import AcuError, InputOptionError
 from .kinematics import G0, delta_v, dynamic_crush, required_time_to_fire, value_at_ms
 from .library import DURATION_MS, FS_LIBRARY_HZ, LEAD_IN_MS, expected_class
@@ -129,9 +129,8 @@ def pulse_features(pulse: Pulse, cfc: float | None = 60) -> PulseFeatures:
 
     :raises ApproximationError: the pulse has no delta-V, or no positive crush, to match.
     """
-    p = condition(pulse, cfc)
-    a = p.from_time_zero()
-    fs = p.fs_hz
+    rest = x_from_rest(pulse, cfc)
+    a, fs = rest.from_time_zero, pulse.fs_hz
     dv = delta_v(a, fs)
     speed = pulse.meta.impact_speed_kmh
     if speed and dv.max() >= speed / 3.6:
@@ -151,7 +150,6 @@ def pulse_features(pulse: Pulse, cfc: float | None = 60) -> PulseFeatures:
     tt = np.append(t[inside], tm)
     aa = np.append(a[inside], np.interp(tm, t, a))
     tc = float(np.trapezoid(tt * aa, tt) / np.trapezoid(aa, tt))
-    rest = x_from_rest(pulse, cfc)
     return PulseFeatures(name, v0, float(crush_m), float(tm), tc, fs, cfc, basis, a, rest)
 
 

@@ -79,7 +79,8 @@ def x_from_rest(pulse: Pulse, cfc: float | None = 60, standard: str = "J211") ->
 class RestedX:
     """The conditioned X from rest (``x_from_rest``): ``x_g`` starts ``n_before`` samples
     before time zero; its samples from ``own_from`` on are the record's (before: made-up rest).
-    Its integrals run from its first sample; each is returned from time zero on."""
+    Its integrals run from its first sample; each is returned from ``before`` samples before
+    time zero on (default: time zero)."""
 
     x_g: np.ndarray
     fs_hz: float
@@ -90,13 +91,13 @@ class RestedX:
     def from_time_zero(self) -> np.ndarray:
         return self.x_g[self.n_before :]
 
-    def delta_v_mps(self) -> np.ndarray:
+    def delta_v_mps(self, before: int = 0) -> np.ndarray:
         """Delta-V (m/s), the unbelted occupant's free-flight velocity."""
-        return delta_v(self.x_g, self.fs_hz)[self.n_before :]
+        return delta_v(self.x_g, self.fs_hz)[self.n_before - before :]
 
-    def displacement_m(self) -> np.ndarray:
+    def displacement_m(self, before: int = 0) -> np.ndarray:
         """The unbelted occupant's free-flight displacement (m)."""
-        return occupant_displacement(self.x_g, self.fs_hz)[self.n_before :]
+        return occupant_displacement(self.x_g, self.fs_hz)[self.n_before - before :]
 
     def rttf_s(self) -> float | None:
         """The required time to fire (s from time zero; None: none)."""
