@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fixedpoint import INT32_MAX, c_div, round_shift
+from ..fixedpoint import INT32_MAX, c_div
 from ..frontend import FAULT_CODES, Fault, FrontEnd, track_all
 from ..streams import as_flags, as_ints, check_codes, one_dimensional
 from .intcal import LateralIntCal
@@ -140,8 +140,36 @@ class LateralEngine:
         self._side_fes = (self._fe_l, self._fe_r, self._fe_dl, self._fe_dr)
         self._rest_fes = (self._fe_p, self._fe_y, self._fe_z)
         f = self.fitted
-        self._fit = (f["y"], f["z"], f["sat_left"], f["sat_right"], f["gyro"])
-        self._fit_d = (f["door_left"], f["door_right"])
+        self._fit = tuple(f[c] for c in CHANNELS)
+        # the step's constants in the order it unpacks them
+        self._consts = (
+            lic.side_n,
+            lic.side_safe_au,
+            lic.side_safe_dwell_n,
+            lic.side_wake_au,
+            lic.side_awake_n,
+            lic.side_on,
+            lic.side_thr,
+            lic.door_n,
+            lic.door_rise_au,
+            lic.door_hold_n,
+            lic.door_dwell_n,
+            lic.door_on,
+            lic.door_sat_thr,
+            lic.roll_leak_below_au,
+            lic.roll_leak_shift,
+            lic.roll_rest_c_au,
+            lic.roll_rest_p_au,
+            lic.roll_rest_n,
+            lic.roll_safe_y_au,
+            lic.roll_safe_z_au,
+            lic.roll_safe_dwell_n,
+            lic.roll_floor_au,
+            lic.roll_angle_u,
+            lic.roll_min_u,
+            lic.roll_on,
+            lic.p_slew_max,
+        )
         self.k = 0
         n = lic.side_n
         self.buf_l = [0] * n
@@ -193,12 +221,41 @@ class LateralEngine:
         dr_ok: bool = True,
     ) -> None:
         """One sample; ``*_ok`` False: the sample is missing (a fitted channel's timeout)."""
-        lic, k = self.lic, self.k
-        f_y, f_z, f_l, f_r, f_p = self._fit
+        # the calibration's per-sample constants, one unpack (an attribute read each was a
+        # sixth of the engine's time)
+        (
+            side_n,
+            safe_au,
+            safe_dwell_n,
+            wake,
+            awake_n,
+            side_on,
+            thr_s,
+            door_n,
+            rise_au,
+            hold_n,
+            door_dwell_n,
+            door_on,
+            thr_d,
+            leak_below,
+            leak_shift,
+            rest_c,
+            rest_p,
+            rest_n,
+            safe_y,
+            safe_z,
+            roll_dwell_n,
+            roll_floor,
+            roll_angle,
+            roll_min,
+            roll_on,
+            slew_max,
+        ) = self._consts
+        k = self.k
         side_awake = self.side_awake > 0
         fe_p = self._fe_p
         # a roll rate cannot jump: a step beyond the slew limit is a short or an open
-        if p_ok and fe_p.powered and abs(raw_p - fe_p.last_raw) > lic.p_slew_max:
+        if p_ok and fe_p.powered and abs(raw_p - fe_p.last_raw) > slew_max:
             fe_p.latch("implausible", k)
         # the stuck test runs while the side path is awake (tens of ms of crash), never on the
         # gyro: a steady turn reads a constant Y, a vehicle in the air a constant roll rate
@@ -207,82 +264,110 @@ class LateralEngine:
         a_sl, sl_t = self._fe_l.measure(raw_sl, sl_ok, side_awake, k)
         a_sr, sr_t = self._fe_r.measure(raw_sr, sr_ok, side_awake, k)
         p, _ = fe_p.measure(raw_p, p_ok, False, k)
-        a_dl, dl_t = self._fe_dl.measure(raw_dl, dl_ok, side_awake, k)
-        a_dr, dr_t = self._fe_dr.measure(raw_dr, dr_ok, side_awake, k)
+        d_l, dl_t = self._fe_dl.measure(raw_dl, dl_ok, side_awake, k)
+        d_r, dr_t = self._fe_dr.measure(raw_dr, dr_ok, side_awake, k)
         # a gyro on its rail reads at least full scale: a lower bound of the rate, so it may
         # still meet the criterion (a roll beyond +/-300 deg/s is a rollover, not a fault)
         p_t = p_ok and fe_p.fault is None
-        y_t, z_t, sl_t, sr_t, p_t = (
-            y_t and f_y,
-            z_t and f_z,
-            sl_t and f_l,
-            sr_t and f_r,
-            p_t and f_p,
-        )
-        f_dl, f_dr = self._fit_d
-        dl_t, dr_t = dl_t and f_dl, dr_t and f_dr
-        # a channel the module does not have reads 0: whatever a caller passes for it
-        d_l, d_r = (a_dl if f_dl else 0), (a_dr if f_dr else 0)
-        a_y, a_z = (a_y if f_y else 0), (a_z if f_z else 0)
-        s_l, s_r, p = (-a_sl if f_l else 0), (a_sr if f_r else 0), (p if f_p else 0)
+        # a channel the module does not have reads 0 and is never trusted, whatever a caller
+        # passes for it; the left satellite is read inboard-positive
+        f_y, f_z, f_l, f_r, f_p, f_dl, f_dr = self._fit
+        if not f_y:
+            a_y, y_t = 0, False
+        if not f_z:
+            a_z, z_t = 0, False
+        s_l = -a_sl
+        if not f_l:
+            s_l, sl_t = 0, False
+        s_r = a_sr
+        if not f_r:
+            s_r, sr_t = 0, False
+        if not f_p:
+            p, p_t = 0, False
+        if not f_dl:
+            d_l, dl_t = 0, False
+        if not f_dr:
+            d_r, dr_t = 0, False
         # ---- side path ----
         j = self.ring
         buf_l, buf_r = self.buf_l, self.buf_r
         sum_l = self.sum_l = self.sum_l + s_l - buf_l[j]
         sum_r = self.sum_r = self.sum_r + s_r - buf_r[j]
-        buf_l[j], buf_r[j] = s_l, s_r
-        self.ring = 0 if j + 1 == lic.side_n else j + 1
-        safe_au = lic.side_safe_au
+        buf_l[j] = s_l
+        buf_r[j] = s_r
+        self.ring = 0 if j + 1 == side_n else j + 1
         if y_t and -a_y >= safe_au:
-            self.safe_l = lic.side_safe_dwell_n
-        elif self.safe_l > 0:
-            self.safe_l -= 1
+            safe_l = self.safe_l = safe_dwell_n
+        else:
+            safe_l = self.safe_l
+            if safe_l > 0:
+                safe_l = self.safe_l = safe_l - 1
         if y_t and a_y >= safe_au:
-            self.safe_r = lic.side_safe_dwell_n
-        elif self.safe_r > 0:
-            self.safe_r -= 1
-        wake = lic.side_wake_au
-        if (sl_t and abs(s_l) >= wake) or (sr_t and abs(s_r) >= wake):
-            self.side_awake = lic.side_awake_n
-        elif self.side_awake > 0:
+            safe_r = self.safe_r = safe_dwell_n
+        else:
+            safe_r = self.safe_r
+            if safe_r > 0:
+                safe_r = self.safe_r = safe_r - 1
+        if (sl_t and (s_l >= wake or -s_l >= wake)) or (sr_t and (s_r >= wake or -s_r >= wake)):
+            self.side_awake = awake_n
+        elif side_awake:
             self.side_awake -= 1
-        if lic.side_on:
-            thr_s, index = lic.side_thr, self.side_index
-            if sl_t and sum_l >= thr_s and index["left"] is None and self.safe_l > 0:
+        if side_on:
+            index = self.side_index
+            if sl_t and sum_l >= thr_s and safe_l > 0 and index["left"] is None:
                 index["left"] = k
                 self._deploy(("thorax_left", "curtain_left"), "side")
-            if sr_t and sum_r >= thr_s and index["right"] is None and self.safe_r > 0:
+            if sr_t and sum_r >= thr_s and safe_r > 0 and index["right"] is None:
                 index["right"] = k
                 self._deploy(("thorax_right", "curtain_right"), "side")
         # ---- door path ----
         jd = self.door_ring
-        rise_l, rise_r = d_l - self.dbuf_l[jd], d_r - self.dbuf_r[jd]
-        self.dbuf_l[jd], self.dbuf_r[jd] = d_l, d_r
-        self.door_ring = 0 if jd + 1 == lic.door_n else jd + 1
+        dbuf_l, dbuf_r = self.dbuf_l, self.dbuf_r
+        rise_l, rise_r = d_l - dbuf_l[jd], d_r - dbuf_r[jd]
+        dbuf_l[jd] = d_l
+        dbuf_r[jd] = d_r
+        self.door_ring = 0 if jd + 1 == door_n else jd + 1
         full = self._door_full
-        self.dok_l = (self.dok_l + 1 if self.dok_l < full else full) if dl_t else 0
-        self.dok_r = (self.dok_r + 1 if self.dok_r < full else full) if dr_t else 0
-        rise_au, hold_n = lic.door_rise_au, lic.door_hold_n
-        if self.dok_l == full and rise_l >= rise_au and d_l >= rise_au:
-            self.hold_l = self.hold_l + 1 if self.hold_l < hold_n else hold_n
+        if dl_t:
+            dok_l = self.dok_l
+            if dok_l < full:
+                dok_l = self.dok_l = dok_l + 1
         else:
-            self.hold_l = 0
-        if self.dok_r == full and rise_r >= rise_au and d_r >= rise_au:
-            self.hold_r = self.hold_r + 1 if self.hold_r < hold_n else hold_n
+            dok_l = self.dok_l = 0
+        if dr_t:
+            dok_r = self.dok_r
+            if dok_r < full:
+                dok_r = self.dok_r = dok_r + 1
         else:
-            self.hold_r = 0
-        if self.hold_l >= hold_n:
-            self.arm_l = lic.door_dwell_n
-        elif self.arm_l > 0:
-            self.arm_l -= 1
-        if self.hold_r >= hold_n:
-            self.arm_r = lic.door_dwell_n
-        elif self.arm_r > 0:
-            self.arm_r -= 1
-        if lic.door_on:
-            thr_d, dindex = lic.door_sat_thr, self.door_index
+            dok_r = self.dok_r = 0
+        if dok_l == full and rise_l >= rise_au and d_l >= rise_au:
+            hold_l = self.hold_l
+            if hold_l < hold_n:
+                hold_l = self.hold_l = hold_l + 1
+        else:
+            hold_l = self.hold_l = 0
+        if dok_r == full and rise_r >= rise_au and d_r >= rise_au:
+            hold_r = self.hold_r
+            if hold_r < hold_n:
+                hold_r = self.hold_r = hold_r + 1
+        else:
+            hold_r = self.hold_r = 0
+        if hold_l >= hold_n:
+            arm_l = self.arm_l = door_dwell_n
+        else:
+            arm_l = self.arm_l
+            if arm_l > 0:
+                arm_l = self.arm_l = arm_l - 1
+        if hold_r >= hold_n:
+            arm_r = self.arm_r = door_dwell_n
+        else:
+            arm_r = self.arm_r
+            if arm_r > 0:
+                arm_r = self.arm_r = arm_r - 1
+        if door_on and (arm_l > 0 or arm_r > 0):
+            dindex = self.door_index
             if (
-                self.arm_l > 0
+                arm_l > 0
                 and dindex["left"] is None
                 and self._fe_dl.fault is None
                 and sl_t
@@ -291,7 +376,7 @@ class LateralEngine:
                 dindex["left"] = k
                 self._deploy(("thorax_left", "curtain_left"), "door")
             if (
-                self.arm_r > 0
+                arm_r > 0
                 and dindex["right"] is None
                 and self._fe_dr.fault is None
                 and sr_t
@@ -303,75 +388,89 @@ class LateralEngine:
         phi = self.phi + p  # 64-bit in C: both terms are 32-bit
         phi = PHI_MAX if phi > PHI_MAX else -PHI_MAX if phi < -PHI_MAX else phi
         abs_p = p if p >= 0 else -p
-        if abs_p < lic.roll_leak_below_au:
-            phi -= round_shift(phi, lic.roll_leak_shift)  # 64-bit add, then back in range
+        if abs_p < leak_below:
+            # round_shift(phi, leak_shift) written out (leak_shift >= 1: the schema); a 64-bit
+            # add, then back in range
+            phi -= (phi + (1 << (leak_shift - 1))) >> leak_shift
         self.phi = phi
         abs_phi = phi if phi >= 0 else -phi
         if abs_phi > self.max_phi:
             self.max_phi = abs_phi
         # at rest: every fitted channel trusted and quiet (an unfitted one does not count; a
         # fitted one that is missing, railed or faulted is not quiet)
-        rest_c = lic.roll_rest_c_au
-        abs_y, abs_z = (a_y if a_y >= 0 else -a_y), (a_z if a_z >= 0 else -a_z)
-        quiet = (not f_p or (p_t and abs_p < lic.roll_rest_p_au)) and (
-            not f_y or (y_t and abs_y < rest_c)
-        )
-        rest_run = self.rest_run
-        if quiet and (not f_z or (z_t and abs_z < rest_c)):
-            if rest_run < lic.roll_rest_n:  # saturates: a counter that cannot wrap
+        abs_y = a_y if a_y >= 0 else -a_y
+        abs_z = a_z if a_z >= 0 else -a_z
+        if (
+            (not f_p or (p_t and abs_p < rest_p))
+            and (not f_y or (y_t and abs_y < rest_c))
+            and (not f_z or (z_t and abs_z < rest_c))
+        ):
+            rest_run = self.rest_run
+            if rest_run < rest_n:  # saturates: a counter that cannot wrap
                 rest_run = self.rest_run = rest_run + 1
         else:
             rest_run = self.rest_run = 0
-        if (y_t and abs_y >= lic.roll_safe_y_au) or (z_t and abs_z >= lic.roll_safe_z_au):
-            self.roll_safe = lic.roll_safe_dwell_n
+        if (y_t and abs_y >= safe_y) or (z_t and abs_z >= safe_z):
+            self.roll_safe = roll_dwell_n
         elif self.roll_safe > 0:
             self.roll_safe -= 1
         thr = 0
-        d = 1 if p > 0 else -1 if p < 0 else 0
-        if d != 0 and d * phi >= 0 and d * p >= lic.roll_floor_au:
-            # every table point is at least the floor: below it there is nothing to look up
-            thr = roll_threshold(lic, d * phi)
-            pd = d * p
-            crit = pd >= thr or (d * phi >= lic.roll_angle_u and pd >= lic.roll_floor_au)
-            crit = crit and d * phi >= lic.roll_min_u
-            if lic.roll_on and self.rollover_index is None and p_t and self.roll_safe > 0 and crit:
-                self.rollover_index = k
-                self.roll_direction = "right" if d > 0 else "left"
-                self._deploy(("curtain_left", "curtain_right", "roll_pretensioners"), "rollover")
+        if p != 0:
+            d = 1 if p > 0 else -1
+            dphi, pd = d * phi, d * p
+            if dphi >= 0 and pd >= roll_floor:
+                # every table point is at least the floor: below it there is nothing to look up
+                thr = roll_threshold(self.lic, dphi)
+                if (
+                    (pd >= thr or dphi >= roll_angle)
+                    and dphi >= roll_min
+                    and roll_on
+                    and self.rollover_index is None
+                    and p_t
+                    and self.roll_safe > 0
+                ):
+                    self.rollover_index = k
+                    self.roll_direction = "right" if d > 0 else "left"
+                    self._deploy(
+                        ("curtain_left", "curtain_right", "roll_pretensioners"), "rollover"
+                    )
         # ---- offsets: the satellites while the side path sleeps, the rest at rest ----
         if not side_awake:
             track_all(self._side_fes)
-        if rest_run >= lic.roll_rest_n:
+        if rest_run >= rest_n:
             track_all(self._rest_fes)
         if self.trace is not None:
-            bits = 0
-            for i, o in enumerate(LATERAL_OUTPUTS):
-                if self.outputs[o] is not None:
-                    bits |= 1 << i
-            self.trace.append(
-                (
-                    k,
-                    a_y,
-                    a_z,
-                    s_l,
-                    s_r,
-                    self.sum_l,
-                    self.sum_r,
-                    self.safe_l,
-                    self.safe_r,
-                    p,
-                    phi,
-                    thr,
-                    self.roll_safe,
-                    self.rest_run,
-                    d_l,
-                    d_r,
-                    self.arm_l,
-                    self.arm_r,
-                    bits,
-                )
-            )
+            self._record(a_y, a_z, s_l, s_r, p, phi, thr, d_l, d_r)
         self.k = k + 1
+
+    def _record(self, a_y, a_z, s_l, s_r, p, phi, thr, d_l, d_r) -> None:
+        bits = 0
+        for i, o in enumerate(LATERAL_OUTPUTS):
+            if self.outputs[o] is not None:
+                bits |= 1 << i
+        self.trace.append(
+            (
+                self.k,
+                a_y,
+                a_z,
+                s_l,
+                s_r,
+                self.sum_l,
+                self.sum_r,
+                self.safe_l,
+                self.safe_r,
+                p,
+                phi,
+                thr,
+                self.roll_safe,
+                self.rest_run,
+                d_l,
+                d_r,
+                self.arm_l,
+                self.arm_r,
+                bits,
+            )
+        )
 
     def result(self, t0_index: int = 0) -> LateralResult:
         faults = [
