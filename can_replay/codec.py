@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from importlib import resources
 
 import cantools
@@ -464,13 +464,36 @@ def encode_message(frame_id: int, alive: int, **signals) -> bytes:
 
 
 def decode_message(frame_id: int, data: bytes) -> dict:
+    """A low-rate frame's signals (physical units) through cantools: its length, its E2E
+    CRC, and every signal inside the DBC's declared range. :raises FrameError:"""
     msg = database().get_message_by_frame_id(frame_id)
     if len(data) != msg.length:
         raise FrameError("dlc", f"{msg.name} has {len(data)} bytes, {msg.length} expected")
     alive = data[1] & 0xF
     if data[0] != crc8_profile2(data, data_id_list(_data_id_base(frame_id))[alive]):
         raise FrameError("crc", f"{msg.name}: CRC mismatch")
-    return msg.decode(data, decode_choices=False)
+    signals = msg.decode(data, decode_choices=False)
+    for name, lo, hi in _declared_ranges(frame_id):
+        v = signals[name]
+        if not lo <= v <= hi:
+            # a frame with a valid CRC can still carry a value its field holds and the signal
+            # cannot have (an accelerator pedal at 127.5 %, a roll direction 3): cantools
+            # decodes it as it is, and the EDR would record it as a reading
+            raise FrameError(
+                "range", f"{msg.name}: {name} {v:g} is outside its range {lo:g} .. {hi:g}"
+            )
+    return signals
+
+
+@cache
+def _declared_ranges(frame_id: int) -> tuple[tuple[str, float, float], ...]:
+    """The DBC's declared physical range of each signal of a cantools-decoded frame."""
+    msg = database().get_message_by_frame_id(frame_id)
+    return tuple(
+        (s.name, s.minimum, s.maximum)
+        for s in msg.signals
+        if s.minimum is not None and s.maximum is not None
+    )
 
 
 def decode_sample_frame(frame_id: int, data: bytes) -> list[SampleFrame]:

@@ -124,6 +124,77 @@ def test_low_rate_frames_through_cantools():
         codec.decode_message(codec.ID_VEHICLE, bytes(bad))
 
 
+def _with_crc(frame_id: int, payload: bytes) -> bytes:
+    """``payload`` with its E2E profile-2 CRC (byte 0) for the alive counter it carries."""
+    from can_replay.e2e import data_id_list
+
+    buf = bytearray(payload)
+    ids = data_id_list(codec._data_id_base(frame_id))
+    buf[0] = crc8_profile2(buf, ids[buf[1] & 0xF])
+    return bytes(buf)
+
+
+ACCELERATOR_MAX_PCT = 100.0  # Part 563: accelerator pedal, % full (the field holds 127.5)
+ROLL_DIRECTIONS = 3  # ACU_DEPLOY_LAT.RollDirection 0 none, 1 left, 2 right (the field holds 4)
+
+
+@given(st.binary(min_size=8, max_size=8))
+def test_property_a_low_rate_frame_decodes_inside_its_declared_ranges_or_is_refused(payload):
+    """Any VEHICLE_STATE payload with a valid CRC: every signal inside the DBC's declared range,
+    or a range error naming the signal (an accelerator at 127.5 % was decoded and recorded)."""
+    data = _with_crc(codec.ID_VEHICLE, payload)
+    raw_pedal = data[4]
+    try:
+        d = codec.decode_message(codec.ID_VEHICLE, data)
+    except FrameError as e:
+        assert e.kind == "range" and "Accelerator" in str(e)
+        assert raw_pedal * 0.5 > ACCELERATOR_MAX_PCT
+        return
+    assert 0.0 <= d["Accelerator"] <= ACCELERATOR_MAX_PCT and raw_pedal * 0.5 == d["Accelerator"]
+    msg = codec.database().get_message_by_frame_id(codec.ID_VEHICLE)
+    for s in msg.signals:
+        assert s.minimum <= d[s.name] <= s.maximum, s.name
+
+
+def test_a_roll_direction_the_signal_cannot_have_is_refused():
+    good = codec.encode_message(codec.ID_DEPLOY_LAT, 2, RollDirection=2)
+    assert codec.decode_message(codec.ID_DEPLOY_LAT, good)["RollDirection"] == 2
+    msg = codec.database().get_message_by_frame_id(codec.ID_DEPLOY_LAT)
+    sig = msg.get_signal_by_name("RollDirection")
+    assert sig.maximum == ROLL_DIRECTIONS - 1
+    raw = bytearray(good)
+    raw[sig.start // 8] |= 3 << (sig.start % 8)  # the field's fourth value
+    with pytest.raises(FrameError, match="RollDirection 3 is outside its range 0 .. 2"):
+        codec.decode_message(codec.ID_DEPLOY_LAT, _with_crc(codec.ID_DEPLOY_LAT, bytes(raw)))
+
+
+def test_the_node_never_takes_an_out_of_range_vehicle_state(cal, tmp_path):
+    """The EDR records what the node took: a frame whose accelerator is beyond 100 % is counted
+    as a range error and the vehicle state stays the last good one."""
+    from firmware_model.edr import EdrStore, Recorder
+
+    rec = Recorder(EdrStore(tmp_path / "edr.img", fsync=False), cal)
+    node = FirmwareNode(CollectBus(), cal, recorder=rec)
+    ok = codec.encode_message(codec.ID_VEHICLE, 1, VehicleSpeed=50.0, Accelerator=40.0)
+    feed(node, [can.Message(arbitration_id=codec.ID_VEHICLE, data=ok, is_extended_id=False)])
+    assert rec.vehicle["Accelerator"] == 40.0 and node.counts["range_errors"] == 0
+    bad = bytearray(codec.encode_message(codec.ID_VEHICLE, 2, VehicleSpeed=60.0))
+    bad[4] = 255  # 127.5 %
+    feed(
+        node,
+        [
+            can.Message(
+                arbitration_id=codec.ID_VEHICLE,
+                data=_with_crc(codec.ID_VEHICLE, bytes(bad)),
+                is_extended_id=False,
+            )
+        ],
+    )
+    assert node.counts["range_errors"] == 1
+    assert rec.vehicle["Accelerator"] == 40.0 and rec.vehicle["VehicleSpeed"] == 50.0
+    assert node.vehicle["Accelerator"] == 40.0
+
+
 def test_bus_load_of_the_classic_layout():
     lo, hi = codec.bus_load_percent(2000, 8, 500_000)
     assert lo == pytest.approx(44.4) and hi == pytest.approx(54.0)
