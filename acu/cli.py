@@ -90,10 +90,50 @@ class DefaultsFormatter(argparse.HelpFormatter):
         return text
 
 
+_GIVEN = "_acu_options_given"  # the single-valued options given so far in this parse
+
+
+class _StoreOnce(argparse._StoreAction):
+    """A single-valued option given twice is an error, not the last one taken: ``--calibration
+    a.toml ... --calibration b.toml`` ran on b alone and said nothing (a command line built up
+    from a script's defaults and a user's own options does this)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        given = getattr(namespace, _GIVEN, None)
+        if given is None:
+            given = {}
+            setattr(namespace, _GIVEN, given)
+        if self.dest in given:
+            parser.error(
+                f"argument {'/'.join(self.option_strings) or self.dest}: given twice "
+                f"({given[self.dest]} {_shown(getattr(namespace, self.dest))} and "
+                f"{option_string} {_shown(values)}); give it once"
+            )
+        given[self.dest] = option_string
+        super().__call__(parser, namespace, values, option_string)
+
+
+def _shown(v) -> str:
+    """A parsed value as typed: nargs values space-separated, a parsed list comma-separated."""
+    if isinstance(v, list):
+        return " ".join(map(_shown, v))
+    if isinstance(v, tuple):
+        return ",".join(map(_shown, v))
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 class AcuParser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:
         kwargs.setdefault("formatter_class", DefaultsFormatter)
         super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        ns, extras = super().parse_known_args(args, namespace)
+        if hasattr(ns, _GIVEN):
+            delattr(ns, _GIVEN)
+        return ns, extras
 
 
 class _VersionAction(argparse.Action):

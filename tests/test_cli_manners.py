@@ -67,6 +67,41 @@ def test_every_option_that_takes_a_value_says_its_default():
     assert missing == []
 
 
+def _a_value(a: argparse.Action) -> list[str]:
+    """Values the option's own parsing takes (its first choice, or a number, or a word)."""
+    if a.choices:
+        return [str(next(iter(a.choices)))]
+    n = 1 if a.nargs in (None, "?") else 2 if a.nargs == 2 else 1
+    return ["1"] * n
+
+
+def test_every_single_valued_option_given_twice_is_refused(capsys):
+    """``--calibration a.toml --calibration b.toml`` ran on b and said nothing; every option
+    of every command that takes one value (not a flag, not a list it appends to) refuses a
+    second one, naming both, with exit 2."""
+    _, commands = _subparsers()
+    checked = 0
+    for name, sp in commands.items():
+        if any(isinstance(a, argparse._SubParsersAction) for a in sp._actions):
+            continue  # a command group (``edr``): its subcommands are checked
+        for a in sp._actions:
+            if not a.option_strings or a.nargs == 0 or not isinstance(a, argparse._StoreAction):
+                continue
+            opt, value = a.option_strings[-1], _a_value(a)
+            argv = [*name.split(), opt, *value, opt, *value]
+            with pytest.raises(SystemExit) as e:
+                main(argv)
+            err = capsys.readouterr().err
+            assert e.value.code == 2, argv
+            assert f"given twice ({opt} 1" in err or f"given twice ({opt} {value[0]}" in err, (
+                argv,
+                err,
+            )
+            assert f"and {opt} " in err and e.value.code == 2
+            checked += 1
+    assert checked >= 60  # the commands' value options (75 today)
+
+
 def test_exit_codes(tmp_path, capsys):
     """0 success, 1 a verdict failed, 2 bad input (README's table)."""
     assert main(["pulses"]) == 0
