@@ -6,7 +6,7 @@ raw_u, u_present)`` per ADC sample (``raw_u``: the upfront satellite's, when one
 the same trace, sample for sample (``TRACE_FIELDS``).
 
 Order inside a step (it matters for bit-exactness and mirrors ``sensing.discriminator``):
-front end -> wake-up test (or offset tracking, held on a sample at or below -wake) -> integrators (awake) -> continuous windows
+front end -> X's plausibility mean -> wake-up test (or offset tracking, held on a sample at or below -wake) -> integrators (awake) -> continuous windows
 (the ``push`` of every path that has a window, guard, safing) -> paths (awake: central ones,
 then upfront ones, their conditions put back in registry order) -> fire logic -> stages ->
 reset test. The crash paths are composed from ``firmware_model.paths.registry``.
@@ -141,6 +141,8 @@ class ReferenceEngine:
         self.trace: list[tuple] = []
         self.last_a = self.last_a_y = self.last_a_u = 0
         self.cur_event = [0, 0]
+        self.x_mean_q8 = 0
+        self._x_mean_half = 1 << (ic.x_mean_shift - 1)
 
     def _set_steps(self, steps: tuple) -> None:
         """Each path's step, in registry order, split into the central and the upfront ones."""
@@ -179,6 +181,15 @@ class ReferenceEngine:
             a_u, u_ok = self.fe_u.measure(raw_u, u_present, awake, k)
         else:
             raw_u, a_u, u_ok = 0, 0, False
+        # X's plausibility (``intcal.X_MEAN_S``): its mean over seconds, every sample; an offset
+        # the tracker cannot follow kept the module waking every 150 ms, each wake-up an EDR
+        # event of +21 km/h (a 2 g step), with no fault and the lamp off
+        m = self.x_mean_q8
+        m += ((a << 8) - m + self._x_mean_half) >> ic.x_mean_shift
+        self.x_mean_q8 = m
+        lim = ic.x_mean_limit_q8
+        if (m >= lim or m <= -lim) and self.fired_k < 0 and self.fe_x.fault is None:
+            self.fe_x.latch("offset", k)  # from the next sample on (this one was measured)
         # for the EDR, which records the same samples
         self.last_a, self.last_a_y, self.last_a_u = a, a_y, a_u
         if not awake:

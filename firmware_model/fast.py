@@ -73,10 +73,12 @@ KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "ufs_hold",
     "c_ufs",
 )
-KERNEL_FAULTS = {"saturation": 1, "stuck": 2, "timeout": 3}  # fault[ch] = code in the kernel
+KERNEL_FAULTS = {"saturation": 1, "stuck": 2, "timeout": 3, "offset": 4}  # fault[ch] = code
 # globals of this module only: numba freezes them at compile time, and its cache is keyed on
 # this file, so an edit here recompiles
-F_SAT, F_STUCK, F_TIMEOUT = (KERNEL_FAULTS[n] for n in ("saturation", "stuck", "timeout"))
+F_SAT, F_STUCK, F_TIMEOUT, F_OFFSET = (
+    KERNEL_FAULTS[n] for n in ("saturation", "stuck", "timeout", "offset")
+)
 N_PATHS = len(KERNEL_PATHS)
 N_TRACE = len(KERNEL_TRACE)
 
@@ -167,8 +169,10 @@ check_layout()
     P_STS_RISE,
     P_UFS_HOLD,
     P_MWA_SATQ8,
+    P_XM_SHIFT,
+    P_XM_LIMIT,
     P_COUNT,
-) = range(58)
+) = range(60)
 
 # result vector layout
 (
@@ -257,6 +261,8 @@ def pack(ic: IntCalibration):
         P_STS_RISE: ic.sts_rise_au,
         P_UFS_HOLD: ic.ufs_hold_n,
         P_MWA_SATQ8: ic.mwa_sat_scale_q8,
+        P_XM_SHIFT: ic.x_mean_shift,
+        P_XM_LIMIT: ic.x_mean_limit_q8,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -436,6 +442,7 @@ def run_stream(
     bit_val = np.int64(0)
     g_limit = np.int64(0)
     a_ch = np.zeros(3, np.int64)
+    x_mean = np.int64(0)
     for k in range(n):
         valid = False
         u_ok = False
@@ -490,6 +497,11 @@ def run_stream(
         a = a_ch[0]
         a_y = a_ch[1]
         a_u = a_ch[2]
+        # X's plausibility mean (engine.py), then its offset fault from the next sample on
+        x_mean += _round_shift((a << 8) - x_mean, p[P_XM_SHIFT])
+        if (x_mean >= p[P_XM_LIMIT] or x_mean <= -p[P_XM_LIMIT]) and fired_k < 0 and fault[0] == 0:
+            fault[0] = F_OFFSET
+            fault_k[0] = k
         # the satellite judges: fitted, no latched fault, its path on
         judges = fitted and fault[2] == 0 and p[P_UFS_ON] != 0
         if not awake:

@@ -13,6 +13,8 @@ Faults (latched until power-up; a faulted channel is never fired on):
 * ``saturation``: ``sat_n`` consecutive samples on a rail (includes open/short to a supply);
 * ``stuck``: ``stuck_n`` identical samples while awake with |a| >= the quiet level (a real
   accelerometer in a crash is never constant; at rest it may be, so that is not flagged);
+* ``offset`` (X only, latched by the frontal engine, not here): the corrected X's mean over
+  about 4 s beyond 1 g before a fire (``firmware_model.intcal.X_MEAN_S``);
 * ``timeout``: ``missing_n`` consecutive missing samples (two sample periods by default), or a
   loss rate the leaky bucket catches: +``MISS_UP`` per missing sample, -1 per present one (floor
   0), fault at ``MISS_LIMIT``: a sustained loss rate above 1/(MISS_UP + 1) = 11 % faults (every
@@ -48,6 +50,10 @@ FRONTEND_FAULTS = (
     Fault("saturation", 1, 1),
     Fault("stuck", 2, 2),
     Fault("timeout", 3, 4),
+    # latched by the frontal engine on X alone (``firmware_model.intcal.X_MEAN_S``): an offset
+    # the tracker cannot follow. FaultBits has no bit left; one X fault latches per power-up,
+    # so bits 0-2 hold it as a code and 3 (saturation and stuck together) cannot be a mix
+    Fault("offset", 4, 3),
 )
 FAULT_CODES = {f.name: f.code for f in FRONTEND_FAULTS}
 MISS_UP, MISS_LIMIT = 8, 16

@@ -25,6 +25,9 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     a_u                 32     AU_u = counts_u * 2**8 - off_u_q16 >> 8 (its own LSB / 256)
     ufs_sum             32     AU_u, sum over the window (no division: the threshold is a sum)
     ufs_hold            32     samples left of a latched hit (hold_n on a hit, then down to 0)
+    x_mean_q8           32     AU * 2**8: the corrected X's mean over seconds (EMA, alpha
+                               2**-x_mean_shift, rounding shift), every sample; |x_mean| >=
+                               x_mean_limit_q8 before a fire latches the X offset fault
     counters            32     samples
 
 Thresholds are rounded to the nearest integer of their unit; ``IntCalibration.rounding`` lists
@@ -54,6 +57,14 @@ RED_SHIFT = 10
 #   56 km/h barrier test's delta-V, rebound included, is about 65 km/h).
 D_CEILING_MIN_M = 2 * 0.127
 RED_DV_CEILING_MIN_KMH = 100.0
+# X's offset plausibility (the module's, not the calibration's): the corrected X's mean over
+# about 4 s against 1 g. The tracker keeps it near 0 while the algorithm sleeps; an offset it
+# cannot follow (a step at or above the wake level keeps the algorithm awake; one at or below
+# minus the wake level holds the tracker) moves it to the step. No crash reaches it: a delta-V
+# of 39 m/s (140 km/h) in one short pulse gives 1 g at its peak (delta-V / 4 s); no braking
+# or slope either (below the wake level the tracker follows them).
+X_MEAN_S = 4.0
+X_MEAN_LIMIT_G = 1.0
 Q16 = 16
 Q12 = 12
 
@@ -132,6 +143,8 @@ class IntCalibration:
     ufs_dv_thr: int  # the window sum that fires, AU_u samples
     ufs_min_dv_acc: int
     ufs_hold_n: int  # samples a satellite hit stays latched (its own included)
+    x_mean_shift: int  # the X plausibility mean's alpha, 2**-shift (X_MEAN_S)
+    x_mean_limit_q8: int  # X_MEAN_LIMIT_G in AU * 2**8
     sat_n: int = 4  # consecutive samples on a rail: saturation fault
     stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
     missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
@@ -313,6 +326,8 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         ufs_dv_thr=q(f"thresholds.{belt}.ufs_dv_kmh", th.ufs_dv_kmh, u_au * G0 / fs * 3.6),
         ufs_min_dv_acc=kmh(f"thresholds.{belt}.ufs_min_dv_kmh", th.ufs_min_dv_kmh),
         ufs_hold_n=cal.samples(cal.ufs.hold_ms),
+        x_mean_shift=max(1, int(round(math.log2(X_MEAN_S * fs)))),
+        x_mean_limit_q8=int(round(X_MEAN_LIMIT_G / au)) << 8,
         rounding=tuple(rounding),
     )
     if max(ic.mwa_thr_au) * ic.mwa_sat_scale_q8 > INT32_MAX:  # the MWA path's product, 32 bits

@@ -10,11 +10,11 @@ from sensing.paths import registered
 # Bump an entry when that part's arithmetic or logic changes: reports quote these. The crash
 # paths' versions are in their registry entries (sensing.paths).
 _PART_VERSIONS = {
-    "frontend": "1.3",  # 1.3: the offset tracker holds on an X sample at or below -wake
+    "frontend": "1.4",  # 1.4: the X offset fault (its mean over 4 s beyond 1 g); 1.3: the tracker holds at -wake
     "guard": "1.0",
     "safing": "1.0",
     "fire_logic": "1.1",  # 1.1: the STS path joins the OR
-    "edr": "1.1",  # 1.1: the longitudinal time-zero, trigger and maximum rules in magnitude
+    "edr": "1.2",  # 1.2: no event from an offset or stuck X; 1.1: the longitudinal rules in magnitude
 }
 
 

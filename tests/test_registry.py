@@ -135,6 +135,7 @@ def test_one_fault_table_for_trace_codes_and_status_bits():
         ("saturation", 1, 1),
         ("stuck", 2, 2),
         ("timeout", 3, 4),
+        ("offset", 4, 3),  # FaultBits 0-2 as a code: saturation and stuck never latch together
     ]
     assert registry.fault_status_bit("timeout") == 4 and registry.fault_status_bit(None) == 0
     assert registry.fault_name(2) == "stuck"

@@ -13,6 +13,9 @@
   10 ms, 0-250 ms) is kept up to end of event + 30 ms or 250 ms, whichever comes first, and marked
   not recorded beyond; maximum delta-V and its time over 0-300 ms or 0 to end of event + 30 ms,
   whichever is shorter (Table III);
+* an X channel with the offset fault (the engine's plausibility mean, ``intcal.X_MEAN_S``) or
+  the stuck fault starts no event by these rules (the lateral module's may; a capture under
+  way goes on and records the fault);
 * a wake-up within the 300 ms capture belongs to the same event; events that begin <= 5 s after
   the previous one are numbered 2, 3, ... with the time from event 1;
 * pre-crash: vehicle speed, accelerator, service brake every 500 ms from -5.0 to 0 s (11
@@ -70,6 +73,8 @@ from .record import (
 from .storage import SLOTS, EdrStore
 
 Y_FAULT_BIT = 8  # a fault of the lateral channel, whatever it is (ACU_STATUS FaultBits)
+X_NOT_A_CRASH = ("offset", "stuck")  # X faults after which X's data start no event
+X_FAULT_MASK = 7  # FaultBits 0-2: the X channel's latched fault (the fault table's status bits)
 
 
 def fault_bits(fault_x: str | None, fault_y: str | None) -> int:
@@ -82,7 +87,11 @@ def decode_fault_bits(bits: int) -> list[str]:
     """Names of the faults in a record's fault byte."""
     from ..paths.registry import faults
 
-    out = [f"x {f.name}" for f in faults() if f.status_bit and bits & f.status_bit]
+    # bits 0-2 hold the X fault as a code (one latches per power-up; 3 is the offset fault)
+    x = bits & X_FAULT_MASK
+    out = [f"x {f.name}" for f in faults() if x and f.status_bit == x]
+    if x and not out:
+        out.append(f"x fault code {x}")
     if bits & Y_FAULT_BIT:
         out.append("y fault")
     return out
@@ -194,9 +203,13 @@ class Recorder:
         self.win_i = self.win_i + 1 if self.win_i + 1 < self.n20 else 0
         cap = self.cap
         if cap is None:
-            if eng.wake_k == k:
+            # an X the engine found offset (``intcal.X_MEAN_S``) or stuck starts no event: its
+            # wake-ups and its delta-V are the offset's or the frozen value's (a 2 g step
+            # recorded a +21 km/h event every 300 ms, each overwriting the oldest unlocked record)
+            x_ok = eng.fe_x.fault not in X_NOT_A_CRASH
+            if eng.wake_k == k and x_ok:
                 cause = T0_WAKE
-            elif abs(self.win_sum) > self.end_acc:  # either sign: a rear impact too
+            elif x_ok and abs(self.win_sum) > self.end_acc:  # either sign: a rear impact too
                 cause = T0_LONG_DV
             elif lat_cause is not None:
                 cause = lat_cause

@@ -40,7 +40,8 @@ def fe(**over) -> FrontEnd:
 
 
 def test_fault_codes():
-    assert FAULT_CODES == {"saturation": 1, "stuck": 2, "timeout": 3}
+    # offset: latched by the frontal engine on X (tests/test_offset_fault.py), in the one table
+    assert FAULT_CODES == {"saturation": 1, "stuck": 2, "timeout": 3, "offset": 4}
 
 
 def test_first_present_sample_sets_the_offset():
