@@ -742,3 +742,37 @@ def test_acu_sweep_exits_1_when_a_case_breaks_its_rule(tmp_path, capsys):
     assert sweep_failures([row("c", "must-not-fire", 9, 200, 1.1)]) == [
         "c at x1.1: fired in 9 of 200 samples"
     ]
+
+
+def test_the_sweep_draws_an_abuse_pulse_anew_unless_the_spec_names_its_seed(cal, monkeypatch):
+    """The library's rough road is one 1 s draw of its vibration; the sweep swept that one draw
+    and saw no fire, while 49 of 200 draws of the same model fire the default module (README).
+    Each sample now draws the abuse pulse's own seed; a case whose params name one keeps it."""
+    import acu.matrix.sweep as sweep_mod
+
+    seen = []
+    real = sweep_mod.case_pulse
+
+    def spy(case):
+        seen.append((case.name, case.params.get("seed")))
+        return real(case)
+
+    monkeypatch.setattr(sweep_mod, "case_pulse", spy)
+    s = spec_from_dict(
+        {
+            "case": [
+                {"name": "rr", "pulse": "rough-road", "expected": "must-not-fire"},
+                {
+                    "name": "rr-pinned",
+                    "pulse": "rough-road",
+                    "expected": "must-not-fire",
+                    "params": {"seed": 24031},
+                },
+            ]
+        }
+    )
+    run_sweep(s, cal, 4)
+    drawn = [seed for name, seed in seen if name == "rr"]
+    assert len(drawn) == 4 and len(set(drawn)) == 4 and all(0 <= x < 1 << 16 for x in drawn)
+    assert [seed for name, seed in seen if name == "rr-pinned"] == [24031] * 4
+    assert drawn == [sweep_mod.draw("rr", i)["abuse_seed"] for i in range(4)]

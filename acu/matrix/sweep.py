@@ -3,7 +3,9 @@
 Per sample (seeded by the case's name and the sample index, so a local and a Dask run, and a
 spec that skips an optional case, draw the same): sensor gain (uniform +/-5 %), offset (+/-0.5 g), white noise (0..0.3 g rms), mounting angle about the
 vertical axis (0..5 deg: the longitudinal channel sees cos of it, plus sin of it of the lateral),
-and, for library pulses, impact speed (+/-5 %) and front stiffness (+/-10 %). ``threshold_scale``
+and, for library pulses, impact speed (+/-5 %) and front stiffness (+/-10 %), for a library
+abuse pulse its own random draw (the rough road's vibration, the hammer blows' timing: a new
+seed per sample, unless the case's params name one). ``threshold_scale``
 adds a grid: every crash-path threshold scaled by each factor. Side and rollover cases
 (``acu.matrix.lateral``) get the sensor variations and a gyro offset (``_lateral_sample``). The result per case: the fire
 probability and the distribution of the margin to the required time; a case is *fragile* where
@@ -71,6 +73,10 @@ def draw(case_name: str, sample_index: int) -> dict:
         "gyro_offset_dps": rng.uniform(-GYRO_OFFSET_DPS, GYRO_OFFSET_DPS),
         "gyro_drift_dps": rng.uniform(-GYRO_DRIFT_DPS, GYRO_DRIFT_DPS),
         "gyro_noise_dps": rng.uniform(0.0, GYRO_NOISE_DPS),
+        # an abuse pulse's own random draw (the library's rough road is one 1 s draw of its
+        # vibration: 4 of 10 other draws of the same model fire the module, ``acu sweep`` saw
+        # none because it swept the one draw)
+        "abuse_seed": int(rng.integers(0, 1 << 16)),
     }
 
 
@@ -180,6 +186,8 @@ def run_sweep_batch(items: list[tuple[dict, int, int, float]], cal_dict: dict) -
             if not LIBRARY[case.pulse].kind.startswith("abuse"):
                 kw["speed_kmh"] = kw.get("speed_kmh", LIBRARY[case.pulse].speed_kmh) * d["speed"]
                 kw["stiffness"] = kw.get("stiffness", 1.0) * d["stiffness"]
+            elif "seed" not in kw:  # a spec that names its draw keeps it
+                kw["seed"] = d["abuse_seed"]
             p = case_pulse(replace(case, params=kw))
         else:
             p = case_pulse(case)
