@@ -15,11 +15,13 @@ def tool_version() -> str:
 
 def version_text() -> str:
     """Several lines: ``acu X.Y.Z``, the algorithm versions, the shipped calibration's hash."""
+    from firmware_model.lateral.result import LATERAL_VERSION
     from firmware_model.result import algorithm_versions
     from sensing.calibration import load_calibration
 
     cal = load_calibration()
     algos = ", ".join(f"{k} {v}" for k, v in algorithm_versions().items())
+    algos += f", lateral (side, door, rollover) {LATERAL_VERSION}"
     return (
         f"acu {tool_version()}\n"
         f"algorithms: {algos}\n"

@@ -37,6 +37,9 @@ def test_version_names_tool_algorithms_and_calibration_hash(capsys):
     assert f"acu {tool_version()}" in out
     for name, v in algorithm_versions().items():
         assert f"{name} {v}" in out
+    from firmware_model.lateral.result import LATERAL_VERSION
+
+    assert f"lateral (side, door, rollover) {LATERAL_VERSION}" in out
     assert load_calibration().sha256() in out
 
 

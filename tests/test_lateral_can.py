@@ -1065,3 +1065,9 @@ def test_a_side_crash_says_the_module_deployed_in_json_and_figure(tmp_path, caps
     assert (out["deployed"], out["module_deployed"]) == (False, False)
     assert main(["run", "side-mdb-54kmh", "--plot", str(tmp_path / "s.png")]) == 0
     assert titles and "DEPLOY by the lateral module (frontal: no deploy)" in titles[-1]
+    # a replay says it as ``acu run`` does (it had no "module_deployed": helper 41)
+    capsys.readouterr()
+    for name, want in (("side-mdb-54kmh", (False, True)), ("frontal-8mph", (False, False))):
+        assert main(["replay", name, "--fast", "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert (out["deployed"], out["module_deployed"]) == want

@@ -227,6 +227,12 @@ def run(args) -> int:
         if not args.no_node
         else {"name": None, "sha256": None, "note": "decided by the remote module's own"}
     )
+    # "deployed" is the frontal first stage's; this, whether the module fired anything (as
+    # ``acu run --json`` says it)
+    lat = out.get("lateral")
+    out["module_deployed"] = bool(out.get("deployed")) or bool(
+        isinstance(lat, dict) and lat.get("deployed")
+    )
     if priority is not None:
         out["can"]["realtime_priority"] = priority
     if args.edr_out:  # what the recording did (a full memory stores nothing)
