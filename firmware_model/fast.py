@@ -171,8 +171,11 @@ check_layout()
     P_MWA_SATQ8,
     P_XM_SHIFT,
     P_XM_LIMIT,
+    P_STS_RSLOW,
+    P_STS_RACT,
+    P_STS_RLIM,
     P_COUNT,
-) = range(60)
+) = range(63)
 
 # result vector layout
 (
@@ -263,6 +266,9 @@ def pack(ic: IntCalibration):
         P_MWA_SATQ8: ic.mwa_sat_scale_q8,
         P_XM_SHIFT: ic.x_mean_shift,
         P_XM_LIMIT: ic.x_mean_limit_q8,
+        P_STS_RSLOW: ic.sts_rough_slow_shift,
+        P_STS_RACT: ic.sts_rough_shift,
+        P_STS_RLIM: ic.sts_rough_limit_q8,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -414,6 +420,9 @@ def run_stream(
     sts_plateau = np.int64(0)
     sts_stiff = np.int64(0)
     sts_rise = np.int64(0)
+    sts_slow = np.int64(0)  # the rough-road gate (paths/sts.py)
+    sts_act = np.int64(0)
+    sts_act_wake = np.int64(0)
     g_ring = np.zeros(guard_n, np.int64)
     g_idx = 0
     g_sum = np.int64(0)
@@ -516,6 +525,7 @@ def run_stream(
                 quiet_run = 0
                 red_val = 0
                 bit_val = 0
+                sts_act_wake = sts_act  # StsPath.reset: the activity that led to the wake-up
                 if nev < events.shape[0]:
                     events[nev, 0] = k
                     events[nev, 1] = k
@@ -558,6 +568,11 @@ def run_stream(
         sts_sh[sts_sh_idx] = a
         sts_sh_idx = sts_sh_idx + 1 if sts_sh_idx + 1 < sts_sh_n else 0
         sts_stiff = _c_div(sts_sh_sum, sts_sh_n)
+        a8 = a << 8
+        sts_slow += _round_shift(a8 - sts_slow, p[P_STS_RSLOW])
+        sts_act += _round_shift(
+            (a8 - sts_slow if a8 >= sts_slow else sts_slow - a8) - sts_act, p[P_STS_RACT]
+        )
         if g_has_prev:
             da = a - g_prev
         else:
@@ -639,6 +654,7 @@ def run_stream(
                 and sts_plateau >= p[P_STS_PLTHR]
                 and sts_stiff >= p[P_STS_STTHR]
                 and dv < p[P_STS_MAXDV]
+                and sts_act_wake < p[P_STS_RLIM]
                 and (not judges or sts_rise >= p[P_STS_RISE])
             )
             # UFS: a latched satellite hit, the central dv gate, the satellite's health

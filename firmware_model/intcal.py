@@ -25,6 +25,9 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     a_u                 32     AU_u = counts_u * 2**8 - off_u_q16 >> 8 (its own LSB / 256)
     ufs_sum             32     AU_u, sum over the window (no division: the threshold is a sum)
     ufs_hold            32     samples left of a latched hit (hold_n on a hit, then down to 0)
+    sts slow, act       32     AU * 2**8: EMAs of a (alpha 2**-sts_rough_slow_shift) and of
+                               |a << 8 - slow| (2**-sts_rough_shift), every sample; act taken
+                               at the wake-up gates the STS path (STS_ROUGH_LIMIT_G)
     x_mean_q8           32     AU * 2**8: the corrected X's mean over seconds (EMA, alpha
                                2**-x_mean_shift, rounding shift), every sample; |x_mean| >=
                                x_mean_limit_q8 before a fire latches the X offset fault
@@ -42,6 +45,7 @@ from dataclasses import dataclass, field
 from sensing.calibration import Calibration
 from sensing.kinematics import G0
 from sensing.sensor import UPFRONT_SENSOR
+from sensing.stiffening import ROUGH_LIMIT_G, ROUGH_MS, ROUGH_SLOW_MS, ema_shift
 
 from .errors import FirmwareConfigError
 from .fixedpoint import INT32_MAX, INT64_MAX
@@ -65,6 +69,8 @@ RED_DV_CEILING_MIN_KMH = 100.0
 # or slope either (below the wake level the tracker follows them).
 X_MEAN_S = 4.0
 X_MEAN_LIMIT_G = 1.0
+# The STS path's rough-road gate: sensing.stiffening's (the float reference's) constants
+STS_ROUGH_SLOW_MS, STS_ROUGH_MS, STS_ROUGH_LIMIT_G = ROUGH_SLOW_MS, ROUGH_MS, ROUGH_LIMIT_G
 Q16 = 16
 Q12 = 12
 
@@ -145,6 +151,9 @@ class IntCalibration:
     ufs_hold_n: int  # samples a satellite hit stays latched (its own included)
     x_mean_shift: int  # the X plausibility mean's alpha, 2**-shift (X_MEAN_S)
     x_mean_limit_q8: int  # X_MEAN_LIMIT_G in AU * 2**8
+    sts_rough_slow_shift: int  # the rough-road gate's slow mean, alpha 2**-shift
+    sts_rough_shift: int  # its activity EMA, alpha 2**-shift
+    sts_rough_limit_q8: int  # STS_ROUGH_LIMIT_G in AU * 2**8
     sat_n: int = 4  # consecutive samples on a rail: saturation fault
     stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
     missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
@@ -326,8 +335,11 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         ufs_dv_thr=q(f"thresholds.{belt}.ufs_dv_kmh", th.ufs_dv_kmh, u_au * G0 / fs * 3.6),
         ufs_min_dv_acc=kmh(f"thresholds.{belt}.ufs_min_dv_kmh", th.ufs_min_dv_kmh),
         ufs_hold_n=cal.samples(cal.ufs.hold_ms),
-        x_mean_shift=max(1, int(round(math.log2(X_MEAN_S * fs)))),
+        x_mean_shift=ema_shift(X_MEAN_S, fs),
         x_mean_limit_q8=int(round(X_MEAN_LIMIT_G / au)) << 8,
+        sts_rough_slow_shift=ema_shift(STS_ROUGH_SLOW_MS / 1000.0, fs),
+        sts_rough_shift=ema_shift(STS_ROUGH_MS / 1000.0, fs),
+        sts_rough_limit_q8=int(round(STS_ROUGH_LIMIT_G / au)) << 8,
         rounding=tuple(rounding),
     )
     if max(ic.mwa_thr_au) * ic.mwa_sat_scale_q8 > INT32_MAX:  # the MWA path's product, 32 bits

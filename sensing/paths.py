@@ -25,7 +25,7 @@ from .calibration import Bit, Few, Mwa, Red, Sts, Ufs
 from .few import sliding_few, sliding_prd
 from .filters import lindley, moving_average, trailing_sum
 from .kinematics import G0
-from .stiffening import plateau_level, stiff_level
+from .stiffening import ROUGH_LIMIT_G, plateau_level, rough_activity, stiff_level
 
 
 class Awake:
@@ -125,6 +125,9 @@ def _sts(m: Awake):
     rise = (short - newest[: short.size])[m.w :]
     if satellite_judges(m):
         cond &= rise >= th.sts_rise_g
+    # the rough-road gate: the activity that led to the wake-up (``sensing.stiffening``)
+    if m.w > 0 and rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G:
+        cond &= False
     return cond, {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
 
 
@@ -158,7 +161,8 @@ PATHS: tuple[PathSpec, ...] = (
     PathSpec("red", Red, _red, ("red_j_per_kg",), "1.0"),
     PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
-    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.1"),
+    # sts 1.2: the rough-road gate (sensing.stiffening.ROUGH_MS)
+    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.2"),
     PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh", "ufs_held_kmh"), "1.1", sensor="upfront"),
 )
 _extra: list[PathSpec] = []

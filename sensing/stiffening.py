@@ -13,7 +13,8 @@ before the rise. The path asks for both:
   which ended ``gap`` samples ago (the gap keeps the rise itself out of the plateau);
 * **stiff level** ``S[k]``: the trailing average over ``n_short`` samples, now.
 
-The path fires when ``P >= sts_plateau_g`` and ``S >= sts_stiff_g``. Windows run continuously,
+The path fires when ``P >= sts_plateau_g`` and ``S >= sts_stiff_g``, unless the event began on a
+rough road (``rough_activity`` at the wake-up at or above ``ROUGH_LIMIT_G``). Windows run continuously,
 with zeros before the first sample, as in the firmware (``firmware_model.paths.sts``).
 """
 
@@ -41,3 +42,32 @@ def plateau_level(a_g: np.ndarray, n_avg: int, n_plateau: int, n_gap: int) -> np
 def stiff_level(a_g: np.ndarray, n_short: int) -> np.ndarray:
     """Trailing ``n_short``-sample average (g), zeros before the first sample."""
     return moving_average(np.asarray(a_g, dtype=float), n_short, causal=True)
+
+
+# The rough-road gate: the path does not decide an event that began on a rough road. Activity is
+# an EMA over ROUGH_MS of |a - its EMA over ROUGH_SLOW_MS| (a swing about the signal's own slow
+# mean: a braking deceleration or a learned offset is none), taken at the wake-up, against
+# ROUGH_LIMIT_G. The library's rough road (4 g rms, 5-150 Hz) met the plateau and the stiff level
+# on its swings and fired the module in 49 of 200 sweep draws; the crashes this path decides
+# begin at rest (0 g; the sweep's sensor noise, at most 0.3 g rms, is 0.24 g of activity).
+# The firmware's (``firmware_model.intcal``) are the same, as powers of two of the sample rate.
+ROUGH_SLOW_MS = 32.0
+ROUGH_MS = 64.0
+ROUGH_LIMIT_G = 1.0
+
+
+def ema_shift(tau_s: float, fs_hz: float) -> int:
+    """An EMA's shift for a time constant ``tau_s`` at ``fs_hz``: alpha = 2**-shift, shift >= 1."""
+    return max(1, int(round(np.log2(tau_s * fs_hz))))
+
+
+def rough_activity(a_g: np.ndarray, fs_hz: float) -> np.ndarray:
+    """The rough-road activity (g) after each sample: ``slow += alpha1 (a - slow)``, ``act +=
+    alpha2 (|a - slow| - act)``, alphas 2**-ema_shift of ROUGH_SLOW_MS and ROUGH_MS."""
+    from scipy.signal import lfilter
+
+    a = np.asarray(a_g, dtype=float)
+    a1 = 2.0 ** -ema_shift(ROUGH_SLOW_MS / 1000.0, fs_hz)
+    a2 = 2.0 ** -ema_shift(ROUGH_MS / 1000.0, fs_hz)
+    slow = lfilter([a1], [1.0, a1 - 1.0], a)
+    return lfilter([a2], [1.0, a2 - 1.0], np.abs(a - slow))

@@ -746,7 +746,8 @@ def test_acu_sweep_exits_1_when_a_case_breaks_its_rule(tmp_path, capsys):
 
 def test_the_sweep_draws_an_abuse_pulse_anew_unless_the_spec_names_its_seed(cal, monkeypatch):
     """The library's rough road is one 1 s draw of its vibration; the sweep swept that one draw
-    and saw no fire, while 49 of 200 draws of the same model fire the default module (README).
+    and saw no fire, while 49 of 200 draws of the same model fired the default module (README;
+    the STS rough-road gate since, tests/test_rough_road.py).
     Each sample now draws the abuse pulse's own seed; a case whose params name one keeps it."""
     import acu.matrix.sweep as sweep_mod
 

@@ -13,6 +13,12 @@ Where the upfront satellite judges (the engine sets ``satellite_ok`` every sampl
 latched fault, the UFS path on) the path also asks ``stiff - newest >= rise_thr``, ``newest`` being the plateau
 window's newest mean (the ``hist`` entry ``n_gap`` samples old): a step, not a ramp.
 
+**Rough-road gate** (``firmware_model.intcal.STS_ROUGH_MS``): the path does not decide an event
+that began with the corrected sample swinging about its own slow mean: ``slow += round_shift(a
+<< 8 - slow, slow_shift)``, ``act += round_shift(|a << 8 - slow| - act, act_shift)`` every sample
+(Q8 AU), ``act`` taken at the wake-up, against ``sts_rough_limit_q8``. A rough road of 4 g rms
+met the plateau and the stiff level on its swings; the crashes this path decides begin at rest.
+
 All values are AU in 32 bits (a window sum of +/-2**20 AU samples fits for windows below 2**11
 samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
 """
@@ -47,9 +53,19 @@ class StsPath:
         self.short_idx = 0
         self.short_sum = 0
         self.stiff = 0
+        # the rough-road gate (``intcal.STS_ROUGH_MS``): the activity before the wake-up
+        self._slow_shift, self._act_shift = ic.sts_rough_slow_shift, ic.sts_rough_shift
+        self._slow_half = 1 << (self._slow_shift - 1)
+        self._act_half = 1 << (self._act_shift - 1)
+        self.rough_limit = ic.sts_rough_limit_q8
+        self.slow_q8 = 0
+        self.activity_q8 = 0
+        self.activity_at_wake = 0
 
-    def reset(self) -> None:  # windows run continuously; nothing event-bound
-        pass
+    def reset(self) -> None:
+        """At the wake-up (before its sample is pushed): the activity that led to it. The
+        windows run on, continuously."""
+        self.activity_at_wake = self.activity_q8
 
     def push(self, a: int) -> None:
         i = self.avg_idx
@@ -66,6 +82,13 @@ class StsPath:
         self.short_idx = i + 1 if i + 1 < self.n_short else 0
         n = self.n_short
         self.stiff = short_sum // n if short_sum >= 0 else -(-short_sum // n)
+        # the rough-road activity: |a - its slow mean|, smoothed (round_shift written out)
+        a8 = a << 8
+        slow = self.slow_q8 = self.slow_q8 + (
+            (a8 - self.slow_q8 + self._slow_half) >> self._slow_shift
+        )
+        dev = a8 - slow if a8 >= slow else slow - a8
+        self.activity_q8 += (dev - self.activity_q8 + self._act_half) >> self._act_shift
 
     def plateau_level(self) -> int:
         """Minimum of the plateau window (evaluated when awake: only then is it used)."""
@@ -98,6 +121,8 @@ class StsPath:
     def step(self, a: int, dv: int, d: int) -> bool:
         # the plateau scan only where it can decide (the trace asks for it on every awake sample)
         if not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
+            return False
+        if self.activity_at_wake >= self.rough_limit:  # the event began on a rough road
             return False
         if self.satellite_ok and self.rise() < self.rise_thr:
             return False

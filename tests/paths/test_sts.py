@@ -13,10 +13,12 @@ import pytest
 
 from firmware_model.paths import StsPath
 
-from .contract import A_MAX, INT32_MAX, INT32_MIN, PathContract, intcal, trunc_div
+from .contract import A_MAX, INT32_MAX, INT32_MIN, PathContract, intcal, snapshot, trunc_div
 
 AVG_N, PLATEAU_N, GAP_N, SHORT_N = 2, 3, 1, 2
 PLATEAU, STIFF, MAX_DV, RISE = 500, 2000, 1000, 800
+# the rough-road gate: slow mean and activity EMAs (alpha 2**-shift, Q8 AU), the limit at reset
+SLOW_SHIFT, ACT_SHIFT, ROUGH_LIMIT_Q8 = 2, 3, 1000 << 8
 
 
 def _ic(**over):
@@ -49,6 +51,9 @@ class TestSts(PathContract):
         sts_stiff_au=STIFF,
         sts_max_dv_acc=MAX_DV,
         sts_rise_au=RISE,
+        sts_rough_slow_shift=SLOW_SHIFT,
+        sts_rough_shift=ACT_SHIFT,
+        sts_rough_limit_q8=ROUGH_LIMIT_Q8,
     )
     ENABLE = "sts_on"
     THRESHOLD = STIFF
@@ -65,6 +70,18 @@ class TestSts(PathContract):
 
     def window_metric(self, history):
         return window_mean(history, SHORT_N)
+
+    def test_reset(self):
+        """The wake-up leaves the windows alone and takes the rough-road activity that led to
+        it (the one event-bound value)."""
+        p = self.make()
+        self.excite(p)
+        before = snapshot(p)
+        p.reset()
+        after = snapshot(p)
+        before.pop("activity_at_wake")
+        assert after.pop("activity_at_wake") == p.activity_q8
+        assert after == before
 
     def saturation_cases(self):
         p, q = self.make(), self.make()
@@ -161,3 +178,34 @@ def test_newest_is_the_mean_aged_gap_n(gap_n):
 
 def test_power_up_without_a_satellite():
     assert StsPath(_ic()).satellite_ok is False
+
+
+def _activity_rule(history: list[int]) -> int:
+    """The rough-road activity restated: slow += round_shift(a << 8 - slow, SLOW_SHIFT),
+    act += round_shift(|a << 8 - slow| - act, ACT_SHIFT), rounding half up, from 0."""
+    slow = act = 0
+    for a in history:
+        slow += ((a << 8) - slow + (1 << (SLOW_SHIFT - 1))) >> SLOW_SHIFT
+        act += (abs((a << 8) - slow) - act + (1 << (ACT_SHIFT - 1))) >> ACT_SHIFT
+    return act
+
+
+@pytest.mark.parametrize("swing", [0, 300, 999, 1500, 3000])
+def test_an_event_that_began_on_a_rough_road_is_not_decided(swing):
+    """A swing of +/-swing AU for 40 samples, then the wake-up (reset) and the pattern that
+    fires: decided only where the activity taken at the wake-up is below the limit."""
+    p = StsPath(_ic())
+    hist = [swing if i % 2 else -swing for i in range(40)]
+    for a in hist:
+        p.push(a)
+    assert p.activity_q8 == _activity_rule(hist)
+    p.reset()
+    assert p.activity_at_wake == _activity_rule(hist)
+    gated = _activity_rule(hist) >= ROUGH_LIMIT_Q8
+    assert gated is (swing >= 1500) and TestSts().decide_at(p, STIFF) is not gated
+    # the activity after the wake-up does not count: the crash's own swing is no rough road
+    q = StsPath(_ic())
+    q.reset()
+    for a in hist:
+        q.push(a)
+    assert TestSts().decide_at(q, STIFF) is True

@@ -1,0 +1,146 @@
+"""The soft-then-stiff path's rough-road gate.
+
+The library's rough road (band-limited 5-150 Hz vibration, 4 g rms) is one 1 s draw; other
+draws of the same model fired the default module by the STS path: ten 20 s draws all fired,
+0.09-6.1 s in, and ``acu sweep`` (which now draws the vibration anew) fired it in 49 of 200. Its
+swings met the plateau level (1.6 g over 11 ms) and the stiff level (7.6 g) with 0.5-1.8 km/h of
+delta-V, where the crashes STS decides cross with 1.6-4 km/h; the guard read less than on them.
+What differs is what came before: the crashes start from rest. STS now does not decide an event
+that began with the corrected sample swinging about its own slow mean (``sensing.stiffening``,
+``firmware_model.paths.sts``). Limits restated here: EMAs of 2**-6 (32 ms) and 2**-7 (64 ms) at
+2 kHz, 1 g of activity at the wake-up. Left: a rough road that starts at full strength out of
+rest can still fire in its first awake stretch (seed 7 below, 92 ms in), before the activity
+has built up; README, Known limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import signal
+
+import sensing.library as lib
+from firmware_model.engine import ReferenceEngine
+from firmware_model.fast import FastEngine
+from firmware_model.intcal import to_int_calibration
+from firmware_model.runner import sample_for_module, stream_of, upfront_of
+from sensing.discriminator import discriminate_sampled
+from sensing.library import LIBRARY
+from sensing.pulse import Pulse, PulseMeta
+from sensing.stiffening import rough_activity
+
+SLOW_SHIFT_2KHZ, ACTIVITY_SHIFT_2KHZ = 6, 7
+LIMIT_G = 1.0
+ROUGH_RMS_G = 4.0  # the library's rough road (sensing.library.abuse_pulse)
+FIRST_AWAKE_S = 0.15  # wakeup.max_awake_ms: the first awake stretch of an abrupt rough road
+
+
+@pytest.fixture(scope="module")
+def ic(cal):
+    return to_int_calibration(cal)
+
+
+def _rough(seed: int, seconds: float, rms_g: float = ROUGH_RMS_G, fs: float = 10_000.0) -> Pulse:
+    """The library's rough-road model, longer: its vibration at the tunnel and the satellite."""
+    rng = np.random.default_rng(seed)
+    sos = signal.butter(2, [5.0, 150.0], btype="band", fs=fs, output="sos")
+    a = signal.sosfilt(sos, rng.normal(size=int(seconds * fs)))
+    a *= rms_g / np.std(a)
+    accel, t0, names = lib._frame(a, fs, lib.LEAD_IN_MS, upfront=lib.UFS_RING_GAIN * a)
+    return Pulse(accel, fs, PulseMeta(name=f"rough road {seed}"), t0_index=t0, channel_names=names)
+
+
+def test_the_limits_as_stated(ic):
+    assert (ic.sts_rough_slow_shift, ic.sts_rough_shift) == (SLOW_SHIFT_2KHZ, ACTIVITY_SHIFT_2KHZ)
+    assert ic.sts_rough_limit_q8 == round(LIMIT_G / (ic.lsb_g / 256)) << 8
+
+
+@pytest.mark.parametrize("satellite", [True, False])
+def test_twenty_seconds_of_rough_road_never_fire_past_its_first_awake_stretch(cal, ic, satellite):
+    """Ten 20 s draws all fired (0.09-6.1 s in); now none fires after the first awake stretch
+    of the vibration (one, seed 7, fires inside it)."""
+    fired = {}
+    for seed in range(10):
+        sp = sample_for_module(_rough(seed, 20.0), cal)
+        cx, cy = stream_of(sp)
+        r = FastEngine(ic).run(cx, cy, counts_u=upfront_of(sp) if satellite else None)
+        if r.fire_index is not None:
+            fired[seed] = (r.fire_index - sp.t0_index) / ic.fs_hz
+    assert all(t <= FIRST_AWAKE_S for t in fired.values()), fired
+    assert set(fired) == {7}
+
+
+def test_the_sts_path_is_what_the_gate_holds(cal, ic):
+    """Seed 3 fired by STS 0.4 s in (central-only); the gate holds it: every other path alone
+    never fired on these draws."""
+    sp = sample_for_module(_rough(3, 2.0), cal)
+    cx, cy = stream_of(sp)
+    r = FastEngine(ic).run(cx, cy)
+    assert r.fire_index is None and r.paths["sts"] is None
+
+
+@settings(max_examples=6)
+@given(seed=st.integers(0, 2**16), satellite=st.booleans())
+def test_property_both_engines_and_the_float_reference_agree_on_rough_road(
+    cal, ic, seed, satellite
+):
+    """The gate in the reference and fast engines bit for bit, and (with the satellite, the
+    record as sampled) in the float reference to the sample, on 3 s of rough road."""
+    sp = sample_for_module(_rough(seed, 3.0), cal)
+    cx, cy = stream_of(sp)
+    u = upfront_of(sp) if satellite else None
+    ref = ReferenceEngine(ic).run(cx, cy, counts_u=u)
+    assert ref == FastEngine(ic).run(cx, cy, counts_u=u)
+    if satellite:  # the float reference decides the record as sampled (its satellite included)
+        assert discriminate_sampled(sp, cal).fire_index == ref.fire_index
+
+
+def test_the_crashes_it_decides_start_from_rest(cal, ic):
+    """Every library must-fire crash that the STS path decides (the central-only module's), and
+    with 0.3 g rms of sensor noise (the sweep's most): the activity at its wake-up is a quarter
+    of the limit or less, so the gate holds none of them."""
+    from sensing.discriminator import module_model
+    from sensing.sensor import sample
+
+    worst = 0.0
+    for e in LIBRARY.values():
+        if e.expected != "must-fire":
+            continue
+        p = e.pulse()
+        for sp in (
+            sample_for_module(p, cal),
+            sample(p, module_model(cal, noise_g_rms=0.3), rng=np.random.default_rng(1)),
+        ):
+            cx, cy = stream_of(sp)
+            eng = ReferenceEngine(ic)
+            r = eng.run(cx, cy)
+            if r.fire_index is None:
+                continue
+            worst = max(worst, eng.sts.activity_at_wake / 256 * ic.lsb_g / 256)
+    assert 0.0 < worst <= LIMIT_G / 4
+
+
+def test_the_float_activity_is_the_integer_one(cal, ic):
+    """``sensing.stiffening.rough_activity`` against the firmware's Q8 recursion, sample by
+    sample, on a rough road and a crash (within 1 %, the Q8 rounding)."""
+    for p in (_rough(2, 1.0, fs=2000.0), LIBRARY["pole-20mph"].pulse()):
+        sp = sample_for_module(p, cal)
+        cx, _ = stream_of(sp)
+        eng = ReferenceEngine(ic, trace=True)
+        eng.run(cx)
+        a_au = np.array([row[2] for row in eng.trace])
+        acts = []
+        float_act = rough_activity(a_au * ic.lsb_g / 256, ic.fs_hz)
+        # the integer recursion, restated
+        slow = act = 0
+        for a in a_au:
+            a8 = int(a) << 8
+            slow += (a8 - slow + 32) >> SLOW_SHIFT_2KHZ
+            act += (abs(a8 - slow) - act + 64) >> ACTIVITY_SHIFT_2KHZ
+            acts.append(act / 256 * ic.lsb_g / 256)
+        acts = np.array(acts)
+        assert acts[-1] == pytest.approx(eng.sts.activity_q8 / 256 * ic.lsb_g / 256)
+        big = acts > 0.05
+        assert np.allclose(float_act[big], acts[big], rtol=0.01, atol=0.002)
