@@ -74,8 +74,8 @@ def draw(case_name: str, sample_index: int) -> dict:
         "gyro_drift_dps": rng.uniform(-GYRO_DRIFT_DPS, GYRO_DRIFT_DPS),
         "gyro_noise_dps": rng.uniform(0.0, GYRO_NOISE_DPS),
         # an abuse pulse's own random draw (the library's rough road is one 1 s draw of its
-        # vibration: 4 of 10 other draws of the same model fire the module, ``acu sweep`` saw
-        # none because it swept the one draw)
+        # vibration: 4 of 10 other draws of the same model fired the module before the STS
+        # rough-road gate, and ``acu sweep`` saw none because it swept the one draw)
         "abuse_seed": int(rng.integers(0, 1 << 16)),
     }
 
