@@ -28,7 +28,8 @@ OUT=$(mktemp -d)
 GUEST="cd $ROOT && modprobe vcan && ip link add dev vcan0 type vcan && ip link set up vcan0 && \
   NUMBA_CACHE_DIR=$OUT/numba ACU_VCAN=1 HOME=$OUT $PY -m pytest -q -p no:cacheprovider $TESTS > $OUT/log.txt 2>&1; \
   echo \$? > $OUT/rc"
-timeout 1500 "$ROOT/.venv/bin/vng" --run "$KERNEL" --disable-kvm --user root --memory 4G --cpus 2 \
+# the emulated VM (no KVM here) ran the 13 tests in 1322 s on a busy day: room to spare
+timeout 3000 "$ROOT/.venv/bin/vng" --run "$KERNEL" --disable-kvm --user root --memory 4G --cpus 2 \
   --rwdir "$OUT" --exec "$GUEST" > "$OUT/vng.txt" 2>&1
 vng_rc=$?
 cat "$OUT/log.txt" 2>/dev/null || { echo "no test log from the VM (vng exit $vng_rc):"; tail -n 40 "$OUT/vng.txt"; }
