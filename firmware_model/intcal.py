@@ -27,7 +27,7 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     ufs_hold            32     samples left of a latched hit (hold_n on a hit, then down to 0)
     sts slow, act       32     AU * 2**8: EMAs of a (alpha 2**-sts_rough_slow_shift) and of
                                |a << 8 - slow| (2**-sts_rough_shift), every sample; act taken
-                               at the wake-up gates the STS path (STS_ROUGH_LIMIT_G)
+                               at the wake-up gates the STS path (sensing.stiffening.ROUGH_LIMIT_G)
     x_mean_q8           32     AU * 2**8: the corrected X's mean over seconds (EMA, alpha
                                2**-x_mean_shift, rounding shift), every sample; |x_mean| >=
                                x_mean_limit_q8 before a fire latches the X offset fault
@@ -69,8 +69,6 @@ RED_DV_CEILING_MIN_KMH = 100.0
 # or slope either (below the wake level the tracker follows them).
 X_MEAN_S = 4.0
 X_MEAN_LIMIT_G = 1.0
-# The STS path's rough-road gate: sensing.stiffening's (the float reference's) constants
-STS_ROUGH_SLOW_MS, STS_ROUGH_MS, STS_ROUGH_LIMIT_G = ROUGH_SLOW_MS, ROUGH_MS, ROUGH_LIMIT_G
 Q16 = 16
 Q12 = 12
 
@@ -153,7 +151,7 @@ class IntCalibration:
     x_mean_limit_q8: int  # X_MEAN_LIMIT_G in AU * 2**8
     sts_rough_slow_shift: int  # the rough-road gate's slow mean, alpha 2**-shift
     sts_rough_shift: int  # its activity EMA, alpha 2**-shift
-    sts_rough_limit_q8: int  # STS_ROUGH_LIMIT_G in AU * 2**8
+    sts_rough_limit_q8: int  # sensing.stiffening.ROUGH_LIMIT_G in AU * 2**8
     sat_n: int = 4  # consecutive samples on a rail: saturation fault
     stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
     missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
@@ -337,9 +335,9 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         ufs_hold_n=cal.samples(cal.ufs.hold_ms),
         x_mean_shift=ema_shift(X_MEAN_S, fs),
         x_mean_limit_q8=int(round(X_MEAN_LIMIT_G / au)) << 8,
-        sts_rough_slow_shift=ema_shift(STS_ROUGH_SLOW_MS / 1000.0, fs),
-        sts_rough_shift=ema_shift(STS_ROUGH_MS / 1000.0, fs),
-        sts_rough_limit_q8=int(round(STS_ROUGH_LIMIT_G / au)) << 8,
+        sts_rough_slow_shift=ema_shift(ROUGH_SLOW_MS / 1000.0, fs),
+        sts_rough_shift=ema_shift(ROUGH_MS / 1000.0, fs),
+        sts_rough_limit_q8=int(round(ROUGH_LIMIT_G / au)) << 8,
         rounding=tuple(rounding),
     )
     if max(ic.mwa_thr_au) * ic.mwa_sat_scale_q8 > INT32_MAX:  # the MWA path's product, 32 bits

@@ -13,7 +13,7 @@ Where the upfront satellite judges (the engine sets ``satellite_ok`` every sampl
 latched fault, the UFS path on) the path also asks ``stiff - newest >= rise_thr``, ``newest`` being the plateau
 window's newest mean (the ``hist`` entry ``n_gap`` samples old): a step, not a ramp.
 
-**Rough-road gate** (``firmware_model.intcal.STS_ROUGH_MS``): the path does not decide an event
+**Rough-road gate** (``sensing.stiffening.ROUGH_MS``): the path does not decide an event
 that began with the corrected sample swinging about its own slow mean: ``slow += round_shift(a
 << 8 - slow, slow_shift)``, ``act += round_shift(|a << 8 - slow| - act, act_shift)`` every sample
 (Q8 AU), ``act`` taken at the wake-up, against ``sts_rough_limit_q8``. A rough road of 4 g rms
@@ -53,7 +53,7 @@ class StsPath:
         self.short_idx = 0
         self.short_sum = 0
         self.stiff = 0
-        # the rough-road gate (``intcal.STS_ROUGH_MS``): the activity before the wake-up
+        # the rough-road gate (``sensing.stiffening.ROUGH_MS``): the activity before the wake-up
         self._slow_shift, self._act_shift = ic.sts_rough_slow_shift, ic.sts_rough_shift
         self._slow_half = 1 << (self._slow_shift - 1)
         self._act_half = 1 << (self._act_shift - 1)
