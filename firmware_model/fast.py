@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from sensing.stiffening import ONE_SIDED_SHIFT
+
 # one number, one status rule and one input check for both engines
 from .engine import MAX_EVENTS, check_streams, upfront_status
 from .errors import FirmwareLayoutError
@@ -174,8 +176,10 @@ check_layout()
     P_STS_RSLOW,
     P_STS_RACT,
     P_STS_RLIM,
+    P_STS_REVAU,
+    P_STS_REVN,
     P_COUNT,
-) = range(63)
+) = range(65)
 
 # result vector layout
 (
@@ -269,6 +273,8 @@ def pack(ic: IntCalibration):
         P_STS_RSLOW: ic.sts_rough_slow_shift,
         P_STS_RACT: ic.sts_rough_shift,
         P_STS_RLIM: ic.sts_rough_limit_q8,
+        P_STS_REVAU: ic.sts_reversal_au,
+        P_STS_REVN: ic.sts_reversal_n,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -423,6 +429,9 @@ def run_stream(
     sts_slow = np.int64(0)  # the rough-road gate (paths/sts.py)
     sts_act = np.int64(0)
     sts_act_wake = np.int64(0)
+    sts_since_rev = p[P_STS_REVN]  # power-up: no swing seen
+    sts_rev_wake = False
+    sts_abs = np.int64(0)
     g_ring = np.zeros(guard_n, np.int64)
     g_idx = 0
     g_sum = np.int64(0)
@@ -526,6 +535,8 @@ def run_stream(
                 red_val = 0
                 bit_val = 0
                 sts_act_wake = sts_act  # StsPath.reset: the activity that led to the wake-up
+                sts_rev_wake = sts_since_rev < p[P_STS_REVN]
+                sts_abs = np.int64(0)
                 if nev < events.shape[0]:
                     events[nev, 0] = k
                     events[nev, 1] = k
@@ -573,6 +584,10 @@ def run_stream(
         sts_act += _round_shift(
             (a8 - sts_slow if a8 >= sts_slow else sts_slow - a8) - sts_act, p[P_STS_RACT]
         )
+        if a <= -p[P_STS_REVAU]:
+            sts_since_rev = np.int64(0)
+        elif sts_since_rev < p[P_STS_REVN]:
+            sts_since_rev += 1
         if g_has_prev:
             da = a - g_prev
         else:
@@ -649,12 +664,16 @@ def run_stream(
             # the plateau window's newest mean, n_gap samples old; the rise is asked only where
             # the satellite judges
             sts_rise = sts_stiff - sts_hist[j0 + sts_pl_n - 1]
+            v = sts_abs + (a if a >= 0 else -a)
+            sts_abs = v if v <= I32_MAX else np.int64(I32_MAX)
             c4 = (
                 p[P_STS_ON] != 0
                 and sts_plateau >= p[P_STS_PLTHR]
                 and sts_stiff >= p[P_STS_STTHR]
                 and dv < p[P_STS_MAXDV]
                 and sts_act_wake < p[P_STS_RLIM]
+                and not sts_rev_wake
+                and dv >= (sts_abs >> ONE_SIDED_SHIFT)
                 and (not judges or sts_rise >= p[P_STS_RISE])
             )
             # UFS: a latched satellite hit, the central dv gate, the satellite's health

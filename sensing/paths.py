@@ -25,7 +25,15 @@ from .calibration import Bit, Few, Mwa, Red, Sts, Ufs
 from .few import sliding_few, sliding_prd
 from .filters import lindley, moving_average, trailing_sum
 from .kinematics import G0
-from .stiffening import ROUGH_LIMIT_G, plateau_level, rough_activity, stiff_level
+from .stiffening import (
+    REVERSAL_MS,
+    ROUGH_LIMIT_G,
+    one_sided,
+    plateau_level,
+    reversed_before,
+    rough_activity,
+    stiff_level,
+)
 
 
 class Awake:
@@ -125,9 +133,14 @@ def _sts(m: Awake):
     rise = (short - newest[: short.size])[m.w :]
     if satellite_judges(m):
         cond &= rise >= th.sts_rise_g
-    # the rough-road gate: the activity that led to the wake-up (``sensing.stiffening``)
-    if m.w > 0 and rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G:
+    # the rough-road gate (``sensing.stiffening``): the activity that led to the wake-up, a
+    # swing the other way just before it, a velocity that swung back since
+    if m.w > 0 and (
+        rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G
+        or reversed_before(m.corr, m.w, cal.samples(REVERSAL_MS))
+    ):
         cond &= False
+    cond &= one_sided(m.a)
     return cond, {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
 
 
@@ -161,8 +174,9 @@ PATHS: tuple[PathSpec, ...] = (
     PathSpec("red", Red, _red, ("red_j_per_kg",), "1.0"),
     PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
-    # sts 1.2: the rough-road gate (sensing.stiffening.ROUGH_MS)
-    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.2"),
+    # sts 1.2: the rough-road gate (sensing.stiffening.ROUGH_MS); 1.3: its abrupt onset
+    # (REVERSAL_MS, ONE_SIDED_SHIFT)
+    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.3"),
     PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh", "ufs_held_kmh"), "1.1", sensor="upfront"),
 )
 _extra: list[PathSpec] = []

@@ -14,8 +14,10 @@ before the rise. The path asks for both:
 * **stiff level** ``S[k]``: the trailing average over ``n_short`` samples, now.
 
 The path fires when ``P >= sts_plateau_g`` and ``S >= sts_stiff_g``, unless the event began on a
-rough road (``rough_activity`` at the wake-up at or above ``ROUGH_LIMIT_G``). Windows run continuously,
-with zeros before the first sample, as in the firmware (``firmware_model.paths.sts``).
+rough road: ``rough_activity`` at the wake-up at or above ``ROUGH_LIMIT_G``, a swing the other way
+(X at or below ``-REVERSAL_G``) in the ``REVERSAL_MS`` before the wake-up, or a delta-V since the
+wake-up short of half its absolute integral (``one_sided``). Windows run continuously, with zeros
+before the first sample, as in the firmware (``firmware_model.paths.sts``).
 """
 
 from __future__ import annotations
@@ -71,3 +73,28 @@ def rough_activity(a_g: np.ndarray, fs_hz: float) -> np.ndarray:
     a2 = 2.0 ** -ema_shift(ROUGH_MS / 1000.0, fs_hz)
     slow = lfilter([a1], [1.0, a1 - 1.0], a)
     return lfilter([a2], [1.0, a2 - 1.0], np.abs(a - slow))
+
+
+# The abrupt rough road: a vibration that starts at full strength out of rest woke the module
+# before the activity had built up (7 of 200 sweep draws fired, 43-133 ms in). Two tests of the
+# event itself hold it. A crash decelerates one way: since its wake-up, its delta-V is nearly its
+# whole absolute integral (0.86 or more, every library crash STS decides, noise corners and
+# central-only copies included); a vibration's velocity swings back, so its delta-V is a small
+# part. And a crash from rest does not swing the other way just before it wakes (the library's
+# noise corners: -0.98 g at worst; NHTSA 7292: -1.0 g), where a rough road does (3-10 g).
+REVERSAL_G = 2.0
+REVERSAL_MS = 32.0
+ONE_SIDED_SHIFT = 1  # delta-V since the wake-up >= (its absolute integral >> 1)
+
+
+def reversed_before(a_g: np.ndarray, wake_index: int, n: int) -> bool:
+    """X at or below ``-REVERSAL_G`` in the ``n`` samples before ``wake_index``."""
+    lo = max(0, wake_index - n)
+    return bool(np.any(np.asarray(a_g[lo:wake_index], dtype=float) <= -REVERSAL_G))
+
+
+def one_sided(a_since_wake_g: np.ndarray) -> np.ndarray:
+    """After each sample since the wake-up: its delta-V is at least half its absolute integral
+    (``sum(a) >= sum(|a|) / 2**ONE_SIDED_SHIFT``)."""
+    a = np.asarray(a_since_wake_g, dtype=float)
+    return np.cumsum(a) >= np.cumsum(np.abs(a)) / 2.0**ONE_SIDED_SHIFT

@@ -8,9 +8,15 @@ delta-V, where the crashes STS decides cross with 1.6-4 km/h; the guard read les
 What differs is what came before: the crashes start from rest. STS now does not decide an event
 that began with the corrected sample swinging about its own slow mean (``sensing.stiffening``,
 ``firmware_model.paths.sts``). Limits restated here: EMAs of 2**-6 (32 ms) and 2**-7 (64 ms) at
-2 kHz, 1 g of activity at the wake-up. Left: a rough road that starts at full strength out of
-rest can still fire in its first awake stretch (seed 7 below, 92 ms in), before the activity
-has built up; README, Known limits.
+2 kHz, 1 g of activity at the wake-up.
+
+A rough road that starts at full strength out of rest still fired in its first awake stretch,
+before the activity had built up (seed 7 of the 20 s draws, 92 ms in; 7 of 200 sweep draws).
+Two tests of the event itself hold it (sts 1.3): X at or below -2 g in the 32 ms before the
+wake-up, and a delta-V since the wake-up short of half its absolute integral (a crash decelerates
+one way: 0.86 of it or more on every library crash STS decides). Left: the central-only module
+(no satellite to ask the rise) fired on 2 of 1500 half-second draws (seeds 382 and 1304), one
+swing of 8 g and 2 km/h out of rest 13 and 30 ms after the wake-up; README, Known limits.
 """
 
 from __future__ import annotations
@@ -34,7 +40,8 @@ from sensing.stiffening import rough_activity
 SLOW_SHIFT_2KHZ, ACTIVITY_SHIFT_2KHZ = 6, 7
 LIMIT_G = 1.0
 ROUGH_RMS_G = 4.0  # the library's rough road (sensing.library.abuse_pulse)
-FIRST_AWAKE_S = 0.15  # wakeup.max_awake_ms: the first awake stretch of an abrupt rough road
+REVERSAL_G, REVERSAL_MS = 2.0, 32.0  # a swing the other way before the wake-up
+ONE_SIDED = 0.5  # delta-V since the wake-up / its absolute integral, at least
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +65,9 @@ def test_the_limits_as_stated(ic):
 
 
 @pytest.mark.parametrize("satellite", [True, False])
-def test_twenty_seconds_of_rough_road_never_fire_past_its_first_awake_stretch(cal, ic, satellite):
-    """Ten 20 s draws all fired (0.09-6.1 s in); now none fires after the first awake stretch
-    of the vibration (one, seed 7, fires inside it)."""
+def test_twenty_seconds_of_rough_road_never_fire(cal, ic, satellite):
+    """Ten 20 s draws all fired (0.09-6.1 s in); with the activity gate one (seed 7, 92 ms in,
+    inside the first awake stretch); now none."""
     fired = {}
     for seed in range(10):
         sp = sample_for_module(_rough(seed, 20.0), cal)
@@ -68,8 +75,39 @@ def test_twenty_seconds_of_rough_road_never_fire_past_its_first_awake_stretch(ca
         r = FastEngine(ic).run(cx, cy, counts_u=upfront_of(sp) if satellite else None)
         if r.fire_index is not None:
             fired[seed] = (r.fire_index - sp.t0_index) / ic.fs_hz
-    assert all(t <= FIRST_AWAKE_S for t in fired.values()), fired
-    assert set(fired) == {7}
+    assert fired == {}
+
+
+def test_the_limits_of_the_abrupt_onset_as_stated(ic):
+    assert ic.sts_reversal_au == round(REVERSAL_G / (ic.lsb_g / 256))
+    assert ic.sts_reversal_n == round(REVERSAL_MS * ic.fs_hz / 1000)
+
+
+@pytest.mark.parametrize("satellite", [True, False])
+def test_a_rough_road_that_starts_at_full_strength_out_of_rest_does_not_fire(cal, ic, satellite):
+    """200 half-second draws, each starting out of rest at 4 g rms: none fires. Before the
+    abrupt-onset tests 61 of 1500 such draws fired with the satellite (4 %, as the sweep's 7 of
+    200); with them none of 1500, and 2 of 1500 central-only (seeds 382, 1304: not here)."""
+    fired = []
+    for seed in range(200):
+        sp = sample_for_module(_rough(seed, 0.5), cal)
+        cx, cy = stream_of(sp)
+        r = FastEngine(ic).run(cx, cy, counts_u=upfront_of(sp) if satellite else None)
+        if r.fire_index is not None:
+            fired.append(seed)
+    assert fired == []
+
+
+def test_seed_7_is_held_by_its_velocity_swinging_back(cal, ic):
+    """Seed 7 fired 65 ms after its wake-up, its delta-V since then 0.16 of its absolute
+    integral: the one-sided test holds it with the reversal test off (its limit at 2**30 AU)."""
+    import dataclasses
+
+    sp = sample_for_module(_rough(7, 20.0), cal)
+    cx, cy = stream_of(sp)
+    loose = dataclasses.replace(ic, sts_reversal_au=1 << 30)
+    for engine in (ReferenceEngine(ic), ReferenceEngine(loose), FastEngine(loose)):
+        assert engine.run(cx, cy).fire_index is None
 
 
 def test_the_sts_path_is_what_the_gate_holds(cal, ic):
@@ -100,11 +138,15 @@ def test_property_both_engines_and_the_float_reference_agree_on_rough_road(
 def test_the_crashes_it_decides_start_from_rest(cal, ic):
     """Every library must-fire crash that the STS path decides (the central-only module's), and
     with 0.3 g rms of sensor noise (the sweep's most): the activity at its wake-up is a quarter
-    of the limit or less, so the gate holds none of them."""
+    of the limit or less, X stayed above -REVERSAL_G / 2 in the REVERSAL_MS before it, and its
+    delta-V at the decision is 0.85 of its absolute integral or more (ONE_SIDED asked): the
+    gate holds none of them."""
     from sensing.discriminator import module_model
     from sensing.sensor import sample
 
-    worst = 0.0
+    worst_act, lowest_before, least_one_sided, decided = 0.0, 0.0, 1.0, 0
+    g = ic.lsb_g / 256
+    n_before = round(REVERSAL_MS * ic.fs_hz / 1000)
     for e in LIBRARY.values():
         if e.expected != "must-fire":
             continue
@@ -114,12 +156,23 @@ def test_the_crashes_it_decides_start_from_rest(cal, ic):
             sample(p, module_model(cal, noise_g_rms=0.3), rng=np.random.default_rng(1)),
         ):
             cx, cy = stream_of(sp)
-            eng = ReferenceEngine(ic)
+            eng = ReferenceEngine(ic, trace=True)
             r = eng.run(cx, cy)
             if r.fire_index is None:
                 continue
-            worst = max(worst, eng.sts.activity_at_wake / 256 * ic.lsb_g / 256)
-    assert 0.0 < worst <= LIMIT_G / 4
+            worst_act = max(worst_act, eng.sts.activity_at_wake / 256 * g)
+            k_sts, w = r.paths["sts"], r.wake_index
+            if k_sts is None:
+                continue
+            decided += 1
+            a = np.array([row[2] for row in eng.trace], dtype=float)
+            lowest_before = min(lowest_before, a[max(0, w - n_before) : w].min(initial=0) * g)
+            since = a[w : k_sts + 1]
+            least_one_sided = min(least_one_sided, since.sum() / np.abs(since).sum())
+    assert decided >= 10
+    assert 0.0 < worst_act <= LIMIT_G / 4
+    assert lowest_before > -REVERSAL_G / 2
+    assert least_one_sided >= 0.85 > ONE_SIDED
 
 
 def test_the_float_activity_is_the_integer_one(cal, ic):

@@ -18,6 +18,11 @@ that began with the corrected sample swinging about its own slow mean: ``slow +=
 << 8 - slow, slow_shift)``, ``act += round_shift(|a << 8 - slow| - act, act_shift)`` every sample
 (Q8 AU), ``act`` taken at the wake-up, against ``sts_rough_limit_q8``. A rough road of 4 g rms
 met the plateau and the stiff level on its swings; the crashes this path decides begin at rest.
+A rough road that starts at full strength out of rest wakes the module before the activity has
+built up; two tests of the event hold it: a swing the other way (``a <= -sts_reversal_au``) in
+the ``sts_reversal_n`` samples before the wake-up (``since_rev``, a saturating count of samples
+since one, read at the wake-up), and a delta-V since the wake-up short of half the absolute
+integral (``dv < abs_sum >> ONE_SIDED_SHIFT``, 1, ``abs_sum`` saturating at 2**31 - 1 as ``dv`` does).
 
 All values are AU in 32 bits (a window sum of +/-2**20 AU samples fits for windows below 2**11
 samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
@@ -25,6 +30,9 @@ samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
 
 from __future__ import annotations
 
+from sensing.stiffening import ONE_SIDED_SHIFT
+
+from ..fixedpoint import INT32_MAX
 from ..intcal import IntCalibration
 
 
@@ -61,11 +69,17 @@ class StsPath:
         self.slow_q8 = 0
         self.activity_q8 = 0
         self.activity_at_wake = 0
+        self.reversal_au, self.reversal_n = ic.sts_reversal_au, ic.sts_reversal_n
+        self.since_rev = self.reversal_n  # power-up: no swing seen
+        self.reversed_at_wake = False
+        self.abs_sum = 0
 
     def reset(self) -> None:
-        """At the wake-up (before its sample is pushed): the activity that led to it. The
-        windows run on, continuously."""
+        """At the wake-up (before its sample is pushed): the activity that led to it and
+        whether X swung the other way just before. The windows run on, continuously."""
         self.activity_at_wake = self.activity_q8
+        self.reversed_at_wake = self.since_rev < self.reversal_n
+        self.abs_sum = 0
 
     def push(self, a: int) -> None:
         i = self.avg_idx
@@ -89,6 +103,8 @@ class StsPath:
         )
         dev = a8 - slow if a8 >= slow else slow - a8
         self.activity_q8 += (dev - self.activity_q8 + self._act_half) >> self._act_shift
+        s = self.since_rev
+        self.since_rev = 0 if a <= -self.reversal_au else (s + 1 if s < self.reversal_n else s)
 
     def plateau_level(self) -> int:
         """Minimum of the plateau window (evaluated when awake: only then is it used)."""
@@ -119,10 +135,14 @@ class StsPath:
         return self.stiff
 
     def step(self, a: int, dv: int, d: int) -> bool:
+        v = self.abs_sum + (a if a >= 0 else -a)  # every awake sample, as dv
+        self.abs_sum = abs_sum = v if v <= INT32_MAX else INT32_MAX
         # the plateau scan only where it can decide (the trace asks for it on every awake sample)
         if not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
             return False
-        if self.activity_at_wake >= self.rough_limit:  # the event began on a rough road
+        if self.activity_at_wake >= self.rough_limit or self.reversed_at_wake:
+            return False  # the event began on a rough road
+        if dv < abs_sum >> ONE_SIDED_SHIFT:  # its velocity swung back: a vibration, not a crash
             return False
         if self.satellite_ok and self.rise() < self.rise_thr:
             return False

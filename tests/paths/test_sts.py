@@ -3,7 +3,9 @@ level is the minimum of m over the samples aged GAP_N .. GAP_N + PLATEAU_N - 1 (
 newest); s = trunc(mean of the last SHORT_N samples). Fires at s >= stiff and plateau >=
 plateau level with dv < max_dv (strict). With a healthy satellite (``satellite_ok``, the
 engine's) it also asks s - newest >= rise, newest = the m of age GAP_N (the plateau window's
-newest entry)."""
+newest entry). It does not decide an event that began on a rough road: the activity at the
+wake-up at or above the limit, X at or below -REVERSAL_AU in the REVERSAL_N samples before the
+wake-up, or dv < (sum of |a| since the wake-up) >> 1."""
 
 from __future__ import annotations
 
@@ -19,6 +21,8 @@ AVG_N, PLATEAU_N, GAP_N, SHORT_N = 2, 3, 1, 2
 PLATEAU, STIFF, MAX_DV, RISE = 500, 2000, 1000, 800
 # the rough-road gate: slow mean and activity EMAs (alpha 2**-shift, Q8 AU), the limit at reset
 SLOW_SHIFT, ACT_SHIFT, ROUGH_LIMIT_Q8 = 2, 3, 1000 << 8
+# the abrupt rough road: a swing the other way before the wake-up, a velocity that swung back
+REVERSAL_AU, REVERSAL_N = 1000, 4
 
 
 def _ic(**over):
@@ -54,6 +58,8 @@ class TestSts(PathContract):
         sts_rough_slow_shift=SLOW_SHIFT,
         sts_rough_shift=ACT_SHIFT,
         sts_rough_limit_q8=ROUGH_LIMIT_Q8,
+        sts_reversal_au=REVERSAL_AU,
+        sts_reversal_n=REVERSAL_N,
     )
     ENABLE = "sts_on"
     THRESHOLD = STIFF
@@ -72,15 +78,19 @@ class TestSts(PathContract):
         return window_mean(history, SHORT_N)
 
     def test_reset(self):
-        """The wake-up leaves the windows alone and takes the rough-road activity that led to
-        it (the one event-bound value)."""
+        """The wake-up leaves the windows alone, takes the rough-road activity and the swing
+        test that led to it, and starts the absolute integral (the event-bound values)."""
         p = self.make()
         self.excite(p)
+        p.step(-7, 0, 0)
         before = snapshot(p)
         p.reset()
         after = snapshot(p)
-        before.pop("activity_at_wake")
+        for k in ("activity_at_wake", "reversed_at_wake", "abs_sum"):
+            before.pop(k)
         assert after.pop("activity_at_wake") == p.activity_q8
+        assert after.pop("reversed_at_wake") is (p.since_rev < REVERSAL_N)
+        assert after.pop("abs_sum") == 0
         assert after == before
 
     def saturation_cases(self):
@@ -90,11 +100,17 @@ class TestSts(PathContract):
         r = self.make()
         for _ in range(GAP_N + PLATEAU_N + AVG_N):
             r.push(A_MAX)
+        s = self.make()
+        s.reset()
+        s.abs_sum = INT32_MAX - 1
+        s.step(A_MAX, 0, 0)
         return [
-            ("fires at dv = INT32_MIN", fired_lo, True),
+            # a velocity that went the other way is no crash (dv < abs_sum >> 1), and no overflow
+            ("not at dv = INT32_MIN", fired_lo, False),
             ("not at dv = INT32_MAX", fired_hi, False),
             ("s at full scale", r.value, A_MAX),
             ("plateau at full scale", r.plateau_level(), A_MAX),
+            ("abs_sum saturates", s.abs_sum, INT32_MAX),
         ]
 
 
@@ -209,3 +225,42 @@ def test_an_event_that_began_on_a_rough_road_is_not_decided(swing):
     for a in hist:
         q.push(a)
     assert TestSts().decide_at(q, STIFF) is True
+
+
+@pytest.mark.parametrize("age", [1, 2, REVERSAL_N, REVERSAL_N + 1, 9])
+@pytest.mark.parametrize("depth", [REVERSAL_AU - 1, REVERSAL_AU, 3 * REVERSAL_AU])
+def test_a_swing_the_other_way_just_before_the_wake_up_holds_the_event(age, depth):
+    """X at -depth ``age`` samples before the wake-up (age 1: the sample just before it), then
+    rest: held where depth >= REVERSAL_AU and age <= REVERSAL_N (the last REVERSAL_N samples)."""
+    p = StsPath(_ic())
+    for a in [0] * 10 + [-depth] + [0] * (age - 1):
+        p.push(a)
+    p.reset()
+    held = depth >= REVERSAL_AU and age <= REVERSAL_N
+    assert p.reversed_at_wake is held
+    assert TestSts().decide_at(p, STIFF) is not held
+    # a swing after the wake-up is the crash's own (its ringing): no rough road
+    q = StsPath(_ic())
+    q.reset()
+    q.push(-depth)
+    assert TestSts().decide_at(q, STIFF) is True
+
+
+def test_power_up_has_seen_no_swing():
+    p = StsPath(_ic())
+    assert p.since_rev == REVERSAL_N
+    p.reset()
+    assert p.reversed_at_wake is False
+
+
+@pytest.mark.parametrize("swing", [1, 1000, 1999])  # dv < MAX_DV
+def test_a_velocity_that_swung_back_since_the_wake_up_is_not_decided(swing):
+    """After the wake-up, a sample of -swing (the engine's dv, the sum of a since the wake-up,
+    is the caller's): the pattern that fires is decided from dv >= (swing >> 1) on, to the LSB;
+    the absolute integral counts every awake step, decided or not."""
+    for dv, fires in ((swing // 2 - 1, False), (swing // 2, True)):
+        p = StsPath(_ic())
+        p.reset()
+        p.step(-swing, -swing, 0)
+        assert p.abs_sum == swing
+        assert TestSts().decide_at(p, STIFF, dv=dv) is fires, dv
