@@ -11,6 +11,7 @@ from sensing.calibration import load_calibration
 from sensing.discriminator import Decision, discriminate_pulse
 from sensing.paths import path_names
 from sensing.pulse import Pulse
+from sensing.stiffening import HELD_REASONS
 
 
 def decision_dict(d: Decision, rttf_ms: float | None) -> dict:
@@ -58,6 +59,13 @@ def algorithms_report(
         r, k = closest.get(name, (None, -1))
         p["closest_ratio"] = None if r is None else round(r, 3)
         p["closest_t_ms"] = d.ms_from_t0(k) if k >= 0 else None
+    # where the STS rough-road gate held the event, and why: a plateau and a stiff level above
+    # their thresholds with no crossing would otherwise read as a wrong panel
+    held = np.nan_to_num(d.traces.get("sts_held", np.zeros(0)), nan=0.0)
+    if "sts" in out["paths"] and held.size:
+        codes = sorted({int(c) for c in np.unique(held) if c > 0})
+        out["paths"]["sts"]["held_by"] = [HELD_REASONS[c] for c in codes]
+        out["paths"]["sts"]["held_ms"] = float(np.count_nonzero(held > 0) * 1000.0 / d.fs_hz)
     blocked = (d.traces["guard_excess_g"] > d.traces["guard_limit_g"]) & (d.traces["awake"] > 0)
     out["abuse_blocked_ms"] = float(np.count_nonzero(blocked) * 1000.0 / d.fs_hz)
     out["calibration"] = {"name": cal.name, "sha256": cal.sha256()}
@@ -126,6 +134,13 @@ def plot_algorithms(d: Decision, out: dict, cal, name: str, path: str) -> None:
     for ax, (label, series) in zip(axes, panels, strict=True):
         for lab, y in series:
             ax.plot(t, y, lw=1.0, label=lab)
+        if label.startswith("STS") and "sts_held" in tr:  # where the rough-road gate held it
+            held = np.nan_to_num(tr["sts_held"]) > 0
+            if held.any():
+                ax.fill_between(
+                    t, 0, 1, where=held, transform=ax.get_xaxis_transform(), color="tab:gray",
+                    alpha=0.2, label="rough-road gate held",
+                )  # fmt: skip
         ax.set_ylabel(label, fontsize=8)
         ax.legend(fontsize=7, loc="upper left")
         if out["rttf_ms"] is not None:

@@ -70,6 +70,7 @@ KERNEL_TRACE = (  # the kernel writes tr[i] for the i-th name
     "sts_plateau",
     "sts_short",
     "sts_rise",
+    "sts_held",
     "c_sts",
     "ufs",
     "ufs_hold",
@@ -428,9 +429,9 @@ def run_stream(
     sts_rise = np.int64(0)
     sts_slow = np.int64(0)  # the rough-road gate (paths/sts.py)
     sts_act = np.int64(0)
-    sts_act_wake = np.int64(0)
     sts_since_rev = p[P_STS_REVN]  # power-up: no swing seen
-    sts_rev_wake = False
+    sts_held_wake = 0  # StsPath.held_at_wake, HELD_* codes
+    sts_held = 0
     sts_abs = np.int64(0)
     g_ring = np.zeros(guard_n, np.int64)
     g_idx = 0
@@ -534,8 +535,11 @@ def run_stream(
                 quiet_run = 0
                 red_val = 0
                 bit_val = 0
-                sts_act_wake = sts_act  # StsPath.reset: the activity that led to the wake-up
-                sts_rev_wake = sts_since_rev < p[P_STS_REVN]
+                # StsPath.reset: why the rough-road gate holds the event (0: open)
+                if sts_act >= p[P_STS_RLIM]:
+                    sts_held_wake = 1  # sensing.stiffening.HELD_ACTIVITY
+                else:
+                    sts_held_wake = 2 if sts_since_rev < p[P_STS_REVN] else 0  # HELD_REVERSAL
                 sts_abs = np.int64(0)
                 if nev < events.shape[0]:
                     events[nev, 0] = k
@@ -666,14 +670,15 @@ def run_stream(
             sts_rise = sts_stiff - sts_hist[j0 + sts_pl_n - 1]
             v = sts_abs + (a if a >= 0 else -a)
             sts_abs = v if v <= I32_MAX else np.int64(I32_MAX)
+            sts_held = sts_held_wake
+            if sts_held == 0 and dv < (sts_abs >> ONE_SIDED_SHIFT):
+                sts_held = 3  # sensing.stiffening.HELD_SWUNG_BACK
             c4 = (
                 p[P_STS_ON] != 0
                 and sts_plateau >= p[P_STS_PLTHR]
                 and sts_stiff >= p[P_STS_STTHR]
                 and dv < p[P_STS_MAXDV]
-                and sts_act_wake < p[P_STS_RLIM]
-                and not sts_rev_wake
-                and dv >= (sts_abs >> ONE_SIDED_SHIFT)
+                and sts_held == 0
                 and (not judges or sts_rise >= p[P_STS_RISE])
             )
             # UFS: a latched satellite hit, the central dv gate, the satellite's health
@@ -748,10 +753,11 @@ def run_stream(
             tr[33] = sts_plateau if aw else 0
             tr[34] = sts_stiff
             tr[35] = sts_rise if aw else 0
-            tr[36] = 1 if c4 else 0
-            tr[37] = ufs_sum if aw else 0
-            tr[38] = ufs_hold
-            tr[39] = 1 if c5 else 0
+            tr[36] = sts_held if aw else 0
+            tr[37] = 1 if c4 else 0
+            tr[38] = ufs_sum if aw else 0
+            tr[39] = ufs_hold
+            tr[40] = 1 if c5 else 0
     res[R_FIRED] = fired_k
     res[R_SECOND] = second_k
     res[R_PRET] = pret_k

@@ -171,7 +171,8 @@ def _ratio_sts(c, ic):
     )
     # where the satellite judges, the rise is asked too
     r = np.where(c("u_judges") > 0, np.minimum(r, c("sts_rise") / max(ic.sts_rise_au, 1)), r)
-    return np.where(c("dv") < ic.sts_max_dv_acc, r, 0.0)
+    # where the rough-road gate holds the event (sts_held > 0) the path cannot decide
+    return np.where((c("dv") < ic.sts_max_dv_acc) & (c("sts_held") == 0), r, 0.0)
 
 
 def _ratio_ufs(c, ic):

@@ -26,6 +26,9 @@ from .few import sliding_few, sliding_prd
 from .filters import lindley, moving_average, trailing_sum
 from .kinematics import G0
 from .stiffening import (
+    HELD_ACTIVITY,
+    HELD_REVERSAL,
+    HELD_SWUNG_BACK,
     REVERSAL_MS,
     ROUGH_LIMIT_G,
     one_sided,
@@ -134,14 +137,21 @@ def _sts(m: Awake):
     if satellite_judges(m):
         cond &= rise >= th.sts_rise_g
     # the rough-road gate (``sensing.stiffening``): the activity that led to the wake-up, a
-    # swing the other way just before it, a velocity that swung back since
-    if m.w > 0 and (
-        rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G
-        or reversed_before(m.corr, m.w, cal.samples(REVERSAL_MS))
-    ):
-        cond &= False
-    cond &= one_sided(m.a)
-    return cond, {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
+    # swing the other way just before it, a velocity that swung back since; the code says which
+    # (``HELD_*``), 0 where the gate is open
+    held_at_wake = 0
+    if m.w > 0 and rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G:
+        held_at_wake = HELD_ACTIVITY
+    elif m.w > 0 and reversed_before(m.corr, m.w, cal.samples(REVERSAL_MS)):
+        held_at_wake = HELD_REVERSAL
+    held = (
+        np.where(one_sided(m.a), 0.0, float(HELD_SWUNG_BACK))
+        if held_at_wake == 0
+        else np.full(m.a.size, 1.0 * held_at_wake)
+    )
+    cond &= held == 0
+    traces = {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
+    return cond, {**traces, "sts_held": held}
 
 
 def _ufs(m: Awake):
@@ -176,7 +186,7 @@ PATHS: tuple[PathSpec, ...] = (
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
     # sts 1.2: the rough-road gate (sensing.stiffening.ROUGH_MS); 1.3: its abrupt onset
     # (REVERSAL_MS, ONE_SIDED_SHIFT)
-    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g"), "1.3"),
+    PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g", "sts_held"), "1.3"),
     PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh", "ufs_held_kmh"), "1.1", sensor="upfront"),
 )
 _extra: list[PathSpec] = []

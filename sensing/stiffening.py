@@ -86,6 +86,16 @@ REVERSAL_G = 2.0
 REVERSAL_MS = 32.0
 ONE_SIDED_SHIFT = 1  # delta-V since the wake-up >= (its absolute integral >> 1)
 
+# why the gate holds an event (the traces' ``sts_held``, the first that holds); 0: open
+HELD_ACTIVITY = 1  # the activity at the wake-up at or above ROUGH_LIMIT_G
+HELD_REVERSAL = 2  # X at or below -REVERSAL_G in the REVERSAL_MS before the wake-up
+HELD_SWUNG_BACK = 3  # the delta-V since the wake-up short of half its absolute integral (now)
+HELD_REASONS = {
+    HELD_ACTIVITY: "rough road before the wake-up",
+    HELD_REVERSAL: "a swing the other way before the wake-up",
+    HELD_SWUNG_BACK: "its delta-V swung back",
+}
+
 
 def reversed_before(a_g: np.ndarray, wake_index: int, n: int) -> bool:
     """X at or below ``-REVERSAL_G`` in the ``n`` samples before ``wake_index``."""

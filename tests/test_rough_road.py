@@ -197,3 +197,31 @@ def test_the_float_activity_is_the_integer_one(cal, ic):
         assert acts[-1] == pytest.approx(eng.sts.activity_q8 / 256 * ic.lsb_g / 256)
         big = acts > 0.05
         assert np.allclose(float_act[big], acts[big], rtol=0.01, atol=0.002)
+
+
+def test_the_traces_say_why_the_gate_holds(cal, ic):
+    """``sts_held`` (sensing.stiffening.HELD_*): the integer trace's code is the float
+    reference's at every sample both are awake, on rough road and the frontal library; on the
+    library's rough road all three reasons show, on a crash STS decides none before its fire."""
+    from firmware_model.engine import TRACE_FIELDS
+    from sensing.stiffening import HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK
+
+    col, awake = TRACE_FIELDS.index("sts_held"), TRACE_FIELDS.index("awake")
+    pulses = [_rough(seed, 1.0) for seed in range(4)]
+    pulses += [e.pulse() for e in LIBRARY.values() if not e.kind.startswith(("side", "roll"))]
+    seen: dict[str, set[int]] = {}
+    for p in pulses:
+        sp = sample_for_module(p, cal)
+        cx, cy = stream_of(sp)
+        eng = ReferenceEngine(ic, trace=True)
+        r = eng.run(cx, cy, counts_u=upfront_of(sp))
+        tr = np.array(eng.trace)
+        d = discriminate_sampled(sp, cal)
+        both = (tr[:, awake] > 0) & (d.traces["awake"] > 0)
+        assert np.array_equal(tr[both, col], d.traces["sts_held"][both]), p.meta.name
+        seen[p.meta.name] = set(tr[both, col].astype(int).tolist())
+        if r.paths["sts"] is not None:
+            assert not tr[r.wake_index : r.paths["sts"] + 1, col].any(), p.meta.name
+    assert {HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK} <= set().union(
+        *(v for k, v in seen.items() if k.startswith("rough"))
+    )

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from acu.algorithms_view import algorithms_report
-from acu.commands.show import format_algorithms
+from acu.commands.show import _path_text, format_algorithms
 from sensing.analysis import get_pulse
 from sensing.calibrate import closeness, path_closeness
 from sensing.calibration import load_calibration
@@ -80,3 +80,19 @@ def test_every_shipped_path_has_a_closeness():
     from sensing.paths import path_names
 
     assert set(path_names()) == set(CLOSENESS_PATHS)
+
+
+def test_a_path_the_rough_road_gate_held_says_so_and_why():
+    """The library's rough road: STS's plateau and stiff level cross their thresholds on its
+    swings (0.64 of them with the satellite's rise asked, before the gate), but the gate holds
+    every awake sample: the closeness is 0 and the line says why, not "at most 0.00"."""
+    a = algorithms_report(get_pulse("rough-road"), None, False, None)
+    sts = a["paths"]["sts"]
+    assert not sts["fired"] and sts["closest_ratio"] == 0.0 and sts["closest_t_ms"] is None
+    assert "rough road before the wake-up" in sts["held_by"] and sts["held_ms"] > 900
+    text = format_algorithms(a)
+    assert "path sts            not crossed; held " in text
+    assert "by the rough-road gate (rough road before the wake-up" in text
+    # a crash STS decides: no gate
+    pole = algorithms_report(get_pulse("pole-20mph"), None, False, None)["paths"]["sts"]
+    assert pole["held_by"] == [] and "held" not in _path_text(pole)

@@ -249,8 +249,11 @@ def format_algorithms(a: dict) -> str:
 def _path_text(p: dict) -> str:
     """A frontal path's line: when it crossed, or how near it came (where a fire was possible:
     safing armed, the guard open)."""
+    held = ""
+    if p.get("held_by"):  # the STS rough-road gate held the event
+        held = f"; held {p['held_ms']:.1f} ms by the rough-road gate ({', '.join(p['held_by'])})"
     if p["fired"]:
-        return f"crossed at {_f(p['t_ms'])} ms"
+        return f"crossed at {_f(p['t_ms'])} ms{held}"
     if p.get("enabled") is False:
         return "not crossed: off in this calibration"
     if "closest_ratio" not in p:
@@ -258,8 +261,10 @@ def _path_text(p: dict) -> str:
     r = p["closest_ratio"]
     if r is None:
         return "not crossed: no sample with safing armed and the guard open"
+    if held and r == 0.0 and p.get("closest_t_ms") is None:  # held wherever it could fire
+        return "not crossed" + held
     at = "" if p.get("closest_t_ms") is None else f" at {p['closest_t_ms']:.1f} ms"
-    return f"not crossed: at most {r:.2f} of its threshold{at}"
+    return f"not crossed: at most {r:.2f} of its threshold{at}{held}"
 
 
 def _signed(v, fmt: str = "+.1f") -> str:

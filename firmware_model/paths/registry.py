@@ -109,6 +109,8 @@ PATHS: tuple[FirmwarePath, ...] = (
             Column("sts_plateau", lambda p: p.plateau_level(), unit="g", scale=_g),
             Column("sts_short", lambda p: p.stiff, awake_only=False, unit="g", scale=_g),
             Column("sts_rise", lambda p: p.rise(), unit="g", scale=_g),
+            # why the rough-road gate holds the event (sensing.stiffening.HELD_*), 0: open
+            Column("sts_held", lambda p: p.held),
         ),
     ),
     FirmwarePath(

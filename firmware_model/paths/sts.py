@@ -30,7 +30,7 @@ samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
 
 from __future__ import annotations
 
-from sensing.stiffening import ONE_SIDED_SHIFT
+from sensing.stiffening import HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK, ONE_SIDED_SHIFT
 
 from ..fixedpoint import INT32_MAX
 from ..intcal import IntCalibration
@@ -71,14 +71,19 @@ class StsPath:
         self.activity_at_wake = 0
         self.reversal_au, self.reversal_n = ic.sts_reversal_au, ic.sts_reversal_n
         self.since_rev = self.reversal_n  # power-up: no swing seen
-        self.reversed_at_wake = False
         self.abs_sum = 0
+        # why the gate holds the event (the trace's sts_held: sensing.stiffening.HELD_*), 0 open
+        self.held_at_wake = 0
+        self.held = 0
 
     def reset(self) -> None:
         """At the wake-up (before its sample is pushed): the activity that led to it and
         whether X swung the other way just before. The windows run on, continuously."""
-        self.activity_at_wake = self.activity_q8
-        self.reversed_at_wake = self.since_rev < self.reversal_n
+        self.activity_at_wake = act = self.activity_q8
+        if act >= self.rough_limit:
+            self.held_at_wake = HELD_ACTIVITY
+        else:
+            self.held_at_wake = HELD_REVERSAL if self.since_rev < self.reversal_n else 0
         self.abs_sum = 0
 
     def push(self, a: int) -> None:
@@ -137,12 +142,13 @@ class StsPath:
     def step(self, a: int, dv: int, d: int) -> bool:
         v = self.abs_sum + (a if a >= 0 else -a)  # every awake sample, as dv
         self.abs_sum = abs_sum = v if v <= INT32_MAX else INT32_MAX
+        # the event began on a rough road, or its velocity swung back (a vibration, not a crash)
+        held = self.held_at_wake
+        if held == 0 and dv < abs_sum >> ONE_SIDED_SHIFT:
+            held = HELD_SWUNG_BACK
+        self.held = held
         # the plateau scan only where it can decide (the trace asks for it on every awake sample)
-        if not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
-            return False
-        if self.activity_at_wake >= self.rough_limit or self.reversed_at_wake:
-            return False  # the event began on a rough road
-        if dv < abs_sum >> ONE_SIDED_SHIFT:  # its velocity swung back: a vibration, not a crash
+        if held or not (self.enabled and self.stiff >= self.stiff_thr and dv < self.max_dv):
             return False
         if self.satellite_ok and self.rise() < self.rise_thr:
             return False

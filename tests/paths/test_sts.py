@@ -14,6 +14,7 @@ import random
 import pytest
 
 from firmware_model.paths import StsPath
+from sensing.stiffening import HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK
 
 from .contract import A_MAX, INT32_MAX, INT32_MIN, PathContract, intcal, snapshot, trunc_div
 
@@ -86,10 +87,15 @@ class TestSts(PathContract):
         before = snapshot(p)
         p.reset()
         after = snapshot(p)
-        for k in ("activity_at_wake", "reversed_at_wake", "abs_sum"):
+        for k in ("activity_at_wake", "held_at_wake", "abs_sum"):
             before.pop(k)
         assert after.pop("activity_at_wake") == p.activity_q8
-        assert after.pop("reversed_at_wake") is (p.since_rev < REVERSAL_N)
+        expected = (
+            HELD_ACTIVITY
+            if p.activity_q8 >= ROUGH_LIMIT_Q8
+            else (HELD_REVERSAL if p.since_rev < REVERSAL_N else 0)
+        )
+        assert after.pop("held_at_wake") == expected
         assert after.pop("abs_sum") == 0
         assert after == before
 
@@ -219,6 +225,8 @@ def test_an_event_that_began_on_a_rough_road_is_not_decided(swing):
     assert p.activity_at_wake == _activity_rule(hist)
     gated = _activity_rule(hist) >= ROUGH_LIMIT_Q8
     assert gated is (swing >= 1500) and TestSts().decide_at(p, STIFF) is not gated
+    if gated:  # the activity is tested first: a swing of -1500 before the wake-up is one too
+        assert p.held_at_wake == p.held == HELD_ACTIVITY
     # the activity after the wake-up does not count: the crash's own swing is no rough road
     q = StsPath(_ic())
     q.reset()
@@ -237,8 +245,9 @@ def test_a_swing_the_other_way_just_before_the_wake_up_holds_the_event(age, dept
         p.push(a)
     p.reset()
     held = depth >= REVERSAL_AU and age <= REVERSAL_N
-    assert p.reversed_at_wake is held
+    assert p.held_at_wake == (HELD_REVERSAL if held else 0)
     assert TestSts().decide_at(p, STIFF) is not held
+    assert p.held == (HELD_REVERSAL if held else 0)  # the trace's sts_held says why
     # a swing after the wake-up is the crash's own (its ringing): no rough road
     q = StsPath(_ic())
     q.reset()
@@ -250,7 +259,7 @@ def test_power_up_has_seen_no_swing():
     p = StsPath(_ic())
     assert p.since_rev == REVERSAL_N
     p.reset()
-    assert p.reversed_at_wake is False
+    assert p.held_at_wake == 0 and p.held == 0
 
 
 @pytest.mark.parametrize("swing", [1, 1000, 1999])  # dv < MAX_DV
@@ -264,3 +273,4 @@ def test_a_velocity_that_swung_back_since_the_wake_up_is_not_decided(swing):
         p.step(-swing, -swing, 0)
         assert p.abs_sum == swing
         assert TestSts().decide_at(p, STIFF, dv=dv) is fires, dv
+        assert p.held == (0 if fires else HELD_SWUNG_BACK)
