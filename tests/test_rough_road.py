@@ -225,3 +225,40 @@ def test_the_traces_say_why_the_gate_holds(cal, ic):
     assert {HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK} <= set().union(
         *(v for k, v in seen.items() if k.startswith("rough"))
     )
+
+
+# the library's must-fire crashes the STS path decides (central-only, or first with the
+# satellite): pole, underride, 40 % offset and car-to-car (test_the_crashes_it_decides_...)
+STS_CRASHES = (
+    "pole-20mph", "pole-25mph", "pole-30mph", "underride-20mph", "underride-25mph",
+    "underride-30mph", "underride-35mph", "odb40-25mph", "odb40-35mph", "odb40-40mph",
+    "car-to-car-30mph", "car-to-car-40mph", "car-to-car-50mph",
+)  # fmt: skip
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    name=st.sampled_from(STS_CRASHES),
+    noise_g=st.floats(0.0, 0.3),
+    gain=st.floats(0.95, 1.05),
+    offset_g=st.floats(-0.5, 0.5),
+    seed=st.integers(0, 2**16),
+    satellite=st.booleans(),
+)
+def test_property_the_gate_never_holds_a_crash_it_decides_before_its_fire(
+    cal, ic, name, noise_g, gain, offset_g, seed, satellite
+):
+    """Over the sweep's sensor class (noise to 0.3 g rms, gain +/-5 %, offset +/-0.5 g): on a
+    library crash STS decides, the trace's ``sts_held`` is 0 from the wake-up to the fire."""
+    from firmware_model.engine import TRACE_FIELDS
+    from sensing.discriminator import module_model
+    from sensing.sensor import sample
+
+    model = module_model(cal, noise_g_rms=noise_g, gain=gain, offset_g=offset_g)
+    sp = sample(LIBRARY[name].pulse(), model, rng=np.random.default_rng(seed))
+    cx, cy = stream_of(sp)
+    eng = ReferenceEngine(ic, trace=True)
+    r = eng.run(cx, cy, counts_u=upfront_of(sp) if satellite else None)
+    assert r.fire_index is not None, name
+    held = np.array([row[TRACE_FIELDS.index("sts_held")] for row in eng.trace])
+    assert not held[r.wake_index : r.fire_index + 1].any(), (name, r.wake_index, r.fire_index)
