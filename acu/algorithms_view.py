@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from firmware_model.result import sensing_mode
@@ -63,9 +65,18 @@ def algorithms_report(
     # their thresholds with no crossing would otherwise read as a wrong panel
     held = np.nan_to_num(d.traces.get("sts_held", np.zeros(0)), nan=0.0)
     if "sts" in out["paths"] and held.size:
+        if d.fire_index is not None:  # what held it up to the decision, not after
+            held = held[: d.fire_index + 1]
         codes = sorted({int(c) for c in np.unique(held) if c > 0})
-        out["paths"]["sts"]["held_by"] = [HELD_REASONS[c] for c in codes]
-        out["paths"]["sts"]["held_ms"] = float(np.count_nonzero(held > 0) * 1000.0 / d.fs_hz)
+        sts = out["paths"]["sts"]
+        sts["held_by"] = [HELD_REASONS[c] for c in codes]
+        sts["held_ms"] = float(np.count_nonzero(held > 0) * 1000.0 / d.fs_hz)
+        if codes and "closest_ratio" in sts and not sts["fired"]:
+            # how near it came had the gate been open: a crash it held shows it would cross
+            traces = {**d.traces, "sts_held": np.zeros_like(d.traces["sts_held"])}
+            r, k = path_closeness(replace(d, traces=traces), cal.thresholds(belted), cal)["sts"]
+            sts["ungated_ratio"] = round(r, 3)
+            sts["ungated_t_ms"] = d.ms_from_t0(k) if k >= 0 else None
     blocked = (d.traces["guard_excess_g"] > d.traces["guard_limit_g"]) & (d.traces["awake"] > 0)
     out["abuse_blocked_ms"] = float(np.count_nonzero(blocked) * 1000.0 / d.fs_hz)
     out["calibration"] = {"name": cal.name, "sha256": cal.sha256()}

@@ -177,10 +177,8 @@ check_layout()
     P_STS_RSLOW,
     P_STS_RACT,
     P_STS_RLIM,
-    P_STS_REVAU,
-    P_STS_REVN,
     P_COUNT,
-) = range(65)
+) = range(63)
 
 # result vector layout
 (
@@ -274,8 +272,6 @@ def pack(ic: IntCalibration):
         P_STS_RSLOW: ic.sts_rough_slow_shift,
         P_STS_RACT: ic.sts_rough_shift,
         P_STS_RLIM: ic.sts_rough_limit_q8,
-        P_STS_REVAU: ic.sts_reversal_au,
-        P_STS_REVN: ic.sts_reversal_n,
     }
     for i, v in vals.items():
         p[i] = int(v)
@@ -429,7 +425,6 @@ def run_stream(
     sts_rise = np.int64(0)
     sts_slow = np.int64(0)  # the rough-road gate (paths/sts.py)
     sts_act = np.int64(0)
-    sts_since_rev = p[P_STS_REVN]  # power-up: no swing seen
     sts_held_wake = 0  # StsPath.held_at_wake, HELD_* codes
     sts_held = 0
     sts_abs = np.int64(0)
@@ -536,10 +531,7 @@ def run_stream(
                 red_val = 0
                 bit_val = 0
                 # StsPath.reset: why the rough-road gate holds the event (0: open)
-                if sts_act >= p[P_STS_RLIM]:
-                    sts_held_wake = 1  # sensing.stiffening.HELD_ACTIVITY
-                else:
-                    sts_held_wake = 2 if sts_since_rev < p[P_STS_REVN] else 0  # HELD_REVERSAL
+                sts_held_wake = 1 if sts_act >= p[P_STS_RLIM] else 0  # HELD_ACTIVITY
                 sts_abs = np.int64(0)
                 if nev < events.shape[0]:
                     events[nev, 0] = k
@@ -588,10 +580,6 @@ def run_stream(
         sts_act += _round_shift(
             (a8 - sts_slow if a8 >= sts_slow else sts_slow - a8) - sts_act, p[P_STS_RACT]
         )
-        if a <= -p[P_STS_REVAU]:
-            sts_since_rev = np.int64(0)
-        elif sts_since_rev < p[P_STS_REVN]:
-            sts_since_rev += 1
         if g_has_prev:
             da = a - g_prev
         else:
@@ -672,7 +660,7 @@ def run_stream(
             sts_abs = v if v <= I32_MAX else np.int64(I32_MAX)
             sts_held = sts_held_wake
             if sts_held == 0 and dv < (sts_abs >> ONE_SIDED_SHIFT):
-                sts_held = 3  # sensing.stiffening.HELD_SWUNG_BACK
+                sts_held = 2  # sensing.stiffening.HELD_SWUNG_BACK
             c4 = (
                 p[P_STS_ON] != 0
                 and sts_plateau >= p[P_STS_PLTHR]

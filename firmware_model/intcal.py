@@ -28,8 +28,6 @@ Units and formats of every signal in the per-sample path (module rate fs, LSB = 
     sts slow, act       32     AU * 2**8: EMAs of a (alpha 2**-sts_rough_slow_shift) and of
                                |a << 8 - slow| (2**-sts_rough_shift), every sample; act taken
                                at the wake-up gates the STS path (sensing.stiffening.ROUGH_LIMIT_G)
-    sts since_rev       32     samples since X was at or below -sts_reversal_au (saturates at
-                               sts_reversal_n); below sts_reversal_n at the wake-up gates the STS path
     sts abs_sum         32     U_dv: sum of |a| since the wake-up (saturates at 2**31 - 1); the STS
                                path asks dv_acc >= abs_sum >> 1 (ONE_SIDED_SHIFT 1; a shift of a value >= 0)
     x_mean_q8           32     AU * 2**8: the corrected X's mean over seconds (EMA, alpha
@@ -50,8 +48,6 @@ from sensing.calibration import Calibration
 from sensing.kinematics import G0
 from sensing.sensor import UPFRONT_SENSOR
 from sensing.stiffening import (
-    REVERSAL_G,
-    REVERSAL_MS,
     ROUGH_LIMIT_G,
     ROUGH_MS,
     ROUGH_SLOW_MS,
@@ -163,8 +159,6 @@ class IntCalibration:
     sts_rough_slow_shift: int  # the rough-road gate's slow mean, alpha 2**-shift
     sts_rough_shift: int  # its activity EMA, alpha 2**-shift
     sts_rough_limit_q8: int  # sensing.stiffening.ROUGH_LIMIT_G in AU * 2**8
-    sts_reversal_au: int  # sensing.stiffening.REVERSAL_G in AU
-    sts_reversal_n: int  # sensing.stiffening.REVERSAL_MS in samples
     sat_n: int = 4  # consecutive samples on a rail: saturation fault
     stuck_n: int = 60  # 30 ms unchanged while awake and decelerating: stuck fault
     missing_n: int = 2  # consecutive missing samples (two sample periods): timeout fault
@@ -351,8 +345,6 @@ def to_int_calibration(cal: Calibration, belted: bool = False) -> IntCalibration
         sts_rough_slow_shift=ema_shift(ROUGH_SLOW_MS / 1000.0, fs),
         sts_rough_shift=ema_shift(ROUGH_MS / 1000.0, fs),
         sts_rough_limit_q8=int(round(ROUGH_LIMIT_G / au)) << 8,
-        sts_reversal_au=int(round(REVERSAL_G / au)),
-        sts_reversal_n=cal.samples(REVERSAL_MS),
         rounding=tuple(rounding),
     )
     if max(ic.mwa_thr_au) * ic.mwa_sat_scale_q8 > INT32_MAX:  # the MWA path's product, 32 bits

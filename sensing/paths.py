@@ -27,13 +27,10 @@ from .filters import lindley, moving_average, trailing_sum
 from .kinematics import G0
 from .stiffening import (
     HELD_ACTIVITY,
-    HELD_REVERSAL,
     HELD_SWUNG_BACK,
-    REVERSAL_MS,
     ROUGH_LIMIT_G,
     one_sided,
     plateau_level,
-    reversed_before,
     rough_activity,
     stiff_level,
 )
@@ -137,13 +134,10 @@ def _sts(m: Awake):
     if satellite_judges(m):
         cond &= rise >= th.sts_rise_g
     # the rough-road gate (``sensing.stiffening``): the activity that led to the wake-up, a
-    # swing the other way just before it, a velocity that swung back since; the code says which
-    # (``HELD_*``), 0 where the gate is open
+    # velocity that swung back since; the code says which (``HELD_*``), 0 where the gate is open
     held_at_wake = 0
     if m.w > 0 and rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G:
         held_at_wake = HELD_ACTIVITY
-    elif m.w > 0 and reversed_before(m.corr, m.w, cal.samples(REVERSAL_MS)):
-        held_at_wake = HELD_REVERSAL
     held = (
         np.where(one_sided(m.a), 0.0, float(HELD_SWUNG_BACK))
         if held_at_wake == 0
@@ -185,7 +179,7 @@ PATHS: tuple[PathSpec, ...] = (
     PathSpec("few", Few, _few, ("prd_kw_per_kg_s",), "1.0"),
     PathSpec("bit", Bit, _bit, ("bit_kmh",), "1.0"),
     # sts 1.2: the rough-road gate (sensing.stiffening.ROUGH_MS); 1.3: its abrupt onset
-    # (REVERSAL_MS, ONE_SIDED_SHIFT)
+    # (ONE_SIDED_SHIFT)
     PathSpec("sts", Sts, _sts, ("sts_plateau_g", "sts_short_g", "sts_rise_g", "sts_held"), "1.3"),
     PathSpec("ufs", Ufs, _ufs, ("ufs_dv_kmh", "ufs_held_kmh"), "1.1", sensor="upfront"),
 )

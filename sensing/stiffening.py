@@ -14,10 +14,9 @@ before the rise. The path asks for both:
 * **stiff level** ``S[k]``: the trailing average over ``n_short`` samples, now.
 
 The path fires when ``P >= sts_plateau_g`` and ``S >= sts_stiff_g``, unless the event began on a
-rough road: ``rough_activity`` at the wake-up at or above ``ROUGH_LIMIT_G``, a swing the other way
-(X at or below ``-REVERSAL_G``) in the ``REVERSAL_MS`` before the wake-up, or a delta-V since the
-wake-up short of half its absolute integral (``one_sided``). Windows run continuously, with zeros
-before the first sample, as in the firmware (``firmware_model.paths.sts``).
+rough road: ``rough_activity`` at the wake-up at or above ``ROUGH_LIMIT_G``, or a delta-V since
+the wake-up short of half its absolute integral (``one_sided``). Windows run continuously, with
+zeros before the first sample, as in the firmware (``firmware_model.paths.sts``).
 """
 
 from __future__ import annotations
@@ -76,31 +75,22 @@ def rough_activity(a_g: np.ndarray, fs_hz: float) -> np.ndarray:
 
 
 # The abrupt rough road: a vibration that starts at full strength out of rest woke the module
-# before the activity had built up (7 of 200 sweep draws fired, 43-133 ms in). Two tests of the
-# event itself hold it. A crash decelerates one way: since its wake-up, its delta-V is nearly its
-# whole absolute integral (0.86 or more, every library crash STS decides, noise corners and
-# central-only copies included); a vibration's velocity swings back, so its delta-V is a small
-# part. And a crash from rest does not swing the other way just before it wakes (the library's
-# noise corners: -0.98 g at worst; NHTSA 7292: -1.0 g), where a rough road does (3-10 g).
-REVERSAL_G = 2.0
-REVERSAL_MS = 32.0
+# before the activity had built up (7 of 200 sweep draws fired, 43-133 ms in). A test of the
+# event itself holds most of it: a crash decelerates one way, so since its wake-up its delta-V
+# is nearly its whole absolute integral (0.86 or more on every library crash STS decides, noise
+# corners and central-only copies included); a vibration's velocity swings back, so its delta-V
+# is a small part. A second test, X at or below -2 g in the 32 ms before the wake-up, held the
+# rest but also real crashes: a tap or a push from behind just before an underride, a pole's
+# first-contact ring that starts negative (16-36 ms late, helper 42); it is not kept.
 ONE_SIDED_SHIFT = 1  # delta-V since the wake-up >= (its absolute integral >> 1)
 
 # why the gate holds an event (the traces' ``sts_held``, the first that holds); 0: open
 HELD_ACTIVITY = 1  # the activity at the wake-up at or above ROUGH_LIMIT_G
-HELD_REVERSAL = 2  # X at or below -REVERSAL_G in the REVERSAL_MS before the wake-up
-HELD_SWUNG_BACK = 3  # the delta-V since the wake-up short of half its absolute integral (now)
+HELD_SWUNG_BACK = 2  # the delta-V since the wake-up short of half its absolute integral (now)
 HELD_REASONS = {
     HELD_ACTIVITY: "rough road before the wake-up",
-    HELD_REVERSAL: "a swing the other way before the wake-up",
-    HELD_SWUNG_BACK: "its delta-V swung back",
+    HELD_SWUNG_BACK: "its delta-V since the wake-up swung back",
 }
-
-
-def reversed_before(a_g: np.ndarray, wake_index: int, n: int) -> bool:
-    """X at or below ``-REVERSAL_G`` in the ``n`` samples before ``wake_index``."""
-    lo = max(0, wake_index - n)
-    return bool(np.any(np.asarray(a_g[lo:wake_index], dtype=float) <= -REVERSAL_G))
 
 
 def one_sided(a_since_wake_g: np.ndarray) -> np.ndarray:

@@ -12,11 +12,13 @@ that began with the corrected sample swinging about its own slow mean (``sensing
 
 A rough road that starts at full strength out of rest still fired in its first awake stretch,
 before the activity had built up (seed 7 of the 20 s draws, 92 ms in; 7 of 200 sweep draws).
-Two tests of the event itself hold it (sts 1.3): X at or below -2 g in the 32 ms before the
-wake-up, and a delta-V since the wake-up short of half its absolute integral (a crash decelerates
-one way: 0.86 of it or more on every library crash STS decides). Left: the central-only module
-(no satellite to ask the rise) fired on 2 of 1500 half-second draws (seeds 382 and 1304), one
-swing of 8 g and 2 km/h out of rest 13 and 30 ms after the wake-up; README, Known limits.
+A test of the event itself holds most of it (sts 1.3): a delta-V since the wake-up short of
+half its absolute integral (a crash decelerates one way: 0.86 of it or more on every library
+crash STS decides). Of 1500 half-second draws 61 fired with the satellite before, 6 now (seeds
+308, 446, 451, 852, 955, 1437), 11 central-only; README, Known limits. A second test (X at or
+below -2 g in the 32 ms before the wake-up) held all but 2 central-only, and also real crashes
+that a tap or a push from behind, or a first-contact ring that starts negative, precedes
+(16-36 ms late: helper 42); it is not kept, and the last tests here hold that it is not.
 """
 
 from __future__ import annotations
@@ -40,7 +42,6 @@ from sensing.stiffening import rough_activity
 SLOW_SHIFT_2KHZ, ACTIVITY_SHIFT_2KHZ = 6, 7
 LIMIT_G = 1.0
 ROUGH_RMS_G = 4.0  # the library's rough road (sensing.library.abuse_pulse)
-REVERSAL_G, REVERSAL_MS = 2.0, 32.0  # a swing the other way before the wake-up
 ONE_SIDED = 0.5  # delta-V since the wake-up / its absolute integral, at least
 
 
@@ -78,16 +79,11 @@ def test_twenty_seconds_of_rough_road_never_fire(cal, ic, satellite):
     assert fired == {}
 
 
-def test_the_limits_of_the_abrupt_onset_as_stated(ic):
-    assert ic.sts_reversal_au == round(REVERSAL_G / (ic.lsb_g / 256))
-    assert ic.sts_reversal_n == round(REVERSAL_MS * ic.fs_hz / 1000)
-
-
 @pytest.mark.parametrize("satellite", [True, False])
 def test_a_rough_road_that_starts_at_full_strength_out_of_rest_does_not_fire(cal, ic, satellite):
-    """200 half-second draws, each starting out of rest at 4 g rms: none fires. Before the
-    abrupt-onset tests 61 of 1500 such draws fired with the satellite (4 %, as the sweep's 7 of
-    200); with them none of 1500, and 2 of 1500 central-only (seeds 382, 1304: not here)."""
+    """The first 200 half-second draws, each starting out of rest at 4 g rms: none fires (before
+    the one-sided test 11 of them fired with the satellite; of 1500 draws 61 then, 6 now, 11
+    central-only, none of them among these 200)."""
     fired = []
     for seed in range(200):
         sp = sample_for_module(_rough(seed, 0.5), cal)
@@ -100,14 +96,17 @@ def test_a_rough_road_that_starts_at_full_strength_out_of_rest_does_not_fire(cal
 
 def test_seed_7_is_held_by_its_velocity_swinging_back(cal, ic):
     """Seed 7 fired 65 ms after its wake-up, its delta-V since then 0.16 of its absolute
-    integral: the one-sided test holds it with the reversal test off (its limit at 2**30 AU)."""
-    import dataclasses
+    integral: the one-sided test holds it, and says so in the trace."""
+    from firmware_model.engine import TRACE_FIELDS
+    from sensing.stiffening import HELD_SWUNG_BACK
 
     sp = sample_for_module(_rough(7, 20.0), cal)
     cx, cy = stream_of(sp)
-    loose = dataclasses.replace(ic, sts_reversal_au=1 << 30)
-    for engine in (ReferenceEngine(ic), ReferenceEngine(loose), FastEngine(loose)):
-        assert engine.run(cx, cy).fire_index is None
+    assert FastEngine(ic).run(cx, cy).fire_index is None
+    eng = ReferenceEngine(ic, trace=True)
+    assert eng.run(cx, cy).fire_index is None
+    held = {row[TRACE_FIELDS.index("sts_held")] for row in eng.trace}
+    assert HELD_SWUNG_BACK in held
 
 
 def test_the_sts_path_is_what_the_gate_holds(cal, ic):
@@ -138,15 +137,13 @@ def test_property_both_engines_and_the_float_reference_agree_on_rough_road(
 def test_the_crashes_it_decides_start_from_rest(cal, ic):
     """Every library must-fire crash that the STS path decides (the central-only module's), and
     with 0.3 g rms of sensor noise (the sweep's most): the activity at its wake-up is a quarter
-    of the limit or less, X stayed above -REVERSAL_G / 2 in the REVERSAL_MS before it, and its
-    delta-V at the decision is 0.85 of its absolute integral or more (ONE_SIDED asked): the
-    gate holds none of them."""
+    of the limit or less, and its delta-V at the decision is 0.85 of its absolute integral or
+    more (ONE_SIDED asked): the gate holds none of them."""
     from sensing.discriminator import module_model
     from sensing.sensor import sample
 
-    worst_act, lowest_before, least_one_sided, decided = 0.0, 0.0, 1.0, 0
+    worst_act, least_one_sided, decided = 0.0, 1.0, 0
     g = ic.lsb_g / 256
-    n_before = round(REVERSAL_MS * ic.fs_hz / 1000)
     for e in LIBRARY.values():
         if e.expected != "must-fire":
             continue
@@ -166,12 +163,10 @@ def test_the_crashes_it_decides_start_from_rest(cal, ic):
                 continue
             decided += 1
             a = np.array([row[2] for row in eng.trace], dtype=float)
-            lowest_before = min(lowest_before, a[max(0, w - n_before) : w].min(initial=0) * g)
             since = a[w : k_sts + 1]
             least_one_sided = min(least_one_sided, since.sum() / np.abs(since).sum())
     assert decided >= 10
     assert 0.0 < worst_act <= LIMIT_G / 4
-    assert lowest_before > -REVERSAL_G / 2
     assert least_one_sided >= 0.85 > ONE_SIDED
 
 
@@ -202,9 +197,9 @@ def test_the_float_activity_is_the_integer_one(cal, ic):
 def test_the_traces_say_why_the_gate_holds(cal, ic):
     """``sts_held`` (sensing.stiffening.HELD_*): the integer trace's code is the float
     reference's at every sample both are awake, on rough road and the frontal library; on the
-    library's rough road all three reasons show, on a crash STS decides none before its fire."""
+    library's rough road both reasons show, on a crash STS decides none before its fire."""
     from firmware_model.engine import TRACE_FIELDS
-    from sensing.stiffening import HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK
+    from sensing.stiffening import HELD_ACTIVITY, HELD_SWUNG_BACK
 
     col, awake = TRACE_FIELDS.index("sts_held"), TRACE_FIELDS.index("awake")
     pulses = [_rough(seed, 1.0) for seed in range(4)]
@@ -222,7 +217,7 @@ def test_the_traces_say_why_the_gate_holds(cal, ic):
         seen[p.meta.name] = set(tr[both, col].astype(int).tolist())
         if r.paths["sts"] is not None:
             assert not tr[r.wake_index : r.paths["sts"] + 1, col].any(), p.meta.name
-    assert {HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK} <= set().union(
+    assert {HELD_ACTIVITY, HELD_SWUNG_BACK} <= set().union(
         *(v for k, v in seen.items() if k.startswith("rough"))
     )
 
@@ -262,3 +257,85 @@ def test_property_the_gate_never_holds_a_crash_it_decides_before_its_fire(
     assert r.fire_index is not None, name
     held = np.array([row[TRACE_FIELDS.index("sts_held")] for row in eng.trace])
     assert not held[r.wake_index : r.fire_index + 1].any(), (name, r.wake_index, r.fire_index)
+
+
+def _padded(name: str, lead_ms: float = 300.0) -> Pulse:
+    p = LIBRARY[name].pulse()
+    n = int(lead_ms * p.fs_hz / 1000)
+    acc = np.hstack([np.zeros((p.accel_g.shape[0], n)), p.accel_g])
+    return p.with_accel(acc, t0_index=p.t0_index + n)
+
+
+def _half_sine(p: Pulse, start_s: float, width_s: float, peak_g: float) -> np.ndarray:
+    t = (np.arange(p.accel_g.shape[1]) - p.t0_index) / p.fs_hz
+    on = (t >= start_s) & (t < start_s + width_s)
+    return np.where(on, peak_g * np.sin(np.pi * (t - start_s) / width_s), 0.0)
+
+
+TAPPED = [
+    ("underride-25mph", True), ("underride-30mph", True), ("underride-35mph", True),
+    ("odb40-25mph", False), ("pole-20mph", False), ("pole-25mph", False),
+]  # fmt: skip
+# a push still on as the crash begins: its own tail since the wake-up delays the one-sided
+# test (ms, measured): underride-35mph then fires 4.7 ms after its RTTF (README, Known limits)
+PUSH_DELAY_MS = {"underride-35mph": 5.5, "odb40-25mph": 8.0}
+
+
+def _sts_ms(cal, ic, p: Pulse, satellite: bool) -> float | None:
+    sp = sample_for_module(p, cal)
+    cx, cy = stream_of(sp)
+    r = FastEngine(ic).run(cx, cy, counts_u=upfront_of(sp) if satellite else None)
+    k = r.paths["sts"]
+    return None if k is None else (k - sp.t0_index) * 1000 / ic.fs_hz
+
+
+def _preceded(base: Pulse, x_g: np.ndarray) -> Pulse:
+    acc = base.accel_g.copy()
+    for ch in ("x", "ufs"):  # the satellite is pushed with the body
+        if ch in base.channel_names:
+            acc[list(base.channel_names).index(ch)] += x_g
+    return base.with_accel(acc)
+
+
+@pytest.mark.parametrize("name, satellite", TAPPED)
+@pytest.mark.parametrize("before", ["tap", "push"])
+def test_a_tap_or_a_push_from_behind_before_a_crash_does_not_hold_it(
+    cal, ic, name, satellite, before
+):
+    """A crash preceded by a tap from behind (-3 g, 15 ms, ending 15 ms before first contact)
+    or a push (-4 g over 80 ms, still on at contact: a chain collision), on X and the
+    satellite: STS decides it when it does alone, but for the push's stated delays (helper 42:
+    a test of a swing to -2 g before the wake-up made these 16-36 ms late; it is not kept)."""
+    base = _padded(name)
+    if before == "tap":
+        x = _half_sine(base, -0.030, 0.015, -3.0)
+    else:
+        x = _half_sine(base, -0.060, 0.080, -4.0)
+    alone = _sts_ms(cal, ic, base, satellite)
+    preceded = _sts_ms(cal, ic, _preceded(base, x), satellite)
+    assert alone is not None and preceded is not None
+    delay = PUSH_DELAY_MS.get(name, 0.0) if before == "push" else 0.0
+    assert preceded - alone == pytest.approx(delay), (alone, preceded)
+
+
+@pytest.mark.parametrize("name, satellite", [("underride-35mph", True), ("odb40-25mph", False)])
+def test_a_crash_on_a_moderately_rough_road_is_decided(cal, ic, name, satellite):
+    """0.8 g rms of the rough road's vibration under the crash (an activity under the limit):
+    STS decides it in every draw (10 seeds), by its RTTF."""
+    from firmware_model.runner import frontal_rttf_ms
+
+    base = _padded(name, 1000.0)
+    rttf_ms = frontal_rttf_ms(LIBRARY[name].pulse())
+    sos = signal.butter(2, [5.0, 150.0], btype="band", fs=base.fs_hz, output="sos")
+    for seed in range(10):
+        v = signal.sosfilt(sos, np.random.default_rng(seed).normal(size=base.accel_g.shape[1]))
+        v *= 0.8 / np.std(v)
+        acc = base.accel_g.copy()
+        acc[list(base.channel_names).index("x")] += v
+        if "ufs" in base.channel_names:
+            acc[list(base.channel_names).index("ufs")] += lib.UFS_RING_GAIN * v
+        sp = sample_for_module(base.with_accel(acc), cal)
+        cx, cy = stream_of(sp)
+        r = FastEngine(ic).run(cx, cy, counts_u=upfront_of(sp) if satellite else None)
+        assert r.paths["sts"] is not None, seed
+        assert (r.fire_index - sp.t0_index) * 1000 / ic.fs_hz <= rttf_ms, seed

@@ -84,15 +84,19 @@ def test_every_shipped_path_has_a_closeness():
 
 def test_a_path_the_rough_road_gate_held_says_so_and_why():
     """The library's rough road: STS's plateau and stiff level cross their thresholds on its
-    swings (0.64 of them with the satellite's rise asked, before the gate), but the gate holds
-    every awake sample: the closeness is 0 and the line says why, not "at most 0.00"."""
+    swings, but the gate holds it (the closeness counts a held sample as no chance to fire): the
+    line says why, and how near it came had the gate been open."""
     a = algorithms_report(get_pulse("rough-road"), None, False, None)
     sts = a["paths"]["sts"]
-    assert not sts["fired"] and sts["closest_ratio"] == 0.0 and sts["closest_t_ms"] is None
-    assert "rough road before the wake-up" in sts["held_by"] and sts["held_ms"] > 900
+    assert not sts["fired"] and sts["closest_ratio"] < 0.1
+    assert sts["held_by"] == [
+        "rough road before the wake-up",
+        "its delta-V since the wake-up swung back",
+    ]
+    assert sts["held_ms"] > 900 and 0.5 < sts["ungated_ratio"] < 1.0
     text = format_algorithms(a)
-    assert "path sts            not crossed; held " in text
-    assert "by the rough-road gate (rough road before the wake-up" in text
+    assert "by the rough-road gate (rough road before the wake-up, its delta-V" in text
+    assert f"open, it came to {sts['ungated_ratio']:.2f} of its threshold at " in text
     # a crash STS decides: no gate
     pole = algorithms_report(get_pulse("pole-20mph"), None, False, None)["paths"]["sts"]
     assert pole["held_by"] == [] and "held" not in _path_text(pole)

@@ -252,6 +252,9 @@ def _path_text(p: dict) -> str:
     held = ""
     if p.get("held_by"):  # the STS rough-road gate held the event
         held = f"; held {p['held_ms']:.1f} ms by the rough-road gate ({', '.join(p['held_by'])})"
+        if p.get("ungated_ratio") is not None:
+            at = "" if p.get("ungated_t_ms") is None else f" at {p['ungated_t_ms']:.1f} ms"
+            held += f"; open, it came to {p['ungated_ratio']:.2f} of its threshold{at}"
     if p["fired"]:
         return f"crossed at {_f(p['t_ms'])} ms{held}"
     if p.get("enabled") is False:

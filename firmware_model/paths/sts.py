@@ -19,10 +19,9 @@ that began with the corrected sample swinging about its own slow mean: ``slow +=
 (Q8 AU), ``act`` taken at the wake-up, against ``sts_rough_limit_q8``. A rough road of 4 g rms
 met the plateau and the stiff level on its swings; the crashes this path decides begin at rest.
 A rough road that starts at full strength out of rest wakes the module before the activity has
-built up; two tests of the event hold it: a swing the other way (``a <= -sts_reversal_au``) in
-the ``sts_reversal_n`` samples before the wake-up (``since_rev``, a saturating count of samples
-since one, read at the wake-up), and a delta-V since the wake-up short of half the absolute
-integral (``dv < abs_sum >> ONE_SIDED_SHIFT``, 1, ``abs_sum`` saturating at 2**31 - 1 as ``dv`` does).
+built up; a test of the event holds most of it: a delta-V since the wake-up short of half the
+absolute integral (``dv < abs_sum >> ONE_SIDED_SHIFT``, 1; ``abs_sum`` saturates at 2**31 - 1
+as ``dv`` does). ``held`` (the trace's ``sts_held``) says which holds the event, 0 none.
 
 All values are AU in 32 bits (a window sum of +/-2**20 AU samples fits for windows below 2**11
 samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
@@ -30,7 +29,7 @@ samples, which the calibration's ranges guarantee at module rates up to 20 kHz).
 
 from __future__ import annotations
 
-from sensing.stiffening import HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK, ONE_SIDED_SHIFT
+from sensing.stiffening import HELD_ACTIVITY, HELD_SWUNG_BACK, ONE_SIDED_SHIFT
 
 from ..fixedpoint import INT32_MAX
 from ..intcal import IntCalibration
@@ -69,21 +68,16 @@ class StsPath:
         self.slow_q8 = 0
         self.activity_q8 = 0
         self.activity_at_wake = 0
-        self.reversal_au, self.reversal_n = ic.sts_reversal_au, ic.sts_reversal_n
-        self.since_rev = self.reversal_n  # power-up: no swing seen
         self.abs_sum = 0
         # why the gate holds the event (the trace's sts_held: sensing.stiffening.HELD_*), 0 open
         self.held_at_wake = 0
         self.held = 0
 
     def reset(self) -> None:
-        """At the wake-up (before its sample is pushed): the activity that led to it and
-        whether X swung the other way just before. The windows run on, continuously."""
+        """At the wake-up (before its sample is pushed): the activity that led to it; the
+        absolute integral starts. The windows run on, continuously."""
         self.activity_at_wake = act = self.activity_q8
-        if act >= self.rough_limit:
-            self.held_at_wake = HELD_ACTIVITY
-        else:
-            self.held_at_wake = HELD_REVERSAL if self.since_rev < self.reversal_n else 0
+        self.held_at_wake = HELD_ACTIVITY if act >= self.rough_limit else 0
         self.abs_sum = 0
 
     def push(self, a: int) -> None:
@@ -108,8 +102,6 @@ class StsPath:
         )
         dev = a8 - slow if a8 >= slow else slow - a8
         self.activity_q8 += (dev - self.activity_q8 + self._act_half) >> self._act_shift
-        s = self.since_rev
-        self.since_rev = 0 if a <= -self.reversal_au else (s + 1 if s < self.reversal_n else s)
 
     def plateau_level(self) -> int:
         """Minimum of the plateau window (evaluated when awake: only then is it used)."""

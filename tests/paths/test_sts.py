@@ -4,8 +4,7 @@ newest); s = trunc(mean of the last SHORT_N samples). Fires at s >= stiff and pl
 plateau level with dv < max_dv (strict). With a healthy satellite (``satellite_ok``, the
 engine's) it also asks s - newest >= rise, newest = the m of age GAP_N (the plateau window's
 newest entry). It does not decide an event that began on a rough road: the activity at the
-wake-up at or above the limit, X at or below -REVERSAL_AU in the REVERSAL_N samples before the
-wake-up, or dv < (sum of |a| since the wake-up) >> 1."""
+wake-up at or above the limit, or dv < (sum of |a| since the wake-up) >> 1."""
 
 from __future__ import annotations
 
@@ -14,7 +13,7 @@ import random
 import pytest
 
 from firmware_model.paths import StsPath
-from sensing.stiffening import HELD_ACTIVITY, HELD_REVERSAL, HELD_SWUNG_BACK
+from sensing.stiffening import HELD_ACTIVITY, HELD_SWUNG_BACK
 
 from .contract import A_MAX, INT32_MAX, INT32_MIN, PathContract, intcal, snapshot, trunc_div
 
@@ -22,8 +21,6 @@ AVG_N, PLATEAU_N, GAP_N, SHORT_N = 2, 3, 1, 2
 PLATEAU, STIFF, MAX_DV, RISE = 500, 2000, 1000, 800
 # the rough-road gate: slow mean and activity EMAs (alpha 2**-shift, Q8 AU), the limit at reset
 SLOW_SHIFT, ACT_SHIFT, ROUGH_LIMIT_Q8 = 2, 3, 1000 << 8
-# the abrupt rough road: a swing the other way before the wake-up, a velocity that swung back
-REVERSAL_AU, REVERSAL_N = 1000, 4
 
 
 def _ic(**over):
@@ -59,8 +56,6 @@ class TestSts(PathContract):
         sts_rough_slow_shift=SLOW_SHIFT,
         sts_rough_shift=ACT_SHIFT,
         sts_rough_limit_q8=ROUGH_LIMIT_Q8,
-        sts_reversal_au=REVERSAL_AU,
-        sts_reversal_n=REVERSAL_N,
     )
     ENABLE = "sts_on"
     THRESHOLD = STIFF
@@ -79,8 +74,8 @@ class TestSts(PathContract):
         return window_mean(history, SHORT_N)
 
     def test_reset(self):
-        """The wake-up leaves the windows alone, takes the rough-road activity and the swing
-        test that led to it, and starts the absolute integral (the event-bound values)."""
+        """The wake-up leaves the windows alone, takes the rough-road activity that led to it,
+        and starts the absolute integral (the event-bound values)."""
         p = self.make()
         self.excite(p)
         p.step(-7, 0, 0)
@@ -90,11 +85,7 @@ class TestSts(PathContract):
         for k in ("activity_at_wake", "held_at_wake", "abs_sum"):
             before.pop(k)
         assert after.pop("activity_at_wake") == p.activity_q8
-        expected = (
-            HELD_ACTIVITY
-            if p.activity_q8 >= ROUGH_LIMIT_Q8
-            else (HELD_REVERSAL if p.since_rev < REVERSAL_N else 0)
-        )
+        expected = HELD_ACTIVITY if p.activity_q8 >= ROUGH_LIMIT_Q8 else 0
         assert after.pop("held_at_wake") == expected
         assert after.pop("abs_sum") == 0
         assert after == before
@@ -225,7 +216,7 @@ def test_an_event_that_began_on_a_rough_road_is_not_decided(swing):
     assert p.activity_at_wake == _activity_rule(hist)
     gated = _activity_rule(hist) >= ROUGH_LIMIT_Q8
     assert gated is (swing >= 1500) and TestSts().decide_at(p, STIFF) is not gated
-    if gated:  # the activity is tested first: a swing of -1500 before the wake-up is one too
+    if gated:
         assert p.held_at_wake == p.held == HELD_ACTIVITY
     # the activity after the wake-up does not count: the crash's own swing is no rough road
     q = StsPath(_ic())
@@ -235,31 +226,21 @@ def test_an_event_that_began_on_a_rough_road_is_not_decided(swing):
     assert TestSts().decide_at(q, STIFF) is True
 
 
-@pytest.mark.parametrize("age", [1, 2, REVERSAL_N, REVERSAL_N + 1, 9])
-@pytest.mark.parametrize("depth", [REVERSAL_AU - 1, REVERSAL_AU, 3 * REVERSAL_AU])
-def test_a_swing_the_other_way_just_before_the_wake_up_holds_the_event(age, depth):
-    """X at -depth ``age`` samples before the wake-up (age 1: the sample just before it), then
-    rest: held where depth >= REVERSAL_AU and age <= REVERSAL_N (the last REVERSAL_N samples)."""
+def test_power_up_holds_nothing():
     p = StsPath(_ic())
-    for a in [0] * 10 + [-depth] + [0] * (age - 1):
+    assert p.held == 0
+    p.reset()
+    assert p.held_at_wake == 0 and p.held == 0 and p.abs_sum == 0
+
+
+def test_a_swing_the_other_way_before_the_wake_up_does_not_hold_the_event():
+    """A tap or a push from behind just before a crash (X at -3000 AU, then the wake-up): the
+    crash is decided (a test that held it made an underride 16 ms late; helper 42)."""
+    p = StsPath(_ic())
+    for a in [0] * 10 + [-3000] * 4:
         p.push(a)
     p.reset()
-    held = depth >= REVERSAL_AU and age <= REVERSAL_N
-    assert p.held_at_wake == (HELD_REVERSAL if held else 0)
-    assert TestSts().decide_at(p, STIFF) is not held
-    assert p.held == (HELD_REVERSAL if held else 0)  # the trace's sts_held says why
-    # a swing after the wake-up is the crash's own (its ringing): no rough road
-    q = StsPath(_ic())
-    q.reset()
-    q.push(-depth)
-    assert TestSts().decide_at(q, STIFF) is True
-
-
-def test_power_up_has_seen_no_swing():
-    p = StsPath(_ic())
-    assert p.since_rev == REVERSAL_N
-    p.reset()
-    assert p.held_at_wake == 0 and p.held == 0
+    assert p.held_at_wake == 0 and TestSts().decide_at(p, STIFF) is True
 
 
 @pytest.mark.parametrize("swing", [1, 1000, 1999])  # dv < MAX_DV
