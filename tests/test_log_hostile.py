@@ -63,6 +63,11 @@ def _replay(path: str) -> dict:
     )
 
 
+def _counter(m: can.Message) -> int:
+    (f,) = codec.decode_sample_frame(ID_SAMPLE, bytes(m.data))
+    return f.counter
+
+
 def _t0_counter(msgs) -> int:
     (m,) = [m for m in msgs if _is(m, ID_TEST_EVENT)]
     return int(codec.decode_message(ID_TEST_EVENT, bytes(m.data))["SampleCounter"])
@@ -125,7 +130,13 @@ def test_a_marker_outside_the_log_s_samples_is_refused(base, tmp_path, counter):
 
 
 def test_two_streams_interleaved_give_no_rttf_of_neither(base, tmp_path, cal):
-    """frontal-30mph and a pothole in one log: the RTTF was 40.8 ms, neither stream's."""
+    """frontal-30mph and a pothole in one log: the RTTF was 40.8 ms, neither stream's.
+
+    Each pothole sample frame follows the frontal stream's frame of the same counter. (Merged by
+    the logs' timestamps, which a replay as fast as the node takes frames stamps by the wall
+    clock, the test was flaky, 1 run in 3 to 6: where the pothole's frames fell behind by more
+    than the frontal crash's 20 samples to its fire, the node had fired on a whole, consistent
+    crash before the first conflicting payload came.)"""
     msgs, _ = base
     path = tmp_path / "pothole.asc"
     replay_pulse(
@@ -135,8 +146,15 @@ def test_two_streams_interleaved_give_no_rttf_of_neither(base, tmp_path, cal):
         ReplayOptions(realtime=False, log_path=str(path)),
     )
     with can.LogReader(str(path)) as r:
-        other = [m for m in r if _is(m, ID_SAMPLE)]
-    merged = sorted([*msgs, *other], key=lambda m: m.timestamp)
+        other = {_counter(m): m for m in r if _is(m, ID_SAMPLE)}
+    merged = []
+    for m in msgs:
+        merged.append(m)
+        if _is(m, ID_SAMPLE) and _counter(m) in other:
+            twin = other.pop(_counter(m))
+            twin.timestamp = m.timestamp
+            merged.append(twin)
+    merged += other.values()
     back = _replay(_write(tmp_path / "merged.asc", merged))
     assert back["rttf_ms"] is None and not back["deployed"]
     assert back["rttf_note"].startswith("no RTTF: the log's sample frames give two X values for")
