@@ -50,7 +50,7 @@ def stiff_level(a_g: np.ndarray, n_short: int) -> np.ndarray:
 # mean: a braking deceleration or a learned offset is none), taken at the wake-up, against
 # ROUGH_LIMIT_G. The library's rough road (4 g rms, 5-150 Hz) met the plateau and the stiff level
 # on its swings and fired the module in 49 of 200 sweep draws; the crashes this path decides
-# begin at rest (0 g; the sweep's sensor noise, at most 0.3 g rms, is 0.24 g of activity).
+# come with little activity (the sweep's sensor noise, at most 0.3 g rms, is 0.24 g of it).
 # The firmware's (``firmware_model.intcal``) are the same, as powers of two of the sample rate.
 ROUGH_SLOW_MS = 32.0
 ROUGH_MS = 64.0

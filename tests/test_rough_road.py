@@ -5,7 +5,7 @@ draws of the same model fired the default module by the STS path: ten 20 s draws
 0.09-6.1 s in, and ``acu sweep`` (which now draws the vibration anew) fired it in 49 of 200. Its
 swings met the plateau level (1.6 g over 11 ms) and the stiff level (7.6 g) with 0.5-1.8 km/h of
 delta-V, where the crashes STS decides cross with 1.6-4 km/h; the guard read less than on them.
-What differs is what came before: the crashes start from rest. STS now does not decide an event
+What differs is what came before: the library crashes come out of rest. STS now does not decide an event
 that began with the corrected sample swinging about its own slow mean (``sensing.stiffening``,
 ``firmware_model.paths.sts``). Limits restated here: EMAs of 2**-6 (32 ms) and 2**-7 (64 ms) at
 2 kHz, 1 g of activity at the wake-up.

@@ -17,7 +17,8 @@ window's newest mean (the ``hist`` entry ``n_gap`` samples old): a step, not a r
 that began with the corrected sample swinging about its own slow mean: ``slow += round_shift(a
 << 8 - slow, slow_shift)``, ``act += round_shift(|a << 8 - slow| - act, act_shift)`` every sample
 (Q8 AU), ``act`` taken at the wake-up, against ``sts_rough_limit_q8``. A rough road of 4 g rms
-met the plateau and the stiff level on its swings; the crashes this path decides begin at rest.
+met the plateau and the stiff level on its swings; the library crashes this path decides come
+with a quarter of the limit or less (with the sweep's noise).
 A rough road that starts at full strength out of rest wakes the module before the activity has
 built up; a test of the event holds most of it: a delta-V since the wake-up short of half the
 absolute integral (``dv < abs_sum >> ONE_SIDED_SHIFT``, 1; ``abs_sum`` saturates at 2**31 - 1
