@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sensing.stiffening import ONE_SIDED_SHIFT
+from sensing.stiffening import HELD_ACTIVITY, HELD_SWUNG_BACK, ONE_SIDED_SHIFT
 
 # one number, one status rule and one input check for both engines
 from .engine import MAX_EVENTS, check_streams, upfront_status
@@ -425,7 +425,7 @@ def run_stream(
     sts_rise = np.int64(0)
     sts_slow = np.int64(0)  # the rough-road gate (paths/sts.py)
     sts_act = np.int64(0)
-    sts_held_wake = 0  # StsPath.held_at_wake, HELD_* codes
+    sts_held_wake = 0  # StsPath.held_at_wake (sensing.stiffening.HELD_*), 0 open
     sts_held = 0
     sts_abs = np.int64(0)
     g_ring = np.zeros(guard_n, np.int64)
@@ -531,7 +531,7 @@ def run_stream(
                 red_val = 0
                 bit_val = 0
                 # StsPath.reset: why the rough-road gate holds the event (0: open)
-                sts_held_wake = 1 if sts_act >= p[P_STS_RLIM] else 0  # HELD_ACTIVITY
+                sts_held_wake = HELD_ACTIVITY if sts_act >= p[P_STS_RLIM] else 0
                 sts_abs = np.int64(0)
                 if nev < events.shape[0]:
                     events[nev, 0] = k
@@ -660,7 +660,7 @@ def run_stream(
             sts_abs = v if v <= I32_MAX else np.int64(I32_MAX)
             sts_held = sts_held_wake
             if sts_held == 0 and dv < (sts_abs >> ONE_SIDED_SHIFT):
-                sts_held = 2  # sensing.stiffening.HELD_SWUNG_BACK
+                sts_held = HELD_SWUNG_BACK
             c4 = (
                 p[P_STS_ON] != 0
                 and sts_plateau >= p[P_STS_PLTHR]

@@ -391,8 +391,7 @@ def path_closeness(d: Decision, th: Thresholds, cal: Calibration) -> dict[str, t
         if judges and th.sts_rise_g > 0:  # the rise is asked too
             r = np.minimum(r, t["sts_rise_g"][ok] / th.sts_rise_g)
         # where the rough-road gate holds the event the path cannot decide (as its own dv gate)
-        held = np.nan_to_num(t["sts_held"][ok], nan=0.0) > 0 if "sts_held" in t else False
-        peak("sts", r, (dvk < th.sts_max_dv_kmh) & ~held)
+        peak("sts", r, (dvk < th.sts_max_dv_kmh) & (t["sts_held"][ok] == 0))
         if out["sts"][0] < 0.0:  # a plateau below zero is as far as 0 (the search's scoring)
             out["sts"] = (0.0, out["sts"][1])
     if judges and np.isfinite(t["ufs_dv_kmh"][ok]).any():

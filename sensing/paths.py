@@ -135,14 +135,9 @@ def _sts(m: Awake):
         cond &= rise >= th.sts_rise_g
     # the rough-road gate (``sensing.stiffening``): the activity that led to the wake-up, a
     # velocity that swung back since; the code says which (``HELD_*``), 0 where the gate is open
-    held_at_wake = 0
+    held = np.where(one_sided(m.a), 0.0, float(HELD_SWUNG_BACK))
     if m.w > 0 and rough_activity(m.corr[: m.w], m.fs)[-1] >= ROUGH_LIMIT_G:
-        held_at_wake = HELD_ACTIVITY
-    held = (
-        np.where(one_sided(m.a), 0.0, float(HELD_SWUNG_BACK))
-        if held_at_wake == 0
-        else np.full(m.a.size, 1.0 * held_at_wake)
-    )
+        held[:] = HELD_ACTIVITY  # the first that holds: it holds the whole event
     cond &= held == 0
     traces = {"sts_plateau_g": plateau, "sts_short_g": short[m.w :], "sts_rise_g": rise}
     return cond, {**traces, "sts_held": held}
